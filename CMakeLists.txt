@@ -1,0 +1,56 @@
+cmake_minimum_required(VERSION 3.25)
+project(restir_lab VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+option(RESTIR_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+find_package(embree 3.13 REQUIRED)
+find_package(TBB REQUIRED)
+find_package(OpenEXR REQUIRED)
+find_package(tinyobjloader REQUIRED)
+find_package(TinyGLTF REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(GTest REQUIRED)
+find_library(STB_LIBRARY NAMES stb REQUIRED)
+
+# Warnings and options shared by every target.
+add_library(restir_options INTERFACE)
+target_compile_options(restir_options INTERFACE -Wall -Wextra -Wno-unused-parameter)
+target_compile_definitions(restir_options INTERFACE RESTIR_VERSION="${PROJECT_VERSION}")
+if(RESTIR_SANITIZE)
+  target_compile_options(restir_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(restir_options INTERFACE -fsanitize=address,undefined)
+endif()
+if(CMAKE_BUILD_TYPE STREQUAL "Release")
+  target_compile_options(restir_options INTERFACE -O3 -march=x86-64-v2)
+endif()
+
+# The library: everything but the CLI entry point.
+file(GLOB_RECURSE RESTIR_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
+list(FILTER RESTIR_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
+add_library(restir_lib STATIC ${RESTIR_SOURCES})
+target_include_directories(restir_lib PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include/stb)
+target_link_libraries(restir_lib PUBLIC restir_options embree TBB::tbb OpenEXR::OpenEXR
+  tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json CLI11::CLI11
+  fmt::fmt ${STB_LIBRARY})
+target_compile_definitions(restir_lib PUBLIC RESTIR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+add_executable(restir src/cli/main.cpp)
+target_link_libraries(restir PRIVATE restir_lib)
+
+# Tests: one GoogleTest binary over tests/*.cpp.
+enable_testing()
+file(GLOB RESTIR_TESTS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
+add_executable(restir_tests ${RESTIR_TESTS})
+target_link_libraries(restir_tests PRIVATE restir_lib GTest::gtest GTest::gtest_main)
+target_compile_definitions(restir_tests PRIVATE RESTIR_BINARY="$<TARGET_FILE:restir>")
+add_dependencies(restir_tests restir)
+include(GoogleTest)
+gtest_discover_tests(restir_tests DISCOVERY_TIMEOUT 60)

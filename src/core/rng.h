@@ -1,0 +1,37 @@
+// Counter-based random numbers. Every value is a pure function of
+// (seed, frame, pixel, sample, dimension), so images do not depend on thread count or order.
+#pragma once
+#include <cstdint>
+
+namespace restir {
+
+/// 64-bit finaliser (splitmix64): a bijective, well-mixing hash.
+inline uint64_t mix64(uint64_t z) {
+  z += 0x9e3779b97f4a7c15ull;
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
+/// Stream of uniform numbers for one (seed, frame, pixel, sample); the dimension counts up.
+class Sampler {
+ public:
+  Sampler(uint64_t seed, uint32_t frame, uint64_t pixel, uint32_t sample, uint32_t firstDim = 0)
+      : key_(mix64(mix64(mix64(mix64(seed) ^ frame) ^ pixel) ^ sample)), dim_(firstDim) {}
+  /// Uniform in [0, 1): 24 random bits.
+  float next() { return float(mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull)) >> 40) * 0x1p-24f; }
+  /// Uniform in [0, 1) with 53 bits.
+  double nextDouble() { return double(mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull)) >> 11) * 0x1p-53; }
+  /// Uniform integer in [0, n), n > 0.
+  uint32_t nextIndex(uint32_t n) {
+    uint64_t r = mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull)) >> 32;
+    return uint32_t((r * n) >> 32);
+  }
+  uint32_t dimension() const { return dim_; }
+
+ private:
+  uint64_t key_;
+  uint32_t dim_;
+};
+
+}  // namespace restir

@@ -1,0 +1,48 @@
+#include "core/sampling.h"
+
+#include <stdexcept>
+
+namespace restir {
+
+AliasTable::AliasTable(const std::vector<double>& weights) {
+  const size_t n = weights.size();
+  if (n == 0) return;
+  double sum = 0;
+  for (double w : weights) {
+    if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("AliasTable: negative or non-finite weight");
+    sum += w;
+  }
+  if (!(sum > 0)) throw std::invalid_argument("AliasTable: all weights are zero");
+  pmf_.resize(n);
+  bins_.resize(n);
+  std::vector<double> scaled(n);
+  std::vector<uint32_t> small, large;
+  for (size_t i = 0; i < n; ++i) {
+    pmf_[i] = float(weights[i] / sum);
+    scaled[i] = weights[i] / sum * double(n);
+    (scaled[i] < 1.0 ? small : large).push_back(uint32_t(i));
+  }
+  // Pair each under-full bin with an over-full one.
+  while (!small.empty() && !large.empty()) {
+    uint32_t s = small.back(), l = large.back();
+    small.pop_back();
+    bins_[s] = {float(scaled[s]), l};
+    scaled[l] = (scaled[l] + scaled[s]) - 1.0;
+    if (scaled[l] < 1.0) {
+      large.pop_back();
+      small.push_back(l);
+    }
+  }
+  for (uint32_t i : large) bins_[i] = {1.0f, i};
+  for (uint32_t i : small) bins_[i] = {1.0f, i};  // round-off leftovers
+}
+
+uint32_t AliasTable::sample(float u) const {
+  const size_t n = bins_.size();
+  float x = u * float(n);
+  uint32_t i = std::min(uint32_t(x), uint32_t(n - 1));
+  float rest = x - float(i);
+  return rest < bins_[i].q ? i : bins_[i].alias;
+}
+
+}  // namespace restir

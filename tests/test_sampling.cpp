@@ -1,0 +1,3 @@
+#include <gtest/gtest.h>
+#include "core/sampling.h"
+TEST(Placeholder, Builds) { SUCCEED(); }
