@@ -1,0 +1,457 @@
+// glTF 2.0 loader (.gltf and .glb, via tinygltf).
+//
+// Reads the default scene (or scene 0, or every root node when the file has no scenes): triangle
+// primitives (mode 4; other modes are skipped with a warning), indices of any unsigned integer
+// type or none, POSITION and TEXCOORD_0, node transforms (matrix or TRS), and materials:
+// baseColorFactor (rgb) -> albedo, baseColorTexture -> albedo texture (sRGB -> linear),
+// emissiveFactor * KHR_materials_emissive_strength.emissiveStrength -> emission,
+// doubleSided -> two-sided emitter. Primitives without a material get a grey 0.8 material.
+// The first camera (lowest camera index referenced by a node) becomes the scene camera: it
+// looks down its node's -Z with +Y up; the image is round(360 * aspectRatio) x 360, or 640x360.
+// Every accessor, buffer view and index is range-checked; errors name the file and the
+// mesh/primitive/accessor.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include <tiny_gltf.h>
+
+#include "core/error.h"
+#include "scene/scene.h"
+
+namespace restir {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+float srgbToLinear(float c) {
+  return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
+}
+
+// Column-major 4x4 in double (glTF convention).
+struct Mat4 {
+  double m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  double& at(int r, int c) { return m[c * 4 + r]; }
+  double at(int r, int c) const { return m[c * 4 + r]; }
+  Mat4 operator*(const Mat4& o) const {
+    Mat4 r;
+    for (int i = 0; i < 4; ++i)
+      for (int j = 0; j < 4; ++j) {
+        double v = 0;
+        for (int k = 0; k < 4; ++k) v += at(i, k) * o.at(k, j);
+        r.at(i, j) = v;
+      }
+    return r;
+  }
+  Vec3 point(const double p[3]) const {
+    double o[3];
+    for (int i = 0; i < 3; ++i) o[i] = at(i, 0) * p[0] + at(i, 1) * p[1] + at(i, 2) * p[2] + at(i, 3);
+    return {float(o[0]), float(o[1]), float(o[2])};
+  }
+  Vec3 vector(double x, double y, double z) const {
+    return {float(at(0, 0) * x + at(0, 1) * y + at(0, 2) * z), float(at(1, 0) * x + at(1, 1) * y + at(1, 2) * z),
+            float(at(2, 0) * x + at(2, 1) * y + at(2, 2) * z)};
+  }
+  double det3() const {
+    return at(0, 0) * (at(1, 1) * at(2, 2) - at(1, 2) * at(2, 1)) -
+           at(0, 1) * (at(1, 0) * at(2, 2) - at(1, 2) * at(2, 0)) +
+           at(0, 2) * (at(1, 0) * at(2, 1) - at(1, 1) * at(2, 0));
+  }
+};
+
+class GltfReader {
+ public:
+  GltfReader(const std::string& path, const tinygltf::Model& model) : path_(path), model_(model) {}
+
+  Scene read() {
+    scene_.source = path_;
+    scene_.name = fs::path(path_).stem().string();
+    std::vector<int> roots;
+    int si = model_.defaultScene >= 0 ? model_.defaultScene : (model_.scenes.empty() ? -1 : 0);
+    if (si >= int(model_.scenes.size())) fail("default scene " + std::to_string(si) + " does not exist");
+    if (si >= 0) {
+      roots = model_.scenes[size_t(si)].nodes;
+    } else {  // no scenes: every node that is nobody's child
+      std::vector<bool> child(model_.nodes.size(), false);
+      for (const auto& n : model_.nodes)
+        for (int c : n.children)
+          if (c >= 0 && size_t(c) < child.size()) child[size_t(c)] = true;
+      for (size_t i = 0; i < child.size(); ++i)
+        if (!child[i]) roots.push_back(int(i));
+    }
+    std::vector<int> stack;
+    for (int r : roots) visit(r, Mat4(), stack);
+    if (bestCamera_ >= 0) {
+      scene_.camera = camera_;
+      scene_.hasCamera = true;
+    }
+    if (!anyUv_) scene_.uvs.clear();
+    if (scene_.triangles.empty()) fail("no triangle primitives in the scene");
+    return std::move(scene_);
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& what) const { throw InputError(path_ + ": " + what); }
+
+  void visit(int ni, const Mat4& parent, std::vector<int>& stack) {
+    if (ni < 0 || size_t(ni) >= model_.nodes.size()) fail("node index " + std::to_string(ni) + " out of range");
+    for (int s : stack)
+      if (s == ni) fail("node " + std::to_string(ni) + " is its own ancestor (cycle in the node hierarchy)");
+    const tinygltf::Node& n = model_.nodes[size_t(ni)];
+    std::string where = "node " + std::to_string(ni) + (n.name.empty() ? "" : " ('" + n.name + "')");
+    Mat4 local;
+    if (n.matrix.size() == 16) {
+      for (int i = 0; i < 16; ++i) local.m[i] = n.matrix[size_t(i)];
+    } else {
+      if (!n.matrix.empty()) fail(where + ": matrix must have 16 numbers");
+      Mat4 t, r, s;
+      if (!n.translation.empty()) {
+        if (n.translation.size() != 3) fail(where + ": translation must have 3 numbers");
+        for (int i = 0; i < 3; ++i) t.at(i, 3) = n.translation[size_t(i)];
+      }
+      if (!n.rotation.empty()) {
+        if (n.rotation.size() != 4) fail(where + ": rotation must be a quaternion (4 numbers)");
+        double x = n.rotation[0], y = n.rotation[1], z = n.rotation[2], w = n.rotation[3];
+        double len = std::sqrt(x * x + y * y + z * z + w * w);
+        if (!(len > 0) || !std::isfinite(len)) fail(where + ": rotation quaternion is zero or not finite");
+        x /= len; y /= len; z /= len; w /= len;
+        r.at(0, 0) = 1 - 2 * (y * y + z * z); r.at(0, 1) = 2 * (x * y - z * w);     r.at(0, 2) = 2 * (x * z + y * w);
+        r.at(1, 0) = 2 * (x * y + z * w);     r.at(1, 1) = 1 - 2 * (x * x + z * z); r.at(1, 2) = 2 * (y * z - x * w);
+        r.at(2, 0) = 2 * (x * z - y * w);     r.at(2, 1) = 2 * (y * z + x * w);     r.at(2, 2) = 1 - 2 * (x * x + y * y);
+      }
+      if (!n.scale.empty()) {
+        if (n.scale.size() != 3) fail(where + ": scale must have 3 numbers");
+        for (int i = 0; i < 3; ++i) s.at(i, i) = n.scale[size_t(i)];
+      }
+      local = t * r * s;
+    }
+    for (double v : local.m)
+      if (!std::isfinite(v)) fail(where + ": transform is not finite");
+    Mat4 world = parent * local;
+    if (n.mesh >= 0) addMesh(n.mesh, world, where);
+    if (n.camera >= 0) addCamera(n.camera, world, where);
+    stack.push_back(ni);
+    for (int c : n.children) visit(c, world, stack);
+    stack.pop_back();
+  }
+
+  void addCamera(int ci, const Mat4& world, const std::string& where) {
+    if (size_t(ci) >= model_.cameras.size()) fail(where + ": camera " + std::to_string(ci) + " out of range");
+    if (bestCamera_ >= 0 && ci >= bestCamera_) return;
+    const tinygltf::Camera& c = model_.cameras[size_t(ci)];
+    if (c.type != "perspective") {
+      warn(path_ + ": camera " + std::to_string(ci) + " is not perspective; ignored");
+      return;
+    }
+    Camera cam;
+    double p0[3] = {0, 0, 0};
+    cam.position = world.point(p0);
+    Vec3 fwd = world.vector(0, 0, -1), up = world.vector(0, 1, 0);
+    if (!(length(fwd) > 0) || !(length(up) > 0)) fail(where + ": camera transform is degenerate");
+    cam.target = cam.position + normalize(fwd);
+    cam.up = normalize(up);
+    double yfov = c.perspective.yfov;
+    if (!(yfov > 0 && yfov < kPi)) fail("camera " + std::to_string(ci) + ": yfov must be in (0, pi) radians");
+    cam.fovYDeg = float(yfov * 180.0 / 3.14159265358979323846);
+    if (c.perspective.aspectRatio > 0) {
+      if (!std::isfinite(c.perspective.aspectRatio) || c.perspective.aspectRatio > 100)
+        fail("camera " + std::to_string(ci) + ": aspectRatio is out of range");
+      cam.width = std::max(1, int(std::lround(360.0 * c.perspective.aspectRatio)));
+      cam.height = 360;
+    } else {
+      cam.width = 640;
+      cam.height = 360;
+    }
+    camera_ = cam;
+    bestCamera_ = ci;
+  }
+
+  // Returns a pointer to element i's bytes, with `elemSize` bytes guaranteed readable.
+  struct View {
+    const unsigned char* base = nullptr;  // nullptr: accessor without buffer view (all zeros)
+    size_t stride = 0;
+    size_t count = 0;
+    int componentType = 0;
+    int components = 0;
+    bool normalized = false;
+  };
+
+  View accessor(int ai, int wantType, const std::string& where) {
+    std::string aw = where + ": accessor " + std::to_string(ai);
+    if (ai < 0 || size_t(ai) >= model_.accessors.size()) fail(aw + " out of range");
+    const tinygltf::Accessor& a = model_.accessors[size_t(ai)];
+    if (a.sparse.isSparse) fail(aw + ": sparse accessors are not supported");
+    if (a.type != wantType) fail(aw + ": unexpected element type " + std::to_string(a.type));
+    View v;
+    v.count = size_t(a.count);
+    v.componentType = a.componentType;
+    v.components = tinygltf::GetNumComponentsInType(uint32_t(a.type));
+    v.normalized = a.normalized;
+    int csize = tinygltf::GetComponentSizeInBytes(uint32_t(a.componentType));
+    if (csize <= 0 || v.components <= 0) fail(aw + ": invalid component type " + std::to_string(a.componentType));
+    size_t elem = size_t(csize) * size_t(v.components);
+    if (a.bufferView < 0) return v;
+    if (size_t(a.bufferView) >= model_.bufferViews.size())
+      fail(aw + ": buffer view " + std::to_string(a.bufferView) + " out of range");
+    const tinygltf::BufferView& bv = model_.bufferViews[size_t(a.bufferView)];
+    if (bv.buffer < 0 || size_t(bv.buffer) >= model_.buffers.size())
+      fail(aw + ": buffer " + std::to_string(bv.buffer) + " out of range");
+    const tinygltf::Buffer& b = model_.buffers[size_t(bv.buffer)];
+    if (bv.byteOffset > b.data.size() || bv.byteLength > b.data.size() - bv.byteOffset)
+      fail(aw + ": buffer view " + std::to_string(a.bufferView) + " lies outside buffer " + std::to_string(bv.buffer) +
+           " (" + std::to_string(b.data.size()) + " bytes)");
+    v.stride = bv.byteStride ? bv.byteStride : elem;
+    if (v.stride < elem) fail(aw + ": byteStride is smaller than an element");
+    if (v.count > 0) {
+      size_t need = a.byteOffset + v.stride * (v.count - 1) + elem;
+      if (a.byteOffset > bv.byteLength || need > bv.byteLength || v.count > bv.byteLength)
+        fail(aw + ": " + std::to_string(v.count) + " elements do not fit in buffer view " +
+             std::to_string(a.bufferView) + " (" + std::to_string(bv.byteLength) + " bytes)");
+    }
+    v.base = b.data.data() + bv.byteOffset + a.byteOffset;
+    return v;
+  }
+
+  static double component(const View& v, size_t i, int c) {
+    if (!v.base) return 0.0;
+    const unsigned char* p = v.base + v.stride * i;
+    switch (v.componentType) {
+      case TINYGLTF_COMPONENT_TYPE_FLOAT: { float f; std::memcpy(&f, p + 4 * c, 4); return f; }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: { uint8_t x = p[c]; return v.normalized ? x / 255.0 : x; }
+      case TINYGLTF_COMPONENT_TYPE_BYTE: { int8_t x; std::memcpy(&x, p + c, 1); return v.normalized ? std::max(x / 127.0, -1.0) : x; }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t x; std::memcpy(&x, p + 2 * c, 2); return v.normalized ? x / 65535.0 : x; }
+      case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t x; std::memcpy(&x, p + 2 * c, 2); return v.normalized ? std::max(x / 32767.0, -1.0) : x; }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t x; std::memcpy(&x, p + 4 * c, 4); return x; }
+      case TINYGLTF_COMPONENT_TYPE_INT: { int32_t x; std::memcpy(&x, p + 4 * c, 4); return x; }
+      case TINYGLTF_COMPONENT_TYPE_DOUBLE: { double d; std::memcpy(&d, p + 8 * c, 8); return d; }
+    }
+    return 0.0;
+  }
+
+  static uint64_t index(const View& v, size_t i) {
+    if (!v.base) return 0;
+    const unsigned char* p = v.base + v.stride * i;
+    switch (v.componentType) {
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return p[0];
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t x; std::memcpy(&x, p, 2); return x; }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t x; std::memcpy(&x, p, 4); return x; }
+      case TINYGLTF_COMPONENT_TYPE_BYTE: { int8_t x; std::memcpy(&x, p, 1); return x < 0 ? UINT64_MAX : uint64_t(x); }
+      case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t x; std::memcpy(&x, p, 2); return x < 0 ? UINT64_MAX : uint64_t(x); }
+      case TINYGLTF_COMPONENT_TYPE_INT: { int32_t x; std::memcpy(&x, p, 4); return x < 0 ? UINT64_MAX : uint64_t(x); }
+    }
+    return UINT64_MAX;
+  }
+
+  uint32_t material(int mi, const std::string& where) {
+    if (mi < 0) {
+      if (defaultMaterial_ < 0) {
+        Material d;
+        d.name = "default";
+        defaultMaterial_ = int(scene_.materials.size());
+        scene_.materials.push_back(d);
+      }
+      return uint32_t(defaultMaterial_);
+    }
+    if (size_t(mi) >= model_.materials.size()) fail(where + ": material " + std::to_string(mi) + " out of range");
+    auto found = materialMap_.find(mi);
+    if (found != materialMap_.end()) return found->second;
+    const tinygltf::Material& gm = model_.materials[size_t(mi)];
+    std::string mw = "material " + std::to_string(mi) + (gm.name.empty() ? "" : " ('" + gm.name + "')");
+    Material m;
+    m.name = gm.name.empty() ? "material" + std::to_string(mi) : gm.name;
+    const auto& bc = gm.pbrMetallicRoughness.baseColorFactor;
+    if (bc.size() != 4) fail(mw + ": baseColorFactor must have 4 numbers");
+    m.albedo = {float(bc[0]), float(bc[1]), float(bc[2])};
+    if (gm.pbrMetallicRoughness.baseColorTexture.index >= 0) {
+      if (gm.pbrMetallicRoughness.baseColorTexture.texCoord != 0)
+        warn(path_ + ": " + mw + ": baseColorTexture uses TEXCOORD_" +
+             std::to_string(gm.pbrMetallicRoughness.baseColorTexture.texCoord) + "; TEXCOORD_0 is used instead");
+      m.albedoTexture = texture(gm.pbrMetallicRoughness.baseColorTexture.index, mw);
+    }
+    const auto& ef = gm.emissiveFactor;
+    if (ef.size() != 3) fail(mw + ": emissiveFactor must have 3 numbers");
+    double strength = 1.0;
+    auto ext = gm.extensions.find("KHR_materials_emissive_strength");
+    if (ext != gm.extensions.end() && ext->second.Has("emissiveStrength")) {
+      const tinygltf::Value& v = ext->second.Get("emissiveStrength");
+      if (!v.IsNumber()) fail(mw + ": KHR_materials_emissive_strength.emissiveStrength must be a number");
+      strength = v.GetNumberAsDouble();
+    }
+    m.emission = Vec3(float(ef[0] * strength), float(ef[1] * strength), float(ef[2] * strength));
+    if (!isFinite(m.albedo) || !isFinite(m.emission)) fail(mw + ": colour is not finite");
+    if (m.emission.x < 0 || m.emission.y < 0 || m.emission.z < 0) fail(mw + ": negative emission");
+    if (m.albedo.x < 0 || m.albedo.y < 0 || m.albedo.z < 0) fail(mw + ": negative baseColorFactor");
+    if (gm.emissiveTexture.index >= 0 && m.emissive())
+      warn(path_ + ": " + mw + ": emissiveTexture is ignored (emission is emissiveFactor only)");
+    m.twoSided = gm.doubleSided;
+    uint32_t idx = uint32_t(scene_.materials.size());
+    scene_.materials.push_back(m);
+    materialMap_[mi] = idx;
+    return idx;
+  }
+
+  int texture(int ti, const std::string& where) {
+    if (size_t(ti) >= model_.textures.size()) fail(where + ": texture " + std::to_string(ti) + " out of range");
+    int src = model_.textures[size_t(ti)].source;
+    if (src < 0 || size_t(src) >= model_.images.size())
+      fail(where + ": texture " + std::to_string(ti) + " has no image (source " + std::to_string(src) + ")");
+    auto found = textureMap_.find(src);
+    if (found != textureMap_.end()) return found->second;
+    const tinygltf::Image& img = model_.images[size_t(src)];
+    std::string iw = "image " + std::to_string(src) + (img.uri.empty() || img.uri.rfind("data:", 0) == 0 ? "" : " ('" + img.uri + "')");
+    if (img.width <= 0 || img.height <= 0 || img.image.empty()) fail(iw + ": image was not decoded (missing or unsupported file)");
+    int bytes = img.bits == 16 ? 2 : (img.bits == 8 || img.bits <= 0 ? 1 : 0);
+    if (bytes == 0 || img.component < 1 || img.component > 4) fail(iw + ": unsupported pixel format");
+    size_t n = size_t(img.width) * size_t(img.height);
+    if (img.image.size() < n * size_t(img.component) * size_t(bytes)) fail(iw + ": pixel data is truncated");
+    Texture t;
+    t.source = path_ + " " + iw;
+    t.width = img.width;
+    t.height = img.height;
+    t.texels.resize(n);
+    float lut[256];
+    for (int i = 0; i < 256; ++i) lut[i] = srgbToLinear(float(i) / 255.0f);
+    for (size_t i = 0; i < n; ++i) {
+      float c[3];
+      for (int k = 0; k < 3; ++k) {
+        int ch = img.component >= 3 ? k : 0;  // grey (+alpha) replicates the first channel
+        size_t o = (i * size_t(img.component) + size_t(ch)) * size_t(bytes);
+        if (bytes == 1) {
+          c[k] = lut[img.image[o]];
+        } else {
+          uint16_t x;
+          std::memcpy(&x, &img.image[o], 2);
+          c[k] = srgbToLinear(float(x) / 65535.0f);
+        }
+      }
+      t.texels[i] = {c[0], c[1], c[2]};
+    }
+    int idx = int(scene_.textures.size());
+    scene_.textures.push_back(std::move(t));
+    textureMap_[src] = idx;
+    return idx;
+  }
+
+  void addMesh(int mi, const Mat4& world, const std::string& nodeWhere) {
+    if (size_t(mi) >= model_.meshes.size()) fail(nodeWhere + ": mesh " + std::to_string(mi) + " out of range");
+    const tinygltf::Mesh& mesh = model_.meshes[size_t(mi)];
+    bool flip = world.det3() < 0;
+    for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
+      const tinygltf::Primitive& prim = mesh.primitives[pi];
+      std::string where = "mesh " + std::to_string(mi) + (mesh.name.empty() ? "" : " ('" + mesh.name + "')") +
+                          " primitive " + std::to_string(pi);
+      int mode = prim.mode < 0 ? TINYGLTF_MODE_TRIANGLES : prim.mode;
+      if (mode != TINYGLTF_MODE_TRIANGLES) {
+        warn(path_ + ": " + where + ": mode " + std::to_string(mode) + " is not triangles; skipped");
+        continue;
+      }
+      auto pos = prim.attributes.find("POSITION");
+      if (pos == prim.attributes.end()) fail(where + ": no POSITION attribute");
+      View pv = accessor(pos->second, TINYGLTF_TYPE_VEC3, where);
+      if (pv.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT) fail(where + ": POSITION must be float");
+      View tv;
+      bool hasUv = false;
+      auto tc = prim.attributes.find("TEXCOORD_0");
+      if (tc != prim.attributes.end()) {
+        tv = accessor(tc->second, TINYGLTF_TYPE_VEC2, where);
+        if (tv.count != pv.count) fail(where + ": TEXCOORD_0 count differs from POSITION count");
+        hasUv = true;
+        if (!anyUv_) {
+          scene_.uvs.assign(scene_.positions.size(), Vec2{});
+          anyUv_ = true;
+        }
+      }
+      uint32_t mat = material(prim.material, where);
+      size_t base = scene_.positions.size();
+      for (size_t i = 0; i < pv.count; ++i) {
+        double p[3] = {component(pv, i, 0), component(pv, i, 1), component(pv, i, 2)};
+        if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+          fail(where + ": POSITION accessor " + std::to_string(pos->second) + " element " + std::to_string(i) +
+               " is not finite");
+        scene_.positions.push_back(world.point(p));
+        if (anyUv_) {
+          Vec2 uv{};
+          if (hasUv) {
+            uv.x = float(component(tv, i, 0));
+            uv.y = 1.0f - float(component(tv, i, 1));  // glTF v runs downwards
+            if (!std::isfinite(uv.x) || !std::isfinite(uv.y))
+              fail(where + ": TEXCOORD_0 element " + std::to_string(i) + " is not finite");
+          }
+          scene_.uvs.push_back(uv);
+        }
+      }
+      size_t nIdx = pv.count;
+      View iv;
+      bool indexed = prim.indices >= 0;
+      if (indexed) {
+        iv = accessor(prim.indices, TINYGLTF_TYPE_SCALAR, where);
+        if (iv.componentType == TINYGLTF_COMPONENT_TYPE_FLOAT || iv.componentType == TINYGLTF_COMPONENT_TYPE_DOUBLE)
+          fail(where + ": indices accessor " + std::to_string(prim.indices) + " is not an integer type");
+        nIdx = iv.count;
+      }
+      if (nIdx % 3 != 0)
+        warn(path_ + ": " + where + ": " + std::to_string(nIdx) + " indices is not a multiple of 3; the rest is ignored");
+      for (size_t t = 0; t + 3 <= nIdx; t += 3) {
+        Triangle tri;
+        for (int k = 0; k < 3; ++k) {
+          uint64_t ix = indexed ? index(iv, t + size_t(k)) : t + size_t(k);
+          if (ix >= pv.count)
+            fail(where + ": indices accessor " + std::to_string(prim.indices) + " element " + std::to_string(t + size_t(k)) +
+                 " = " + (ix == UINT64_MAX ? std::string("negative") : std::to_string(ix)) + " is out of range (" +
+                 std::to_string(pv.count) + " vertices)");
+          tri.v[k] = uint32_t(base + ix);
+        }
+        if (flip) std::swap(tri.v[1], tri.v[2]);
+        tri.material = mat;
+        scene_.triangles.push_back(tri);
+      }
+    }
+  }
+
+  std::string path_;
+  const tinygltf::Model& model_;
+  Scene scene_;
+  bool anyUv_ = false;
+  int defaultMaterial_ = -1;
+  std::map<int, uint32_t> materialMap_;
+  std::map<int, int> textureMap_;
+  int bestCamera_ = -1;
+  Camera camera_;
+};
+
+}  // namespace
+
+Scene loadGltf(const std::string& path) {
+  if (!fs::exists(path)) throw InputError(path + ": no such file");
+  if (fs::is_directory(path)) throw InputError(path + ": is a directory, not a glTF file");
+  char magic[4] = {0, 0, 0, 0};
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path + ": cannot open file");
+    in.read(magic, 4);
+  }
+  bool binary = std::memcmp(magic, "glTF", 4) == 0;
+  std::string ext = fs::path(path).extension().string();
+  for (char& c : ext) c = char(std::tolower(c));
+  if (ext == ".glb" && !binary) throw InputError(path + ": not a binary glTF file (no 'glTF' magic)");
+  tinygltf::TinyGLTF loader;
+  tinygltf::Model model;
+  std::string err, wrn;
+  bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &wrn, path)
+                   : loader.LoadASCIIFromFile(&model, &err, &wrn, path);
+  auto trimmed = [](std::string s) {
+    while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
+    return s;
+  };
+  if (!ok || !err.empty())
+    throw InputError(path + ": " + (err.empty() ? std::string("tinygltf failed to load the file") : trimmed(err)));
+  if (!wrn.empty()) warn(path + ": " + trimmed(wrn));
+  GltfReader reader(path, model);
+  return reader.read();
+}
+
+}  // namespace restir
