@@ -10,6 +10,11 @@ using Generator = Scene (*)(Params&);
 const std::vector<std::pair<std::string, Generator>>& registry() {
   static const std::vector<std::pair<std::string, Generator>> r = {
       {"cornell", makeCornell},
+      {"city", makeCity},
+      {"mess", makeMess},
+      {"monkey", makeMonkey},
+      {"atrium", makeAtrium},
+      {"fairground", makeFairground},
   };
   return r;
 }

@@ -1,0 +1,168 @@
+// Built-in procedural scenes: they load through loadScene (which validates), have the
+// emitter counts they claim, react to scene.emitters, are deterministic in scene.seed,
+// have finite bounds, and their cameras look at them.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <string>
+
+#include "core/error.h"
+#include "scene/scene.h"
+
+namespace restir {
+namespace {
+
+Scene build(const std::string& name, const std::map<std::string, std::string>& kv = {}) {
+  Params p;
+  for (const auto& [k, v] : kv) p.set(k, v);
+  Scene s = loadScene(name, p);
+  p.checkAllUsed();
+  return s;
+}
+
+Vec3 faceNormal(const Scene& s, const Triangle& t) {
+  Vec3 a = s.positions[t.v[0]], b = s.positions[t.v[1]], c = s.positions[t.v[2]];
+  return normalize(cross(b - a, c - a));
+}
+
+/// The view direction points into the bounding sphere of the scene's bounds.
+void expectCameraLooksAtBounds(const Scene& s) {
+  Box b = s.bounds();
+  ASSERT_FALSE(b.empty());
+  EXPECT_TRUE(isFinite(b.lo) && isFinite(b.hi));
+  Vec3 c = b.center();
+  float r = 0.5f * length(b.diagonal());
+  Vec3 toC = c - s.camera.position;
+  float dist = length(toC);
+  Vec3 dir = normalize(s.camera.target - s.camera.position);
+  if (dist > r) {
+    float angle = std::acos(std::clamp(dot(dir, toC / dist), -1.0f, 1.0f));
+    EXPECT_LT(angle, std::asin(r / dist)) << s.name;
+  }
+  EXPECT_TRUE(b.contains(s.camera.target) || dist > r) << s.name;
+  EXPECT_EQ(s.camera.width, 640);
+  EXPECT_EQ(s.camera.height, 360);
+}
+
+void expectDeterministic(const std::string& name, std::map<std::string, std::string> kv = {}) {
+  uint64_t a = build(name, kv).contentHash();
+  uint64_t b = build(name, kv).contentHash();
+  EXPECT_EQ(a, b) << name;
+  kv["seed"] = "2";
+  EXPECT_NE(a, build(name, kv).contentHash()) << name << ": another seed gives the same scene";
+}
+
+TEST(Scenes, AllRegistered) {
+  auto names = builtinSceneNames();
+  for (const char* n : {"cornell", "city", "mess", "monkey", "atrium", "fairground"})
+    EXPECT_NE(std::find(names.begin(), names.end(), n), names.end()) << n;
+}
+
+TEST(Scenes, City) {
+  Scene s = build("city");
+  EXPECT_EQ(s.emissiveTriangleCount(), 24000u);
+  EXPECT_GE(s.emissiveTriangleCount(), 20000u);
+  EXPECT_GT(s.triangles.size(), s.emissiveTriangleCount());
+  EXPECT_LE(s.materials.size(), 64u);
+  expectCameraLooksAtBounds(s);
+  // Windows face outwards horizontally, lamps face down.
+  size_t down = 0;
+  for (const Triangle& t : s.triangles)
+    if (s.materials[t.material].emissive()) {
+      Vec3 n = faceNormal(s, t);
+      bool horizontal = std::fabs(n.y) < 1e-3f, isDown = n.y < -0.999f;
+      EXPECT_TRUE(horizontal || isDown);
+      down += isDown;
+    }
+  EXPECT_GT(down, 0u);
+  EXPECT_EQ(build("city", {{"emitters", "5001"}}).emissiveTriangleCount(), 5001u);
+  expectDeterministic("city", {{"emitters", "3000"}});
+}
+
+TEST(Scenes, Mess) {
+  Scene s = build("mess");
+  EXPECT_EQ(s.emissiveTriangleCount(), 6000u);
+  EXPECT_GE(s.emissiveTriangleCount(), 5000u);
+  expectCameraLooksAtBounds(s);
+  size_t down = 0;
+  for (const Triangle& t : s.triangles)
+    if (s.materials[t.material].emissive()) down += faceNormal(s, t).y < 0;
+  EXPECT_GT(down, s.emissiveTriangleCount() * 3 / 4);  // biased to face down
+  EXPECT_EQ(build("mess", {{"emitters", "1234"}}).emissiveTriangleCount(), 1234u);
+  expectDeterministic("mess");
+}
+
+TEST(Scenes, Monkey) {
+  Scene s = build("monkey");
+  EXPECT_EQ(s.emissiveTriangleCount(), 6u);
+  EXPECT_GT(s.triangles.size(), 14842u);
+  expectCameraLooksAtBounds(s);
+  for (const Triangle& t : s.triangles)  // every light faces Suzanne (at about (0, 0.67, 0))
+    if (s.materials[t.material].emissive()) {
+      EXPECT_GT(dot(faceNormal(s, t), Vec3(0, 0.67f, 0) - s.positions[t.v[0]]), 0);
+    }
+  for (int n = 1; n <= 4; ++n)
+    EXPECT_EQ(build("monkey", {{"emitters", std::to_string(n)}}).emissiveTriangleCount(), size_t(2 * n));
+  Params bad;
+  bad.set("emitters", "5");
+  EXPECT_THROW(loadScene("monkey", bad), InputError);
+  expectDeterministic("monkey");
+}
+
+TEST(Scenes, Atrium) {
+  Scene s = build("atrium");
+  EXPECT_EQ(s.emissiveTriangleCount(), 12u);
+  EXPECT_GT(s.triangles.size(), 5000u);
+  expectCameraLooksAtBounds(s);
+  EXPECT_TRUE(s.bounds().contains(s.camera.position));  // inside the courtyard
+  for (const Triangle& t : s.triangles)
+    if (s.materials[t.material].emissive()) {
+      EXPECT_LT(faceNormal(s, t).y, -0.999f);
+    }
+  EXPECT_EQ(build("atrium", {{"emitters", "1"}}).emissiveTriangleCount(), 2u);
+  EXPECT_EQ(build("atrium", {{"emitters", "8"}}).emissiveTriangleCount(), 16u);
+  expectDeterministic("atrium");
+}
+
+TEST(Scenes, Fairground) {
+  Scene s = build("fairground", {{"emitters", "1000"}});
+  EXPECT_EQ(s.emissiveTriangleCount(), 1000u);
+  expectCameraLooksAtBounds(s);
+  Scene t = build("fairground", {{"emitters", "20001"}});
+  EXPECT_EQ(t.emissiveTriangleCount(), 20001u);
+  EXPECT_EQ(build("fairground", {{"emitters", "20001"}, {"bulb", "triangle"}}).emissiveTriangleCount(), 20001u);
+  expectDeterministic("fairground", {{"emitters", "1000"}});
+}
+
+TEST(Scenes, BadKeysAreErrors) {
+  Params p;
+  p.set("emitters", "10");
+  EXPECT_THROW(loadScene("fairground", p), InputError);  // below 1000
+  Params q;
+  q.set("bulb", "cube");
+  EXPECT_THROW(loadScene("fairground", q), InputError);
+}
+
+// Manual timing, not an assertion: RESTIR_SCENE_TIMING=1 ./restir_tests --gtest_filter=*Timing*
+TEST(Scenes, Timing) {
+  if (!std::getenv("RESTIR_SCENE_TIMING")) GTEST_SKIP() << "set RESTIR_SCENE_TIMING=1 to print generation times";
+  auto time = [](const std::string& name, std::map<std::string, std::string> kv) {
+    auto t0 = std::chrono::steady_clock::now();
+    Scene s = build(name, kv);
+    double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("%-11s %-22s %9zu triangles %9zu emissive %8.1f ms\n", name.c_str(),
+                kv.empty() ? "(defaults)" : ("emitters=" + kv["emitters"]).c_str(), s.triangles.size(),
+                s.emissiveTriangleCount(), ms);
+  };
+  for (const char* n : {"city", "mess", "monkey", "atrium", "fairground"}) time(n, {});
+  time("fairground", {{"emitters", "1000000"}});
+  time("fairground", {{"emitters", "4000000"}});
+}
+
+}  // namespace
+}  // namespace restir
