@@ -193,20 +193,20 @@ Scene makeFairground(Params& p) {
   for (int ci = 0; ci < g; ++ci)
     for (int cj = 0; cj < g; ++cj) {
       Vec3 c{-E + kCell * (float(ci) + 0.5f), 0, -E + kCell * (float(cj) + 0.5f)};
-      uint32_t kind = (ci == g / 2 && cj == 0) ? 0 : 1 + rng.index(5);
+      uint32_t kind = (ci == g / 2 && cj == 0) ? 0 : 1 + rng.index(6);
       uint32_t col = 4 + 4 * rng.index(3);
       if (kind == 0 || kind == 1) park.ferrisWheel(c, steel, kind == 0 ? red : blue, col);
-      else if (kind <= 3)
+      else if (kind <= 4)
         park.carousel(c, wood, red, white, gold, col,
                       {poleTop(2 * ci, 2 * cj), poleTop(2 * ci + 2, 2 * cj), poleTop(2 * ci, 2 * cj + 2), poleTop(2 * ci + 2, 2 * cj + 2)});
-      else park.tents(c, kind == 4 ? red : blue, kind == 4 ? white : yellow, wood, col);
+      else park.tents(c, kind == 5 ? red : blue, kind == 5 ? white : yellow, wood, col);
     }
 
   // Bulbs: evenly spaced by arc length over all light segments.
   double total = 0;
   for (const LightSeg& l : park.segs) total += double(length(l.b - l.a));
   double spacing = total / double(bulbs);
-  float edge = float(std::clamp(0.45 * spacing, 0.008, 0.06));
+  float edge = float(std::clamp(0.3 * spacing, 0.008, 0.15));
   // Regular tetrahedron template (circumradius edge * sqrt(3/8)), faces wound outwards.
   float r = edge * 0.6123724f / 1.7320508f;
   const Vec3 tv[4] = {Vec3(1, 1, 1) * r, Vec3(1, -1, -1) * r, Vec3(-1, 1, -1) * r, Vec3(-1, -1, 1) * r};

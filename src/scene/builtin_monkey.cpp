@@ -142,8 +142,8 @@ Scene makeMonkey(Params& p) {
     shapes::addRect(s, c, u * (0.5f * lightSize), v * (0.5f * lightSize), m);
   }
 
-  s.camera.position = {0.0f, 1.6f, 5.2f};
-  s.camera.target = {0.0f, 0.75f, 0.0f};
+  s.camera.position = {0.0f, 1.4f, 3.7f};
+  s.camera.target = {0.0f, 0.7f, 0.0f};
   s.camera.up = {0, 1, 0};
   s.camera.fovYDeg = 35.0f;
   s.camera.width = 640;
