@@ -1,5 +1,4 @@
-// Colorful Mess (simple, many lights): a ground plane, a few boxes, a stepped pyramid-like
-// pyramid, a ring of pillars and an octagonal tower, with many small one-sided emissive
+// Colorful Mess (simple, many lights): a ground plane, a few boxes, a pyramid, a ring of pillars and an octagonal tower, with many small one-sided emissive
 // triangles in saturated colours scattered above and among them, randomly oriented with a
 // bias towards facing down (so that most of them light the ground and the shapes).
 // Units: metres, y up, the scene spans about 24 m.
@@ -61,12 +60,12 @@ Scene makeMess(Params& p) {
   shapes::addFrustum(s, {-6.0f, 0, -8.0f}, 5.0f, 1.0f, 0.8f, 8, clay, true);
 
   // Emitters: centroid uniform in a cylinder of radius 11 m, height 0.2..5 m; normal biased
-  // downwards (normalize(random direction + (0, -1.2, 0))), one-sided.
+  // downwards (normalize(random direction + (0, -0.7, 0)): about 85% face down), one-sided.
   const float c120 = -0.5f, s120 = 0.8660254f;
   for (size_t k = 0; k < emitters; ++k) {
     float r = 11.0f * std::sqrt(rng.uniform()), phi = 2 * kPi * rng.uniform();
     Vec3 c{r * std::cos(phi), rng.uniform(0.2f, 5.0f), r * std::sin(phi)};
-    Vec3 n = normalize(rng.direction() + Vec3(0, -1.2f, 0));
+    Vec3 n = normalize(rng.direction() + Vec3(0, -0.7f, 0));
     Frame f(n);
     float e = size * rng.uniform(0.6f, 1.4f) * 0.57735f;  // circumradius of the edge length
     float th = 2 * kPi * rng.uniform();
