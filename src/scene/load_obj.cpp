@@ -239,7 +239,11 @@ ObjScan scanObj(const std::string& path) {
       std::string found;
       for (size_t i = 1; i < tok.size() && found.empty(); ++i) found = resolve(dir, tok[i]);
       if (found.empty()) fail("material library '" + trim(t.substr(6)) + "' not found");
-      scanMtl(found, scan.mtl);
+      try {
+        scanMtl(found, scan.mtl);
+      } catch (const InputError& e) {
+        throw InputError(std::string(e.what()) + "\n  (material library of " + path + ":" + std::to_string(lineNo) + ")");
+      }
     } else if (key == "usemtl") {
       std::string name = tok.size() >= 2 ? trim(t.substr(6)) : "";
       scan.usemtlLine.emplace(name, lineNo);
@@ -316,6 +320,7 @@ Scene loadObj(const std::string& path) {
 
   // Materials (same indices as tinyobjloader's).
   std::map<std::string, int> textureByFile;
+  const std::string usedBy = "\n  (material library of " + path + ")";
   for (const tinyobj::material_t& m : mats) {
     Material mat;
     mat.name = m.name;
@@ -329,9 +334,15 @@ Scene loadObj(const std::string& path) {
         fs::path mtlDir = info.file.empty() ? dir : fs::path(info.file).parent_path();
         texPath = resolve(mtlDir, m.diffuse_texname);
       }
-      if (texPath.empty()) throw InputError(where + ": texture '" + m.diffuse_texname + "' not found");
+      if (texPath.empty()) throw InputError(where + ": texture '" + m.diffuse_texname + "' not found" + usedBy);
       auto [ti, inserted] = textureByFile.emplace(texPath, int(s.textures.size()));
-      if (inserted) s.textures.push_back(loadTextureFile(texPath, where));
+      if (inserted) {
+        try {
+          s.textures.push_back(loadTextureFile(texPath, where));
+        } catch (const InputError& e) {
+          throw InputError(e.what() + usedBy);
+        }
+      }
       mat.albedoTexture = ti->second;
       mat.albedo = info.hasKd ? info.kd : Vec3(1.0f);
     } else {

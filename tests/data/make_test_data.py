@@ -1,0 +1,187 @@
+#!/usr/bin/env python3
+"""Writes the binary/encoded test inputs under tests/data (PNG textures, glTF buffers, GLB files).
+Run from anywhere: python3 tests/data/make_test_data.py. Text inputs (.obj, .mtl, .json) are
+checked in as they are."""
+import base64, json, os, struct, zlib
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def png(w, h, rgb):  # rgb: list of rows of (r, g, b) bytes, row 0 = top
+    raw = b"".join(b"\x00" + bytes(c for px in row for c in px) for row in rgb)
+    def chunk(t, d):
+        return struct.pack(">I", len(d)) + t + d + struct.pack(">I", zlib.crc32(t + d) & 0xffffffff)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def write(rel, data):
+    p = os.path.join(HERE, rel)
+    os.makedirs(os.path.dirname(p), exist_ok=True)
+    with open(p, "wb") as f:
+        f.write(data if isinstance(data, bytes) else data.encode())
+
+
+def checker(a, b, n=2):
+    return [[a if (x + y) % 2 == 0 else b for x in range(n)] for y in range(n)]
+
+
+def glb(doc, binchunk):
+    js = json.dumps(doc, separators=(",", ":")).encode()
+    js += b" " * ((4 - len(js) % 4) % 4)
+    binchunk += b"\x00" * ((4 - len(binchunk) % 4) % 4)
+    total = 12 + 8 + len(js) + 8 + len(binchunk)
+    return (struct.pack("<4sII", b"glTF", 2, total) + struct.pack("<I4s", len(js), b"JSON") + js
+            + struct.pack("<I4s", len(binchunk), b"BIN\x00") + binchunk)
+
+
+class Buf:
+    def __init__(self):
+        self.data = b""
+        self.views = []
+        self.accessors = []
+
+    def add(self, fmt, values, comp, typ, count, target=None, minmax=None):
+        while len(self.data) % 4:
+            self.data += b"\x00"
+        off = len(self.data)
+        self.data += struct.pack("<" + fmt * len(values), *values)
+        view = {"buffer": 0, "byteOffset": off, "byteLength": len(self.data) - off}
+        if target:
+            view["target"] = target
+        self.views.append(view)
+        acc = {"bufferView": len(self.views) - 1, "componentType": comp, "count": count, "type": typ}
+        if minmax:
+            acc["min"], acc["max"] = minmax
+        self.accessors.append(acc)
+        return len(self.accessors) - 1
+
+
+def positions(buf, pts):
+    flat = [c for p in pts for c in p]
+    mn = [min(p[i] for p in pts) for i in range(3)]
+    mx = [max(p[i] for p in pts) for i in range(3)]
+    return buf.add("f", flat, 5126, "VEC3", len(pts), 34962, (mn, mx))
+
+
+# ---- loaders/textured.png: 2x2 sRGB checker used by quad.mtl
+write("loaders/checker.png", png(2, 2, checker((255, 0, 0), (0, 0, 255))))
+
+# ---- loaders/tri.gltf (embedded base64 buffer and image) and loaders/tri.glb (same, binary)
+buf = Buf()
+quad = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+pos = positions(buf, quad)
+uv = buf.add("f", [0, 1, 1, 1, 1, 0, 0, 0], 5126, "VEC2", 4, 34962)
+idx = buf.add("H", [0, 1, 2, 0, 2, 3], 5123, "SCALAR", 6, 34963)
+tri = positions(buf, [(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+tex_png = png(2, 2, checker((255, 255, 255), (128, 128, 128)))
+doc = {
+    "asset": {"version": "2.0", "generator": "restir make_test_data.py"},
+    "extensionsUsed": ["KHR_materials_emissive_strength"],
+    "scene": 0,
+    "scenes": [{"nodes": [0, 2]}],
+    "nodes": [
+        {"name": "quad_node", "mesh": 0, "translation": [0, 0, -2],
+         "rotation": [0, 0.7071067811865476, 0, 0.7071067811865476], "scale": [2, 2, 2], "children": [1]},
+        {"name": "light_node", "mesh": 1, "translation": [0, 3, 0]},
+        {"name": "camera_node", "camera": 0, "translation": [0, 1, 5]},
+    ],
+    "meshes": [
+        {"name": "quad", "primitives": [{"attributes": {"POSITION": pos, "TEXCOORD_0": uv}, "indices": idx, "material": 0}]},
+        {"name": "light", "primitives": [{"attributes": {"POSITION": tri}, "material": 1},
+                                         {"attributes": {"POSITION": tri}, "mode": 1}]},
+    ],
+    "materials": [
+        {"name": "textured", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.25, 1.0, 1.0], "baseColorTexture": {"index": 0}}},
+        {"name": "lamp", "emissiveFactor": [1.0, 0.5, 0.25], "doubleSided": True,
+         "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4.0}}},
+    ],
+    "textures": [{"source": 0}],
+    "images": [{"uri": "data:image/png;base64," + base64.b64encode(tex_png).decode()}],
+    "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "aspectRatio": 2.0, "znear": 0.1}}],
+    "buffers": [{"byteLength": len(buf.data), "uri": "data:application/octet-stream;base64," + base64.b64encode(buf.data).decode()}],
+    "bufferViews": buf.views,
+    "accessors": buf.accessors,
+}
+write("loaders/tri.gltf", json.dumps(doc, indent=1))
+# GLB: buffer and image in the BIN chunk.
+bdoc = json.loads(json.dumps(doc))
+bin_data = buf.data + b"\x00" * ((4 - len(buf.data) % 4) % 4)
+img_off = len(bin_data)
+bin_data += tex_png
+bdoc["bufferViews"].append({"buffer": 0, "byteOffset": img_off, "byteLength": len(tex_png)})
+bdoc["images"] = [{"bufferView": len(bdoc["bufferViews"]) - 1, "mimeType": "image/png"}]
+bdoc["buffers"] = [{"byteLength": len(bin_data)}]
+write("loaders/tri.glb", glb(bdoc, bin_data))
+
+# ---- bad glTF/GLB inputs
+bad = json.loads(json.dumps(doc))
+bad["accessors"][idx]["count"] = 600  # indices accessor larger than its buffer view
+write("bad/gltf_accessor_range.gltf", json.dumps(bad, indent=1))
+bad = json.loads(json.dumps(doc))
+b2 = Buf()
+p2 = positions(b2, quad)
+i2 = b2.add("H", [0, 1, 2, 0, 2, 7], 5123, "SCALAR", 6, 34963)  # index 7 of 4 vertices
+bad = {"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+       "meshes": [{"name": "broken", "primitives": [{"attributes": {"POSITION": p2}, "indices": i2}]}],
+       "buffers": [{"byteLength": len(b2.data), "uri": "data:application/octet-stream;base64," + base64.b64encode(b2.data).decode()}],
+       "bufferViews": b2.views, "accessors": b2.accessors}
+write("bad/gltf_index_range.gltf", json.dumps(bad, indent=1))
+nan = json.loads(json.dumps(bad))
+b3 = Buf()
+p3 = positions(b3, [(0, 0, 0), (1, 0, 0), (0, float("nan"), 0)])
+nan["meshes"] = [{"name": "nan_mesh", "primitives": [{"attributes": {"POSITION": p3}}]}]
+del b3.accessors[p3]["min"], b3.accessors[p3]["max"]
+nan["buffers"] = [{"byteLength": len(b3.data), "uri": "data:application/octet-stream;base64," + base64.b64encode(b3.data).decode()}]
+nan["bufferViews"], nan["accessors"] = b3.views, b3.accessors
+write("bad/gltf_nan.gltf", json.dumps(nan, indent=1))
+neg = json.loads(json.dumps(doc))
+neg["materials"][1]["emissiveFactor"] = [1.0, -0.5, 0.25]
+write("bad/gltf_negative_emission.gltf", json.dumps(neg, indent=1))
+miss = json.loads(json.dumps(doc))
+miss["images"] = [{"uri": "no_such_texture.png"}]
+write("bad/gltf_missing_texture.gltf", json.dumps(miss, indent=1))
+text = json.dumps(doc, indent=1)
+write("bad/gltf_truncated.gltf", text[: len(text) // 2])
+write("bad/gltf_garbled.gltf", '{"asset": {"version": "2.0"}, "meshes": [{"primitives": [{"attributes": {"POSITION": "zero"}}]}]}\n')
+g = glb(bdoc, bin_data)
+write("bad/glb_truncated.glb", g[: len(g) // 2])
+write("bad/glb_garbled.glb", g[:12] + bytes((b * 37 + 11) & 0xff for b in g[12:200]))
+
+# ---- sponza_like: one mesh with three textured primitives under a root node scaled by 0.008
+sb = Buf()
+prims = []
+shapes = {
+    "floor": ([(-600, 0, -300), (600, 0, -300), (600, 0, 300), (-600, 0, 300)], [0, 2, 1, 0, 3, 2], "H"),
+    "wall": ([(-600, 0, -300), (600, 0, -300), (600, 800, -300), (-600, 800, -300)], [0, 1, 2, 0, 2, 3], "B"),
+    "curtain": ([(-200, 100, -100), (0, 100, -50), (200, 100, -100), (-200, 500, -100), (0, 500, -50), (200, 500, -100)],
+                [0, 1, 4, 0, 4, 3, 1, 2, 5, 1, 5, 4], "I"),
+}
+comp = {"B": 5121, "H": 5123, "I": 5125}
+for mi, (name, (pts, ind, f)) in enumerate(shapes.items()):
+    p = positions(sb, pts)
+    t = sb.add("f", [c for q in pts for c in (q[0] / 400.0, q[1] / 400.0 + q[2] / 400.0)], 5126, "VEC2", len(pts), 34962)
+    n = sb.add("f", [0.0, 0.0, 1.0] * len(pts), 5126, "VEC3", len(pts), 34962)
+    i = sb.add(f, ind, comp[f], "SCALAR", len(ind), 34963)
+    prims.append({"attributes": {"NORMAL": n, "POSITION": p, "TEXCOORD_0": t}, "indices": i, "material": mi, "mode": 4})
+colours = [((200, 180, 150), (150, 130, 100)), ((180, 90, 60), (120, 60, 40)), ((160, 20, 30), (100, 10, 20))]
+for k, name in enumerate(shapes):
+    write(f"sponza_like/{name}.png", png(4, 4, checker(*colours[k], n=4)))
+sdoc = {
+    "asset": {"version": "2.0", "generator": "restir make_test_data.py (Sponza-like layout)"},
+    "scene": 0,
+    "scenes": [{"name": "Scene", "nodes": [0]}],
+    "nodes": [{"name": "root", "scale": [0.008, 0.008, 0.008], "children": [1]},
+              {"name": "sponza_like", "mesh": 0}],
+    "meshes": [{"name": "sponza_like_mesh", "primitives": prims}],
+    "materials": [{"name": n, "pbrMetallicRoughness": {"baseColorTexture": {"index": k}, "metallicFactor": 0.0},
+                   "alphaMode": "OPAQUE"} for k, n in enumerate(shapes)],
+    "textures": [{"sampler": 0, "source": k} for k in range(3)],
+    "samplers": [{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}],
+    "images": [{"uri": f"{n}.png", "mimeType": "image/png"} for n in shapes],
+    "buffers": [{"byteLength": len(sb.data), "uri": "sponza_like.bin"}],
+    "bufferViews": sb.views,
+    "accessors": sb.accessors,
+}
+write("sponza_like/sponza_like.bin", sb.data)
+write("sponza_like/sponza_like.gltf", json.dumps(sdoc, indent=1))
