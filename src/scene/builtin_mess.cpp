@@ -1,5 +1,6 @@
-// Colorful Mess (simple, many lights): a ground plane, a few boxes, a pyramid, a ring of pillars and an octagonal tower, with many small one-sided emissive
-// triangles in saturated colours scattered above and among them, randomly oriented with a
+// Colorful Mess (simple, many lights): a ground plane, a few boxes, a pyramid, a ring of
+// pillars and an octagonal tower, with many small one-sided emissive triangles in saturated
+// colours scattered above and among them, randomly oriented with a
 // bias towards facing down (so that most of them light the ground and the shapes).
 // Units: metres, y up, the scene spans about 24 m.
 // Keys: seed (default 1), emitters (exact number of emissive triangles, default 6000, range
