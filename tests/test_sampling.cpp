@@ -1,3 +1,143 @@
+// Each sampling routine against its density (chi-square, Šidák-corrected over the file).
 #include <gtest/gtest.h>
+
+#include "core/rng.h"
 #include "core/sampling.h"
-TEST(Placeholder, Builds) { SUCCEED(); }
+#include "lights/emitters.h"
+#include "scene/mesh_builder.h"
+#include "stats.h"
+
+using namespace restir;
+using namespace restir::test;
+
+namespace {
+constexpr double kAlpha = 1e-3;
+constexpr int kTestsInFile = 5;
+const double kLevel = sidak(kAlpha, kTestsInFile);
+}  // namespace
+
+TEST(Sampling, TriangleAreaUniform) {
+  // Barycentric grid: cells fully inside the triangle have probability 2/N^2, cells on the
+  // diagonal b1 + b2 = 1 are cut in half (1/N^2), the rest 0.
+  const int N = 20;
+  const int n = 400000;
+  std::vector<double> obs(N * N, 0), prob(N * N, 0);
+  for (int i = 0; i < N; ++i)
+    for (int j = 0; j < N; ++j)
+      prob[i * N + j] = (i + j + 2 <= N) ? 2.0 / (N * N) : (i + j + 1 == N ? 1.0 / (N * N) : 0.0);
+  for (int k = 0; k < n; ++k) {
+    Sampler rng(7, 0, uint64_t(k), 0);
+    float u1 = rng.next(), u2 = rng.next();
+    Vec2 b = sampleTriangleUniform(u1, u2);
+    ASSERT_GE(b.x, 0);
+    ASSERT_GE(b.y, 0);
+    ASSERT_LE(b.x + b.y, 1.0f + 1e-6f);
+    int i = std::min(N - 1, int(b.x * N)), j = std::min(N - 1, int(b.y * N));
+    obs[i * N + j] += 1;
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, n), kLevel);
+}
+
+TEST(Sampling, CosineHemisphere) {
+  // Bins in (theta, phi): P = (phi1 - phi0) / pi * (sin^2 theta1 - sin^2 theta0) / 2.
+  const int T = 16, P = 32, n = 400000;
+  std::vector<double> obs(T * P, 0), prob(T * P, 0);
+  for (int i = 0; i < T; ++i)
+    for (int j = 0; j < P; ++j) {
+      double t0 = 0.5 * M_PI * i / T, t1 = 0.5 * M_PI * (i + 1) / T;
+      prob[i * P + j] = (2 * M_PI / P) / M_PI * (std::sin(t1) * std::sin(t1) - std::sin(t0) * std::sin(t0)) / 2;
+    }
+  for (int k = 0; k < n; ++k) {
+    Sampler rng(11, 0, uint64_t(k), 0);
+    float u1 = rng.next(), u2 = rng.next();
+    Vec3 d = sampleCosineHemisphere(u1, u2);
+    ASSERT_NEAR(length(d), 1.0f, 1e-5f);
+    ASSERT_GE(d.z, 0.0f);
+    double theta = std::acos(std::min(1.0f, d.z)), phi = std::atan2(d.y, d.x);
+    if (phi < 0) phi += 2 * M_PI;
+    int i = std::min(T - 1, int(theta / (0.5 * M_PI) * T)), j = std::min(P - 1, int(phi / (2 * M_PI) * P));
+    obs[i * P + j] += 1;
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, n), kLevel);
+  EXPECT_NEAR(cosineHemispherePdf(0.5f), 0.5f / kPi, 1e-7f);
+  EXPECT_EQ(cosineHemispherePdf(-0.1f), 0.0f);
+}
+
+TEST(Sampling, AliasTableMatchesWeights) {
+  std::vector<double> w = {0.0, 1.0, 5.0, 0.5, 3.0, 0.0, 10.0, 0.25};
+  for (int i = 0; i < 60; ++i) w.push_back(double((i * 37) % 11));
+  AliasTable table(w);
+  double sum = 0;
+  for (double x : w) sum += x;
+  std::vector<double> obs(w.size(), 0), prob(w.size());
+  for (size_t i = 0; i < w.size(); ++i) {
+    prob[i] = w[i] / sum;
+    EXPECT_NEAR(table.pmf(uint32_t(i)), prob[i], 1e-6);
+  }
+  const int n = 500000;
+  for (int k = 0; k < n; ++k) {
+    Sampler rng(3, 0, uint64_t(k), 0);
+    obs[table.sample(rng.next())] += 1;
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, n), kLevel);
+  EXPECT_THROW(AliasTable(std::vector<double>{0.0, 0.0}), std::invalid_argument);
+  EXPECT_THROW(AliasTable(std::vector<double>{1.0, -1.0}), std::invalid_argument);
+}
+
+namespace {
+Scene emitterScene() {
+  Scene s;
+  for (int i = 0; i < 40; ++i) {
+    float size = 0.1f + 0.05f * float(i % 7);
+    Vec3 Le(1.0f + float(i % 5), 0.5f * float(i % 3), 2.0f);
+    uint32_t m = addMaterial(s, "e" + std::to_string(i), Vec3(0.5f), Le, i % 4 == 0);
+    addTriangle(s, {float(i), 0, 0}, {float(i) + size, 0, 0}, {float(i), size, 0}, m);
+  }
+  return s;
+}
+
+void checkSelector(EmitterSelector::Kind kind, uint64_t seed) {
+  Scene s = emitterScene();
+  EmitterSet set(s);
+  ASSERT_EQ(set.size(), 40u);
+  EmitterSelector sel(set, kind);
+  double total = 0;
+  for (const Emitter& e : set.emitters) total += e.power();
+  std::vector<double> obs(set.size(), 0), prob(set.size());
+  double pmfSum = 0;
+  for (uint32_t i = 0; i < set.size(); ++i) {
+    prob[i] = kind == EmitterSelector::Kind::Uniform ? 1.0 / double(set.size()) : set.emitters[i].power() / total;
+    EXPECT_NEAR(sel.pmf(i), prob[i], 1e-6);
+    pmfSum += sel.pmf(i);
+  }
+  EXPECT_NEAR(pmfSum, 1.0, 1e-5);
+  const int n = 400000;
+  for (int k = 0; k < n; ++k) {
+    Sampler rng(seed, 0, uint64_t(k), 0);
+    obs[sel.sample(rng.next())] += 1;
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, n), kLevel);
+}
+}  // namespace
+
+TEST(Sampling, UniformEmitterPmf) { checkSelector(EmitterSelector::Kind::Uniform, 5); }
+TEST(Sampling, PowerEmitterPmf) { checkSelector(EmitterSelector::Kind::Power, 6); }
+
+TEST(Sampling, ZeroAreaEmittersAreSkipped) {
+  Scene s = emitterScene();
+  uint32_t m = addMaterial(s, "degenerate", Vec3(0.5f), Vec3(1.0f));
+  addTriangle(s, {0, 0, 0}, {1, 0, 0}, {2, 0, 0}, m);
+  EmitterSet set(s);
+  EXPECT_EQ(set.size(), 40u);
+  EXPECT_EQ(set.skippedZeroArea, 1u);
+}
+
+TEST(Rng, DeterministicAndDistinctStreams) {
+  Sampler a(1, 2, 3, 4), b(1, 2, 3, 4), c(1, 2, 3, 5), d(2, 2, 3, 4);
+  for (int i = 0; i < 8; ++i) {
+    float x = a.next();
+    EXPECT_EQ(x, b.next());
+    EXPECT_NE(x, c.next());
+    EXPECT_NE(x, d.next());
+  }
+}

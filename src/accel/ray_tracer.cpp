@@ -1,0 +1,186 @@
+#include "accel/ray_tracer.h"
+
+#include <embree3/rtcore.h>
+
+#include <chrono>
+#include <stdexcept>
+#include <string>
+
+#include "scene/scene.h"
+
+namespace restir {
+
+namespace {
+void embreeError(void*, RTCError code, const char* str) {
+  throw std::runtime_error(std::string("Embree error ") + std::to_string(int(code)) + ": " + (str ? str : ""));
+}
+
+RTCDevice sharedDevice() {
+  static RTCDevice device = [] {
+    RTCDevice d = rtcNewDevice(nullptr);
+    if (!d) throw std::runtime_error("Embree: cannot create a device");
+    rtcSetDeviceErrorFunction(d, embreeError, nullptr);
+    return d;
+  }();
+  return device;
+}
+
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+struct RayTracer::Impl {
+  RTCScene scene = nullptr;
+};
+
+RayTracer::RayTracer(const Scene& s) : impl_(std::make_unique<Impl>()) {
+  auto t0 = std::chrono::steady_clock::now();
+  RTCDevice device = sharedDevice();
+  impl_->scene = rtcNewScene(device);
+  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);
+  if (!s.triangles.empty()) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                                                           3 * sizeof(float), s.positions.size()));
+    for (size_t i = 0; i < s.positions.size(); ++i) {
+      vb[3 * i] = s.positions[i].x;
+      vb[3 * i + 1] = s.positions[i].y;
+      vb[3 * i + 2] = s.positions[i].z;
+    }
+    auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                              3 * sizeof(uint32_t), s.triangles.size()));
+    for (size_t i = 0; i < s.triangles.size(); ++i)
+      for (int k = 0; k < 3; ++k) ib[3 * i + k] = s.triangles[i].v[k];
+    rtcCommitGeometry(geom);
+    rtcAttachGeometry(impl_->scene, geom);
+    rtcReleaseGeometry(geom);
+  }
+  rtcCommitScene(impl_->scene);
+  Box b = s.bounds();
+  float extent = b.empty() ? 1.0f : std::max(maxComponent(vmax(vmax(b.hi, -b.hi), vmax(b.lo, -b.lo))), length(b.diagonal()));
+  eps_ = std::max(1e-6f, 1e-5f * extent);
+  buildMs_ = msSince(t0);
+}
+
+RayTracer::~RayTracer() {
+  if (impl_ && impl_->scene) rtcReleaseScene(impl_->scene);
+}
+
+Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh;
+  rh.ray.org_x = o.x; rh.ray.org_y = o.y; rh.ray.org_z = o.z;
+  rh.ray.dir_x = d.x; rh.ray.dir_y = d.y; rh.ray.dir_z = d.z;
+  rh.ray.tnear = tmin;
+  rh.ray.tfar = tmax;
+  rh.ray.time = 0;
+  rh.ray.mask = 0xffffffffu;
+  rh.ray.id = 0;
+  rh.ray.flags = 0;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(impl_->scene, &ctx, &rh);
+  Hit h;
+  if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+    h.t = rh.ray.tfar;
+    h.prim = rh.hit.primID;
+    h.u = rh.hit.u;
+    h.v = rh.hit.v;
+  }
+  return h;
+}
+
+bool RayTracer::occluded(Vec3 o, Vec3 d, float tmin, float tmax) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRay r;
+  r.org_x = o.x; r.org_y = o.y; r.org_z = o.z;
+  r.dir_x = d.x; r.dir_y = d.y; r.dir_z = d.z;
+  r.tnear = tmin;
+  r.tfar = tmax;
+  r.time = 0;
+  r.mask = 0xffffffffu;
+  r.id = 0;
+  r.flags = 0;
+  rtcOccluded1(impl_->scene, &ctx, &r);
+  return r.tfar < 0.0f;
+}
+
+bool RayTracer::visible(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) const {
+  Vec3 o = x + nx * (dot(nx, y - x) >= 0 ? eps_ : -eps_);
+  Vec3 e = y + ny * (dot(ny, x - y) >= 0 ? eps_ : -eps_);
+  Vec3 d = e - o;
+  return !occluded(o, d, 0.0f, 1.0f - 1e-4f);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Point queries over boxes: a user geometry whose bounds are the boxes.
+
+struct BoxQuery::Impl {
+  RTCScene scene = nullptr;
+  const std::vector<Box>* boxes = nullptr;
+  std::vector<Box> storage;
+};
+
+namespace {
+struct QueryState {
+  const std::vector<Box>* boxes;
+  std::vector<uint32_t>* out;
+  Vec3 p;
+};
+
+void boxBounds(const RTCBoundsFunctionArguments* args) {
+  const auto* boxes = static_cast<const std::vector<Box>*>(args->geometryUserPtr);
+  const Box& b = (*boxes)[args->primID];
+  args->bounds_o->lower_x = b.lo.x; args->bounds_o->lower_y = b.lo.y; args->bounds_o->lower_z = b.lo.z;
+  args->bounds_o->upper_x = b.hi.x; args->bounds_o->upper_y = b.hi.y; args->bounds_o->upper_z = b.hi.z;
+}
+
+bool boxPointQuery(RTCPointQueryFunctionArguments* args) {
+  auto* st = static_cast<QueryState*>(args->userPtr);
+  // Embree reports candidates whose bounds may touch the query: re-test exactly.
+  if ((*st->boxes)[args->primID].contains(st->p)) st->out->push_back(args->primID);
+  return false;
+}
+}  // namespace
+
+BoxQuery::BoxQuery(const std::vector<Box>& boxes) : impl_(std::make_unique<Impl>()) {
+  auto t0 = std::chrono::steady_clock::now();
+  impl_->storage = boxes;
+  impl_->boxes = &impl_->storage;
+  RTCDevice device = sharedDevice();
+  impl_->scene = rtcNewScene(device);
+  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);
+  if (!boxes.empty()) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+    rtcSetGeometryUserPrimitiveCount(geom, unsigned(boxes.size()));
+    rtcSetGeometryUserData(geom, &impl_->storage);
+    rtcSetGeometryBoundsFunction(geom, boxBounds, &impl_->storage);
+    rtcSetGeometryPointQueryFunction(geom, boxPointQuery);
+    rtcCommitGeometry(geom);
+    rtcAttachGeometry(impl_->scene, geom);
+    rtcReleaseGeometry(geom);
+  }
+  rtcCommitScene(impl_->scene);
+  buildMs_ = msSince(t0);
+}
+
+BoxQuery::~BoxQuery() {
+  if (impl_ && impl_->scene) rtcReleaseScene(impl_->scene);
+}
+
+void BoxQuery::query(Vec3 p, std::vector<uint32_t>& out) const {
+  if (impl_->storage.empty()) return;
+  RTCPointQuery q;
+  q.x = p.x; q.y = p.y; q.z = p.z;
+  q.radius = 0.0f;
+  q.time = 0.0f;
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  QueryState st{impl_->boxes, &out, p};
+  rtcPointQuery(impl_->scene, &q, &ctx, nullptr, &st);
+}
+
+}  // namespace restir

@@ -1,0 +1,64 @@
+// The only interface to Embree for scene rays. Built once per scene; queries are thread-safe.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/math.h"
+
+namespace restir {
+
+struct Scene;
+
+/// Closest hit: `prim` is the triangle index, (u, v) the barycentrics of vertices 1 and 2.
+struct Hit {
+  float t = kInf;
+  uint32_t prim = UINT32_MAX;
+  float u = 0, v = 0;
+  bool valid() const { return prim != UINT32_MAX; }
+};
+
+class RayTracer {
+ public:
+  /// Builds Embree's BVH over every triangle of `scene` (the scene must outlive the tracer).
+  explicit RayTracer(const Scene& scene);
+  ~RayTracer();
+  RayTracer(const RayTracer&) = delete;
+  RayTracer& operator=(const RayTracer&) = delete;
+
+  /// Closest hit along org + t dir, t in (tmin, tmax); dir need not be unit length.
+  Hit intersect(Vec3 org, Vec3 dir, float tmin = 0.0f, float tmax = kInf) const;
+  /// True when anything blocks org + t dir for t in (tmin, tmax).
+  bool occluded(Vec3 org, Vec3 dir, float tmin, float tmax) const;
+  /// Mutual visibility of surface points x (normal nx) and y (normal ny): the segment is
+  /// shortened at both ends by the scene's offset epsilon along the normals.
+  bool visible(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) const;
+  /// Offset for ray origins, scaled to the scene's size.
+  float epsilon() const { return eps_; }
+  double buildMs() const { return buildMs_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  float eps_ = 1e-4f;
+  double buildMs_ = 0;
+};
+
+/// Embree point queries over a set of axis-aligned boxes (the light BVH).
+class BoxQuery {
+ public:
+  explicit BoxQuery(const std::vector<Box>& boxes);
+  ~BoxQuery();
+  BoxQuery(const BoxQuery&) = delete;
+  BoxQuery& operator=(const BoxQuery&) = delete;
+  /// Appends to `out` the index of every box that contains p, each exactly once.
+  void query(Vec3 p, std::vector<uint32_t>& out) const;
+  double buildMs() const { return buildMs_; }
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  double buildMs_ = 0;
+};
+
+}  // namespace restir

@@ -1,0 +1,146 @@
+#include "cli/commands.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+
+#include "core/error.h"
+#include "estimators/estimators.h"
+#include "render/parallel.h"
+
+namespace restir {
+
+namespace {
+double msNow(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Relative standard error of an accumulated image: sqrt(mean variance of the mean) / mean value.
+double relativeStandardError(const Film& film) {
+  Image m = film.mean(), v = film.varianceOfMean();
+  double sm = 0, sv = 0;
+  for (size_t i = 0; i < m.pixels.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      sm += m.pixels[i][c];
+      sv += v.pixels[i][c];
+    }
+  return sm > 0 ? std::sqrt(sv / double(3 * m.pixels.size())) / (sm / double(3 * m.pixels.size())) : 0.0;
+}
+}  // namespace
+
+int runRender(const CommonOptions& common, const RenderOptions& opt, const std::vector<std::string>& argv) {
+  if (opt.spp < 1 || opt.spp > (1 << 20)) throw InputError("--spp " + std::to_string(opt.spp) + ": expected 1 to 1048576");
+  if (opt.frames < 1 || opt.frames > 1000000) throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 1000000");
+  for (int f : opt.saveFrames)
+    if (f < 1 || f > opt.frames) throw InputError("--save-frames " + std::to_string(f) + ": not in 1.." + std::to_string(opt.frames));
+  Session session(common, argv);
+  RenderContext ctx = session.context();
+  auto estimator = makeEstimator(opt.method, ctx, session.params());
+  session.checkParams();
+  if (opt.spp > estimator->maxSamplesPerFrame())
+    throw InputError("--spp " + std::to_string(opt.spp) + ": method " + opt.method + " renders " +
+                     std::to_string(estimator->maxSamplesPerFrame()) + " sample per pixel per frame; use --frames");
+  Image reference;
+  if (!opt.reference.empty()) {
+    reference = readExr(opt.reference);
+    if (reference.width != session.width() || reference.height != session.height())
+      throw InputError(opt.reference + ": reference is " + std::to_string(reference.width) + "x" +
+                       std::to_string(reference.height) + ", the render " + std::to_string(session.width()) + "x" +
+                       std::to_string(session.height()));
+  }
+  session.checkMemory(sizeof(SurfacePoint) * 2 + sizeof(Vec3) + 6 * sizeof(double) + 64);
+
+  Film film(session.width(), session.height());
+  nlohmann::json frames = nlohmann::json::array();
+  auto t0 = std::chrono::steady_clock::now();
+  runFrames(ctx, *estimator, uint32_t(opt.frames), uint32_t(opt.spp),
+            [&](uint32_t f) { return session.cameraAt(f); }, film, [&](const FrameReport& r) {
+              nlohmann::json fr = {{"frame", r.frame + 1}, {"ms", r.ms}, {"stages", r.stages.toJson()}};
+              bool save = std::find(opt.saveFrames.begin(), opt.saveFrames.end(), int(r.frame + 1)) != opt.saveFrames.end();
+              if (!reference.pixels.empty() || save) {
+                Image acc = r.film.mean();
+                if (!reference.pixels.empty()) fr["rmse"] = rmse(acc, reference);
+                if (save) {
+                  char suffix[32];
+                  std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
+                  writeImages(session.stem() + suffix, acc, common.exposure);
+                }
+              }
+              frames.push_back(fr);
+              progress("render " + opt.method, r.frame + 1, uint64_t(opt.frames), common.quiet);
+              return true;
+            });
+  double renderMs = msNow(t0);
+  Image result = film.mean();
+  nlohmann::json j = session.baseJson(opt.method);
+  j["spp"] = opt.spp;
+  j["frame_count"] = opt.frames;
+  j["frames"] = frames;
+  j["timings_ms"]["render"] = renderMs;
+  j["nan_count"] = countNonFinite(result);
+  if (!reference.pixels.empty()) {
+    j["reference"] = opt.reference;
+    j["rmse"] = rmse(result, reference);
+  }
+  const nlohmann::json stats = estimator->stats();
+  for (const auto& [k, v] : stats.items()) j[k] = v;
+  writeImages(session.stem(), result, common.exposure);
+  writeTextAtomic(session.stem() + ".json", j.dump(2) + "\n");
+  if (j["nan_count"].get<size_t>() > 0) std::fprintf(stderr, "warning: %zu non-finite pixels in the image\n", j["nan_count"].get<size_t>());
+  return 0;
+}
+
+int runReference(const CommonOptions& common, const ReferenceOptions& opt, const std::vector<std::string>& argv) {
+  if (opt.relErr < 0 || opt.relErr >= 1) throw InputError("--rel-err " + std::to_string(opt.relErr) + ": expected 0 < E < 1");
+  int maxSpp = opt.spp > 0 ? opt.spp : (opt.relErr > 0 ? 65536 : 1024);
+  if (maxSpp < 1 || maxSpp > (1 << 24)) throw InputError("--spp " + std::to_string(maxSpp) + ": expected 1 to 16777216");
+  if (opt.batch < 1) throw InputError("--batch must be at least 1");
+  Session session(common, argv);
+  RenderContext ctx = session.context();
+  auto estimator = makeReference(ctx, session.params());
+  session.checkParams();
+  session.checkMemory(sizeof(SurfacePoint) * 2 + sizeof(Vec3) + 6 * sizeof(double) + 64);
+  Film film(session.width(), session.height());
+  auto t0 = std::chrono::steady_clock::now();
+  double relErr = 0;
+  // Each "frame" of the loop is one independent sample per pixel (static camera).
+  runFrames(ctx, *estimator, uint32_t(maxSpp), 1, [&](uint32_t) { return session.cameraAt(0); }, film,
+            [&](const FrameReport& r) {
+              uint64_t n = r.frame + 1;
+              progress("reference", n, uint64_t(maxSpp), common.quiet);
+              if (opt.relErr > 0 && n >= 2 && n % uint64_t(opt.batch) == 0) {
+                relErr = relativeStandardError(r.film);
+                if (relErr <= opt.relErr) {
+                  progress("reference", uint64_t(maxSpp), uint64_t(maxSpp), common.quiet);
+                  return false;
+                }
+              }
+              return true;
+            });
+  double renderMs = msNow(t0);
+  relErr = relativeStandardError(film);
+  Image mean = film.mean(), var = film.varianceOfMean();
+  nlohmann::json j = session.baseJson("reference");
+  j["spp"] = film.count();
+  j["max_spp"] = maxSpp;
+  j["rel_err_target"] = opt.relErr;
+  j["rel_err"] = relErr;
+  j["timings_ms"]["render"] = renderMs;
+  j["nan_count"] = countNonFinite(mean);
+  j["variance"] = std::filesystem::path(session.stem() + ".var.exr").filename().string();
+  writeExr(session.stem() + ".var.exr", var);
+  writeImages(session.stem(), mean, common.exposure);
+  writeTextAtomic(session.stem() + ".json", j.dump(2) + "\n");
+  return 0;
+}
+
+int runExport(const CommonOptions& common, const std::string& dir, const std::vector<std::string>& argv) {
+  Session session(common, argv);
+  session.checkParams();
+  Scene s = session.scene();
+  s.camera = session.cameraAt(0);
+  exportScene(s, dir);
+  return 0;
+}
+
+}  // namespace restir

@@ -1,0 +1,136 @@
+#include "cli/session.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "core/error.h"
+
+#ifndef RESTIR_VERSION
+#define RESTIR_VERSION "dev"
+#endif
+
+namespace restir {
+
+namespace {
+double msSinceStart(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+std::string hex(uint64_t v) {
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", (unsigned long long)v);
+  return buf;
+}
+}  // namespace
+
+Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv) : opt_(opt), argv_(argv) {
+  // Output path first: a bad --out must fail before any work.
+  if (!opt.out.empty()) {
+    std::filesystem::path p(opt.out);
+    if (p.extension() != ".exr") throw InputError("--out " + opt.out + ": expected a path ending in .exr");
+    std::filesystem::path dir = p.parent_path().empty() ? std::filesystem::path(".") : p.parent_path();
+    if (!std::filesystem::is_directory(dir)) throw InputError("--out " + opt.out + ": directory " + dir.string() + " does not exist");
+    stem_ = (p.parent_path() / p.stem()).string();
+  }
+  for (const std::string& s : opt.sets) {
+    Params tmp;
+    tmp.setFromString(s);
+    auto eq = s.find('=');
+    std::string key = s.substr(0, eq), value = s.substr(eq + 1);
+    if (key.rfind("scene.", 0) == 0) {
+      if (sceneParams_.has(key.substr(6))) throw InputError("--set key '" + key + "' given twice");
+      sceneParams_.set(key.substr(6), value);
+    } else {
+      if (params_.has(key)) throw InputError("--set key '" + key + "' given twice");
+      params_.set(key, value);
+    }
+  }
+  auto t0 = std::chrono::steady_clock::now();
+  scene_ = loadScene(opt.scene, sceneParams_);
+  emitters_ = EmitterSet(scene_);
+  loadMs_ = msSinceStart(t0);
+  tracer_ = std::make_unique<RayTracer>(scene_);
+  buildMs_ = tracer_->buildMs();
+
+  base_ = scene_.camera;
+  if (opt.width != 0) base_.width = opt.width;
+  if (opt.height != 0) base_.height = opt.height;
+  if (base_.width < 1 || base_.width > 16384 || base_.height < 1 || base_.height > 16384)
+    throw InputError("resolution " + std::to_string(base_.width) + "x" + std::to_string(base_.height) +
+                     " out of range (1 to 16384 per side)");
+  orbitDeg_ = params_.getFloat("camera.orbit", 0.0, -360.0, 360.0);
+}
+
+Camera Session::cameraAt(uint32_t f) const {
+  Camera c = base_;
+  if (!scene_.cameraPath.empty()) {
+    c = scene_.cameraPath[std::min<size_t>(f, scene_.cameraPath.size() - 1)];
+    c.width = base_.width;
+    c.height = base_.height;
+  }
+  if (orbitDeg_ != 0) {
+    Affine r = Affine::rotate(c.up, float(orbitDeg_ * f));
+    c.position = c.target + r.vector(c.position - c.target);
+  }
+  return c;
+}
+
+void Session::checkParams() const {
+  sceneParams_.checkAllUsed();
+  params_.checkAllUsed();
+}
+
+void Session::checkMemory(size_t bytesPerPixel, size_t extra) const {
+  size_t pixels = size_t(base_.width) * size_t(base_.height);
+  size_t need = pixels * bytesPerPixel + extra;
+  long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGE_SIZE);
+  size_t have = (pages > 0 && pageSize > 0) ? size_t(pages) * size_t(pageSize) : size_t(8) << 30;
+  if (need > have / 10 * 8)
+    throw InputError("this run would need about " + std::to_string(need) + " bytes of memory; the machine has " +
+                     std::to_string(have) + " (lower the resolution or the candidate count)");
+}
+
+nlohmann::json Session::baseJson(const std::string& method) const {
+  nlohmann::json j;
+  j["version"] = RESTIR_VERSION;
+  j["command"] = argv_;
+  j["scene"] = {{"name", scene_.name}, {"source", scene_.source}, {"hash", hex(scene_.contentHash())}};
+  j["method"] = method;
+  nlohmann::json params = params_.used();
+  const nlohmann::json sceneUsed = sceneParams_.used();
+  for (const auto& [k, v] : sceneUsed.items()) params["scene." + k] = v;
+  j["params"] = params;
+  j["seed"] = opt_.seed;
+  j["width"] = base_.width;
+  j["height"] = base_.height;
+  j["threads"] = opt_.threads;
+  j["triangles"] = scene_.triangles.size();
+  j["emitters"] = emitters_.size();
+  j["emitters_skipped_zero_area"] = emitters_.skippedZeroArea;
+  j["timings_ms"] = {{"load", loadMs_}, {"build", buildMs_}};
+  return j;
+}
+
+void writeImages(const std::string& stem, const Image& img, float exposure) {
+  writeExr(stem + ".exr", img);
+  writePng(stem + ".png", img, exposure);
+}
+
+size_t countNonFinite(const Image& img) {
+  size_t n = 0;
+  for (const Vec3& p : img.pixels) n += isFinite(p) ? 0 : 1;
+  return n;
+}
+
+void progress(const std::string& what, uint64_t done, uint64_t total, bool quiet) {
+  if (quiet || !isatty(STDERR_FILENO)) return;
+  int width = 30, filled = total ? int(width * done / total) : width;
+  std::fprintf(stderr, "\r%s [%s%s] %llu/%llu", what.c_str(), std::string(size_t(filled), '#').c_str(),
+               std::string(size_t(width - filled), '.').c_str(), (unsigned long long)done, (unsigned long long)total);
+  if (done >= total) std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+}
+
+}  // namespace restir

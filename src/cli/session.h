@@ -1,0 +1,79 @@
+// What every `restir` subcommand shares: loading the scene with its `scene.*` keys, the
+// camera (resolution override, orbit), the tracer and emitters, timings, and the run JSON.
+#pragma once
+#include <chrono>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "accel/ray_tracer.h"
+#include "core/params.h"
+#include "lights/emitters.h"
+#include "render/frame_loop.h"
+#include "scene/scene.h"
+
+namespace restir {
+
+struct CommonOptions {
+  std::string scene;
+  int width = 0, height = 0;  // 0: the scene camera's
+  uint64_t seed = 1;
+  int threads = 0;            // 0: all
+  std::vector<std::string> sets;
+  std::string out;            // OUT.exr
+  float exposure = 0;
+  bool quiet = false;
+};
+
+class Session {
+ public:
+  /// Loads and validates the scene and builds the tracer. Throws InputError on bad input.
+  explicit Session(const CommonOptions& opt, const std::vector<std::string>& argv);
+
+  const Scene& scene() const { return scene_; }
+  const RayTracer& tracer() const { return *tracer_; }
+  const EmitterSet& emitters() const { return emitters_; }
+  RenderContext context() const { return RenderContext{scene_, *tracer_, emitters_, opt_.seed}; }
+  /// Method keys (everything but scene.*).
+  Params& params() { return params_; }
+  /// Camera of frame f: the scene's path or orbit, at the requested resolution.
+  Camera cameraAt(uint32_t f) const;
+  int width() const { return base_.width; }
+  int height() const { return base_.height; }
+  /// Throws InputError for any `--set` key nothing read.
+  void checkParams() const;
+  /// The run JSON's common part (scene, params, seed, size, counts, timings so far).
+  nlohmann::json baseJson(const std::string& method) const;
+  /// OUT without its .exr extension.
+  std::string stem() const { return stem_; }
+  const CommonOptions& options() const { return opt_; }
+  double loadMs() const { return loadMs_; }
+  double buildMs() const { return buildMs_; }
+  /// Refuses (InputError) a run whose buffers would not fit in memory, naming the bytes.
+  void checkMemory(size_t bytesPerPixel, size_t extraBytes = 0) const;
+
+ private:
+  CommonOptions opt_;
+  std::vector<std::string> argv_;
+  Params sceneParams_, params_;
+  Scene scene_;
+  EmitterSet emitters_;
+  std::unique_ptr<RayTracer> tracer_;
+  Camera base_;
+  double orbitDeg_ = 0;
+  double loadMs_ = 0, buildMs_ = 0;
+  std::string stem_;
+};
+
+/// Writes OUT.exr and OUT.png (preview) for an image.
+void writeImages(const std::string& stem, const Image& img, float exposure);
+
+/// Counts non-finite values in an image.
+size_t countNonFinite(const Image& img);
+
+/// Prints a one-line progress bar to stderr (only when stderr is a terminal, unless forced).
+void progress(const std::string& what, uint64_t done, uint64_t total, bool quiet);
+
+}  // namespace restir

@@ -1,0 +1,56 @@
+// Emissive triangles as light sources, and the emitter-selection pmfs (uniform, power).
+// A light sample y is (emitter index, barycentrics); its density is in area measure on the
+// emitter: p(y) = P(emitter) / area(emitter).
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/math.h"
+#include "core/sampling.h"
+
+namespace restir {
+
+struct Scene;
+
+struct Emitter {
+  Vec3 p0, e1, e2;  // vertex 0 and the edges to vertices 1 and 2
+  Vec3 n;           // unit front normal, cross(e1, e2) direction
+  float area = 0;
+  Vec3 Le;          // emitted radiance (front side, or both sides when twoSided)
+  bool twoSided = false;
+  uint32_t triangle = 0;
+  Vec3 point(Vec2 b) const { return p0 + e1 * b.x + e2 * b.y; }
+  /// Emitted power (flux), used for power-proportional selection.
+  double power() const { return double(luminance(Le)) * area * kPi * (twoSided ? 2.0 : 1.0); }
+};
+
+/// All emitters of a scene (zero-area emissive triangles are skipped with a warning).
+struct EmitterSet {
+  std::vector<Emitter> emitters;
+  std::vector<int32_t> ofTriangle;  // triangle index -> emitter index, or -1
+  size_t skippedZeroArea = 0;
+  explicit EmitterSet(const Scene& scene);
+  EmitterSet() = default;
+  size_t size() const { return emitters.size(); }
+  bool empty() const { return emitters.empty(); }
+};
+
+/// Discrete pmf over emitters. `uniform`: 1/N each; `power`: proportional to Emitter::power().
+class EmitterSelector {
+ public:
+  enum class Kind { Uniform, Power };
+  EmitterSelector(const EmitterSet& set, Kind kind);
+  /// Index drawn from the pmf with one uniform number u in [0,1).
+  uint32_t sample(float u) const;
+  float pmf(uint32_t emitter) const;
+  Kind kind() const { return kind_; }
+  static Kind parse(const std::string& name);  // "uniform" | "power"; throws InputError
+
+ private:
+  Kind kind_;
+  uint32_t n_;
+  AliasTable alias_;
+};
+
+}  // namespace restir

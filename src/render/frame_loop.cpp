@@ -1,0 +1,81 @@
+#include "render/frame_loop.h"
+
+#include <chrono>
+
+#include "render/parallel.h"
+
+namespace restir {
+
+double msBetween(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+nlohmann::json StageTimes::toJson() const {
+  return {{"primary", primary}, {"candidates", candidates}, {"temporal", temporal},
+          {"spatial", spatial}, {"shading", shading}};
+}
+
+void Film::add(const std::vector<Vec3>& s) {
+  const size_t n = s.size();
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i < r.end(); ++i)
+      for (int c = 0; c < 3; ++c) {
+        double v = s[i][c];
+        sum_[3 * i + c] += v;
+        sumSq_[3 * i + c] += v * v;
+      }
+  });
+  ++count_;
+}
+
+Image Film::mean() const {
+  Image img{width_, height_, std::vector<Vec3>(size_t(width_) * height_)};
+  double inv = count_ ? 1.0 / double(count_) : 0.0;
+  for (size_t i = 0; i < img.pixels.size(); ++i)
+    img.pixels[i] = {float(sum_[3 * i] * inv), float(sum_[3 * i + 1] * inv), float(sum_[3 * i + 2] * inv)};
+  return img;
+}
+
+Image Film::varianceOfMean() const {
+  Image img{width_, height_, std::vector<Vec3>(size_t(width_) * height_)};
+  if (count_ < 2) return img;
+  double n = double(count_);
+  for (size_t i = 0; i < img.pixels.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      double m = sum_[3 * i + c] / n;
+      double var = std::max(0.0, (sumSq_[3 * i + c] - n * m * m) / (n - 1.0));
+      img.pixels[i][c] = float(var / n);
+    }
+  return img;
+}
+
+void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, uint32_t spp,
+               const std::function<Camera(uint32_t)>& cameraAt, Film& film,
+               const std::function<bool(const FrameReport&)>& onFrame) {
+  GBuffer current, previous;
+  std::vector<Vec3> out;
+  bool havePrevious = false;
+  for (uint32_t f = 0; f < frames; ++f) {
+    auto t0 = std::chrono::steady_clock::now();
+    StageTimes st;
+    Camera cam = cameraAt(f);
+    for (uint32_t s = 0; s < spp; ++s) {
+      if (s == 0 && havePrevious) std::swap(current, previous);
+      {
+        StageTimer timer(st.primary);
+        tracePrimary(ctx.scene, ctx.tracer, cam, ctx.seed, f, s, current);
+      }
+      out.assign(current.points.size(), Vec3(0.0f));
+      FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};
+      estimator.render(in, out, st);
+      // Directly seen emitters show their radiance.
+      for (size_t i = 0; i < out.size(); ++i) out[i] += current.points[i].Le;
+      film.add(out);
+    }
+    havePrevious = true;
+    FrameReport rep{f, msBetween(t0, std::chrono::steady_clock::now()), st, film};
+    if (!onFrame(rep)) break;
+  }
+}
+
+}  // namespace restir

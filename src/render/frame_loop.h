@@ -1,0 +1,97 @@
+// The one frame loop shared by every estimator: per frame and sample, trace primary rays into
+// a G-buffer, let the estimator shade, accumulate into the film. Stage times are recorded.
+#pragma once
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "accel/ray_tracer.h"
+#include "lights/emitters.h"
+#include "render/gbuffer.h"
+#include "render/image_io.h"
+#include "scene/scene.h"
+
+namespace restir {
+
+/// Milliseconds per stage of one frame (the run JSON's `stages`).
+struct StageTimes {
+  double primary = 0, candidates = 0, temporal = 0, spatial = 0, shading = 0;
+  nlohmann::json toJson() const;
+};
+
+struct RenderContext {
+  const Scene& scene;
+  const RayTracer& tracer;
+  const EmitterSet& emitters;
+  uint64_t seed;
+};
+
+struct FrameInput {
+  const RenderContext& ctx;
+  uint32_t frame;
+  uint32_t sample;
+  const GBuffer& current;
+  const GBuffer* previous;  // the previous frame's (last) G-buffer, null on frame 0
+};
+
+/// An estimator of reflected direct light. render() writes, for every pixel, the estimate of
+/// radiance reflected at current's surface point towards the camera (0 for a miss); the loop
+/// adds the emitted radiance of directly seen emitters.
+class Estimator {
+ public:
+  virtual ~Estimator() = default;
+  virtual void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) = 0;
+  /// Samples per pixel per frame this estimator supports (ReSTIR methods: 1).
+  virtual int maxSamplesPerFrame() const { return 1 << 30; }
+  /// Method-specific figures for the run JSON (e.g. bvh_build_ms, influence statistics).
+  virtual nlohmann::json stats() const { return nlohmann::json::object(); }
+};
+
+/// Accumulated image: per-pixel sums of the per-sample estimates and of their squares.
+class Film {
+ public:
+  Film(int w, int h) : width_(w), height_(h), sum_(size_t(w) * h * 3, 0.0), sumSq_(size_t(w) * h * 3, 0.0) {}
+  void add(const std::vector<Vec3>& sample);
+  Image mean() const;
+  /// Per-pixel variance of the mean, treating the samples as independent.
+  Image varianceOfMean() const;
+  uint64_t count() const { return count_; }
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+ private:
+  int width_, height_;
+  uint64_t count_ = 0;
+  std::vector<double> sum_, sumSq_;
+};
+
+struct FrameReport {
+  uint32_t frame;       // 0-based
+  double ms;            // wall time of the frame (all its samples)
+  StageTimes stages;
+  const Film& film;     // accumulation up to and including this frame
+};
+
+/// Runs frames 0..frames-1 with `spp` samples each. Camera of frame f: cameraAt(f).
+/// onFrame is called after each frame; returning false stops the loop early.
+void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, uint32_t spp,
+               const std::function<Camera(uint32_t)>& cameraAt, Film& film,
+               const std::function<bool(const FrameReport&)>& onFrame);
+
+double msBetween(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b);
+
+/// Times a block into a StageTimes field.
+class StageTimer {
+ public:
+  explicit StageTimer(double& into) : into_(into), t0_(std::chrono::steady_clock::now()) {}
+  ~StageTimer() { into_ += msBetween(t0_, std::chrono::steady_clock::now()); }
+
+ private:
+  double& into_;
+  std::chrono::steady_clock::time_point t0_;
+};
+
+}  // namespace restir

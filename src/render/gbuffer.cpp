@@ -1,0 +1,52 @@
+#include "render/gbuffer.h"
+
+#include "accel/ray_tracer.h"
+#include "core/rng.h"
+#include "render/parallel.h"
+#include "scene/scene.h"
+
+namespace restir {
+
+SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org, Vec3 dir, float t) {
+  SurfacePoint sp;
+  const Triangle& tri = s.triangles[prim];
+  Vec3 p0 = s.positions[tri.v[0]], p1 = s.positions[tri.v[1]], p2 = s.positions[tri.v[2]];
+  Vec3 ng = cross(p1 - p0, p2 - p0);
+  float len = length(ng);
+  if (!(len > 0)) return sp;  // degenerate triangle: treat as a miss
+  ng = ng / len;
+  sp.valid = true;
+  sp.x = p0 + (p1 - p0) * u + (p2 - p0) * v;
+  bool front = dot(ng, dir) < 0;
+  sp.n = front ? ng : -ng;
+  const Material& m = s.materials[tri.material];
+  sp.albedo = m.albedo;
+  if (m.albedoTexture >= 0 && !s.uvs.empty()) {
+    Vec2 t0 = s.uvs[tri.v[0]], t1 = s.uvs[tri.v[1]], t2 = s.uvs[tri.v[2]];
+    Vec2 uv{t0.x + (t1.x - t0.x) * u + (t2.x - t0.x) * v, t0.y + (t1.y - t0.y) * u + (t2.y - t0.y) * v};
+    sp.albedo = sp.albedo * s.textures[size_t(m.albedoTexture)].lookup(uv);
+  }
+  if (m.emissive() && (front || m.twoSided)) sp.Le = m.emission;
+  sp.depth = t * length(dir);
+  (void)org;
+  return sp;
+}
+
+void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
+                  uint32_t frame, uint32_t sample, GBuffer& out) {
+  out.width = camera.width;
+  out.height = camera.height;
+  out.camera = CameraModel(camera);
+  out.points.resize(size_t(out.width) * size_t(out.height));
+  const Vec3 org = out.camera.origin();
+  forEachPixel(out.width, out.height, [&](int x, int y) {
+    size_t pixel = size_t(y) * size_t(out.width) + size_t(x);
+    Sampler rng(seed, frame, pixel, streamSlot(sample, Stream::Primary));
+    float jx = rng.next(), jy = rng.next();
+    Vec3 dir = out.camera.direction(float(x) + jx, float(y) + jy);
+    Hit h = tracer.intersect(org, dir);
+    out.points[pixel] = h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir, h.t) : SurfacePoint{};
+  });
+}
+
+}  // namespace restir

@@ -1,0 +1,59 @@
+// Primary visibility: the first hit of each pixel's camera ray, shared by every estimator,
+// and the shading model (two-sided Lambertian receivers, triangle emitters).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "core/math.h"
+#include "lights/emitters.h"
+#include "render/camera_model.h"
+
+namespace restir {
+
+class RayTracer;
+struct Scene;
+
+/// The first hit of a pixel. `n` is the geometric normal turned towards the camera.
+struct SurfacePoint {
+  Vec3 x;
+  Vec3 n;
+  Vec3 albedo;     // Lambertian reflectance at x
+  Vec3 Le;         // radiance emitted towards the camera (0 unless x is on an emitter's lit side)
+  float depth = 0; // distance from the camera
+  bool valid = false;
+};
+
+struct GBuffer {
+  int width = 0, height = 0;
+  CameraModel camera;
+  std::vector<SurfacePoint> points;
+  const SurfacePoint& at(int x, int y) const { return points[size_t(y) * size_t(width) + size_t(x)]; }
+};
+
+/// Traces one jittered camera ray per pixel; jitter from (seed, frame, pixel, sample).
+void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
+                  uint32_t frame, uint32_t sample, GBuffer& out);
+
+/// Shading point data at a ray hit (ray direction `dir`, hit from the tracer).
+SurfacePoint surfaceAt(const Scene& scene, uint32_t prim, float u, float v, Vec3 org, Vec3 dir, float t);
+
+/// Unshadowed contribution f_r(x) L_e(y) G(x, y) of emitter point y (area measure);
+/// zero below the receiver's surface or behind a one-sided emitter.
+inline Vec3 unshadowedContribution(const SurfacePoint& sp, const Emitter& e, Vec3 y) {
+  Vec3 d = y - sp.x;
+  float dist2 = dot(d, d);
+  if (!(dist2 > 0)) return Vec3(0.0f);
+  float invDist = 1.0f / std::sqrt(dist2);
+  Vec3 wi = d * invDist;
+  float cosX = dot(sp.n, wi);
+  float cosY = -dot(e.n, wi);
+  if (e.twoSided) cosY = std::fabs(cosY);
+  if (cosX <= 0 || cosY <= 0) return Vec3(0.0f);
+  return sp.albedo * e.Le * (kInvPi * cosX * cosY / dist2);
+}
+
+/// Seed-independent stream tags: each stage draws from its own sample slot.
+enum class Stream : uint32_t { Primary = 0, Light = 1, Bsdf = 2, Candidates = 3, Temporal = 4, Spatial = 5, Shade = 6 };
+inline uint32_t streamSlot(uint32_t sample, Stream s) { return sample * 16u + uint32_t(s); }
+
+}  // namespace restir
