@@ -230,7 +230,7 @@ ObjScan scanObj(const std::string& path) {
           long abs = idx > 0 ? idx - 1 : counts[k] + idx;
           if (abs < 0 || abs >= counts[k])
             fail("face refers to " + std::string(names[k]) + " " + std::to_string(idx) + " but only " +
-                 std::to_string(counts[k]) + " are defined before this line");
+                 std::to_string(counts[k]) + (counts[k] == 1 ? " is" : " are") + " defined before this line");
         }
       }
       ++scan.faces;
