@@ -1,0 +1,268 @@
+"""Cross-check of `restir reference` against Mitsuba 3 on the exported Cornell box.
+
+The renderer exports the scene (`restir export cornell`), Mitsuba 3 (scalar_rgb, `direct`
+integrator with emitter and BSDF samples, box pixel filter, pinhole camera with a vertical
+fov) renders the exported OBJ/MTL, and both images are compared:
+
+  (a) the image means agree within 0.5% per channel, with sample counts chosen so that the
+      standard error of the difference of the means is at most a quarter of that (asserted);
+  (b) every pixel and channel agrees within its combined standard error:
+      z = (a - b) / sqrt(var_a + var_b), var_a from REF.var.exr (variance of the mean),
+      var_b the sample variance over K independent Mitsuba renders divided by K, and
+      |z| below the Sidak-corrected two-sided normal quantile over all pixels*channels at
+      an overall alpha of 1e-3. Pixels where both variances are zero must agree to 1e-6
+      (relative to the value for bright pixels such as the emitter itself).
+
+Model shared by both sides: direct lighting only; Lambertian receivers shaded two-sided
+(Mitsuba: `twosided` around `diffuse`); geometric normals (`face_normals`); one-sided emitters
+that emit along the counter-clockwise winding normal (Mitsuba's `area` emitter) and show Le
+when seen from the front; box filter; image row 0 at the top; camera right = forward x up.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+WIDTH = HEIGHT = 64
+REF_SPP = 8192          # restir reference: ~6 s on 2 cores at 64x64
+MI_RENDERS = 32         # K independent Mitsuba renders (K - 1 degrees of freedom for var_b)
+MI_SPP = 256            # spp of each Mitsuba render (32 x 256 = 8192 spp in all, ~25 s)
+MEAN_TOL = 0.005        # (a): relative difference of the image means, per channel
+MEAN_SE_MAX = MEAN_TOL / 4   # the mean test must be at least a 4-sigma test
+ALPHA = 1e-3            # (b): family-wise false-alarm rate of the per-pixel test
+ZERO_VAR_TOL = 1e-6
+
+
+def _ensure(module: str, pip_spec: str):
+    """Import `module`, installing `pip_spec` into this interpreter first if it is missing."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        subprocess.run([sys.executable, "-m", "pip", "install", "-q",
+                        "--disable-pip-version-check", pip_spec], check=True)
+        importlib.invalidate_caches()
+        return importlib.import_module(module)
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    _ensure("OpenEXR", "OpenEXR==3.5.3")
+    try:
+        from restir_study.exr import read_exr
+    except ImportError:  # the package is not installed (pip install -e python): use the tree
+        sys.path.insert(0, str(ROOT / "python"))
+        from restir_study.exr import read_exr
+    return read_exr(path).astype(np.float64)
+
+
+def _restir_bin() -> Path:
+    env = os.environ.get("RESTIR_BIN")
+    if env:
+        p = Path(env)
+        if not p.is_absolute() and not p.exists():
+            p = ROOT / p
+        if not p.exists():
+            pytest.fail(f"RESTIR_BIN={env} does not exist")
+        return p.resolve()
+    p = ROOT / "build" / "restir"
+    if not p.exists():
+        pytest.skip("restir is not built (set RESTIR_BIN or build build/restir)")
+    return p
+
+
+def _run(cmd: list) -> None:
+    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.fail(f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
+
+
+def parse_obj_mtl(obj_path: Path):
+    """Positions, faces grouped by material (triangulated as fans, 0-based) and materials
+    {name: {"Kd": [..], "Ke": [..], "two_sided": bool}} of an exported OBJ/MTL pair."""
+    verts, faces, mtllibs, cur = [], {}, [], None
+    for lineno, line in enumerate(obj_path.read_text().splitlines(), 1):
+        tok = line.split("#", 1)[0].split()
+        if not tok:
+            continue
+        if tok[0] == "v":
+            verts.append([float(x) for x in tok[1:4]])
+        elif tok[0] == "usemtl":
+            cur = tok[1]
+        elif tok[0] == "mtllib":
+            mtllibs.append(" ".join(tok[1:]))
+        elif tok[0] == "f":
+            idx = []
+            for t in tok[1:]:
+                i = int(t.split("/")[0])
+                idx.append(i - 1 if i > 0 else len(verts) + i)
+            for k in range(1, len(idx) - 1):
+                faces.setdefault(cur, []).append((idx[0], idx[k], idx[k + 1]))
+        elif tok[0] in ("vt", "vn", "o", "g", "s"):
+            pass
+        else:
+            raise ValueError(f"{obj_path}:{lineno}: unexpected OBJ statement {tok[0]!r}")
+    mats, cur = {}, None
+    for lib in mtllibs:
+        for line in (obj_path.parent / lib).read_text().splitlines():
+            tok = line.split("#", 1)[0].split()
+            if not tok:
+                continue
+            if tok[0] == "newmtl":
+                cur = tok[1]
+                mats[cur] = {"Kd": [0.8, 0.8, 0.8], "Ke": None, "two_sided": False}
+            elif tok[0] in ("Kd", "Ke"):
+                mats[cur][tok[0]] = [float(x) for x in tok[1:4]]
+            elif tok[0] == "two_sided":
+                mats[cur]["two_sided"] = tok[1] != "0"
+            elif tok[0].startswith("map_"):
+                raise ValueError(f"textures are not supported by this cross-check ({tok[0]})")
+    for m in faces:
+        if m not in mats:  # faces without a material are grey 0.8 in the renderer
+            mats[m] = {"Kd": [0.8, 0.8, 0.8], "Ke": None, "two_sided": False}
+    return np.asarray(verts, dtype=np.float64), faces, mats
+
+
+def build_mitsuba_scene(mi, export_dir: Path, tmp_dir: Path):
+    """A Mitsuba scene dict for an exported scene: one OBJ (face normals) per material."""
+    cam = json.loads((export_dir / "camera.json").read_text())
+    verts, faces, mats = parse_obj_mtl(export_dir / "scene.obj")
+    scene = {
+        "type": "scene",
+        "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 1},
+        "sensor": {
+            "type": "perspective",
+            "fov_axis": "y",
+            "fov": float(cam["fov_y_deg"]),
+            "to_world": mi.ScalarTransform4f().look_at(
+                origin=cam["position"], target=cam["target"], up=cam["up"]),
+            "film": {"type": "hdrfilm", "width": int(cam["width"]), "height": int(cam["height"]),
+                     "rfilter": {"type": "box"}, "pixel_format": "rgb",
+                     "component_format": "float32"},
+            "sampler": {"type": "independent", "sample_count": MI_SPP},
+        },
+    }
+    n_emitters = 0
+    for k, (name, tris) in enumerate(faces.items()):
+        used = sorted({i for t in tris for i in t})
+        remap = {old: new for new, old in enumerate(used)}
+        path = tmp_dir / f"mesh_{k}.obj"
+        with open(path, "w") as f:
+            for i in used:
+                f.write("v %.9g %.9g %.9g\n" % tuple(verts[i]))
+            for t in tris:
+                f.write("f %d %d %d\n" % tuple(remap[i] + 1 for i in t))
+        mat = mats[name]
+        shape = {
+            "type": "obj", "filename": str(path), "face_normals": True,
+            "bsdf": {"type": "twosided", "bsdf": {
+                "type": "diffuse", "reflectance": {"type": "rgb", "value": mat["Kd"]}}},
+        }
+        ke = mat["Ke"]
+        if ke is not None and max(ke) > 0:
+            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": ke}}
+            n_emitters += 1
+            assert not mat["two_sided"], "two-sided emitters would need a mirrored copy here"
+        scene[f"shape_{k}_{name}"] = shape
+    assert n_emitters > 0
+    return scene, cam
+
+
+def sidak_z(n_tests: int, alpha: float) -> float:
+    per_test = -math.expm1(math.log1p(-alpha) / n_tests)  # 1 - (1 - alpha)^(1/n)
+    return statistics.NormalDist().inv_cdf(1.0 - per_test / 2.0)
+
+
+def z_scores(a, var_a, b, var_b):
+    """z per pixel/channel, and the mask of entries where both variances are zero."""
+    var = var_a + var_b
+    both_zero = var <= 0.0
+    z = np.where(both_zero, 0.0, (a - b) / np.sqrt(np.where(both_zero, 1.0, var)))
+    return z, both_zero
+
+
+def test_mitsuba_crosscheck_cornell(tmp_path):
+    mi = _ensure("mitsuba", "mitsuba==3.9.1")
+    mi.set_variant("scalar_rgb")
+    restir = _restir_bin()
+    timings = {}
+
+    # The renderer: export, then the reference of the exported scene.json (export round trip).
+    export_dir = tmp_path / "export"
+    _run([restir, "export", "cornell", "--width", WIDTH, "--height", HEIGHT, "--quiet",
+          "--out", export_dir])
+    t0 = time.perf_counter()
+    ref_exr = tmp_path / "ref.exr"
+    _run([restir, "reference", export_dir / "scene.json", "--spp", REF_SPP, "--width", WIDTH,
+          "--height", HEIGHT, "--seed", 1, "--quiet", "--out", ref_exr])
+    timings["restir_reference_s"] = time.perf_counter() - t0
+    a = _read_exr(ref_exr)
+    var_a = _read_exr(tmp_path / "ref.var.exr")
+    assert a.shape == (HEIGHT, WIDTH, 3) and var_a.shape == a.shape
+    assert np.isfinite(a).all() and np.isfinite(var_a).all() and (var_a >= 0).all()
+
+    # Mitsuba 3: K independent renders (widely spaced seeds).
+    scene_dict, cam = build_mitsuba_scene(mi, export_dir, tmp_path)
+    assert (cam["width"], cam["height"]) == (WIDTH, HEIGHT)
+    scene = mi.load_dict(scene_dict)
+    t0 = time.perf_counter()
+    renders = np.stack([np.array(mi.render(scene, spp=MI_SPP, seed=1 + 1_000_003 * k),
+                                 dtype=np.float64)[:, :, :3]
+                        for k in range(MI_RENDERS)])
+    timings["mitsuba_s"] = time.perf_counter() - t0
+    assert renders.shape == (MI_RENDERS, HEIGHT, WIDTH, 3) and np.isfinite(renders).all()
+    b = renders.mean(axis=0)
+    var_b = renders.var(axis=0, ddof=1) / MI_RENDERS
+
+    n = a.shape[0] * a.shape[1]
+    mean_a, mean_b = a.mean(axis=(0, 1)), b.mean(axis=(0, 1))
+    # Standard error of each image mean; pixels are independent on both sides.
+    se_mean = np.sqrt(var_a.sum(axis=(0, 1)) + var_b.sum(axis=(0, 1))) / n
+    rel_diff = (mean_a - mean_b) / mean_b
+    rel_se = se_mean / mean_b
+
+    z, both_zero = z_scores(a, var_a, b, var_b)
+    z_max = sidak_z(z.size, ALPHA)
+    worst = np.unravel_index(np.argmax(np.abs(z)), z.shape)
+    # Orientation check: the horizontally mirrored Mitsuba image must fail clearly, so the test
+    # does see the camera convention (a mirrored camera would not pass by symmetry).
+    z_mirror, _ = z_scores(a, var_a, b[:, ::-1], var_b[:, ::-1])
+
+    summary = {
+        "mean_restir": mean_a.tolist(), "mean_mitsuba": mean_b.tolist(),
+        "mean_rel_diff": rel_diff.tolist(), "mean_rel_se": rel_se.tolist(),
+        "max_abs_z": float(np.abs(z).max()), "worst_pixel_row_col_channel": [int(i) for i in worst],
+        "z_threshold": z_max, "n_tests": int(z.size), "both_zero_var": int(both_zero.sum()),
+        "max_abs_z_mirrored": float(np.abs(z_mirror).max()),
+        "z_std": float(z[~both_zero].std()),
+        **timings,
+    }
+    print("\nmitsuba cross-check:", json.dumps(summary, indent=1))
+
+    # (a) image means.
+    assert (rel_se <= MEAN_SE_MAX).all(), f"mean test too noisy: rel SE {rel_se} > {MEAN_SE_MAX}"
+    assert (np.abs(rel_diff) < MEAN_TOL).all(), (
+        f"image means differ: restir {mean_a}, mitsuba {mean_b}, rel {rel_diff} (SE {rel_se})")
+
+    # (b) per pixel.
+    diff0 = np.abs(a - b)[both_zero]
+    scale0 = np.maximum(1.0, np.abs(b[both_zero]))
+    assert (diff0 <= ZERO_VAR_TOL * scale0).all(), (
+        f"zero-variance pixels differ by up to {diff0.max() if diff0.size else 0}")
+    assert np.abs(z).max() < z_max, (
+        f"max |z| = {np.abs(z).max():.2f} >= {z_max:.2f} at (row, col, channel) {worst}: "
+        f"restir {a[worst]:.6g} +- {math.sqrt(var_a[worst]):.3g}, "
+        f"mitsuba {b[worst]:.6g} +- {math.sqrt(var_b[worst]):.3g}; "
+        f"{int((np.abs(z) >= z_max).sum())} entries over the threshold")
+    assert np.abs(z_mirror).max() > 3 * z_max, "a mirrored image would pass: test is blind"
