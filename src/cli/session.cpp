@@ -61,6 +61,7 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv)
     throw InputError("resolution " + std::to_string(base_.width) + "x" + std::to_string(base_.height) +
                      " out of range (1 to 16384 per side)");
   orbitDeg_ = params_.getFloat("camera.orbit", 0.0, -360.0, 360.0);
+  jitter_ = params_.getBool("film.jitter", true);
 }
 
 Camera Session::cameraAt(uint32_t f) const {

@@ -35,7 +35,7 @@ class Session {
   const Scene& scene() const { return scene_; }
   const RayTracer& tracer() const { return *tracer_; }
   const EmitterSet& emitters() const { return emitters_; }
-  RenderContext context() const { return RenderContext{scene_, *tracer_, emitters_, opt_.seed}; }
+  RenderContext context() const { return RenderContext{scene_, *tracer_, emitters_, opt_.seed, jitter_}; }
   /// Method keys (everything but scene.*).
   Params& params() { return params_; }
   /// Camera of frame f: the scene's path or orbit, at the requested resolution.
@@ -63,6 +63,7 @@ class Session {
   std::unique_ptr<RayTracer> tracer_;
   Camera base_;
   double orbitDeg_ = 0;
+  bool jitter_ = true;
   double loadMs_ = 0, buildMs_ = 0;
   std::string stem_;
 };

@@ -16,5 +16,8 @@ std::vector<std::string> estimatorNames();
 // One file each (estimators/*.cpp).
 std::unique_ptr<Estimator> makeEmitterSampling(const RenderContext& ctx, Params& params, const std::string& selection);
 std::unique_ptr<Estimator> makeReference(const RenderContext& ctx, Params& params);
+std::unique_ptr<Estimator> makeRis(const RenderContext& ctx, Params& params);
+std::unique_ptr<Estimator> makeRestir(const RenderContext& ctx, Params& params);
+std::unique_ptr<Estimator> makeRestirBvh(const RenderContext& ctx, Params& params);
 
 }  // namespace restir

@@ -63,7 +63,7 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
       if (s == 0 && havePrevious) std::swap(current, previous);
       {
         StageTimer timer(st.primary);
-        tracePrimary(ctx.scene, ctx.tracer, cam, ctx.seed, f, s, current);
+        tracePrimary(ctx.scene, ctx.tracer, cam, ctx.seed, f, s, ctx.jitter, current);
       }
       out.assign(current.points.size(), Vec3(0.0f));
       FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};

@@ -27,6 +27,7 @@ struct RenderContext {
   const RayTracer& tracer;
   const EmitterSet& emitters;
   uint64_t seed;
+  bool jitter = true;  // `film.jitter`: uniform sub-pixel jitter (box filter); false = pixel centres
 };
 
 struct FrameInput {

@@ -33,7 +33,7 @@ SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org
 }
 
 void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
-                  uint32_t frame, uint32_t sample, GBuffer& out) {
+                  uint32_t frame, uint32_t sample, bool jitter, GBuffer& out) {
   out.width = camera.width;
   out.height = camera.height;
   out.camera = CameraModel(camera);
@@ -42,7 +42,7 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
   forEachPixel(out.width, out.height, [&](int x, int y) {
     size_t pixel = size_t(y) * size_t(out.width) + size_t(x);
     Sampler rng(seed, frame, pixel, streamSlot(sample, Stream::Primary));
-    float jx = rng.next(), jy = rng.next();
+    float jx = jitter ? rng.next() : 0.5f, jy = jitter ? rng.next() : 0.5f;
     Vec3 dir = out.camera.direction(float(x) + jx, float(y) + jy);
     Hit h = tracer.intersect(org, dir);
     out.points[pixel] = h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir, h.t) : SurfacePoint{};

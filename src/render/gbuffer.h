@@ -30,9 +30,10 @@ struct GBuffer {
   const SurfacePoint& at(int x, int y) const { return points[size_t(y) * size_t(width) + size_t(x)]; }
 };
 
-/// Traces one jittered camera ray per pixel; jitter from (seed, frame, pixel, sample).
+/// Traces one camera ray per pixel, jittered uniformly in the pixel from (seed, frame, pixel,
+/// sample) when `jitter`, else through the pixel centre.
 void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
-                  uint32_t frame, uint32_t sample, GBuffer& out);
+                  uint32_t frame, uint32_t sample, bool jitter, GBuffer& out);
 
 /// Shading point data at a ray hit (ray direction `dir`, hit from the tracer).
 SurfacePoint surfaceAt(const Scene& scene, uint32_t prim, float u, float v, Vec3 org, Vec3 dir, float t);

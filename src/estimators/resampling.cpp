@@ -1,0 +1,52 @@
+#include "estimators/resampling.h"
+
+namespace restir {
+
+namespace {
+/// pHat_j(y) as the MIS weights see it: zero outside the domain's support, times visibility
+/// when requested.
+float domainTarget(const ReuseInput& in, const LightSample& y, const EmitterSet& set, const RayTracer& tracer,
+                   const SupportTest& support, bool visibility) {
+  if (!in.sp->valid || in.r->M <= 0) return 0.0f;
+  if (!support(in.sp->x, in.relevantCount, y.emitter)) return 0.0f;
+  float p = targetPdf(*in.sp, set, y);
+  if (p > 0 && visibility && !sampleVisible(tracer, *in.sp, set, y)) return 0.0f;
+  return p;
+}
+}  // namespace
+
+Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int n, const EmitterSet& set,
+                            const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
+                            Sampler& rng) {
+  float Msum = 0;
+  for (int i = 0; i < n; ++i) Msum += inputs[i].r->M;
+  StreamingReservoir s;
+  for (int i = 0; i < n; ++i) {
+    const Reservoir& r = *inputs[i].r;
+    float u = rng.next();
+    if (!r.y.valid() || r.W <= 0 || r.M <= 0) continue;
+    float pHatQ = targetPdf(q, set, r.y);
+    if (pHatQ <= 0) continue;
+    float m;
+    if (opt.weights == ReuseWeights::Biased) {
+      m = r.M / Msum;
+    } else {
+      // Generalized balance heuristic over every domain that could have produced y_i.
+      float own = 0, denom = 0;
+      for (int j = 0; j < n; ++j) {
+        float pj = domainTarget(inputs[j], r.y, set, tracer, support, opt.visibility);
+        denom += inputs[j].r->M * pj;
+        if (j == i) own = inputs[j].r->M * pj;
+      }
+      m = denom > 0 ? own / denom : 0.0f;
+    }
+    s.update(r.y, m * pHatQ * r.W, pHatQ, u);
+  }
+  Reservoir out;
+  out.y = s.y;
+  out.W = s.contributionWeight();
+  out.M = Msum;
+  return out;
+}
+
+}  // namespace restir

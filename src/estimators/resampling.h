@@ -1,0 +1,96 @@
+// Reservoirs and generalized resampled importance sampling (GRIS, Lin et al. 2022) in area
+// measure on the emitters. A light sample y = (emitter, barycentrics) needs no Jacobian when it
+// moves between pixels. Symbols follow the papers: pHat (target), W (unbiased contribution
+// weight), M (confidence), wSum (sum of resampling weights).
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "accel/ray_tracer.h"
+#include "core/rng.h"
+#include "lights/emitters.h"
+#include "render/gbuffer.h"
+
+namespace restir {
+
+struct LightSample {
+  uint32_t emitter = UINT32_MAX;
+  Vec2 b;  // barycentrics of the emitter's vertices 1 and 2
+  bool valid() const { return emitter != UINT32_MAX; }
+};
+
+/// A stored reservoir: the selected sample y, its contribution weight W and confidence M.
+struct Reservoir {
+  LightSample y;
+  float W = 0;
+  float M = 0;
+};
+
+/// Target function pHat_x(y) = luminance(f_r L_e G) at shading point sp, unshadowed.
+inline float targetPdf(const SurfacePoint& sp, const EmitterSet& set, const LightSample& y) {
+  if (!sp.valid || !y.valid()) return 0.0f;
+  const Emitter& e = set.emitters[y.emitter];
+  return luminance(unshadowedContribution(sp, e, e.point(y.b)));
+}
+
+/// Weighted reservoir sampling over a stream (Chao 1982): keeps each candidate with
+/// probability w / wSum using one uniform number per candidate.
+struct StreamingReservoir {
+  LightSample y;
+  float wSum = 0;
+  float pHatY = 0;  // target value of the kept sample at the receiving pixel
+  bool update(const LightSample& candidate, float w, float pHat, float u) {
+    if (!(w > 0)) return false;
+    wSum += w;
+    if (u * wSum < w) {
+      y = candidate;
+      pHatY = pHat;
+      return true;
+    }
+    return false;
+  }
+  /// W = wSum / pHat(y) (0 when nothing was kept).
+  float contributionWeight() const { return (y.valid() && pHatY > 0) ? wSum / pHatY : 0.0f; }
+};
+
+/// Weighting of reservoirs when they are combined (Bitterli et al. 2020; Lin et al. 2022).
+enum class ReuseWeights {
+  Biased,    // m_i = M_i / sum_j M_j
+  Unbiased,  // generalized balance heuristic m_i = M_i pHat_i / sum_j M_j pHat_j, support-checked
+};
+
+/// One reservoir offered to a combination, with the domain (pixel) it came from.
+struct ReuseInput {
+  const Reservoir* r;
+  const SurfacePoint* sp;   // the domain's shading point (for pHat_j and visibility)
+  uint32_t relevantCount;   // the domain's |R(x_j)| (support test of truncated candidate pdfs)
+};
+
+/// Does the candidate pdf of a domain at x_j (with |R(x_j)| = relevantCount) reach emitter e?
+/// Full-support sources always answer true.
+struct SupportTest {
+  const std::vector<Box>* boxes = nullptr;  // influence boxes; null: full support
+  bool operator()(Vec3 xj, uint32_t relevantCount, uint32_t e) const {
+    return boxes == nullptr || relevantCount == 0 || (*boxes)[e].contains(xj);
+  }
+};
+
+struct CombineOptions {
+  ReuseWeights weights = ReuseWeights::Biased;
+  bool visibility = false;  // unbiased: pHat_j includes V(x_j, y)
+};
+
+/// Combines inputs[0..n) (inputs[0] is the canonical reservoir of the receiving pixel q) into
+/// one reservoir for q:  w_i = m_i(y_i) pHat_q(y_i) W_i,  W = sum w_i / pHat_q(y),  M = sum M_i.
+/// pHat_q is evaluated at q, never taken from storage.
+Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int n, const EmitterSet& set,
+                            const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
+                            Sampler& rng);
+
+/// Is x visible from emitter point y of sample s?
+inline bool sampleVisible(const RayTracer& tracer, const SurfacePoint& sp, const EmitterSet& set, const LightSample& s) {
+  const Emitter& e = set.emitters[s.emitter];
+  return tracer.visible(sp.x, sp.n, e.point(s.b), e.n);
+}
+
+}  // namespace restir

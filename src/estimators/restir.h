@@ -1,0 +1,211 @@
+// ReSTIR (Bitterli et al. 2020) over any candidate source, in GRIS form (Lin et al. 2022):
+//   1. candidates: RIS over M candidates from the source pdf p:  w_i = pHat(x_i) / (M p(x_i)),
+//      W = sum w_i / pHat(y)                                        [Bitterli eq. 6, Alg. 3]
+//   2. temporal: combine with the previous frame's reservoir at the reprojected pixel, its M
+//      capped at `reuse.cap` x the current M; rejected by depth and normal similarity.
+//   3. spatial: combine with k neighbours in a disc of `reuse.radius` pixels (same tests),
+//      reading one buffer and writing another; the centre reservoir is always included.
+//   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
+// With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased` selects 1/M
+// or generalized balance heuristic weights (resampling.h).
+#pragma once
+#include <tbb/enumerable_thread_specific.h>
+
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "core/params.h"
+#include "core/sampling.h"
+#include "estimators/resampling.h"
+#include "render/frame_loop.h"
+#include "render/parallel.h"
+
+namespace restir {
+
+struct RestirOptions {
+  uint32_t M = 32;             // `candidates.count`
+  bool temporal = true;        // `reuse.temporal`
+  bool spatial = true;         // `reuse.spatial`
+  int k = 8;                   // `reuse.k`
+  float radius = 5;            // `reuse.radius` (pixels)
+  float cap = 20;              // `reuse.cap`: previous M <= cap * M
+  float normalCos = 0.9063f;   // cos of `reuse.normal_deg` (25 degrees, Bitterli et al.)
+  float depthRel = 0.1f;       // `reuse.depth`: relative depth difference
+  CombineOptions combine;      // `reuse.weights`, `reuse.visibility`
+
+  /// Reads the keys; `withReuse` false (RIS) reads only candidates.count.
+  static RestirOptions read(Params& p, bool withReuse) {
+    RestirOptions o;
+    o.M = uint32_t(p.getInt("candidates.count", 32, 1, 4096));
+    if (!withReuse) {
+      o.temporal = o.spatial = false;
+      return o;
+    }
+    o.temporal = p.getBool("reuse.temporal", true);
+    o.spatial = p.getBool("reuse.spatial", true);
+    o.k = int(p.getInt("reuse.k", 8, 0, 64));
+    o.radius = float(p.getFloat("reuse.radius", 5.0, 0.0, 1000.0));
+    o.cap = float(p.getFloat("reuse.cap", 20.0, 0.0, 1e6));
+    o.normalCos = float(std::cos(p.getFloat("reuse.normal_deg", 25.0, 0.0, 180.0) * kPi / 180.0));
+    o.depthRel = float(p.getFloat("reuse.depth", 0.1, 0.0, 1e6));
+    std::string w = p.getString("reuse.weights", "biased", {"biased", "unbiased"});
+    o.combine.weights = w == "biased" ? ReuseWeights::Biased : ReuseWeights::Unbiased;
+    o.combine.visibility = p.getBool("reuse.visibility", false);
+    return o;
+  }
+};
+
+/// Neighbour similarity (Bitterli et al. 2020, section 6): normals within the angle, depths
+/// within the relative difference.
+inline bool similar(const SurfacePoint& a, const SurfacePoint& b, float depthA, float depthB, const RestirOptions& o) {
+  return b.valid && dot(a.n, b.n) >= o.normalCos && std::fabs(depthA - depthB) <= o.depthRel * depthA;
+}
+
+template <class Source>
+class Restir final : public Estimator {
+ public:
+  Restir(const RenderContext& ctx, RestirOptions opt, Source source)
+      : set_(ctx.emitters), tracer_(ctx.tracer), opt_(opt), source_(std::move(source)) {}
+
+  int maxSamplesPerFrame() const override { return 1; }
+  nlohmann::json stats() const override { return source_.stats(); }
+
+  void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
+    if (set_.empty()) return;
+    const GBuffer& g = in.current;
+    const size_t n = g.points.size();
+    const int W = g.width, H = g.height;
+    initial_.resize(n);
+    relevant_.resize(n);
+    temporal_.resize(n);
+    final_.resize(n);
+    const uint64_t seed = in.ctx.seed;
+    const SupportTest support = source_.support();
+
+    // 1. Initial candidates (RIS), with the source's per-pixel preparation (e.g. BVH query).
+    {
+      StageTimer t(times.candidates);
+      forEachPixel(W, H, [&](int px, int py) {
+        size_t p = size_t(py) * W + px;
+        const SurfacePoint& sp = g.points[p];
+        Reservoir r;
+        relevant_[p] = 0;
+        if (sp.valid) {
+          auto& scratch = scratch_.local();
+          auto local = source_.prepare(sp, scratch);
+          relevant_[p] = source_.relevantCount(local);
+          Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Candidates));
+          StreamingReservoir s;
+          const float invM = 1.0f / float(opt_.M);
+          for (uint32_t i = 0; i < opt_.M; ++i) {
+            float ue = rng.next(), u1 = rng.next(), u2 = rng.next(), us = rng.next();
+            float pmf;
+            LightSample x;
+            x.emitter = source_.sample(local, i, opt_.M, ue, pmf);
+            x.b = sampleTriangleUniform(u1, u2);
+            float pHat = targetPdf(sp, set_, x);
+            if (pHat <= 0) continue;
+            float pdf = pmf / set_.emitters[x.emitter].area;
+            s.update(x, pHat * invM / pdf, pHat, us);
+          }
+          r = {s.y, s.contributionWeight(), float(opt_.M)};
+          if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
+        }
+        initial_[p] = r;
+      });
+      source_.recordFrame(relevant_, g.points);
+    }
+
+    // 2. Temporal reuse with reprojection.
+    const bool haveHistory = opt_.temporal && in.previous && prevFinal_.size() == n && in.previous->points.size() == n;
+    {
+      StageTimer t(times.temporal);
+      if (!haveHistory) {
+        temporal_ = initial_;
+      } else {
+        const GBuffer& prev = *in.previous;
+        forEachPixel(W, H, [&](int px, int py) {
+          size_t p = size_t(py) * W + px;
+          const SurfacePoint& sp = g.points[p];
+          temporal_[p] = initial_[p];
+          if (!sp.valid) return;
+          float qx, qy;
+          if (!prev.camera.project(sp.x, qx, qy)) return;
+          int ix = int(std::floor(qx)), iy = int(std::floor(qy));
+          if (ix < 0 || iy < 0 || ix >= W || iy >= H) return;
+          size_t pp = size_t(iy) * W + ix;
+          const SurfacePoint& spPrev = prev.points[pp];
+          float expectedDepth = length(sp.x - prev.camera.origin());
+          if (!similar(sp, spPrev, expectedDepth, spPrev.depth, opt_)) return;
+          Reservoir history = prevFinal_[pp];
+          history.M = std::min(history.M, opt_.cap * initial_[p].M);
+          ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &spPrev, prevRelevant_[pp]}};
+          Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Temporal));
+          temporal_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
+        });
+      }
+    }
+
+    // 3. Spatial reuse: read temporal_, write final_.
+    {
+      StageTimer t(times.spatial);
+      if (!opt_.spatial || opt_.k == 0) {
+        final_ = temporal_;
+      } else {
+        forEachPixel(W, H, [&](int px, int py) {
+          size_t p = size_t(py) * W + px;
+          const SurfacePoint& sp = g.points[p];
+          if (!sp.valid) {
+            final_[p] = temporal_[p];
+            return;
+          }
+          Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Spatial));
+          ReuseInput inputs[65];
+          int count = 0;
+          inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
+          for (int i = 0; i < opt_.k; ++i) {
+            float u1 = rng.next(), u2 = rng.next();
+            Vec2 d = sampleDiscUniform(u1, u2);
+            int nx = px + int(std::lround(d.x * opt_.radius)), ny = py + int(std::lround(d.y * opt_.radius));
+            if (nx < 0 || ny < 0 || nx >= W || ny >= H || (nx == px && ny == py)) continue;
+            size_t q = size_t(ny) * W + nx;
+            const SurfacePoint& sq = g.points[q];
+            if (!similar(sp, sq, sp.depth, sq.depth, opt_)) continue;
+            inputs[count++] = {&temporal_[q], &sq, relevant_[q]};
+          }
+          final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+        });
+      }
+    }
+
+    // 4. Shading with one shadow ray.
+    {
+      StageTimer t(times.shading);
+      forEachPixel(W, H, [&](int px, int py) {
+        size_t p = size_t(py) * W + px;
+        const SurfacePoint& sp = g.points[p];
+        const Reservoir& r = final_[p];
+        if (!sp.valid || !r.y.valid() || r.W <= 0) return;
+        const Emitter& e = set_.emitters[r.y.emitter];
+        Vec3 y = e.point(r.y.b);
+        Vec3 f = unshadowedContribution(sp, e, y);
+        if (maxComponent(f) <= 0 || !tracer_.visible(sp.x, sp.n, y, e.n)) return;
+        out[p] = f * r.W;
+      });
+    }
+    std::swap(prevFinal_, final_);
+    std::swap(prevRelevant_, relevant_);
+  }
+
+ private:
+  const EmitterSet& set_;
+  const RayTracer& tracer_;
+  RestirOptions opt_;
+  Source source_;
+  std::vector<Reservoir> initial_, temporal_, final_, prevFinal_;
+  std::vector<uint32_t> relevant_, prevRelevant_;
+  tbb::enumerable_thread_specific<std::vector<uint32_t>> scratch_;
+};
+
+}  // namespace restir

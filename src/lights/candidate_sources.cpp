@@ -1,0 +1,92 @@
+#include "lights/candidate_sources.h"
+
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+
+#include "core/sampling.h"
+
+namespace restir {
+
+std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& opt, const RayTracer& tracer) {
+  const size_t n = set.size();
+  std::vector<Box> boxes(n);
+  if (n == 0) return boxes;
+  double meanL = 0;
+  for (const Emitter& e : set.emitters) meanL += luminance(e.Le);
+  meanL /= double(n);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& range) {
+    for (size_t i = range.begin(); i < range.end(); ++i) {
+      const Emitter& e = set.emitters[i];
+      Box tri;
+      tri.extend(e.p0);
+      tri.extend(e.p0 + e.e1);
+      tri.extend(e.p0 + e.e2);
+      float r = float(std::sqrt(double(luminance(e.Le)) * e.area / (opt.threshold * meanL)));
+      Box b{tri.lo - Vec3(r), tri.hi + Vec3(r)};
+      // One-sided emitters light only their front half-space: cut the box at the emitter's
+      // plane when the plane is axis-aligned (exact; other orientations keep the full box).
+      if (opt.clip && !e.twoSided)
+        for (int a = 0; a < 3; ++a) {
+          if (e.n[a] > 0.999f) b.lo[a] = tri.lo[a];
+          if (e.n[a] < -0.999f) b.hi[a] = tri.hi[a];
+        }
+      if (opt.visibility) {
+        // Visibility-aware box (the poster's Fig. 4b): each side moves in to the farthest point
+        // that one of visRays cosine-distributed rays from the emitter reaches.
+        Box reach = tri;
+        Frame frame(e.n);
+        Vec3 c = e.point({1.0f / 3.0f, 1.0f / 3.0f});
+        for (int k = 0; k < opt.visRays; ++k) {
+          Sampler rng(0x7669735f626f78ull, 0, i, uint32_t(k));
+          float u1 = rng.next(), u2 = rng.next();
+          Vec3 d = frame.toWorld(sampleCosineHemisphere(u1, u2));
+          if (e.twoSided && rng.next() < 0.5f) d = -d;
+          // Distance to the simple box's boundary along d.
+          float tMax = kInf;
+          for (int a = 0; a < 3; ++a) {
+            if (d[a] > 0) tMax = std::min(tMax, (b.hi[a] - c[a]) / d[a]);
+            if (d[a] < 0) tMax = std::min(tMax, (b.lo[a] - c[a]) / d[a]);
+          }
+          Vec3 o = c + (dot(d, e.n) >= 0 ? e.n : -e.n) * tracer.epsilon();
+          Hit h = tracer.intersect(o, d, 0.0f, tMax);
+          reach.extend(o + d * std::min(h.t, tMax));
+        }
+        b = Box{vmax(b.lo, reach.lo), vmin(b.hi, reach.hi)};
+      }
+      boxes[i] = b;
+    }
+  });
+  return boxes;
+}
+
+BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
+                     double defensiveFraction)
+    : n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
+  auto t0 = std::chrono::steady_clock::now();
+  boxes_ = influenceBoxes(set, opt, tracer);
+  auto t1 = std::chrono::steady_clock::now();
+  query_ = std::make_unique<BoxQuery>(boxes_);
+  boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  buildMs_ = boxesMs_ + query_->buildMs();
+}
+
+void BvhSource::recordFrame(const std::vector<uint32_t>& relevant, const std::vector<SurfacePoint>& points) {
+  for (size_t i = 0; i < relevant.size(); ++i) {
+    if (!points[i].valid) continue;
+    ++pixels_;
+    relevantSum_ += relevant[i];
+    relevantMax_ = std::max<uint64_t>(relevantMax_, relevant[i]);
+    empty_ += relevant[i] == 0 ? 1 : 0;
+  }
+}
+
+nlohmann::json BvhSource::stats() const {
+  return {{"bvh_build_ms", buildMs_},
+          {"bvh_boxes_ms", boxesMs_},
+          {"relevant_mean", pixels_ ? relevantSum_ / double(pixels_) : 0.0},
+          {"relevant_max", relevantMax_},
+          {"relevant_empty_fraction", pixels_ ? double(empty_) / double(pixels_) : 0.0}};
+}
+
+}  // namespace restir
