@@ -11,19 +11,51 @@ struct Rendered {
   Image mean, varianceOfMean;
 };
 
-/// frames x spp samples of `method` (params as --set keys) on `scene` with its camera.
+struct RenderSpec {
+  uint32_t frames = 1;
+  uint32_t spp = 1;
+  uint64_t seed = 1;
+  std::vector<std::string> sets;  // method --set keys
+  float orbitDegPerFrame = 0;     // camera motion about the target
+  bool lastFrameOnly = false;     // keep only the last frame's image
+  bool jitter = true;
+};
+
+/// Camera of frame f orbiting the scene camera's target.
+inline Camera orbitCamera(const Camera& c0, float degPerFrame, uint32_t f) {
+  Camera c = c0;
+  c.position = c.target + Affine::rotate(c.up, degPerFrame * float(f)).vector(c.position - c.target);
+  return c;
+}
+
+/// Renders `method` on `scene` (its camera, orbiting when asked) as the CLI does.
+inline Rendered renderWith(const Scene& scene, const RayTracer& tracer, const EmitterSet& emitters,
+                           const std::string& method, const RenderSpec& spec) {
+  RenderContext ctx{scene, tracer, emitters, spec.seed, spec.jitter};
+  Params params;
+  for (const auto& s : spec.sets) params.setFromString(s);
+  std::unique_ptr<Estimator> est = method == "reference" ? makeReference(ctx, params) : makeEstimator(method, ctx, params);
+  params.checkAllUsed();
+  Film film(scene.camera.width, scene.camera.height);
+  runFrames(ctx, *est, spec.frames, spec.spp,
+            [&](uint32_t f) { return orbitCamera(scene.camera, spec.orbitDegPerFrame, f); }, film,
+            [&](const FrameReport& r) {
+              if (spec.lastFrameOnly && r.frame + 1 < spec.frames) film.clear();
+              return true;
+            });
+  return {film.mean(), film.varianceOfMean()};
+}
+
 inline Rendered renderWith(const Scene& scene, const std::string& method, uint32_t frames, uint32_t spp,
                            uint64_t seed, std::vector<std::string> sets = {}) {
   RayTracer tracer(scene);
   EmitterSet emitters(scene);
-  RenderContext ctx{scene, tracer, emitters, seed};
-  Params params;
-  for (const auto& s : sets) params.setFromString(s);
-  std::unique_ptr<Estimator> est = method == "reference" ? makeReference(ctx, params) : makeEstimator(method, ctx, params);
-  params.checkAllUsed();
-  Film film(scene.camera.width, scene.camera.height);
-  runFrames(ctx, *est, frames, spp, [&](uint32_t) { return scene.camera; }, film, [](const FrameReport&) { return true; });
-  return {film.mean(), film.varianceOfMean()};
+  RenderSpec spec;
+  spec.frames = frames;
+  spec.spp = spp;
+  spec.seed = seed;
+  spec.sets = std::move(sets);
+  return renderWith(scene, tracer, emitters, method, spec);
 }
 
 }  // namespace restir::test

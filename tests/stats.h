@@ -87,6 +87,17 @@ inline double normalQuantile(double p) {
          (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
 }
 
+/// Student-t quantile with nu degrees of freedom (Cornish-Fisher expansion about the normal
+/// quantile; relative error below 1e-3 for nu >= 30).
+inline double studentQuantile(double p, double nu) {
+  double z = normalQuantile(p), z3 = z * z * z, z5 = z3 * z * z, z7 = z5 * z * z;
+  return z + (z3 + z) / (4 * nu) + (5 * z5 + 16 * z3 + 3 * z) / (96 * nu * nu) +
+         (3 * z7 + 19 * z5 + 17 * z3 - 15 * z) / (384 * nu * nu * nu);
+}
+
+/// Two-sided t threshold for m simultaneous tests at overall level alpha (Šidák).
+inline double tThreshold(double alpha, int m, double nu) { return studentQuantile(1.0 - 0.5 * sidak(alpha, m), nu); }
+
 /// Two-sided z threshold for m simultaneous tests at overall level alpha (Šidák).
 inline double zThreshold(double alpha, int m) { return normalQuantile(1.0 - 0.5 * sidak(alpha, m)); }
 

@@ -28,6 +28,12 @@ void Film::add(const std::vector<Vec3>& s) {
   ++count_;
 }
 
+void Film::clear() {
+  std::fill(sum_.begin(), sum_.end(), 0.0);
+  std::fill(sumSq_.begin(), sumSq_.end(), 0.0);
+  count_ = 0;
+}
+
 Image Film::mean() const {
   Image img{width_, height_, std::vector<Vec3>(size_t(width_) * height_)};
   double inv = count_ ? 1.0 / double(count_) : 0.0;

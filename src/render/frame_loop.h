@@ -56,6 +56,8 @@ class Film {
  public:
   Film(int w, int h) : width_(w), height_(h), sum_(size_t(w) * h * 3, 0.0), sumSq_(size_t(w) * h * 3, 0.0) {}
   void add(const std::vector<Vec3>& sample);
+  /// Forgets everything accumulated so far.
+  void clear();
   Image mean() const;
   /// Per-pixel variance of the mean, treating the samples as independent.
   Image varianceOfMean() const;

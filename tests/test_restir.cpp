@@ -1,0 +1,333 @@
+// Reservoirs, candidate pmfs, the light BVH's point query, and the unbiasedness of every
+// configuration claimed unbiased (per-pixel t-tests of many independent runs against the
+// reference); the biased ones have their bias measured and printed.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "estimators/resampling.h"
+#include "lights/candidate_sources.h"
+#include "render/parallel.h"
+#include "render_helpers.h"
+#include "scene/mesh_builder.h"
+#include "stats.h"
+
+using namespace restir;
+using namespace restir::test;
+
+namespace {
+constexpr double kAlpha = 1e-3;
+
+Scene loadBuiltin(const std::string& name, std::vector<std::pair<std::string, std::string>> keys, int w, int h) {
+  Params p;
+  for (auto& [k, v] : keys) p.set(k, v);
+  Scene s = loadScene(name, p);
+  s.camera.width = w;
+  s.camera.height = h;
+  return s;
+}
+
+/// Emitters scattered in a 10 m cube, facing random axis directions.
+Scene scatteredEmitters(int n, uint64_t seed) {
+  Scene s;
+  uint32_t m = addMaterial(s, "light", Vec3(0.5f), Vec3(3.0f, 2.0f, 1.0f));
+  uint32_t m2 = addMaterial(s, "light2", Vec3(0.5f), Vec3(30.0f, 30.0f, 30.0f), true);
+  for (int i = 0; i < n; ++i) {
+    Sampler r(seed, 0, uint64_t(i), 0);
+    Vec3 c(10 * r.next(), 10 * r.next(), 10 * r.next());
+    float a = 0.05f + 0.3f * r.next();
+    int axis = int(r.nextIndex(3));
+    Vec3 u(0.0f), v(0.0f);
+    u[(axis + 1) % 3] = a;
+    v[(axis + 2) % 3] = a;
+    if (r.next() < 0.5f) std::swap(u, v);
+    addTriangle(s, c, c + u, c + v, i % 5 == 0 ? m2 : m);
+  }
+  s.source = "scattered";
+  return s;
+}
+}  // namespace
+
+TEST(Reservoir, SelectionProportionalToWeight) {
+  std::vector<float> w = {0.5f, 2.0f, 0.0f, 1.0f, 4.0f, 0.25f, 3.0f, 1.5f};
+  double sum = 0;
+  for (float x : w) sum += x;
+  std::vector<double> obs(w.size(), 0), prob(w.size());
+  for (size_t i = 0; i < w.size(); ++i) prob[i] = w[i] / sum;
+  const int n = 200000;
+  for (int t = 0; t < n; ++t) {
+    Sampler rng(21, 0, uint64_t(t), 0);
+    StreamingReservoir r;
+    for (size_t i = 0; i < w.size(); ++i) r.update({uint32_t(i), {}}, w[i], 1.0f, rng.next());
+    ASSERT_TRUE(r.y.valid());
+    obs[r.y.emitter] += 1;
+    ASSERT_FLOAT_EQ(r.wSum, float(sum));
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, n), sidak(kAlpha, 2));
+}
+
+TEST(Reservoir, MergeEqualsOneStream) {
+  // Two streams, each in its own reservoir, merged by resampling with weight wSum: the result
+  // must select each item with probability w_i / sum over both streams.
+  std::vector<float> a = {1.0f, 3.0f, 0.5f}, b = {2.0f, 0.25f, 4.0f, 1.0f};
+  double sum = 0;
+  for (float x : a) sum += x;
+  for (float x : b) sum += x;
+  std::vector<double> obs(a.size() + b.size(), 0), prob;
+  for (float x : a) prob.push_back(x / sum);
+  for (float x : b) prob.push_back(x / sum);
+  const int n = 200000;
+  for (int t = 0; t < n; ++t) {
+    Sampler rng(22, 0, uint64_t(t), 0);
+    StreamingReservoir ra, rb;
+    for (size_t i = 0; i < a.size(); ++i) ra.update({uint32_t(i), {}}, a[i], 1.0f, rng.next());
+    for (size_t i = 0; i < b.size(); ++i) rb.update({uint32_t(a.size() + i), {}}, b[i], 1.0f, rng.next());
+    StreamingReservoir merged = ra;
+    merged.update(rb.y, rb.wSum, 1.0f, rng.next());
+    ASSERT_NEAR(merged.wSum, sum, 1e-5);
+    obs[merged.y.emitter] += 1;
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, n), sidak(kAlpha, 2));
+}
+
+TEST(LightBvh, PointQueryMatchesBruteForce) {
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    std::vector<Box> boxes;
+    for (int i = 0; i < 3000; ++i) {
+      Sampler r(seed, 1, uint64_t(i), 0);
+      Vec3 c(100 * r.next(), 100 * r.next(), 100 * r.next());
+      Vec3 h(0.1f + 20 * r.next(), 0.1f + 20 * r.next(), 0.1f + 20 * r.next());
+      if (i % 50 == 0) h = Vec3(0.0f);  // degenerate (point) boxes
+      boxes.push_back({c - h, c + h});
+    }
+    BoxQuery q(boxes);
+    std::vector<uint32_t> got;
+    for (int k = 0; k < 2000; ++k) {
+      Sampler r(seed, 2, uint64_t(k), 0);
+      Vec3 p(100 * r.next(), 100 * r.next(), 100 * r.next());
+      if (k % 10 == 0) p = boxes[size_t(k) % boxes.size()].hi;  // exactly on a corner
+      got.clear();
+      q.query(p, got);
+      std::sort(got.begin(), got.end());
+      std::vector<uint32_t> expected;
+      for (uint32_t i = 0; i < boxes.size(); ++i)
+        if (boxes[i].contains(p)) expected.push_back(i);
+      ASSERT_EQ(got, expected) << "seed " << seed << " point " << k;
+    }
+  }
+}
+
+namespace {
+void checkBvhPmf(BvhSource::Mode mode) {
+  Scene s = scatteredEmitters(400, 9);
+  RayTracer tracer(s);
+  EmitterSet set(s);
+  InfluenceOptions io;
+  io.threshold = 0.05;
+  BvhSource src(set, tracer, io, mode, 0.125);
+  const uint32_t M = 16;
+  const int points = 4;
+  for (int k = 0; k < points; ++k) {
+    SurfacePoint sp;
+    sp.valid = true;
+    sp.x = Vec3(2.0f + 2.0f * k, 5.0f, 5.0f);
+    sp.n = Vec3(0, 1, 0);
+    std::vector<uint32_t> scratch;
+    auto local = src.prepare(sp, scratch);
+    std::vector<double> prob(set.size(), 0), obs(set.size(), 0);
+    double total = 0;
+    for (uint32_t e = 0; e < set.size(); ++e) {
+      prob[e] = src.pmf(local, e, M);
+      total += prob[e];
+    }
+    ASSERT_NEAR(total, 1.0, 1e-4);
+    const int n = 40000 * int(M);
+    for (int t = 0; t < n; ++t) {
+      Sampler rng(31, uint32_t(k), uint64_t(t), 0);
+      float pmf;
+      uint32_t e = src.sample(local, uint32_t(t) % M, M, rng.next(), pmf);
+      ASSERT_FLOAT_EQ(pmf, float(prob[e]));
+      obs[e] += 1;
+    }
+    EXPECT_GT(chiSquarePValue(obs, prob, n), sidak(kAlpha, points * 2)) << "point " << k << " |R| " << local.count;
+    if (mode == BvhSource::Mode::Defensive)
+      for (double p : prob) EXPECT_GT(p, 0.0);  // full support
+  }
+}
+}  // namespace
+
+TEST(Candidates, BvhTruncatedPmf) { checkBvhPmf(BvhSource::Mode::Truncated); }
+TEST(Candidates, BvhDefensivePmf) { checkBvhPmf(BvhSource::Mode::Defensive); }
+
+TEST(Influence, BoxesScaleWithSceneNotWithEmission) {
+  Scene s = scatteredEmitters(50, 4);
+  Scene scaled = s, brighter = s;
+  for (Vec3& p : scaled.positions) p = p * 3.0f;
+  for (Material& m : brighter.materials) m.emission *= 7.0f;
+  InfluenceOptions io;
+  RayTracer t0(s), t1(scaled), t2(brighter);
+  auto b0 = influenceBoxes(EmitterSet(s), io, t0), b1 = influenceBoxes(EmitterSet(scaled), io, t1),
+       b2 = influenceBoxes(EmitterSet(brighter), io, t2);
+  ASSERT_EQ(b0.size(), 50u);
+  for (size_t i = 0; i < b0.size(); ++i)
+    for (int a = 0; a < 3; ++a) {
+      EXPECT_NEAR(b1[i].lo[a], 3 * b0[i].lo[a], 1e-3f * (1 + std::fabs(b1[i].lo[a])));
+      EXPECT_NEAR(b1[i].hi[a], 3 * b0[i].hi[a], 1e-3f * (1 + std::fabs(b1[i].hi[a])));
+      EXPECT_NEAR(b2[i].lo[a], b0[i].lo[a], 1e-4f * (1 + std::fabs(b0[i].lo[a])));
+      EXPECT_NEAR(b2[i].hi[a], b0[i].hi[a], 1e-4f * (1 + std::fabs(b0[i].hi[a])));
+    }
+}
+
+namespace {
+struct UnbiasedCase {
+  std::string method;
+  std::vector<std::string> sets;
+  bool claimedUnbiased;
+};
+
+/// Runs `runs` independent renders (seeds 1..runs) of `frames` frames each and tests the
+/// per-pixel mean against a reference of the same camera. Returns the relative bias of the
+/// image mean.
+double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames, uint32_t refSpp,
+                            float orbit = 0) {
+  RayTracer tracer(scene);
+  EmitterSet emitters(scene);
+  Scene last = scene;
+  last.camera = orbitCamera(scene.camera, orbit, frames - 1);
+  RenderSpec refSpec;
+  refSpec.spp = refSpp;
+  refSpec.seed = 1000003;
+  // Pixel centres: the light-transport estimators are compared, not the pixel-filter noise of
+  // tiny directly seen emitters (rare, heavy-tailed events a t-test cannot handle).
+  refSpec.jitter = false;
+  Rendered ref = renderWith(last, tracer, emitters, "reference", refSpec);
+  const size_t n = ref.mean.pixels.size();
+  std::vector<double> sum(3 * n, 0), sumSq(3 * n, 0), nonZero(3 * n, 0);
+  for (int r = 0; r < runs; ++r) {
+    RenderSpec spec;
+    spec.frames = frames;
+    spec.seed = uint64_t(r + 1);
+    spec.sets = c.sets;
+    spec.orbitDegPerFrame = orbit;
+    spec.lastFrameOnly = orbit != 0;
+    spec.jitter = false;
+    Rendered img = renderWith(scene, tracer, emitters, c.method, spec);
+    for (size_t i = 0; i < n; ++i)
+      for (int ch = 0; ch < 3; ++ch) {
+        double v = img.mean.pixels[i][ch];
+        EXPECT_TRUE(std::isfinite(v));
+        sum[3 * i + ch] += v;
+        sumSq[3 * i + ch] += v * v;
+        nonZero[3 * i + ch] += v != 0 ? 1 : 0;
+      }
+  }
+  const int m = int(3 * n);
+  const double tMax = tThreshold(kAlpha, m, runs - 1);
+  double sumMean = 0, sumRef = 0, varSum = 0, maxT = 0;
+  int failures = 0, sparse = 0;
+  for (size_t k = 0; k < 3 * n; ++k) {
+    double mean = sum[k] / runs;
+    double var = std::max(0.0, (sumSq[k] - runs * mean * mean) / (runs - 1)) / runs;
+    double refV = ref.mean.pixels[k / 3][int(k % 3)], refVar = ref.varianceOfMean.pixels[k / 3][int(k % 3)];
+    sumMean += mean;
+    sumRef += refV;
+    varSum += var + refVar;
+    if (var + refVar <= 0) {
+      if (c.claimedUnbiased) EXPECT_NEAR(mean, refV, 1e-6 * (1 + std::fabs(refV))) << c.method << " pixel " << k / 3;
+      continue;
+    }
+    // A pixel lit by a rare event (e.g. a sliver of light seen past an occluder) gives a
+    // run distribution far from normal: with fewer than 10 non-zero runs the t-test does not
+    // apply. Such pixels still count in the image-mean test below.
+    if (nonZero[k] < 10) {
+      ++sparse;
+      continue;
+    }
+    double t = (mean - refV) / std::sqrt(var + refVar);
+    if (std::fabs(t) > tMax && c.claimedUnbiased)
+      ADD_FAILURE() << c.method << " pixel " << k / 3 << " channel " << k % 3 << ": mean " << mean << " +- "
+                    << std::sqrt(var) << ", reference " << refV << " +- " << std::sqrt(refVar) << " (t = " << t << ")";
+    maxT = std::max(maxT, std::fabs(t));
+    failures += std::fabs(t) > tMax ? 1 : 0;
+  }
+  double relBias = (sumMean - sumRef) / sumRef;
+  double tImage = (sumMean - sumRef) / std::sqrt(varSum);
+  std::string label = c.method;
+  for (const auto& s : c.sets) label += " " + s;
+  std::printf("[bias] %-8s %-70s relative bias %+.4f%%  image t %+.2f  max |t| %.2f (threshold %.2f, %d sparse)\n",
+              scene.name.c_str(), label.c_str(), 100 * relBias, tImage, maxT, tMax, sparse);
+  if (c.claimedUnbiased) {
+    EXPECT_EQ(failures, 0) << label << ": " << failures << " pixel channels beyond |t| " << tMax << " (max " << maxT << ")";
+    EXPECT_LT(std::fabs(tImage), tThreshold(kAlpha, 1, runs - 1)) << label << ": image mean bias " << relBias;
+  }
+  return relBias;
+}
+
+const std::vector<UnbiasedCase>& cases() {
+  static const std::vector<UnbiasedCase> c = {
+      {"ris", {}, true},
+      {"ris", {"candidates.source=power"}, true},
+      {"restir", {"reuse.weights=unbiased"}, true},
+      {"restir", {"reuse.weights=unbiased", "reuse.visibility=true"}, true},
+      {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"}, true},
+      {"restir", {}, false},
+      {"restir-bvh", {"bvh.threshold=0.01"}, false},
+  };
+  return c;
+}
+}  // namespace
+
+TEST(Unbiased, Cornell) {
+  Scene s = loadBuiltin("cornell", {}, 16, 16);
+  for (const auto& c : cases()) testAgainstReference(s, c, 96, 3, 8192);
+}
+
+TEST(Unbiased, SmallMess) {
+  Scene s = loadBuiltin("mess", {{"emitters", "300"}}, 24, 14);
+  for (const auto& c : cases()) testAgainstReference(s, c, 96, 3, 8192);
+}
+
+TEST(Unbiased, SmallCity) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 24, 14);
+  for (const auto& c : cases()) testAgainstReference(s, c, 96, 3, 8192);
+}
+
+TEST(Unbiased, MovingCameraReprojection) {
+  // The camera orbits 2 degrees per frame: temporal reuse must reproject, and the last frame
+  // must still be unbiased against the reference of its own camera.
+  Scene s = loadBuiltin("cornell", {}, 16, 16);
+  testAgainstReference(s, {"restir", {"reuse.weights=unbiased"}, true}, 96, 4, 8192, 2.0f);
+  testAgainstReference(s, {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased"}, true}, 96, 4, 8192, 2.0f);
+}
+
+TEST(Restir, NoNonFiniteOver200Frames) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 32, 18);
+  RayTracer tracer(s);
+  EmitterSet emitters(s);
+  for (const auto& c : cases()) {
+    RenderSpec spec;
+    spec.frames = 200;
+    spec.sets = c.sets;
+    spec.orbitDegPerFrame = 0.5f;
+    Rendered r = renderWith(s, tracer, emitters, c.method, spec);
+    for (const Vec3& p : r.mean.pixels) ASSERT_TRUE(isFinite(p)) << c.method;
+  }
+}
+
+TEST(Restir, SameImageWithOneThreadAndAll) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 40, 24);
+  RayTracer tracer(s);
+  EmitterSet emitters(s);
+  for (const auto& c : cases()) {
+    RenderSpec spec;
+    spec.frames = 3;
+    spec.sets = c.sets;
+    setThreadCount(1);
+    Rendered one = renderWith(s, tracer, emitters, c.method, spec);
+    setThreadCount(0);
+    Rendered all = renderWith(s, tracer, emitters, c.method, spec);
+    ASSERT_EQ(one.mean.pixels.size(), all.mean.pixels.size());
+    for (size_t i = 0; i < one.mean.pixels.size(); ++i)
+      for (int ch = 0; ch < 3; ++ch) ASSERT_EQ(one.mean.pixels[i][ch], all.mean.pixels[i][ch]) << c.method << " pixel " << i;
+  }
+}
