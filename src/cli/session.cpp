@@ -55,8 +55,8 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv)
   buildMs_ = tracer_->buildMs();
 
   base_ = scene_.camera;
-  if (opt.width != 0) base_.width = opt.width;
-  if (opt.height != 0) base_.height = opt.height;
+  if (opt.width != -1) base_.width = opt.width;
+  if (opt.height != -1) base_.height = opt.height;
   if (base_.width < 1 || base_.width > 16384 || base_.height < 1 || base_.height > 16384)
     throw InputError("resolution " + std::to_string(base_.width) + "x" + std::to_string(base_.height) +
                      " out of range (1 to 16384 per side)");

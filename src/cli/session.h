@@ -18,7 +18,7 @@ namespace restir {
 
 struct CommonOptions {
   std::string scene;
-  int width = 0, height = 0;  // 0: the scene camera's
+  int width = -1, height = -1;  // -1: the scene camera's
   uint64_t seed = 1;
   int threads = 0;            // 0: all
   std::vector<std::string> sets;

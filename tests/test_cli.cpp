@@ -1,0 +1,155 @@
+// The `restir` command line: outputs and their JSON keys, determinism across thread counts,
+// and one clear message, a non-zero exit and no output file for each kind of bad input.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "render/image_io.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+struct Result {
+  int code;
+  std::string output;  // stdout and stderr
+};
+
+Result run(const std::string& args) {
+  std::string cmd = std::string(RESTIR_BINARY) + " " + args + " 2>&1";
+  Result r{0, ""};
+  FILE* p = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.output.append(buf.data(), n);
+  int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+fs::path tempDir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("restir_cli_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string data(const std::string& rel) { return std::string(RESTIR_SOURCE_DIR) + "/tests/data/" + rel; }
+
+/// Bad input: non-zero exit, the message contains `expect`, and no output file appears.
+void expectBadInput(const std::string& args, const std::string& expect) {
+  fs::path d = tempDir("bad");
+  Result r = run(args + " --out " + (d / "out.exr").string());
+  EXPECT_EQ(r.code, 2) << args << "\n" << r.output;
+  EXPECT_NE(r.output.find(expect), std::string::npos) << args << "\nexpected '" << expect << "' in:\n" << r.output;
+  EXPECT_TRUE(fs::is_empty(d)) << args << ": wrote output despite the error";
+  fs::remove_all(d);
+}
+}  // namespace
+
+TEST(Cli, RenderWritesExrPngJsonWithKeys) {
+  fs::path d = tempDir("render");
+  Result r = run("render cornell --method power --spp 4 --width 32 --height 32 --seed 3 --quiet --out " + (d / "c.exr").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  ASSERT_TRUE(fs::exists(d / "c.exr"));
+  ASSERT_TRUE(fs::exists(d / "c.png"));
+  std::ifstream f(d / "c.json");
+  nlohmann::json j = nlohmann::json::parse(f);
+  for (const char* k : {"scene", "method", "params", "seed", "width", "height", "spp", "triangles", "emitters",
+                        "nan_count", "timings_ms", "version", "frames"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_TRUE(j["scene"].contains("name") && j["scene"].contains("hash"));
+  for (const char* k : {"load", "build", "render"}) EXPECT_TRUE(j["timings_ms"].contains(k)) << k;
+  EXPECT_EQ(j["nan_count"], 0);
+  EXPECT_EQ(j["emitters"], 2);
+  EXPECT_EQ(j["width"], 32);
+  restir::Image img = restir::readExr((d / "c.exr").string());
+  EXPECT_EQ(img.width, 32);
+  fs::remove_all(d);
+}
+
+TEST(Cli, SameImageWithOneThreadAndAll) {
+  fs::path d = tempDir("threads");
+  for (const std::string method : {"power", "restir-bvh"}) {
+    std::string base = "render cornell --method " + method + " --frames 3 --width 48 --height 40 --quiet";
+    ASSERT_EQ(run(base + " --threads 1 --out " + (d / "a.exr").string()).code, 0);
+    ASSERT_EQ(run(base + " --threads 0 --out " + (d / "b.exr").string()).code, 0);
+    restir::Image a = restir::readExr((d / "a.exr").string()), b = restir::readExr((d / "b.exr").string());
+    ASSERT_EQ(a.pixels.size(), b.pixels.size());
+    for (size_t i = 0; i < a.pixels.size(); ++i)
+      for (int c = 0; c < 3; ++c) ASSERT_EQ(a.pixels[i][c], b.pixels[i][c]) << method << " pixel " << i;
+  }
+  fs::remove_all(d);
+}
+
+TEST(Cli, ReferenceWritesMeanVarianceAndSummary) {
+  fs::path d = tempDir("reference");
+  Result r = run("reference cornell --width 16 --height 16 --rel-err 0.2 --batch 4 --quiet --out " + (d / "r.exr").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(d / "r.exr") && fs::exists(d / "r.var.exr") && fs::exists(d / "r.png"));
+  std::ifstream f(d / "r.json");
+  nlohmann::json j = nlohmann::json::parse(f);
+  EXPECT_LE(j["rel_err"].get<double>(), 0.2);
+  EXPECT_GT(j["spp"].get<int>(), 1);
+  fs::remove_all(d);
+}
+
+TEST(Cli, ExportRoundTripRendersTheSameImage) {
+  fs::path d = tempDir("export");
+  ASSERT_EQ(run("export cornell --out " + (d / "x").string()).code, 0);
+  for (const char* f : {"scene.obj", "scene.mtl", "camera.json", "scene.json"}) EXPECT_TRUE(fs::exists(d / "x" / f)) << f;
+  std::string args = " --method power --spp 2 --width 24 --height 24 --quiet --out ";
+  ASSERT_EQ(run("render cornell" + args + (d / "a.exr").string()).code, 0);
+  ASSERT_EQ(run("render " + (d / "x" / "scene.json").string() + args + (d / "b.exr").string()).code, 0);
+  restir::Image a = restir::readExr((d / "a.exr").string()), b = restir::readExr((d / "b.exr").string());
+  EXPECT_LT(restir::rmse(a, b), 1e-5);
+  fs::remove_all(d);
+}
+
+TEST(Cli, BadInputMessages) {
+  expectBadInput("render cornell --method nosuch", "unknown method 'nosuch'");
+  expectBadInput("render cornell --set bogus.key=1", "bogus.key=1: unknown key");
+  expectBadInput("render cornell --set scene.bogus=1", "bogus=1: unknown key");
+  expectBadInput("render cornell --set reuse.k=3", "reuse.k=3: unknown key");  // not a key of `power`
+  expectBadInput("render cornell --method restir --set reuse.weights=maybe", "expected one of biased|unbiased");
+  expectBadInput("render cornell --method restir --set candidates.count=abc", "not an integer");
+  expectBadInput("render cornell --set noequals", "expected key=value");
+  expectBadInput("render cornell --width 0", "resolution 0x256 out of range");
+  expectBadInput("render cornell --width 100000", "out of range");
+  expectBadInput("render cornell --spp 0", "--spp 0");
+  expectBadInput("render cornell --spp 100000000", "--spp 100000000");
+  expectBadInput("render cornell --frames 0", "--frames 0");
+  expectBadInput("render cornell --method restir --spp 4", "use --frames");
+  expectBadInput("render cornell --save-frames 1,x", "--save-frames");
+  expectBadInput("render cornell --frames 2 --save-frames 3", "--save-frames 3");
+  expectBadInput("render /nonexistent/scene.obj", "/nonexistent/scene.obj: no such file");
+  expectBadInput("render " + data("loaders/tri.gltf") + " --reference /nonexistent.exr", "/nonexistent.exr: no such file");
+  expectBadInput("reference cornell --rel-err 2", "--rel-err");
+  expectBadInput("render cornell --width 100 --reference " + data("../../tests/data/nonexistent.exr"), "no such file");
+  // Bad scene files name the file (the loader tests check lines and keys in detail).
+  for (const auto& entry : fs::directory_iterator(data("bad"))) {
+    std::string ext = entry.path().extension().string();
+    if (ext != ".obj" && ext != ".gltf" && ext != ".glb" && ext != ".json") continue;
+    expectBadInput("render " + entry.path().string(), entry.path().filename().string());
+  }
+}
+
+TEST(Cli, OutputPathMustBeExr) {
+  Result r = run("render cornell --out /tmp/x.png");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("expected a path ending in .exr"), std::string::npos) << r.output;
+}
+
+TEST(Cli, SceneWithoutEmittersRendersBlackWithWarning) {
+  fs::path d = tempDir("dark");
+  std::ofstream(d / "dark.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  Result r = run("render " + (d / "dark.obj").string() + " --width 8 --height 8 --quiet --out " + (d / "o.exr").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("no emitters"), std::string::npos) << r.output;
+  restir::Image img = restir::readExr((d / "o.exr").string());
+  for (const auto& p : img.pixels) EXPECT_EQ(p.x + p.y + p.z, 0.0f);
+  fs::remove_all(d);
+}
