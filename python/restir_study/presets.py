@@ -1,0 +1,125 @@
+"""Study presets and method variants.
+
+A *variant* is one renderer method plus the `--set` keys that select it (e.g. `restir-bvh` with
+`bvh.mode=defensive` and `reuse.weights=unbiased`); its label, like `restir-bvh[defensive]`, names
+it in the figures, tables and file names.
+
+Presets (all renders and references use `film.jitter=false`: pixel centres):
+
+* ``poster``: 1920x1080, 20 frames, M=32 candidates, k=8 spatial neighbours, radius 5 px; the 20
+  frames of each run are also its timing frames; bias runs accumulate 200 frames; reference
+  `--rel-err 0.002` capped at 16384 spp.
+* ``quick``: 480x270, the same methods, scenes and frames; the bias is measured on the main
+  runs (20 frames: no extra bias runs, to stay within 10 minutes on 2 cores);
+  reference `--rel-err 0.01` capped at 256 spp (see the README of the study / the report).
+* ``tiny``: 64x36, 3 frames, bias runs of 6 frames, 32 spp reference: for the tests only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+__all__ = ["Variant", "Preset", "VARIANTS", "PRESETS", "STUDY_SCENES", "get_preset", "select_variants"]
+
+STUDY_SCENES = ("city", "atrium", "mess", "monkey", "fairground")
+
+
+@dataclass(frozen=True)
+class Variant:
+    label: str
+    method: str
+    sets: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def slug(self) -> str:
+        return slugify(self.label)
+
+
+VARIANTS: tuple[Variant, ...] = (
+    Variant("uniform", "uniform"),
+    Variant("power", "power"),
+    Variant("ris", "ris"),
+    Variant("restir[biased]", "restir", (("reuse.weights", "biased"),)),
+    Variant("restir[unbiased]", "restir", (("reuse.weights", "unbiased"),)),
+    Variant("restir-bvh[truncated]", "restir-bvh", (("bvh.mode", "truncated"), ("reuse.weights", "biased"))),
+    Variant("restir-bvh[defensive]", "restir-bvh", (("bvh.mode", "defensive"), ("reuse.weights", "unbiased"))),
+)
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    width: int
+    height: int
+    frames: int                     # frames per main run (RMSE curve and timing frames)
+    bias_frames: int                # frames accumulated by each bias run
+    ref_spp: int                    # reference: maximum samples per pixel
+    ref_rel_err: float | None       # reference: stop at this relative standard error (None: ref_spp)
+    candidates: int = 32            # M
+    reuse_k: int = 8
+    reuse_radius: float = 5.0
+    seed: int = 1
+    ref_seed: int = 7919            # independent of the method renders
+    ref_batch: int = 16
+    scenes: tuple[str, ...] = STUDY_SCENES
+    variants: tuple[Variant, ...] = VARIANTS
+    crop: tuple[int, int] = (480, 270)  # size of the image viewer's / crop figure's crop
+    extra_sets: tuple[tuple[str, str], ...] = field(default=(("film.jitter", "false"),))
+
+    def method_sets(self) -> tuple[tuple[str, str], ...]:
+        """The preset's method parameters (applied where the method knows the key)."""
+        return (("candidates.count", str(self.candidates)), ("reuse.k", str(self.reuse_k)),
+                ("reuse.radius", fmt_value(self.reuse_radius)))
+
+    def reference_params(self) -> dict:
+        return {"spp": self.ref_spp, "rel_err": self.ref_rel_err, "seed": self.ref_seed, "batch": self.ref_batch}
+
+
+PRESETS: dict[str, Preset] = {
+    "poster": Preset("poster", 1920, 1080, frames=20, bias_frames=200, ref_spp=16384, ref_rel_err=0.002,
+                     crop=(640, 360)),
+    "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01),
+    "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36)),
+}
+
+
+def get_preset(name: str, scenes=None) -> Preset:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r} (expected one of {', '.join(PRESETS)})")
+    p = PRESETS[name]
+    if scenes:
+        p = replace(p, scenes=tuple(scenes))
+    return p
+
+
+def select_variants(names) -> tuple[Variant, ...]:
+    """Variants whose base method or exact label is in `names` (all when `names` is empty)."""
+    if not names:
+        return VARIANTS
+    out = []
+    known = {v.method for v in VARIANTS} | {v.label for v in VARIANTS}
+    for n in names:
+        if n not in known:
+            raise ValueError(f"unknown method {n!r} (expected one of {', '.join(sorted(known))})")
+    for v in VARIANTS:
+        if v.method in names or v.label in names:
+            out.append(v)
+    return tuple(out)
+
+
+def fmt_value(v) -> str:
+    if isinstance(v, float):
+        return repr(v).rstrip("0").rstrip(".") if "." in repr(v) else repr(v)
+    return str(v)
+
+
+def slugify(s: str) -> str:
+    out = []
+    for ch in s:
+        if ch.isalnum() or ch in "-_.":
+            out.append(ch)
+        elif ch in "[]=, ":
+            out.append("_")
+        else:
+            out.append("-")
+    return "".join(out).strip("_").replace("__", "_")

@@ -1,0 +1,371 @@
+"""Plans and runs the study's renders with the `restir` binary.
+
+Every command runs with the study's output folder (results/<preset>) as its working directory
+and names its files relative to it, so a results folder can be moved (with its refcache beside
+it) and still resumes. A run is *complete* when its OUT.json exists and the command recorded
+in it equals the planned one (argv[0], the binary's path, is not compared); complete runs are
+skipped. The renderer writes every file through a temporary name and renames it, OUT.json
+last, so a run interrupted by Ctrl-C leaves no OUT.json and is rendered again next time; a
+stale OUT.json is removed before its run starts again. Every command executed is appended to
+results/<preset>/commands.txt.
+
+References are cached in <refcache>/<key>/ref.exr (default refcache: the results folder's
+sibling `refcache`), key = sha256 of the scene's content hash and source (from a tiny probe
+render's JSON, run with the same scene keys), the resolution, the scene-level keys (scene.*,
+film.jitter, camera.orbit) and the reference parameters (spp, rel_err, seed, batch). Another
+scene.seed or scene.emitters changes the content hash and so the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .presets import Preset, Variant, fmt_value, slugify
+
+__all__ = ["StudyError", "Run", "SceneInstance", "Study", "find_binary", "repo_root", "load_json"]
+
+
+class StudyError(RuntimeError):
+    pass
+
+
+def repo_root() -> Path:
+    return Path(__file__).resolve().parents[2]
+
+
+def find_binary(path: str | None = None) -> Path:
+    """--restir PATH, else $RESTIR_BIN, else build/restir under the repository root."""
+    cand = path or os.environ.get("RESTIR_BIN") or str(repo_root() / "build" / "restir")
+    p = Path(cand).expanduser()
+    if not p.is_absolute():
+        p = (Path.cwd() / p).resolve()
+    if not (p.is_file() and os.access(p, os.X_OK)):
+        raise StudyError(f"restir binary not found or not executable: {p} (use --restir PATH or RESTIR_BIN)")
+    return p
+
+
+def load_json(path: Path) -> dict | None:
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
+
+
+def sha(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass
+class SceneInstance:
+    """One scene with its scene-level keys (a sweep over a scene key makes several)."""
+    name: str
+    sets: dict                       # scene-level keys given by the user (scene.*, film.*, camera.*)
+    label: str
+    probe: dict = field(default_factory=dict)
+    ref_key: str = ""
+    ref_path: Path | None = None     # absolute REF.exr
+
+    @property
+    def slug(self) -> str:
+        return slugify(self.label)
+
+
+@dataclass
+class Run:
+    scene: SceneInstance
+    variant: Variant
+    kind: str                        # "main", "bias" or "bvh"
+    label: str                       # variant label plus swept values
+    sets: dict                       # every --set key=value of the command, in order
+    sweep: dict                      # swept method key -> value (strings)
+    frames: int
+    out: Path                        # absolute OUT.exr
+    save_frames: tuple[int, ...] = ()
+
+    @property
+    def json_path(self) -> Path:
+        return self.out.with_suffix(".json")
+
+    def frame_path(self, frame: int, ext: str = ".exr") -> Path:
+        return self.out.with_name(f"{self.out.stem}_f{frame:04d}{ext}")
+
+    def key(self) -> tuple:
+        return (self.scene.label, self.kind, self.label)
+
+
+def parse_user_sets(items) -> dict[str, list[str]]:
+    """['bvh.threshold=0.001,0.01', 'reuse.k=4'] -> {'bvh.threshold': ['0.001', '0.01'], 'reuse.k': ['4']}"""
+    out: dict[str, list[str]] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise StudyError(f"--set {item}: expected KEY=VALUE[,VALUE...]")
+        k, v = item.split("=", 1)
+        k = k.strip()
+        vals = [x.strip() for x in v.split(",") if x.strip() != ""]
+        if not k or not vals:
+            raise StudyError(f"--set {item}: expected KEY=VALUE[,VALUE...]")
+        out.setdefault(k, [])
+        out[k].extend(x for x in vals if x not in out[k])
+    return out
+
+
+class Study:
+    def __init__(self, preset: Preset, out: Path, binary: Path, user_sets: dict[str, list[str]] | None = None,
+                 variants: tuple[Variant, ...] | None = None, refcache: Path | None = None,
+                 progress: bool = True, log=None):
+        self.preset = preset
+        self.out = Path(out).resolve()
+        self.binary = Path(binary).resolve()
+        self.user_sets = dict(user_sets or {})
+        self.variants = tuple(variants if variants is not None else preset.variants)
+        self.refcache = Path(refcache).resolve() if refcache else self.out.parent / "refcache"
+        self.progress = progress
+        self.log = log or (lambda msg: print(msg, file=sys.stderr))
+        self.executed: list[list[str]] = []
+        self.skipped = 0
+        self._method_keys: dict[str, set] = {}
+        self._scene_defaults: dict[str, dict] = {}
+        self.scenes: list[SceneInstance] = []
+        self.runs: list[Run] = []
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.refcache.mkdir(parents=True, exist_ok=True)
+        (self.refcache / "probes").mkdir(exist_ok=True)
+
+    # ---- commands ---------------------------------------------------------------------------
+    def rel(self, p: Path) -> str:
+        return os.path.relpath(p, self.out)
+
+    def execute(self, cmd: list[str], what: str) -> None:
+        line = shlex.join([str(c) for c in cmd])
+        with open(self.out / "commands.txt", "a") as f:
+            f.write(line + "\n")
+        self.executed.append(cmd)
+        t0 = time.perf_counter()
+        proc = subprocess.run([str(c) for c in cmd], cwd=self.out, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
+        if proc.returncode != 0:
+            raise StudyError(f"{what} failed (exit {proc.returncode}): {line}\n{proc.stderr.strip()}")
+        self.last_seconds = time.perf_counter() - t0
+
+    @staticmethod
+    def is_complete(json_path: Path, cmd: list[str]) -> bool:
+        j = load_json(json_path)
+        return bool(j) and [str(c) for c in j.get("command", [])][1:] == [str(c) for c in cmd][1:]
+
+    @staticmethod
+    def set_args(sets: dict) -> list[str]:
+        args: list[str] = []
+        for k, v in sets.items():
+            args += ["--set", f"{k}={v}"]
+        return args
+
+    # ---- probes -----------------------------------------------------------------------------
+    def _probe(self, scene: str, method: str, sets: dict) -> dict:
+        name = f"{slugify(scene)}-{method}-{sha([scene, method, sets])}"
+        out = self.refcache / "probes" / f"{name}.exr"
+        cmd = [str(self.binary), "render", scene, "--method", method, "--frames", "1", "--width", "8",
+               "--height", "8", *self.set_args(sets), "--out", self.rel(out), "--quiet"]
+        self.execute(cmd, f"probe {scene} {method}")
+        j = load_json(out.with_suffix(".json"))
+        if not j:
+            raise StudyError(f"probe {scene} {method}: no JSON written")
+        return j
+
+    def method_keys(self, method: str) -> set:
+        """The method's own keys (from a probe render on cornell, less the scene-level keys)."""
+        if method not in self._method_keys:
+            j = self._probe("cornell", method, {"film.jitter": "false"})
+            scene_level = set(self.scene_defaults("cornell"))
+            self._method_keys[method] = set(j["params"]) - scene_level
+        return self._method_keys[method]
+
+    def scene_defaults(self, scene: str) -> dict:
+        """Scene-level keys (scene.*, film.*, camera.*) with their defaults, from a power probe."""
+        if scene not in self._scene_defaults:
+            self._scene_defaults[scene] = dict(self._probe(scene, "power", {})["params"])
+        return self._scene_defaults[scene]
+
+    # ---- planning ---------------------------------------------------------------------------
+    def plan(self) -> list[Run]:
+        p = self.preset
+        methods = sorted({v.method for v in self.variants} | ({"restir-bvh"} if self.wants_bvh() else set()))
+        mkeys = {m: self.method_keys(m) for m in methods}
+        all_method_keys = set().union(*mkeys.values()) if mkeys else set()
+        scene_level_keys = set()
+        for s in p.scenes:
+            scene_level_keys |= set(self.scene_defaults(s))
+        for k in self.user_sets:
+            if k not in all_method_keys and k not in scene_level_keys:
+                raise StudyError(f"--set {k}: no selected scene or method knows this key")
+        # Scene instances: product over the user's scene-level keys.
+        self.scenes = []
+        for s in p.scenes:
+            defaults = self.scene_defaults(s)
+            skeys = [k for k in self.user_sets if k in defaults]
+            base = {k: v for k, v in p.extra_sets if k in defaults}
+            combos = itertools.product(*[self.user_sets[k] for k in skeys]) if skeys else [()]
+            for combo in combos:
+                sets = dict(base)
+                sets.update(zip(skeys, combo))
+                swept = [f"{k}={v}" for k, v in zip(skeys, combo) if len(self.user_sets[k]) > 1]
+                label = s + (f"[{','.join(swept)}]" if swept else "")
+                self.scenes.append(SceneInstance(s, sets, label))
+        # Method sweeps: product over the user's method keys with several values.
+        runs: list[Run] = []
+        for inst in self.scenes:
+            for v in self.variants:
+                keys = mkeys[v.method]
+                fixed = self._method_sets(v, keys)
+                sweep_keys = [k for k in self.user_sets if k in keys and len(self.user_sets[k]) > 1]
+                combos = itertools.product(*[self.user_sets[k] for k in sweep_keys]) if sweep_keys else [()]
+                for combo in combos:
+                    sets = dict(inst.sets)
+                    sets.update(fixed)
+                    sets.update(zip(sweep_keys, combo))
+                    sweep = dict(zip(sweep_keys, combo))
+                    label = v.label + "".join(f" {k}={val}" for k, val in sweep.items())
+                    out = self.out / "runs" / inst.slug / "main" / f"{slugify(label)}.exr"
+                    runs.append(Run(inst, v, "main", label, sets, sweep, p.frames, out, (1,)))
+                # Bias: the unswept variant accumulated over bias_frames (the main run when it
+                # has as many frames and no sweep).
+                if p.bias_frames > p.frames or sweep_keys:
+                    sets = dict(inst.sets)
+                    sets.update(fixed)
+                    out = self.out / "runs" / inst.slug / "bias" / f"{v.slug}.exr"
+                    runs.append(Run(inst, v, "bias", v.label, sets, {}, p.bias_frames, out))
+            if self.wants_bvh():
+                keys = mkeys["restir-bvh"]
+                bv = Variant("restir-bvh[truncated]", "restir-bvh", (("bvh.mode", "truncated"),))
+                for boxes in ("simple", "visibility"):
+                    sets = dict(inst.sets)
+                    sets.update({k: val for k, val in self._method_sets(bv, keys).items() if k != "bvh.boxes"})
+                    sets["bvh.boxes"] = boxes
+                    out = self.out / "runs" / inst.slug / "bvh" / f"boxes_{boxes}.exr"
+                    runs.append(Run(inst, bv, "bvh", f"restir-bvh[{boxes} boxes]", sets, {}, 1, out))
+        self.runs = runs
+        return runs
+
+    def wants_bvh(self) -> bool:
+        return any(v.method == "restir-bvh" for v in self.variants)
+
+    def _method_sets(self, v: Variant, keys: set) -> dict:
+        """Preset method keys, the variant's keys and the user's single-valued keys the method knows."""
+        sets = {}
+        for k, val in self.preset.extra_sets:
+            if k in keys:
+                sets[k] = val
+        for k, val in self.preset.method_sets():
+            if k in keys:
+                sets[k] = val
+        for k, val in v.sets:
+            sets[k] = val
+        for k, vals in self.user_sets.items():
+            if k in keys and len(vals) == 1:
+                sets[k] = vals[0]
+        return sets
+
+    def bias_run(self, inst: SceneInstance, v: Variant) -> Run | None:
+        """The run whose final image measures the variant's bias (a bias run or the main run)."""
+        for r in self.runs:
+            if r.scene is inst and r.variant == v and r.kind == "bias":
+                return r
+        for r in self.runs:
+            if r.scene is inst and r.variant == v and r.kind == "main" and not r.sweep:
+                return r
+        return None
+
+    # ---- references -------------------------------------------------------------------------
+    def reference_key(self, inst: SceneInstance) -> str:
+        """Cache key of the scene instance's reference (probes the scene for its content hash)."""
+        probe = self._probe(inst.name, "power", inst.sets)
+        inst.probe = probe
+        p = self.preset
+        key_obj = {"scene": probe["scene"], "width": p.width, "height": p.height,
+                   "sets": {k: str(v) for k, v in sorted(inst.sets.items())},
+                   "params": {k: probe["params"][k] for k in sorted(probe["params"])},
+                   "reference": p.reference_params()}
+        inst.ref_key = sha(key_obj)
+        d = self.refcache / inst.ref_key
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "key.json").write_text(json.dumps(key_obj, indent=2, sort_keys=True) + "\n")
+        inst.ref_path = d / "ref.exr"
+        return inst.ref_key
+
+    def reference_command(self, inst: SceneInstance) -> list[str]:
+        p = self.preset
+        rp = p.reference_params()
+        cmd = [str(self.binary), "reference", inst.name, "--width", str(p.width), "--height", str(p.height),
+               "--seed", str(rp["seed"]), *self.set_args(inst.sets), "--spp", str(rp["spp"])]
+        if rp["rel_err"]:
+            cmd += ["--rel-err", fmt_value(rp["rel_err"]), "--batch", str(rp["batch"])]
+        cmd += ["--out", self.rel(inst.ref_path), "--quiet"]
+        return cmd
+
+    def ensure_reference(self, inst: SceneInstance) -> None:
+        if not inst.ref_key:
+            self.reference_key(inst)
+        cmd = self.reference_command(inst)
+        jp = inst.ref_path.with_suffix(".json")
+        if self.is_complete(jp, cmd) and inst.ref_path.is_file():
+            self.skipped += 1
+            return
+        jp.unlink(missing_ok=True)
+        self.log(f"reference {inst.label} -> {inst.ref_path}")
+        self.execute(cmd, f"reference {inst.label}")
+
+    # ---- runs -------------------------------------------------------------------------------
+    def render_command(self, r: Run) -> list[str]:
+        p = self.preset
+        cmd = [str(self.binary), "render", r.scene.name, "--method", r.variant.method, "--frames", str(r.frames),
+               "--width", str(p.width), "--height", str(p.height), "--seed", str(p.seed), *self.set_args(r.sets),
+               "--reference", self.rel(r.scene.ref_path)]
+        if r.save_frames:
+            cmd += ["--save-frames", ",".join(str(f) for f in r.save_frames)]
+        cmd += ["--out", self.rel(r.out), "--quiet"]
+        return cmd
+
+    def run_one(self, r: Run) -> bool:
+        """Renders `r` unless complete; True when it ran."""
+        cmd = self.render_command(r)
+        if self.is_complete(r.json_path, cmd) and r.out.is_file():
+            self.skipped += 1
+            return False
+        r.out.parent.mkdir(parents=True, exist_ok=True)
+        r.json_path.unlink(missing_ok=True)
+        self.execute(cmd, f"{r.scene.label} {r.kind} {r.label}")
+        return True
+
+    def run(self) -> dict:
+        from tqdm import tqdm
+
+        t0 = time.perf_counter()
+        with open(self.out / "commands.txt", "a") as f:
+            f.write(f"# restir-study preset={self.preset.name} {time.strftime('%Y-%m-%d %H:%M:%S')}; "
+                    f"commands run in {self.out}\n")
+        if not self.runs:
+            self.plan()
+        rendered = 0
+        scenes_bar = tqdm(self.scenes, desc="scenes", unit="scene", disable=not self.progress, position=0)
+        for inst in scenes_bar:
+            scenes_bar.set_postfix_str(inst.label)
+            self.ensure_reference(inst)
+            mine = [r for r in self.runs if r.scene is inst]
+            bar = tqdm(mine, desc=f"runs {inst.label}", unit="run", leave=False, disable=not self.progress,
+                       position=1)
+            for r in bar:
+                bar.set_postfix_str(f"{r.kind} {r.label}")
+                rendered += self.run_one(r)
+            bar.close()
+        stats = {"rendered": rendered, "skipped": self.skipped, "commands": len(self.executed),
+                 "seconds": time.perf_counter() - t0}
+        return stats

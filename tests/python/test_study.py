@@ -1,0 +1,174 @@
+"""End-to-end tests of `restir-study` at the tiny preset (64x36, 3 frames) on two scenes."""
+
+from __future__ import annotations
+
+import json
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import TINY_SCENES, read_stats, restir_bin, study_args
+from restir_study import cli, read_exr
+from restir_study.presets import VARIANTS, get_preset, slugify
+from restir_study.results import relative_bias, rmse
+from restir_study.runner import SceneInstance, Study
+
+FIGS_PER_SCENE = ("rmse_frames", "frame_time", "crops", "rmse_time")
+
+
+def main_jsons(out: Path):
+    return sorted((out / "runs").glob("*/main/*.json"))
+
+
+def test_end_to_end_outputs(tiny_study: Path):
+    out = tiny_study
+    figdir = out / "figures"
+    for scene in TINY_SCENES:
+        for kind in FIGS_PER_SCENE:
+            for ext in ("png", "svg"):
+                f = figdir / f"{kind}_{scene}.{ext}"
+                assert f.is_file() and f.stat().st_size > 1000, f
+    assert (figdir / "bvh_build.png").is_file() and (figdir / "bvh_build.svg").is_file()
+    # One main run per scene and variant, with the first frame saved.
+    for scene in TINY_SCENES:
+        for v in VARIANTS:
+            j = json.loads((out / "runs" / scene / "main" / f"{v.slug}.json").read_text())
+            assert j["method"] == v.method and j["frame_count"] == 3
+            assert j["params"]["film.jitter"] is False
+            for k, val in v.sets:
+                assert str(j["params"][k]) == val
+            assert len(j["frames"]) == 3 and all("rmse" in f for f in j["frames"])
+            assert (out / "runs" / scene / "main" / f"{v.slug}_f0001.exr").is_file()
+        for boxes in ("simple", "visibility"):
+            j = json.loads((out / "runs" / scene / "bvh" / f"boxes_{boxes}.json").read_text())
+            assert j["params"]["bvh.boxes"] == boxes and "bvh_build_ms" in j
+    # Every render's command is in commands.txt.
+    commands = [shlex.split(line) for line in (out / "commands.txt").read_text().splitlines()
+                if line and not line.startswith("#")]
+    tails = {tuple(c[1:]) for c in commands}
+    for jp in (out / "runs").glob("*/*/*.json"):
+        assert tuple(json.loads(jp.read_text())["command"][1:]) in tails, jp
+    # Self-contained report: data URIs only, every figure embedded.
+    html = (out / "report.html").read_text()
+    assert "http://" not in html and "https://" not in html
+    srcs = re.findall(r"""src=['"]([^'"]{0,30})""", html)
+    assert srcs and all(s.startswith("data:image/") for s in srcs)
+    assert html.count("<img") >= len(TINY_SCENES) * (len(FIGS_PER_SCENE) + 1 + 2 * len(VARIANTS)) + 1
+    summ = json.loads((out / "summary.json").read_text())
+    assert [s["scene"] for s in summ["scenes"]] == list(TINY_SCENES)
+    for s in summ["scenes"]:
+        assert set(s["bias"]) == {v.label for v in VARIANTS}
+        assert all(np.isfinite(b["rel_bias"]) for b in s["bias"].values())
+
+
+def test_resume_skips_completed_runs(tiny_study: Path):
+    out = tiny_study
+    before = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/*/*.json")}
+    assert cli.main(study_args(out)) == 0
+    stats = read_stats(out)
+    assert stats["rendered"] == 0 and stats["skipped"] == len(before) + len(TINY_SCENES)
+    assert {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/*/*.json")} == before
+    # A run whose JSON is gone (an interrupted run) is rendered again, and only that one.
+    victim = out / "runs" / TINY_SCENES[0] / "main" / "ris.json"
+    victim.unlink()
+    assert cli.main(study_args(out)) == 0
+    assert read_stats(out)["rendered"] == 1 and victim.is_file()
+
+
+def test_rmse_from_images_matches_renderer(tiny_study: Path):
+    checked = 0
+    for jp in main_jsons(tiny_study):
+        j = json.loads(jp.read_text())
+        ref_path = (tiny_study / j["reference"]).resolve()
+        ref = read_exr(ref_path)
+        final = read_exr(jp.with_suffix(".exr"))
+        assert rmse(final, ref) == pytest.approx(j["rmse"], rel=1e-6, abs=1e-12)
+        first = read_exr(jp.with_name(jp.stem + "_f0001.exr"))
+        assert rmse(first, ref) == pytest.approx(j["frames"][0]["rmse"], rel=1e-6, abs=1e-12)
+        assert j["frames"][-1]["rmse"] == pytest.approx(j["rmse"], rel=1e-9)
+        checked += 1
+    assert checked == len(TINY_SCENES) * len(VARIANTS)
+
+
+def test_relative_bias_definition():
+    ref = np.full((2, 3, 3), 2.0, dtype=np.float32)
+    img = ref * 1.1
+    assert relative_bias(img, ref) == pytest.approx(0.1)
+    assert rmse(img, ref) == pytest.approx(0.2)
+
+
+def test_reference_cache_key_follows_the_scene(tmp_path: Path):
+    if not restir_bin().is_file():
+        pytest.skip("no renderer binary")
+    study = Study(get_preset("tiny"), tmp_path / "tiny", restir_bin(), progress=False, log=lambda m: None)
+
+    def key(scene, **sets):
+        sets = {"film.jitter": "false", **{k.replace("_", "."): str(v) for k, v in sets.items()}}
+        return study.reference_key(SceneInstance(scene, sets, scene))
+
+    base = key("mess")
+    assert key("mess") == base                                  # stable
+    assert key("mess", scene_seed=2) != base                    # another scene: another key
+    assert key("mess", scene_emitters=100) != base
+    assert key("mess", scene_seed=2) != key("mess", scene_emitters=100)
+    assert key("monkey") != base
+    # The key changes with the resolution and the reference parameters too.
+    other = Study(get_preset("quick"), tmp_path / "quick", restir_bin(), progress=False, log=lambda m: None)
+    assert other.reference_key(SceneInstance("mess", {"film.jitter": "false"}, "mess")) != base
+
+
+def test_changed_scene_gets_its_own_reference(tiny_study: Path, tmp_path: Path):
+    """A scene key given on the command line reaches the probe, the reference and every run."""
+    out = tmp_path / "seed2"
+    args = ["--preset", "tiny", "--scenes", "monkey", "--methods", "power", "--set", "scene.seed=2",
+            "--out", str(out), "--refcache", str(tiny_study.parent / "refcache"), "--restir", str(restir_bin()),
+            "--no-progress"]
+    assert cli.main(args) == 0
+    j = json.loads((out / "runs" / "monkey" / "main" / "power.json").read_text())
+    assert j["params"]["scene.seed"] == 2
+    ref_dir = (out / j["reference"]).resolve().parent
+    base = json.loads((tiny_study / "runs" / "monkey" / "main" / "power.json").read_text())
+    assert ref_dir != (tiny_study / base["reference"]).resolve().parent
+    assert json.loads((ref_dir / "ref.json").read_text())["scene"]["hash"] == j["scene"]["hash"] != base["scene"]["hash"]
+
+
+def test_threshold_sweep(tmp_path: Path):
+    if not restir_bin().is_file():
+        pytest.skip("no renderer binary")
+    out = tmp_path / "sweep"
+    args = ["--preset", "tiny", "--scenes", "monkey", "--methods", "restir-bvh[truncated],power",
+            "--set", "bvh.threshold=0.001,0.1", "--out", str(out), "--restir", str(restir_bin()), "--no-progress"]
+    assert cli.main(args) == 0
+    runs = sorted(p.name for p in (out / "runs" / "monkey" / "main").glob("*.json"))
+    assert runs == sorted(["power.json", f"{slugify('restir-bvh[truncated] bvh.threshold=0.001')}.json",
+                           f"{slugify('restir-bvh[truncated] bvh.threshold=0.1')}.json"])
+    for v in ("0.001", "0.1"):
+        j = json.loads((out / "runs" / "monkey" / "main" / f"{slugify('restir-bvh[truncated] bvh.threshold=' + v)}.json")
+                       .read_text())
+        assert j["params"]["bvh.threshold"] == pytest.approx(float(v))
+    assert (out / "figures" / "sweep_bvh.threshold.png").is_file()
+    # The swept method still gets an unswept bias run at the preset's values.
+    assert (out / "runs" / "monkey" / "bias" / "restir-bvh_truncated.json").is_file()
+
+
+def test_bad_input_exits_2(tmp_path: Path):
+    if not restir_bin().is_file():
+        pytest.skip("no renderer binary")
+    base = ["--preset", "tiny", "--scenes", "monkey", "--out", str(tmp_path / "x"), "--restir", str(restir_bin()),
+            "--no-progress"]
+    assert cli.main(base + ["--set", "no.such_key=1"]) == 2
+    assert cli.main(base + ["--methods", "nonsense"]) == 2
+    assert cli.main(["--preset", "tiny", "--restir", str(tmp_path / "missing")]) == 2
+
+
+def test_console_script_help():
+    exe = Path(sys.executable).with_name("restir-study")
+    if not exe.is_file():
+        pytest.skip("restir-study console script not installed in this environment")
+    r = subprocess.run([str(exe), "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "--preset" in r.stdout and "poster" in r.stdout
