@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/counters.h"
 #include "scene/scene.h"
 
 namespace restir {
@@ -82,6 +83,7 @@ Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(impl_->scene, &ctx, &rh);
+  ++localCounters().closestRays;
   Hit h;
   if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
     h.t = rh.ray.tfar;
@@ -105,6 +107,7 @@ bool RayTracer::occluded(Vec3 o, Vec3 d, float tmin, float tmax) const {
   r.id = 0;
   r.flags = 0;
   rtcOccluded1(impl_->scene, &ctx, &r);
+  ++localCounters().shadowRays;
   return r.tfar < 0.0f;
 }
 

@@ -6,6 +6,8 @@
 
 #include "core/error.h"
 #include "estimators/estimators.h"
+#include "core/counters.h"
+#include "render/limit_run.h"
 #include "render/parallel.h"
 
 namespace restir {
@@ -131,6 +133,92 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   writeExr(session.stem() + ".var.exr", var);
   writeImages(session.stem(), mean, common.exposure);
   writeTextAtomic(session.stem() + ".json", j.dump(2) + "\n");
+  return 0;
+}
+
+namespace {
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  double pos = q * double(v.size() - 1);
+  size_t i = size_t(pos);
+  double f = pos - double(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+nlohmann::json summary(const std::vector<double>& v) {
+  return {{"median", percentile(v, 0.5)}, {"min", percentile(v, 0)}, {"max", percentile(v, 1)},
+          {"p25", percentile(v, 0.25)}, {"p75", percentile(v, 0.75)}};
+}
+}  // namespace
+
+int runBench(const CommonOptions& common, const BenchOptions& opt, const std::string& out,
+             const std::vector<std::string>& argv) {
+  if (opt.frames < 1 || opt.frames > 100000) throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 100000");
+  if (opt.warmup < 0 || opt.warmup > 100000) throw InputError("--warmup " + std::to_string(opt.warmup) + ": expected 0 to 100000");
+  if (std::filesystem::path(out).extension() != ".json") throw InputError("--out " + out + ": expected a path ending in .json");
+  CommonOptions c = common;
+  c.out.clear();
+  Session session(c, argv);
+  RenderContext ctx = session.context();
+  auto estimator = makeEstimator(opt.method, ctx, session.params());
+  session.checkParams();
+  session.checkMemory(sizeof(SurfacePoint) * 2 + sizeof(Vec3) + 6 * sizeof(double) + 64);
+  Film film(session.width(), session.height());
+  std::vector<double> ms;
+  std::vector<StageTimes> stages;
+  WorkCounters before = totalCounters(), timedStart;
+  const uint32_t total = uint32_t(opt.warmup + opt.frames);
+  runFrames(ctx, *estimator, total, 1, [&](uint32_t f) { return session.cameraAt(f); }, film, [&](const FrameReport& r) {
+    if (int(r.frame) + 1 == opt.warmup) timedStart = totalCounters();
+    if (int(r.frame) >= opt.warmup) {
+      ms.push_back(r.ms);
+      stages.push_back(r.stages);
+    }
+    progress("bench " + opt.method, r.frame + 1, total, common.quiet);
+    return true;
+  });
+  if (opt.warmup == 0) timedStart = before;
+  WorkCounters work = totalCounters(), perFrame;
+  perFrame.closestRays = (work.closestRays - timedStart.closestRays) / uint64_t(opt.frames);
+  perFrame.shadowRays = (work.shadowRays - timedStart.shadowRays) / uint64_t(opt.frames);
+  perFrame.targetEvals = (work.targetEvals - timedStart.targetEvals) / uint64_t(opt.frames);
+  std::vector<double> limit;
+  for (int i = 0; i < std::max(3, std::min(opt.frames, 10)); ++i) limit.push_back(limitFrameMs(ctx, session.cameraAt(0), perFrame));
+
+  nlohmann::json j = session.baseJson(opt.method);
+  std::vector<double> primary, candidates, temporal, spatial, shading;
+  for (const StageTimes& s : stages) {
+    primary.push_back(s.primary);
+    candidates.push_back(s.candidates);
+    temporal.push_back(s.temporal);
+    spatial.push_back(s.spatial);
+    shading.push_back(s.shading);
+  }
+  double median = percentile(ms, 0.5), limitMs = percentile(limit, 0.5);
+  double pixels = double(session.width()) * session.height();
+  j["warmup"] = opt.warmup;
+  j["timed_frames"] = opt.frames;
+  j["frames_ms"] = ms;
+  j["frame_ms"] = summary(ms);
+  j["median_ms"] = median;
+  j["stages_median_ms"] = {{"primary", percentile(primary, 0.5)}, {"candidates", percentile(candidates, 0.5)},
+                           {"temporal", percentile(temporal, 0.5)}, {"spatial", percentile(spatial, 0.5)},
+                           {"shading", percentile(shading, 0.5)}};
+  j["per_frame"] = {{"closest_rays", perFrame.closestRays}, {"shadow_rays", perFrame.shadowRays},
+                    {"target_evals", perFrame.targetEvals}};
+  j["primary_rays_per_s"] = pixels / (percentile(primary, 0.5) / 1000.0);
+  j["shadow_rays_per_s"] = double(perFrame.shadowRays) / (median / 1000.0);
+  j["limit_ms"] = limitMs;
+  j["limit_frames_ms"] = limit;
+  j["overhead_ratio"] = median / limitMs;
+  j["threads_used"] = threadCount();
+  const nlohmann::json stats = estimator->stats();
+  for (const auto& [k, v] : stats.items()) j[k] = v;
+  writeTextAtomic(out, j.dump(2) + "\n");
+  if (!common.quiet)
+    std::fprintf(stderr, "%s %s %dx%d: median %.1f ms (min %.1f, max %.1f), limit %.1f ms, overhead %.2f\n",
+                 session.scene().name.c_str(), opt.method.c_str(), session.width(), session.height(), median,
+                 percentile(ms, 0), percentile(ms, 1), limitMs, median / limitMs);
   return 0;
 }
 

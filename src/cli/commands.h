@@ -23,6 +23,16 @@ struct ReferenceOptions {
 };
 int runReference(const CommonOptions& common, const ReferenceOptions& opt, const std::vector<std::string>& argv);
 
+struct BenchOptions {
+  std::string method = "restir";
+  int warmup = 3;   // untimed frames first
+  int frames = 20;  // timed frames
+};
+/// Writes OUT (a .json path): frame-time statistics, stage split, rays per second and the
+/// limit run (median_ms, limit_ms, overhead_ratio).
+int runBench(const CommonOptions& common, const BenchOptions& opt, const std::string& out,
+             const std::vector<std::string>& argv);
+
 int runExport(const CommonOptions& common, const std::string& dir, const std::vector<std::string>& argv);
 
 }  // namespace restir

@@ -52,6 +52,15 @@ int main(int argc, char** argv) {
   ref->add_option("--rel-err", reference.relErr, "stop once the image's relative standard error is below E");
   ref->add_option("--batch", reference.batch, "samples between convergence checks")->default_val(16);
 
+  BenchOptions bench;
+  std::string benchOut;
+  auto* be = app.add_subcommand("bench", "benchmark a method: warm-up frames, timed frames, stage split, rays/s, limit run");
+  addCommon(be, common, false);
+  be->add_option("--method", bench.method, "method to time: " + methods)->default_val("restir");
+  be->add_option("--warmup", bench.warmup, "untimed frames before timing")->default_val(3);
+  be->add_option("--frames", bench.frames, "timed frames")->default_val(20);
+  be->add_option("--out", benchOut, "output BENCH.json")->required();
+
   std::string exportDir;
   auto* ex = app.add_subcommand("export", "write the flattened scene as OBJ+MTL, camera.json and scene.json");
   addCommon(ex, common, false);
@@ -82,6 +91,7 @@ int main(int argc, char** argv) {
     if (*r) return runRender(common, render, args);
     if (*ref) return runReference(common, reference, args);
     if (*ex) return runExport(common, exportDir, args);
+    if (*be) return runBench(common, bench, benchOut, args);
   } catch (const InputError& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 2;

@@ -29,7 +29,7 @@ class EmitterSampling final : public Estimator {
       Vec3 f = unshadowedContribution(sp, em, y);
       if (maxComponent(f) <= 0) return;
       if (!in.ctx.tracer.visible(sp.x, sp.n, y, em.n)) return;
-      float p = selector_.pmf(e) / em.area;
+      float p = selector_.pmf(e) / em.area();
       out[pixel] = f / p;
     });
   }

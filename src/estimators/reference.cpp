@@ -37,7 +37,7 @@ class Reference final : public Estimator {
           Vec3 d = y - sp.x;
           float dist2 = dot(d, d);
           Vec3 wi = d / std::sqrt(dist2);
-          float pA = selector_.pmf(e) / em.area;
+          float pA = selector_.pmf(e) / em.area();
           float pL = pA * dist2 / std::fabs(dot(em.n, wi));
           float pB = cosineHemispherePdf(dot(sp.n, wi));
           L += f * (1.0f / pA) * (pL / (pL + pB));
@@ -54,12 +54,12 @@ class Reference final : public Estimator {
           if (e >= 0) {
             const Emitter& em = set.emitters[size_t(e)];
             float cosY = -dot(em.n, wi);
-            if (em.twoSided) cosY = std::fabs(cosY);
+            if (em.twoSided()) cosY = std::fabs(cosY);
             if (cosY > 0) {
               Vec3 y = sp.x + sp.n * tracer.epsilon() + wi * h.t;
               Vec3 d = y - sp.x;
               float dist2 = dot(d, d);
-              float pL = selector_.pmf(uint32_t(e)) / em.area * dist2 / cosY;
+              float pL = selector_.pmf(uint32_t(e)) / em.area() * dist2 / cosY;
               float pB = cosineHemispherePdf(cosX);
               L += sp.albedo * em.Le * (pB / (pL + pB));
             }

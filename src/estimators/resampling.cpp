@@ -19,7 +19,10 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
                             const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
                             Sampler& rng) {
   float Msum = 0;
-  for (int i = 0; i < n; ++i) Msum += inputs[i].r->M;
+  for (int i = 0; i < n; ++i) {
+    Msum += inputs[i].r->M;
+    if (inputs[i].r->y.valid()) __builtin_prefetch(&set.emitters[inputs[i].r->y.emitter]);
+  }
   StreamingReservoir s;
   for (int i = 0; i < n; ++i) {
     const Reservoir& r = *inputs[i].r;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "accel/ray_tracer.h"
+#include "core/counters.h"
 #include "core/rng.h"
 #include "lights/emitters.h"
 #include "render/gbuffer.h"
@@ -29,6 +30,7 @@ struct Reservoir {
 /// Target function pHat_x(y) = luminance(f_r L_e G) at shading point sp, unshadowed.
 inline float targetPdf(const SurfacePoint& sp, const EmitterSet& set, const LightSample& y) {
   if (!sp.valid || !y.valid()) return 0.0f;
+  ++localCounters().targetEvals;
   const Emitter& e = set.emitters[y.emitter];
   return luminance(unshadowedContribution(sp, e, e.point(y.b)));
 }

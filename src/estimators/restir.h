@@ -98,16 +98,26 @@ class Restir final : public Estimator {
           Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Candidates));
           StreamingReservoir s;
           const float invM = 1.0f / float(opt_.M);
-          for (uint32_t i = 0; i < opt_.M; ++i) {
-            float ue = rng.next(), u1 = rng.next(), u2 = rng.next(), us = rng.next();
-            float pmf;
-            LightSample x;
-            x.emitter = source_.sample(local, i, opt_.M, ue, pmf);
-            x.b = sampleTriangleUniform(u1, u2);
-            float pHat = targetPdf(sp, set_, x);
-            if (pHat <= 0) continue;
-            float pdf = pmf / set_.emitters[x.emitter].area;
-            s.update(x, pHat * invM / pdf, pHat, us);
+          // In blocks: draw the emitters first and prefetch them (random accesses to the
+          // emitter array dominate otherwise), then evaluate pHat and stream.
+          constexpr uint32_t kBlock = 16;
+          LightSample x[kBlock];
+          float pmf[kBlock], us[kBlock];
+          for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
+            const uint32_t nb = std::min(kBlock, opt_.M - i0);
+            for (uint32_t j = 0; j < nb; ++j) {
+              float ue = rng.next(), u1 = rng.next(), u2 = rng.next();
+              us[j] = rng.next();
+              x[j].emitter = source_.sample(local, i0 + j, opt_.M, ue, pmf[j]);
+              x[j].b = sampleTriangleUniform(u1, u2);
+              __builtin_prefetch(&set_.emitters[x[j].emitter]);
+            }
+            for (uint32_t j = 0; j < nb; ++j) {
+              float pHat = targetPdf(sp, set_, x[j]);
+              if (pHat <= 0) continue;
+              float pdf = pmf[j] / set_.emitters[x[j].emitter].area();
+              s.update(x[j], pHat * invM / pdf, pHat, us[j]);
+            }
           }
           r = {s.y, s.contributionWeight(), float(opt_.M)};
           if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
@@ -167,7 +177,7 @@ class Restir final : public Estimator {
           for (int i = 0; i < opt_.k; ++i) {
             float u1 = rng.next(), u2 = rng.next();
             Vec2 d = sampleDiscUniform(u1, u2);
-            int nx = px + int(std::lround(d.x * opt_.radius)), ny = py + int(std::lround(d.y * opt_.radius));
+            int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
             if (nx < 0 || ny < 0 || nx >= W || ny >= H || (nx == px && ny == py)) continue;
             size_t q = size_t(ny) * W + nx;
             const SurfacePoint& sq = g.points[q];

@@ -22,11 +22,11 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
       tri.extend(e.p0);
       tri.extend(e.p0 + e.e1);
       tri.extend(e.p0 + e.e2);
-      float r = float(std::sqrt(double(luminance(e.Le)) * e.area / (opt.threshold * meanL)));
+      float r = float(std::sqrt(double(luminance(e.Le)) * e.area() / (opt.threshold * meanL)));
       Box b{tri.lo - Vec3(r), tri.hi + Vec3(r)};
       // One-sided emitters light only their front half-space: cut the box at the emitter's
       // plane when the plane is axis-aligned (exact; other orientations keep the full box).
-      if (opt.clip && !e.twoSided)
+      if (opt.clip && !e.twoSided())
         for (int a = 0; a < 3; ++a) {
           if (e.n[a] > 0.999f) b.lo[a] = tri.lo[a];
           if (e.n[a] < -0.999f) b.hi[a] = tri.hi[a];
@@ -41,7 +41,7 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
           Sampler rng(0x7669735f626f78ull, 0, i, uint32_t(k));
           float u1 = rng.next(), u2 = rng.next();
           Vec3 d = frame.toWorld(sampleCosineHemisphere(u1, u2));
-          if (e.twoSided && rng.next() < 0.5f) d = -d;
+          if (e.twoSided() && rng.next() < 0.5f) d = -d;
           // Distance to the simple box's boundary along d.
           float tMax = kInf;
           for (int a = 0; a < 3; ++a) {

@@ -40,7 +40,7 @@ class SelectorSource {
 /// luminance: the distance where the irradiance bound L_e A_e / d^2 falls to threshold * Lbar.
 /// Boxes scale with the scene, and do not change when all emission is scaled.
 struct InfluenceOptions {
-  double threshold = 1e-3;  // `bvh.threshold`
+  double threshold = 1e-2;  // `bvh.threshold` (default from the sweep in the README)
   bool clip = true;         // `bvh.clip`: cut one-sided emitters' boxes at their plane (axis-aligned normals)
   bool visibility = false;  // `bvh.boxes=visibility`: shrink each box side to the farthest ray hit
   int visRays = 64;         // `bvh.vis_rays`

@@ -16,15 +16,15 @@ EmitterSet::EmitterSet(const Scene& s) {
     e.e1 = s.positions[t.v[1]] - e.p0;
     e.e2 = s.positions[t.v[2]] - e.p0;
     Vec3 c = cross(e.e1, e.e2);
-    e.area = 0.5f * length(c);
-    if (!(e.area > 0) || !std::isfinite(e.area)) {
+    float area = 0.5f * length(c);
+    if (!(area > 0) || !std::isfinite(area)) {
       ++skippedZeroArea;
       continue;
     }
-    e.n = c / (2.0f * e.area);
+    e.n = c / (2.0f * area);
     e.Le = m.emission;
-    e.twoSided = m.twoSided;
-    e.triangle = uint32_t(i);
+    e.setArea(area, m.twoSided);
+    triangleOf.push_back(uint32_t(i));
     ofTriangle[i] = int32_t(emitters.size());
     emitters.push_back(e);
   }

@@ -13,22 +13,28 @@ namespace restir {
 
 struct Scene;
 
-struct Emitter {
+/// One cache line per emitter: candidate loops fetch emitters at random.
+struct alignas(64) Emitter {
   Vec3 p0, e1, e2;  // vertex 0 and the edges to vertices 1 and 2
   Vec3 n;           // unit front normal, cross(e1, e2) direction
-  float area = 0;
-  Vec3 Le;          // emitted radiance (front side, or both sides when twoSided)
-  bool twoSided = false;
-  uint32_t triangle = 0;
+  Vec3 Le;          // emitted radiance (front side, or both sides when two-sided)
   Vec3 point(Vec2 b) const { return p0 + e1 * b.x + e2 * b.y; }
+  float area() const { return std::fabs(signedArea_); }
+  bool twoSided() const { return signedArea_ < 0; }
+  void setArea(float area, bool twoSided) { signedArea_ = twoSided ? -area : area; }
   /// Emitted power (flux), used for power-proportional selection.
-  double power() const { return double(luminance(Le)) * area * kPi * (twoSided ? 2.0 : 1.0); }
+  double power() const { return double(luminance(Le)) * area() * kPi * (twoSided() ? 2.0 : 1.0); }
+
+ private:
+  float signedArea_ = 0;  // area, negative for two-sided emitters (keeps the record at 64 bytes)
 };
+static_assert(sizeof(Emitter) == 64);
 
 /// All emitters of a scene (zero-area emissive triangles are skipped with a warning).
 struct EmitterSet {
   std::vector<Emitter> emitters;
   std::vector<int32_t> ofTriangle;  // triangle index -> emitter index, or -1
+  std::vector<uint32_t> triangleOf; // emitter index -> triangle index
   size_t skippedZeroArea = 0;
   explicit EmitterSet(const Scene& scene);
   EmitterSet() = default;

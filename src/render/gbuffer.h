@@ -48,7 +48,7 @@ inline Vec3 unshadowedContribution(const SurfacePoint& sp, const Emitter& e, Vec
   Vec3 wi = d * invDist;
   float cosX = dot(sp.n, wi);
   float cosY = -dot(e.n, wi);
-  if (e.twoSided) cosY = std::fabs(cosY);
+  if (e.twoSided()) cosY = std::fabs(cosY);
   if (cosX <= 0 || cosY <= 0) return Vec3(0.0f);
   return sp.albedo * e.Le * (kInvPi * cosX * cosY / dist2);
 }
