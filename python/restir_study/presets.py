@@ -8,7 +8,8 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
 
 * ``poster``: 1920x1080, 20 frames, M=32 candidates, k=8 spatial neighbours, radius 5 px; the 20
   frames of each run are also its timing frames; bias runs accumulate 200 frames; reference
-  `--rel-err 0.002` capped at 16384 spp.
+  `--rel-err 0.005` capped at 4096 spp (about an hour per scene on 2 cores at 1080p: the
+  reference dominates the poster run; its noise floor is drawn in the RMSE figures).
 * ``quick``: 480x270, the same methods, scenes and frames; the bias is measured on the main
   runs (20 frames: no extra bias runs, to stay within 10 minutes on 2 cores);
   reference `--rel-err 0.01` capped at 256 spp (see the README of the study / the report).
@@ -76,7 +77,7 @@ class Preset:
 
 
 PRESETS: dict[str, Preset] = {
-    "poster": Preset("poster", 1920, 1080, frames=20, bias_frames=200, ref_spp=16384, ref_rel_err=0.002,
+    "poster": Preset("poster", 1920, 1080, frames=20, bias_frames=200, ref_spp=4096, ref_rel_err=0.005,
                      crop=(640, 360)),
     "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01),
     "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36)),

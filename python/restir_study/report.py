@@ -226,6 +226,8 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
          (f", --rel-err {preset.ref_rel_err}" if preset.ref_rel_err else "") + f", seed {preset.ref_seed}"],
         ["film.jitter", "false (pixel centres) for every render and reference"],
         ["scenes", html.escape(scene_names)], ["methods", html.escape(methods)],
+        ["timings", "wall-clock ms from the run JSONs, measured while the renderer used all cores; other load on the "
+                    "machine at the time inflates them (compare min..max)"],
         ["renders this invocation", f"{stats.get('rendered', '?')} rendered, {stats.get('skipped', '?')} skipped (complete)"],
     ]))
     # Overview tables across scenes.
