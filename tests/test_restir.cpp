@@ -227,8 +227,12 @@ double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs,
   int failures = 0, sparse = 0;
   for (size_t k = 0; k < 3 * n; ++k) {
     double mean = sum[k] / runs;
-    double var = std::max(0.0, (sumSq[k] - runs * mean * mean) / (runs - 1)) / runs;
     double refV = ref.mean.pixels[k / 3][int(k % 3)], refVar = ref.varianceOfMean.pixels[k / 3][int(k % 3)];
+    // The runs' sample variance misses rare events (a sliver of light past an occluder, seen in
+    // under 1% of samples) when none occurred in these runs; floor it with the reference
+    // estimator's per-sample variance at the same number of samples, which has seen them.
+    double var = std::max(std::max(0.0, (sumSq[k] - runs * mean * mean) / (runs - 1)) / runs,
+                          refVar * double(refSpp) / (double(runs) * frames));
     sumMean += mean;
     sumRef += refV;
     varSum += var + refVar;

@@ -1,33 +1,37 @@
 #include "core/counters.h"
 
-#include <memory>
+#include <tbb/task_scheduler_observer.h>
+
 #include <mutex>
-#include <vector>
+#include <set>
 
 namespace restir {
 
 namespace {
 std::mutex g_mutex;
-std::vector<std::shared_ptr<WorkCounters>>& registry() {
-  static std::vector<std::shared_ptr<WorkCounters>> r;
+std::set<WorkCounters*>& registry() {
+  static std::set<WorkCounters*> r;
   return r;
 }
-}  // namespace
-
-WorkCounters& localCounters() {
-  thread_local std::shared_ptr<WorkCounters> mine = [] {
-    auto c = std::make_shared<WorkCounters>();
-    std::lock_guard<std::mutex> lock(g_mutex);
-    registry().push_back(c);
-    return c;
-  }();
-  return *mine;
+void registerThisThread() {
+  std::lock_guard<std::mutex> lock(g_mutex);
+  registry().insert(&detail::tlsWork);
 }
 
+/// Registers each thread that enters TBB's scheduler (worker threads live until exit).
+class CounterObserver final : public tbb::task_scheduler_observer {
+ public:
+  CounterObserver() { observe(true); }
+  void on_scheduler_entry(bool) override { registerThisThread(); }
+};
+CounterObserver g_observer;
+}  // namespace
+
 WorkCounters totalCounters() {
+  registerThisThread();
   std::lock_guard<std::mutex> lock(g_mutex);
   WorkCounters sum;
-  for (const auto& c : registry()) sum += *c;
+  for (const WorkCounters* c : registry()) sum += *c;
   return sum;
 }
 

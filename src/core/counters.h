@@ -1,5 +1,5 @@
 // Work counters for benchmarks: rays traced and target-function evaluations, counted per
-// thread (no shared cache lines in hot loops) and summed between frames.
+// thread (plain thread-local data, no shared cache lines in hot loops) and summed between frames.
 #pragma once
 #include <cstdint>
 
@@ -17,8 +17,12 @@ struct WorkCounters {
   }
 };
 
-/// This thread's counters.
-WorkCounters& localCounters();
+namespace detail {
+inline thread_local WorkCounters tlsWork;  // constant-initialised: access is one TLS load
+}
+
+/// This thread's counters (every TBB worker and the main thread are registered for summing).
+inline WorkCounters& localCounters() { return detail::tlsWork; }
 /// Sum over all threads so far (call when no parallel work runs).
 WorkCounters totalCounters();
 

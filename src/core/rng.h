@@ -3,6 +3,8 @@
 #pragma once
 #include <cstdint>
 
+#include "core/math.h"
+
 namespace restir {
 
 /// 64-bit finaliser (splitmix64): a bijective, well-mixing hash.
@@ -26,6 +28,11 @@ class Sampler {
   uint32_t nextIndex(uint32_t n) {
     uint64_t r = mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull)) >> 32;
     return uint32_t((r * n) >> 32);
+  }
+  /// Two uniform numbers in [0, 1) (24 bits each) from one hash: one dimension.
+  Vec2 next2() {
+    uint64_t h = mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull));
+    return {float(h >> 40) * 0x1p-24f, float((h >> 8) & 0xffffffu) * 0x1p-24f};
   }
   uint32_t dimension() const { return dim_; }
 

@@ -106,10 +106,10 @@ class Restir final : public Estimator {
           for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
             const uint32_t nb = std::min(kBlock, opt_.M - i0);
             for (uint32_t j = 0; j < nb; ++j) {
-              float ue = rng.next(), u1 = rng.next(), u2 = rng.next();
-              us[j] = rng.next();
-              x[j].emitter = source_.sample(local, i0 + j, opt_.M, ue, pmf[j]);
-              x[j].b = sampleTriangleUniform(u1, u2);
+              Vec2 a = rng.next2(), b = rng.next2();
+              us[j] = b.y;
+              x[j].emitter = source_.sample(local, i0 + j, opt_.M, a.x, pmf[j]);
+              x[j].b = sampleTriangleUniform(a.y, b.x);
               __builtin_prefetch(&set_.emitters[x[j].emitter]);
             }
             for (uint32_t j = 0; j < nb; ++j) {
@@ -175,8 +175,12 @@ class Restir final : public Estimator {
           int count = 0;
           inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
           for (int i = 0; i < opt_.k; ++i) {
-            float u1 = rng.next(), u2 = rng.next();
-            Vec2 d = sampleDiscUniform(u1, u2);
+            // Uniform in the disc by rejection from the square (no trigonometry).
+            Vec2 d;
+            do {
+              d = rng.next2();
+              d = {2 * d.x - 1, 2 * d.y - 1};
+            } while (d.x * d.x + d.y * d.y > 1);
             int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
             if (nx < 0 || ny < 0 || nx >= W || ny >= H || (nx == px && ny == py)) continue;
             size_t q = size_t(ny) * W + nx;
