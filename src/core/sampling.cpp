@@ -37,12 +37,4 @@ AliasTable::AliasTable(const std::vector<double>& weights) {
   for (uint32_t i : small) bins_[i] = {1.0f, i};  // round-off leftovers
 }
 
-uint32_t AliasTable::sample(float u) const {
-  const size_t n = bins_.size();
-  float x = u * float(n);
-  uint32_t i = std::min(uint32_t(x), uint32_t(n - 1));
-  float rest = x - float(i);
-  return rest < bins_[i].q ? i : bins_[i].alias;
-}
-
 }  // namespace restir

@@ -35,7 +35,12 @@ class AliasTable {
  public:
   AliasTable() = default;
   explicit AliasTable(const std::vector<double>& weights);
-  uint32_t sample(float u) const;
+  uint32_t sample(float u) const {
+    const size_t n = bins_.size();
+    float x = u * float(n);
+    uint32_t i = std::min(uint32_t(x), uint32_t(n - 1));
+    return x - float(i) < bins_[i].q ? i : bins_[i].alias;
+  }
   float pmf(uint32_t i) const { return pmf_[i]; }
   size_t size() const { return pmf_.size(); }
   bool empty() const { return pmf_.empty(); }

@@ -41,15 +41,6 @@ EmitterSelector::EmitterSelector(const EmitterSet& set, Kind kind) : kind_(kind)
   }
 }
 
-uint32_t EmitterSelector::sample(float u) const {
-  if (kind_ == Kind::Power) return alias_.sample(u);
-  return std::min(uint32_t(u * float(n_)), n_ - 1);
-}
-
-float EmitterSelector::pmf(uint32_t e) const {
-  return kind_ == Kind::Power ? alias_.pmf(e) : 1.0f / float(n_);
-}
-
 EmitterSelector::Kind EmitterSelector::parse(const std::string& name) {
   if (name == "uniform") return Kind::Uniform;
   if (name == "power") return Kind::Power;

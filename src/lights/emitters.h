@@ -48,8 +48,10 @@ class EmitterSelector {
   enum class Kind { Uniform, Power };
   EmitterSelector(const EmitterSet& set, Kind kind);
   /// Index drawn from the pmf with one uniform number u in [0,1).
-  uint32_t sample(float u) const;
-  float pmf(uint32_t emitter) const;
+  uint32_t sample(float u) const {
+    return kind_ == Kind::Power ? alias_.sample(u) : std::min(uint32_t(u * float(n_)), n_ - 1);
+  }
+  float pmf(uint32_t emitter) const { return kind_ == Kind::Power ? alias_.pmf(emitter) : 1.0f / float(n_); }
   Kind kind() const { return kind_; }
   static Kind parse(const std::string& name);  // "uniform" | "power"; throws InputError
 
