@@ -153,3 +153,22 @@ TEST(Cli, SceneWithoutEmittersRendersBlackWithWarning) {
   for (const auto& p : img.pixels) EXPECT_EQ(p.x + p.y + p.z, 0.0f);
   fs::remove_all(d);
 }
+
+TEST(Cli, BenchWritesTimingsAndLimitRun) {
+  fs::path d = tempDir("bench");
+  Result r = run("bench cornell --method restir-bvh --set bvh.boxes=visibility --width 32 --height 32 --warmup 1 --frames 3 --quiet --out " +
+                 (d / "b.json").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream f(d / "b.json");
+  nlohmann::json j = nlohmann::json::parse(f);
+  for (const char* k : {"median_ms", "limit_ms", "overhead_ratio", "frame_ms", "stages_median_ms", "per_frame",
+                        "primary_rays_per_s", "shadow_rays_per_s", "bvh_build_ms", "relevant_mean"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_EQ(j["frames_ms"].size(), 3u);
+  EXPECT_GT(j["overhead_ratio"].get<double>(), 0.0);
+  // Every pixel traces one primary ray per frame; restir evaluates at least M targets per hit.
+  EXPECT_GE(j["per_frame"]["closest_rays"].get<uint64_t>(), 32u * 32u);
+  EXPECT_GT(j["per_frame"]["target_evals"].get<uint64_t>(), 32u * 32u);
+  EXPECT_EQ(run("bench cornell --out " + (d / "b.txt").string()).code, 2);
+  fs::remove_all(d);
+}

@@ -15,6 +15,7 @@ Exit code 2 on bad input or a failed render.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -43,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", help="output folder (default: results/<preset> under the repository root)")
     ap.add_argument("--refcache", help="reference cache folder (default: <out>/../refcache)")
     ap.add_argument("--restir", help="renderer binary (default: $RESTIR_BIN, else build/restir in the repository)")
+    ap.add_argument("--ref-spp", type=int, help="override the preset's reference sample cap")
+    ap.add_argument("--ref-rel-err", type=float, help="override the preset's reference relative error target")
+    ap.add_argument("--bias-frames", type=int, help="override the preset's bias-run frame count")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--report-only", action="store_true", help="do not render; fail if a run is missing")
     return ap
@@ -54,6 +58,12 @@ def main(argv=None) -> int:
     try:
         binary = find_binary(args.restir)
         preset = get_preset(args.preset, _csv(args.scenes) or None)
+        overrides = {k: v for k, v in (("ref_spp", args.ref_spp), ("ref_rel_err", args.ref_rel_err),
+                                        ("bias_frames", args.bias_frames)) if v is not None}
+        if any(v <= 0 for v in overrides.values()):
+            raise ValueError("--ref-spp, --ref-rel-err and --bias-frames must be positive")
+        if overrides:
+            preset = dataclasses.replace(preset, **overrides)
         variants = select_variants(_csv(args.methods))
         user_sets = parse_user_sets(args.set)
         out = Path(args.out) if args.out else repo_root() / "results" / preset.name
