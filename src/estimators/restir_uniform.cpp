@@ -7,9 +7,8 @@
 namespace restir {
 
 std::unique_ptr<Estimator> makeRestir(const RenderContext& ctx, Params& params) {
-  RestirOptions opt = RestirOptions::read(params, true);
-  auto kind = EmitterSelector::parse(params.getString("candidates.source", "uniform", {"uniform", "power"}));
-  return std::make_unique<Restir<SelectorSource>>(ctx, opt, SelectorSource(ctx.emitters, kind));
+  RestirOptions opt = RestirOptions::read(params, /*withReuse=*/true);
+  return std::make_unique<Restir<SelectorSource>>(ctx, opt, SelectorSource::fromParams(ctx.emitters, params));
 }
 
 }  // namespace restir

@@ -8,9 +8,8 @@
 namespace restir {
 
 std::unique_ptr<Estimator> makeRis(const RenderContext& ctx, Params& params) {
-  RestirOptions opt = RestirOptions::read(params, false);
-  auto kind = EmitterSelector::parse(params.getString("candidates.source", "uniform", {"uniform", "power"}));
-  return std::make_unique<Restir<SelectorSource>>(ctx, opt, SelectorSource(ctx.emitters, kind));
+  RestirOptions opt = RestirOptions::read(params, /*withReuse=*/false);
+  return std::make_unique<Restir<SelectorSource>>(ctx, opt, SelectorSource::fromParams(ctx.emitters, params));
 }
 
 }  // namespace restir

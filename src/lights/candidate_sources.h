@@ -20,6 +20,10 @@ class SelectorSource {
  public:
   struct Local {};
   SelectorSource(const EmitterSet& set, EmitterSelector::Kind kind) : selector_(set, kind) {}
+  /// The source named by `candidates.source` (uniform | power, default uniform).
+  static SelectorSource fromParams(const EmitterSet& set, Params& p) {
+    return SelectorSource(set, EmitterSelector::parse(p.getString("candidates.source", "uniform", {"uniform", "power"})));
+  }
   Local prepare(const SurfacePoint&, std::vector<uint32_t>&) const { return {}; }
   uint32_t relevantCount(const Local&) const { return 0; }
   uint32_t sample(const Local&, uint32_t /*i*/, uint32_t /*M*/, float u, float& pmf) const {
