@@ -8,6 +8,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 option(RESTIR_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RESTIR_FUZZ "Build the libFuzzer targets in fuzz/ (clang; adds ASan+UBSan+coverage to everything)" OFF)
 
 find_package(embree 3.13 REQUIRED)
 find_package(TBB REQUIRED)
@@ -54,3 +55,30 @@ target_compile_definitions(restir_tests PRIVATE RESTIR_BINARY="$<TARGET_FILE:res
 add_dependencies(restir_tests restir)
 include(GoogleTest)
 gtest_discover_tests(restir_tests DISCOVERY_TIMEOUT 60)
+
+# --- reliability (fuzz) ---
+# RESTIR_FUZZ: libFuzzer targets over the scene loaders (fuzz/*.cpp); needs clang. Everything is
+# compiled with coverage instrumentation and ASan+UBSan (UB aborts, so it is a finding).
+# RESTIR_TSAN: ThreadSanitizer build of everything (used by scripts/reliability.sh, build-tsan).
+option(RESTIR_TSAN "Build with ThreadSanitizer" OFF)
+if(RESTIR_TSAN)
+  if(RESTIR_SANITIZE OR RESTIR_FUZZ)
+    message(FATAL_ERROR "RESTIR_TSAN cannot be combined with RESTIR_SANITIZE or RESTIR_FUZZ")
+  endif()
+  target_compile_options(restir_options INTERFACE -fsanitize=thread -fno-omit-frame-pointer -g)
+  target_link_options(restir_options INTERFACE -fsanitize=thread)
+endif()
+if(RESTIR_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "RESTIR_FUZZ needs clang (configure with -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_C_COMPILER=clang)")
+  endif()
+  target_compile_options(restir_options INTERFACE -fsanitize=fuzzer-no-link,address,undefined
+    -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+  target_link_options(restir_options INTERFACE -fsanitize=address,undefined)
+  foreach(fuzz_target fuzz_scene_json fuzz_obj fuzz_gltf)
+    add_executable(${fuzz_target} ${CMAKE_SOURCE_DIR}/fuzz/${fuzz_target}.cpp)
+    target_link_libraries(${fuzz_target} PRIVATE restir_lib)
+    target_link_options(${fuzz_target} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+endif()
+# --- end reliability ---

@@ -128,6 +128,10 @@ class JsonSceneReader {
       size_t p = msg.find("column");
       if (p != std::string::npos && (p = msg.find(": ", p)) != std::string::npos) msg = msg.substr(p + 2);
       throw InputError(path_ + ":" + std::to_string(line) + ":" + std::to_string(col) + ": JSON syntax error: " + msg);
+    } catch (const json::exception& e) {  // e.g. out_of_range.406: a number literal overflows a double
+      std::string msg = e.what();
+      size_t p = msg.find("] ");
+      throw InputError(path_ + ": JSON error: " + (p == std::string::npos ? msg : msg.substr(p + 2)));
     }
   }
 
@@ -255,8 +259,9 @@ class JsonSceneReader {
       if (name.empty()) fail(place + ".file", "empty file name");
       fs::path p = fs::path(name).is_absolute() ? fs::path(name) : fs::path(path_).parent_path() / name;
       std::string file = p.lexically_normal().string();
-      if (!fs::exists(p)) fail(place + ".file", "'" + name + "' not found (looked for " + file + ")");
-      if (fs::is_directory(p)) fail(place + ".file", "'" + name + "' is a directory");
+      std::error_code ec;  // non-throwing: a name the OS rejects (too long, ...) is just not found
+      if (!fs::exists(p, ec)) fail(place + ".file", "'" + name + "' not found (looked for " + file + ")");
+      if (fs::is_directory(p, ec)) fail(place + ".file", "'" + name + "' is a directory");
       std::string ext = p.extension().string();
       for (char& c : ext) c = char(std::tolower(c));
       try {

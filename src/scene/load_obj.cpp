@@ -66,13 +66,15 @@ bool hasControlBytes(const std::string& line) {
 }
 
 // Resolves `name` relative to `dir`, also trying '/' for '\' (files exported on Windows).
+// Non-throwing exists(): a name the OS rejects (e.g. longer than NAME_MAX) is just not found.
 std::string resolve(const fs::path& dir, const std::string& name) {
+  std::error_code ec;
   fs::path p = fs::path(name).is_absolute() ? fs::path(name) : dir / name;
-  if (fs::exists(p)) return p.string();
+  if (fs::exists(p, ec)) return p.string();
   std::string alt = name;
   for (char& c : alt) if (c == '\\') c = '/';
   fs::path q = fs::path(alt).is_absolute() ? fs::path(alt) : dir / alt;
-  if (fs::exists(q)) return q.string();
+  if (fs::exists(q, ec)) return q.string();
   return "";
 }
 
