@@ -273,6 +273,8 @@ const std::vector<UnbiasedCase>& cases() {
       {"ris", {"candidates.source=power"}, true},
       {"restir", {"reuse.weights=unbiased"}, true},
       {"restir", {"reuse.weights=unbiased", "reuse.visibility=true"}, true},
+      {"restir", {"reuse.weights=pairwise"}, true},
+      {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=pairwise", "bvh.threshold=0.01"}, true},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"}, true},
       {"restir", {}, false},
       {"restir-bvh", {"bvh.threshold=0.01"}, false},

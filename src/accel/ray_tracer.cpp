@@ -60,7 +60,7 @@ RayTracer::RayTracer(const Scene& s) : impl_(std::make_unique<Impl>()) {
   rtcCommitScene(impl_->scene);
   Box b = s.bounds();
   float extent = b.empty() ? 1.0f : std::max(maxComponent(vmax(vmax(b.hi, -b.hi), vmax(b.lo, -b.lo))), length(b.diagonal()));
-  eps_ = std::max(1e-6f, 1e-5f * extent);
+  eps_ = std::max(1e-7f, 2e-6f * extent);
   buildMs_ = msSince(t0);
 }
 

@@ -15,6 +15,30 @@ float domainTarget(const ReuseInput& in, const LightSample& y, const EmitterSet&
 }
 }  // namespace
 
+namespace {
+/// Pairwise MIS weights for n - 1 non-canonical inputs against the canonical inputs[0], with
+/// a_i(y) = M_i pHat_i(y) and c(y) = (M_0 / (n-1)) pHat_0(y):
+///   m_i(y_i) = 1/(n-1) a_i / (a_i + c)                     (i > 0)
+///   m_0(y_0) = 1/(n-1) sum_{i>0} c / (a_i + c)
+/// They sum to one for every y and vanish outside each domain's support: unbiased.
+float pairwiseWeight(int i, const ReuseInput* inputs, int n, const LightSample& y, const EmitterSet& set,
+                     const RayTracer& tracer, const SupportTest& support, bool visibility) {
+  if (n == 1) return 1.0f;
+  const float k = float(n - 1);
+  const float c = inputs[0].r->M / k * domainTarget(inputs[0], y, set, tracer, support, visibility);
+  if (i > 0) {
+    float a = inputs[i].r->M * domainTarget(inputs[i], y, set, tracer, support, visibility);
+    return a + c > 0 ? a / (a + c) / k : 0.0f;
+  }
+  float m = 0;
+  for (int j = 1; j < n; ++j) {
+    float a = inputs[j].r->M * domainTarget(inputs[j], y, set, tracer, support, visibility);
+    m += a + c > 0 ? c / (a + c) : 0.0f;
+  }
+  return m / k;
+}
+}  // namespace
+
 Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int n, const EmitterSet& set,
                             const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
                             Sampler& rng) {
@@ -33,6 +57,8 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
     float m;
     if (opt.weights == ReuseWeights::Biased) {
       m = r.M / Msum;
+    } else if (opt.weights == ReuseWeights::Pairwise) {
+      m = pairwiseWeight(i, inputs, n, r.y, set, tracer, support, opt.visibility);
     } else {
       // Generalized balance heuristic over every domain that could have produced y_i.
       float own = 0, denom = 0;

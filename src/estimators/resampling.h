@@ -58,7 +58,8 @@ struct StreamingReservoir {
 /// Weighting of reservoirs when they are combined (Bitterli et al. 2020; Lin et al. 2022).
 enum class ReuseWeights {
   Biased,    // m_i = M_i / sum_j M_j
-  Unbiased,  // generalized balance heuristic m_i = M_i pHat_i / sum_j M_j pHat_j, support-checked
+  Unbiased,  // generalized balance heuristic m_i = M_i pHat_i / sum_j M_j pHat_j, support-checked: O(n^2)
+  Pairwise,  // pairwise MIS against the canonical reservoir (Bitterli 2022, RTXDI): O(n), unbiased
 };
 
 /// One reservoir offered to a combination, with the domain (pixel) it came from.

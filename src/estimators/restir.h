@@ -49,8 +49,8 @@ struct RestirOptions {
     o.cap = float(p.getFloat("reuse.cap", 20.0, 0.0, 1e6));
     o.normalCos = float(std::cos(p.getFloat("reuse.normal_deg", 25.0, 0.0, 180.0) * kPi / 180.0));
     o.depthRel = float(p.getFloat("reuse.depth", 0.1, 0.0, 1e6));
-    std::string w = p.getString("reuse.weights", "biased", {"biased", "unbiased"});
-    o.combine.weights = w == "biased" ? ReuseWeights::Biased : ReuseWeights::Unbiased;
+    std::string w = p.getString("reuse.weights", "biased", {"biased", "unbiased", "pairwise"});
+    o.combine.weights = w == "biased" ? ReuseWeights::Biased : (w == "unbiased" ? ReuseWeights::Unbiased : ReuseWeights::Pairwise);
     o.combine.visibility = p.getBool("reuse.visibility", false);
     return o;
   }
