@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# The README's performance figures: `restir bench` on city at 1920x1080 for every method and
+# variant (M = 32, k = 8, radius 5), then the fairground scaling table (1k to 1M emitters).
+# Writes results/bench/*.json and prints markdown tables (scripts/bench_table.py).
+# Environment: RESTIR_BENCH_WIDTH/HEIGHT (1920x1080), RESTIR_BENCH_FRAMES (5 timed frames),
+# RESTIR_BENCH_WARMUP (1), RESTIR_BENCH_STEPS ("city fairground"), RESTIR_BIN (build/restir).
+# Run on an otherwise idle machine; timings are medians of the timed frames.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+BIN="${RESTIR_BIN:-$ROOT/build/restir}"
+OUT="${RESTIR_BENCH_OUT:-$ROOT/results/bench}"
+W="${RESTIR_BENCH_WIDTH:-1920}"
+H="${RESTIR_BENCH_HEIGHT:-1080}"
+FRAMES="${RESTIR_BENCH_FRAMES:-5}"
+WARMUP="${RESTIR_BENCH_WARMUP:-1}"
+STEPS="${RESTIR_BENCH_STEPS:-city fairground}"
+[ -x "$BIN" ] || { echo "bench: $BIN not built; run scripts/setup.sh first" >&2; exit 1; }
+mkdir -p "$OUT"
+
+bench() {  # NAME SCENE METHOD [--set K=V]...
+  local name="$1" scene="$2" method="$3"; shift 3
+  local cmd=("$BIN" bench "$scene" --method "$method" --width "$W" --height "$H" --warmup "$WARMUP"
+             --frames "$FRAMES" --quiet --set film.jitter=false "$@" --out "$OUT/$name.json")
+  echo "${cmd[*]}" | tee -a "$OUT/commands.txt"
+  "${cmd[@]}"
+}
+
+for step in $STEPS; do
+  case "$step" in
+    city)
+      bench city_power city power
+      bench city_ris city ris
+      bench city_restir_biased city restir --set reuse.weights=biased
+      bench city_restir_unbiased city restir --set reuse.weights=unbiased
+      bench city_restir_pairwise city restir --set reuse.weights=pairwise
+      bench city_restir-bvh_truncated city restir-bvh --set bvh.mode=truncated
+      bench city_restir-bvh_defensive city restir-bvh --set bvh.mode=defensive --set reuse.weights=unbiased
+      bench city_restir-bvh_visibility city restir-bvh --set bvh.mode=truncated --set bvh.boxes=visibility
+      ;;
+    fairground)
+      for n in 1000 10000 100000 1000000; do
+        bench "fairground_${n}" fairground restir-bvh --set "scene.emitters=$n"
+      done
+      ;;
+    *) echo "bench: unknown step '$step' (city, fairground)" >&2; exit 2 ;;
+  esac
+done
+"$ROOT/.venv/bin/python" "$ROOT/scripts/bench_table.py" "$OUT"

@@ -1,0 +1,68 @@
+"""Markdown tables from the JSON files of scripts/bench.sh (every figure read from those files).
+
+usage: python scripts/bench_table.py results/bench
+"""
+import json
+import sys
+from pathlib import Path
+
+
+def load(folder: Path, name: str):
+    p = folder / f"{name}.json"
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+def city_table(folder: Path) -> list[str]:
+    rows = [("power", "city_power"), ("ris", "city_ris"), ("restir biased", "city_restir_biased"),
+            ("restir unbiased", "city_restir_unbiased"), ("restir pairwise", "city_restir_pairwise"),
+            ("restir-bvh truncated", "city_restir-bvh_truncated"),
+            ("restir-bvh defensive + unbiased", "city_restir-bvh_defensive"),
+            ("restir-bvh truncated, visibility boxes", "city_restir-bvh_visibility")]
+    base = load(folder, "city_restir_biased")
+    out = ["| method | median ms (min-max) | primary | candidates | temporal | spatial | shading | "
+           "limit ms | overhead | x restir biased | BVH build ms |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for label, name in rows:
+        j = load(folder, name)
+        if j is None:
+            continue
+        s = j["stages_median_ms"]
+        f = j["frame_ms"]
+        ratio = f"{j['median_ms'] / base['median_ms']:.2f}" if base else "-"
+        build = f"{j['bvh_build_ms']:.0f}" if "bvh_build_ms" in j else "-"
+        out.append(f"| {label} | {j['median_ms']:.0f} ({f['min']:.0f}-{f['max']:.0f}) | {s['primary']:.0f} | "
+                   f"{s['candidates']:.0f} | {s['temporal']:.0f} | {s['spatial']:.0f} | {s['shading']:.0f} | "
+                   f"{j['limit_ms']:.0f} | {j['overhead_ratio']:.2f} | {ratio} | {build} |")
+    return out
+
+
+def fairground_table(folder: Path) -> list[str]:
+    out = ["| emitters | triangles | scene load ms | Embree build ms | BVH build ms | restir-bvh median ms | "
+           "candidates ms | relevant mean / max |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for n in (1000, 10000, 100000, 1000000):
+        j = load(folder, f"fairground_{n}")
+        if j is None:
+            continue
+        out.append(f"| {j['emitters']:,} | {j['triangles']:,} | {j['timings_ms']['load']:.0f} | "
+                   f"{j['timings_ms']['build']:.0f} | {j['bvh_build_ms']:.0f} | {j['median_ms']:.0f} | "
+                   f"{j['stages_median_ms']['candidates']:.0f} | {j['relevant_mean']:.1f} / {j['relevant_max']} |")
+    return out
+
+
+def main() -> int:
+    folder = Path(sys.argv[1] if len(sys.argv) > 1 else "results/bench")
+    any_city = load(folder, "city_restir_biased") or load(folder, "city_power")
+    if any_city:
+        print(f"city {any_city['width']}x{any_city['height']}, {any_city['timed_frames']} timed frames "
+              f"after {any_city['warmup']} warm-up, {any_city['threads_used']} threads:\n")
+        print("\n".join(city_table(folder)) + "\n")
+    fg = load(folder, "fairground_1000")
+    if fg:
+        print(f"fairground {fg['width']}x{fg['height']}, restir-bvh truncated:\n")
+        print("\n".join(fairground_table(folder)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

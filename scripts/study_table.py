@@ -1,0 +1,45 @@
+"""Markdown tables from a study's summary.json (the README's results section is printed by this).
+
+usage: python scripts/study_table.py results/quick/summary.json
+Per scene and method: RMSE of the accumulated image at frame 1 and at the last frame, the median
+frame time (min-max) and the relative bias of the bias accumulation; then the BVH build times.
+"""
+import json
+import sys
+from pathlib import Path
+
+
+def fmt(x, spec=".4f"):
+    return "-" if x is None else format(x, spec)
+
+
+def main() -> int:
+    path = Path(sys.argv[1] if len(sys.argv) > 1 else "results/quick/summary.json")
+    s = json.loads(path.read_text())
+    last = s["frames"]
+    print(f"preset `{s['preset']}`: {s['width']}x{s['height']}, {last} frames, bias over {s['bias_frames']} frames\n")
+    for sc in s["scenes"]:
+        ref = sc["reference"]
+        print(f"**{sc['scene']}** (reference {ref['spp']} spp, relative error {fmt(ref['rel_err'], '.3f')}, "
+              f"noise floor {fmt(ref['noise_floor'])})\n")
+        print(f"| method | RMSE frame 1 | RMSE frame {last} | median frame ms (min-max) | relative bias |")
+        print("| --- | --- | --- | --- | --- |")
+        for r in sc["runs"]:
+            if r.get("sweep"):
+                continue
+            b = sc["bias"].get(r["label"])
+            bias = "-" if b is None else f"{100 * b['rel_bias']:+.2f}% (ref ±{100 * (b['ref_err'] or 0):.2f}%)"
+            print(f"| {r['label']} | {fmt(r['rmse_first'])} | {fmt(r['rmse_final'])} | "
+                  f"{fmt(r['median_frame_ms'], '.0f')} ({fmt(r['min_frame_ms'], '.0f')}-{fmt(r['max_frame_ms'], '.0f')}) | {bias} |")
+        print()
+    print("| scene | BVH build ms, simple boxes | visibility boxes | relevant emitters per point (simple / visibility) |")
+    print("| --- | --- | --- | --- |")
+    for sc in s["scenes"]:
+        simple, vis = sc["bvh"].get("simple", {}), sc["bvh"].get("visibility", {})
+        print(f"| {sc['scene']} | {fmt(simple.get('bvh_build_ms'), '.1f')} | {fmt(vis.get('bvh_build_ms'), '.1f')} | "
+              f"{fmt(simple.get('relevant_mean'), '.1f')} / {fmt(vis.get('relevant_mean'), '.1f')} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
