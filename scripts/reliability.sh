@@ -4,8 +4,11 @@
 #         (-DRESTIR_FUZZ=ON: ASan + UBSan + coverage), each run RESTIR_FUZZ_SECONDS (default 60)
 #         from the committed seeds in fuzz/corpus/<target>/; any crash, sanitizer report, leak,
 #         timeout or non-InputError exception fails. Reproducers land in build-fuzz/artifacts/.
-#   asan  build-asan (-DRESTIR_SANITIZE=ON, RelWithDebInfo): the whole C++ test binary under
-#         AddressSanitizer + UndefinedBehaviorSanitizer (UB halts), filter RESTIR_ASAN_FILTER.
+#   asan  the whole C++ test binary under AddressSanitizer + UndefinedBehaviorSanitizer (UB halts),
+#         filter RESTIR_ASAN_FILTER. It is built in build-fuzz too (clang, the same ASan+UBSan
+#         flags plus coverage), so that one sanitizer build serves both steps: clang builds it
+#         in about a third of the time GCC takes with -DRESTIR_SANITIZE=ON (482 s here).
+#         RESTIR_ASAN_GCC=1 uses a GCC build in build-asan (-DRESTIR_SANITIZE=ON) instead.
 #   tsan  build-tsan (-DRESTIR_TSAN=ON, RelWithDebInfo): the tests that drive the parallel loop
 #         under ThreadSanitizer (filter RESTIR_TSAN_FILTER); fuzz/tsan.supp silences TBB's own
 #         internals only. LeakSanitizer (asan, fuzz) uses fuzz/lsan.supp, also TBB internals only.
@@ -51,10 +54,14 @@ configure() {  # DIR ARGS...
   if [ ! -f "$dir/build.ninja" ]; then cmake -S "$ROOT" -B "$dir" -G Ninja "$@" >/dev/null; fi
 }
 
+configure_fuzz() {
+  configure build-fuzz -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_FUZZ=ON
+}
+
 run_fuzz() {
   local t0; t0=$(now)
   echo "== reliability: fuzz (clang, ASan+UBSan+libFuzzer, ${FUZZ_SECONDS} s per target)"
-  configure build-fuzz -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_FUZZ=ON || return 1
+  configure_fuzz || return 1
   cmake --build build-fuzz --target "${FUZZ_TARGETS[@]}" || return 1
   step_done "fuzz build" ok "$t0"
   local failed=0
@@ -82,13 +89,19 @@ run_fuzz() {
 
 run_asan() {
   local t0; t0=$(now)
-  echo "== reliability: asan (build-asan, -DRESTIR_SANITIZE=ON, filter '$ASAN_FILTER')"
-  configure build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_SANITIZE=ON || return 1
-  cmake --build build-asan --target restir restir_tests || return 1
+  local dir=build-fuzz
+  if [ "${RESTIR_ASAN_GCC:-0}" = 1 ]; then
+    dir=build-asan
+    configure build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_SANITIZE=ON || return 1
+  else
+    configure_fuzz || return 1
+  fi
+  echo "== reliability: asan ($dir, ASan+UBSan, filter '$ASAN_FILTER')"
+  cmake --build "$dir" --target restir restir_tests || return 1
   step_done "asan build" ok "$t0"
   local t1; t1=$(now)
   if ASAN_OPTIONS="detect_leaks=1:abort_on_error=0" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
-     LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp" build-asan/restir_tests --gtest_brief=1 --gtest_filter="$ASAN_FILTER"; then
+     LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp" "$dir/restir_tests" --gtest_brief=1 --gtest_filter="$ASAN_FILTER"; then
     step_done "asan tests" ok "$t1"
   else
     step_done "asan tests" FAILED "$t1"; return 1
