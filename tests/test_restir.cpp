@@ -117,6 +117,74 @@ TEST(LightBvh, PointQueryMatchesBruteForce) {
   }
 }
 
+TEST(LightBvh, RegionQueryMatchesBruteForce) {
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    std::vector<Box> boxes;
+    for (int i = 0; i < 3000; ++i) {
+      Sampler r(seed, 3, uint64_t(i), 0);
+      Vec3 c(100 * r.next(), 100 * r.next(), 100 * r.next());
+      Vec3 h(0.1f + 10 * r.next(), 0.1f + 10 * r.next(), 0.1f + 10 * r.next());
+      if (i % 50 == 0) h = Vec3(0.0f);
+      boxes.push_back({c - h, c + h});
+    }
+    BoxQuery q(boxes);
+    std::vector<uint32_t> got;
+    for (int k = 0; k < 1000; ++k) {
+      Sampler r(seed, 4, uint64_t(k), 0);
+      Vec3 c(100 * r.next(), 100 * r.next(), 100 * r.next());
+      float side = k % 3 == 0 ? 0.0f : 5.0f * r.next() * r.next();
+      Box region{c - Vec3(side * 0.5f), c + Vec3(side * 0.5f)};
+      if (k % 7 == 0) {  // a region whose corner touches a box's corner exactly
+        const Box& b = boxes[size_t(k) % boxes.size()];
+        region = {b.hi, b.hi + Vec3(side)};
+      }
+      got.clear();
+      q.queryRegion(region, got);
+      std::sort(got.begin(), got.end());
+      std::vector<uint32_t> expected;
+      for (uint32_t i = 0; i < boxes.size(); ++i) {
+        const Box& b = boxes[i];
+        if (b.lo.x <= region.hi.x && b.hi.x >= region.lo.x && b.lo.y <= region.hi.y && b.hi.y >= region.lo.y &&
+            b.lo.z <= region.hi.z && b.hi.z >= region.lo.z)
+          expected.push_back(i);
+      }
+      ASSERT_EQ(got, expected) << "seed " << seed << " region " << k;
+    }
+  }
+}
+
+// The per-thread region cache of BvhSource::prepare returns exactly the uncached R(x), in the
+// same order, along a path of nearby points (cache hits) with jumps (misses).
+TEST(LightBvh, CachedRelevantSetsEqualUncached) {
+  Scene s = scatteredEmitters(2000, 5);
+  RayTracer tracer(s);
+  EmitterSet set(s);
+  InfluenceOptions io;
+  io.threshold = 0.05;
+  BvhSource cached(set, tracer, io, BvhSource::Mode::Truncated, 0.125, true);
+  BvhSource plain(set, tracer, io, BvhSource::Mode::Truncated, 0.125, false);
+  BvhSource::Scratch a, b;
+  SurfacePoint sp;
+  sp.valid = true;
+  sp.n = Vec3(0, 1, 0);
+  sp.x = Vec3(5.0f);
+  size_t hits = 0, nonEmpty = 0;
+  for (int k = 0; k < 20000; ++k) {
+    Sampler r(77, 0, uint64_t(k), 0);
+    if (k % 200 == 0) sp.x = Vec3(10 * r.next(), 10 * r.next(), 10 * r.next());
+    else sp.x = sp.x + Vec3(r.next() - 0.5f, r.next() - 0.5f, r.next() - 0.5f) * 0.02f;
+    Box before = a.region;
+    auto la = cached.prepare(sp, a);
+    auto lb = plain.prepare(sp, b);
+    hits += before.contains(sp.x) ? 1 : 0;
+    nonEmpty += la.count > 0 ? 1 : 0;
+    ASSERT_EQ(std::vector<uint32_t>(la.relevant, la.relevant + la.count),
+              std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count)) << "point " << k;
+  }
+  EXPECT_GT(hits, 10000u) << "the path should mostly stay inside cached cubes";
+  EXPECT_GT(nonEmpty, 10000u) << "most points should have relevant emitters";
+}
+
 namespace {
 void checkBvhPmf(BvhSource::Mode mode) {
   Scene s = scatteredEmitters(400, 9);
@@ -132,7 +200,7 @@ void checkBvhPmf(BvhSource::Mode mode) {
     sp.valid = true;
     sp.x = Vec3(2.0f + 2.0f * k, 5.0f, 5.0f);
     sp.n = Vec3(0, 1, 0);
-    std::vector<uint32_t> scratch;
+    BvhSource::Scratch scratch;
     auto local = src.prepare(sp, scratch);
     std::vector<double> prob(set.size(), 0), obs(set.size(), 0);
     double total = 0;
@@ -317,6 +385,24 @@ TEST(Restir, NoNonFiniteOver200Frames) {
     spec.orbitDegPerFrame = 0.5f;
     Rendered r = renderWith(s, tracer, emitters, c.method, spec);
     for (const Vec3& p : r.mean.pixels) ASSERT_TRUE(isFinite(p)) << c.method;
+  }
+}
+
+// bvh.cache changes only how R(x) is found, never the image.
+TEST(Restir, BvhCacheGivesTheSameImage) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 48, 27);
+  RayTracer tracer(s);
+  EmitterSet emitters(s);
+  for (const char* mode : {"bvh.mode=truncated", "bvh.mode=defensive"}) {
+    RenderSpec spec;
+    spec.frames = 3;
+    spec.sets = {mode, "bvh.cache=true"};
+    Rendered on = renderWith(s, tracer, emitters, "restir-bvh", spec);
+    spec.sets = {mode, "bvh.cache=false"};
+    Rendered off = renderWith(s, tracer, emitters, "restir-bvh", spec);
+    ASSERT_EQ(on.mean.pixels.size(), off.mean.pixels.size());
+    for (size_t i = 0; i < on.mean.pixels.size(); ++i)
+      for (int ch = 0; ch < 3; ++ch) ASSERT_EQ(on.mean.pixels[i][ch], off.mean.pixels[i][ch]) << mode << " pixel " << i;
   }
 }
 

@@ -2,7 +2,9 @@
 
 #include <embree3/rtcore.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 
@@ -134,6 +136,12 @@ struct QueryState {
   Vec3 p;
 };
 
+struct RegionQueryState {
+  const std::vector<Box>* boxes;
+  std::vector<uint32_t>* out;
+  Box region;
+};
+
 void boxBounds(const RTCBoundsFunctionArguments* args) {
   const auto* boxes = static_cast<const std::vector<Box>*>(args->geometryUserPtr);
   const Box& b = (*boxes)[args->primID];
@@ -145,6 +153,16 @@ bool boxPointQuery(RTCPointQueryFunctionArguments* args) {
   auto* st = static_cast<QueryState*>(args->userPtr);
   // Embree reports candidates whose bounds may touch the query: re-test exactly.
   if ((*st->boxes)[args->primID].contains(st->p)) st->out->push_back(args->primID);
+  return false;
+}
+bool boxRegionQuery(RTCPointQueryFunctionArguments* args) {
+  auto* st = static_cast<RegionQueryState*>(args->userPtr);
+  // The query sphere encloses the region; keep exactly the boxes that overlap the region.
+  const Box& b = (*st->boxes)[args->primID];
+  const Box& r = st->region;
+  if (b.lo.x <= r.hi.x && b.hi.x >= r.lo.x && b.lo.y <= r.hi.y && b.hi.y >= r.lo.y && b.lo.z <= r.hi.z &&
+      b.hi.z >= r.lo.z)
+    st->out->push_back(args->primID);
   return false;
 }
 }  // namespace
@@ -161,7 +179,7 @@ BoxQuery::BoxQuery(const std::vector<Box>& boxes) : impl_(std::make_unique<Impl>
     rtcSetGeometryUserPrimitiveCount(geom, unsigned(boxes.size()));
     rtcSetGeometryUserData(geom, &impl_->storage);
     rtcSetGeometryBoundsFunction(geom, boxBounds, &impl_->storage);
-    rtcSetGeometryPointQueryFunction(geom, boxPointQuery);
+    // No geometry callback: each query passes its own (Embree would call both).
     rtcCommitGeometry(geom);
     rtcAttachGeometry(impl_->scene, geom);
     rtcReleaseGeometry(geom);
@@ -183,7 +201,24 @@ void BoxQuery::query(Vec3 p, std::vector<uint32_t>& out) const {
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
   QueryState st{impl_->boxes, &out, p};
-  rtcPointQuery(impl_->scene, &q, &ctx, nullptr, &st);
+  rtcPointQuery(impl_->scene, &q, &ctx, boxPointQuery, &st);
+}
+
+void BoxQuery::queryRegion(const Box& region, std::vector<uint32_t>& out) const {
+  if (impl_->storage.empty() || region.empty()) return;
+  const Vec3 c = region.center();
+  RTCPointQuery q;
+  q.x = c.x; q.y = c.y; q.z = c.z;
+  // Larger than the half-diagonal by a relative and an absolute (coordinate-scale) margin, so
+  // that rounding of the centre and in Embree's culling never drops a box touching a corner;
+  // the callback's exact test removes the extra boxes.
+  const float scale = std::max({std::fabs(c.x), std::fabs(c.y), std::fabs(c.z), 1e-3f});
+  q.radius = length(region.diagonal()) * 0.5f * 1.001f + 1e-5f * scale;
+  q.time = 0.0f;
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  RegionQueryState st{impl_->boxes, &out, region};
+  rtcPointQuery(impl_->scene, &q, &ctx, boxRegionQuery, &st);
 }
 
 }  // namespace restir

@@ -53,6 +53,9 @@ class BoxQuery {
   BoxQuery& operator=(const BoxQuery&) = delete;
   /// Appends to `out` the index of every box that contains p, each exactly once.
   void query(Vec3 p, std::vector<uint32_t>& out) const;
+  /// Appends to `out` the index of every box that overlaps `region` (closed boxes: touching
+  /// counts), each exactly once. A superset of query(p) for every p in region.
+  void queryRegion(const Box& region, std::vector<uint32_t>& out) const;
   double buildMs() const { return buildMs_; }
 
  private:

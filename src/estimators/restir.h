@@ -219,7 +219,7 @@ class Restir final : public Estimator {
   Source source_;
   std::vector<Reservoir> initial_, temporal_, final_, prevFinal_;
   std::vector<uint32_t> relevant_, prevRelevant_;
-  tbb::enumerable_thread_specific<std::vector<uint32_t>> scratch_;
+  tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
 };
 
 }  // namespace restir

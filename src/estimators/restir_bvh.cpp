@@ -4,7 +4,8 @@
 // Keys: bvh.threshold (influence threshold, see candidate_sources.h), bvh.mode
 // (truncated = the poster exactly, biased | defensive = mixture with uniform, unbiased),
 // bvh.defensive_fraction (share of uniform candidates, 1/8 as in the authors' code),
-// bvh.boxes (simple | visibility), bvh.vis_rays, bvh.clip; plus every `restir` key.
+// bvh.boxes (simple | visibility), bvh.vis_rays, bvh.clip, bvh.cache (per-thread cache of the
+// boxes near the last query; the image does not depend on it); plus every `restir` key.
 #include "estimators/estimators.h"
 #include "estimators/restir.h"
 #include "lights/candidate_sources.h"
@@ -22,7 +23,8 @@ std::unique_ptr<Estimator> makeRestirBvh(const RenderContext& ctx, Params& param
                   ? BvhSource::Mode::Truncated
                   : BvhSource::Mode::Defensive;
   double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
-  return std::make_unique<Restir<BvhSource>>(ctx, opt, BvhSource(ctx.emitters, ctx.tracer, io, mode, fraction));
+  bool cache = params.getBool("bvh.cache", true);
+  return std::make_unique<Restir<BvhSource>>(ctx, opt, BvhSource(ctx.emitters, ctx.tracer, io, mode, fraction, cache));
 }
 
 }  // namespace restir

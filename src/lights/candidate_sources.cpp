@@ -2,7 +2,9 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "core/sampling.h"
 
@@ -61,12 +63,28 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
 }
 
 BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
-                     double defensiveFraction)
+                     double defensiveFraction, bool cache)
     : n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
   auto t0 = std::chrono::steady_clock::now();
   boxes_ = influenceBoxes(set, opt, tracer);
   auto t1 = std::chrono::steady_clock::now();
   query_ = std::make_unique<BoxQuery>(boxes_);
+  // Cache cubes a quarter of the median box's smallest side: small enough that a cube
+  // overlaps few more boxes than a point inside it, large enough for many pixels to share it.
+  if (cache && !boxes_.empty()) {
+    std::vector<float> sides;
+    sides.reserve(boxes_.size());
+    for (const Box& b : boxes_) {
+      if (b.empty()) continue;
+      Vec3 d = b.diagonal();
+      sides.push_back(std::min(d.x, std::min(d.y, d.z)));
+    }
+    if (!sides.empty()) {
+      std::nth_element(sides.begin(), sides.begin() + sides.size() / 2, sides.end());
+      cell_ = 0.25f * sides[sides.size() / 2];
+      if (!(cell_ > 0) || !std::isfinite(cell_)) cell_ = 0;
+    }
+  }
   boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
   buildMs_ = boxesMs_ + query_->buildMs();
 }

@@ -24,7 +24,8 @@ class SelectorSource {
   static SelectorSource fromParams(const EmitterSet& set, Params& p) {
     return SelectorSource(set, EmitterSelector::parse(p.getString("candidates.source", "uniform", {"uniform", "power"})));
   }
-  Local prepare(const SurfacePoint&, std::vector<uint32_t>&) const { return {}; }
+  struct Scratch {};
+  Local prepare(const SurfacePoint&, Scratch&) const { return {}; }
   uint32_t relevantCount(const Local&) const { return 0; }
   uint32_t sample(const Local&, uint32_t /*i*/, uint32_t /*M*/, float u, float& pmf) const {
     uint32_t e = selector_.sample(u);
@@ -63,27 +64,56 @@ class BvhSource {
     uint32_t count = 0;
     Vec3 x;
   };
+  /// Per-thread state of prepare(): the relevant list, and a cache of the boxes overlapping a
+  /// small cube `region` (sorted). Shading points of neighbouring pixels mostly fall in the
+  /// same cube, so one Embree query serves many of them; the result is exact either way.
+  struct Scratch {
+    std::vector<uint32_t> relevant, overlapping;
+    Box region;
+  };
+  /// `cache`: use the per-thread region cache (`bvh.cache`); the result does not depend on it.
   BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
-            double defensiveFraction);
-  Local prepare(const SurfacePoint& sp, std::vector<uint32_t>& scratch) const {
-    scratch.clear();
-    if (sp.valid) query_->query(sp.x, scratch);
-    // Embree's traversal order may depend on how the BVH was built (thread count): sort so
-    // that the candidates are a function of (seed, frame, pixel) only.
-    std::sort(scratch.begin(), scratch.end());
-    return {scratch.data(), uint32_t(scratch.size()), sp.x};
+            double defensiveFraction, bool cache = true);
+  /// R(x) in increasing emitter order (so that candidates are a function of (seed, frame,
+  /// pixel) only, whatever Embree's traversal order or the cache's state).
+  Local prepare(const SurfacePoint& sp, Scratch& scratch) const {
+    scratch.relevant.clear();
+    if (!sp.valid) return {scratch.relevant.data(), 0, sp.x};
+    if (cell_ <= 0) {
+      query_->query(sp.x, scratch.relevant);
+      std::sort(scratch.relevant.begin(), scratch.relevant.end());
+    } else {
+      if (!scratch.region.contains(sp.x)) {
+        // A new cube around x; every box containing a point of the cube overlaps it.
+        const Vec3 h(cell_ * 0.5f, cell_ * 0.5f, cell_ * 0.5f);
+        scratch.region = Box{sp.x - h, sp.x + h};
+        scratch.overlapping.clear();
+        query_->queryRegion(scratch.region, scratch.overlapping);
+        std::sort(scratch.overlapping.begin(), scratch.overlapping.end());
+      }
+      for (uint32_t e : scratch.overlapping)
+        if (boxes_[e].contains(sp.x)) scratch.relevant.push_back(e);
+    }
+    return {scratch.relevant.data(), uint32_t(scratch.relevant.size()), sp.x};
   }
   uint32_t relevantCount(const Local& l) const { return l.count; }
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
-    uint32_t e;
-    if (i < uniformCount(M) || l.count == 0) e = std::min(uint32_t(u * float(n_)), n_ - 1);
-    else e = l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
-    pmf = this->pmf(l, e, M);
-    return e;
+    if (i < uniformCount(M) || l.count == 0) {
+      uint32_t e = std::min(uint32_t(u * float(n_)), n_ - 1);
+      pmf = this->pmf(l, e, M);
+      return e;
+    }
+    // Drawn from R(x): its box contains x, so p_bvh = 1/|R(x)| without the box test.
+    pmf = mixture(1.0f / float(l.count), M);
+    return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
     float pBvh = l.count == 0 ? 1.0f / float(n_) : (boxes_[e].contains(l.x) ? 1.0f / float(l.count) : 0.0f);
+    return mixture(pBvh, M);
+  }
+  /// (n_bvh p_bvh + n_uni / N) / M in defensive mode, p_bvh when truncated.
+  float mixture(float pBvh, uint32_t M) const {
     if (mode_ == Mode::Truncated) return pBvh;
     float nUni = float(uniformCount(M));
     return ((float(M) - nUni) * pBvh + nUni / float(n_)) / float(M);
@@ -104,6 +134,7 @@ class BvhSource {
   double fraction_;
   std::vector<Box> boxes_;
   std::unique_ptr<BoxQuery> query_;
+  float cell_ = 0;  // side of the cache's cubes (0: no cache)
   double boxesMs_ = 0, buildMs_ = 0;
   double relevantSum_ = 0;
   uint64_t relevantMax_ = 0, pixels_ = 0, empty_ = 0;
