@@ -90,16 +90,24 @@ TEST(Reservoir, MergeEqualsOneStream) {
   EXPECT_GT(chiSquarePValue(obs, prob, n), sidak(kAlpha, 2));
 }
 
+namespace {
+/// 3000 boxes in a 100 m cube, half-sizes 0.1 to 0.1 + maxHalf; every 50th a point box.
+std::vector<Box> randomBoxes(uint64_t seed, uint32_t stream, float maxHalf) {
+  std::vector<Box> boxes;
+  for (int i = 0; i < 3000; ++i) {
+    Sampler r(seed, stream, uint64_t(i), 0);
+    Vec3 c(100 * r.next(), 100 * r.next(), 100 * r.next());
+    Vec3 h(0.1f + maxHalf * r.next(), 0.1f + maxHalf * r.next(), 0.1f + maxHalf * r.next());
+    if (i % 50 == 0) h = Vec3(0.0f);  // degenerate (point) boxes
+    boxes.push_back({c - h, c + h});
+  }
+  return boxes;
+}
+}  // namespace
+
 TEST(LightBvh, PointQueryMatchesBruteForce) {
   for (uint64_t seed = 1; seed <= 3; ++seed) {
-    std::vector<Box> boxes;
-    for (int i = 0; i < 3000; ++i) {
-      Sampler r(seed, 1, uint64_t(i), 0);
-      Vec3 c(100 * r.next(), 100 * r.next(), 100 * r.next());
-      Vec3 h(0.1f + 20 * r.next(), 0.1f + 20 * r.next(), 0.1f + 20 * r.next());
-      if (i % 50 == 0) h = Vec3(0.0f);  // degenerate (point) boxes
-      boxes.push_back({c - h, c + h});
-    }
+    std::vector<Box> boxes = randomBoxes(seed, 1, 20.0f);
     BoxQuery q(boxes);
     std::vector<uint32_t> got;
     for (int k = 0; k < 2000; ++k) {
@@ -119,14 +127,7 @@ TEST(LightBvh, PointQueryMatchesBruteForce) {
 
 TEST(LightBvh, RegionQueryMatchesBruteForce) {
   for (uint64_t seed = 1; seed <= 3; ++seed) {
-    std::vector<Box> boxes;
-    for (int i = 0; i < 3000; ++i) {
-      Sampler r(seed, 3, uint64_t(i), 0);
-      Vec3 c(100 * r.next(), 100 * r.next(), 100 * r.next());
-      Vec3 h(0.1f + 10 * r.next(), 0.1f + 10 * r.next(), 0.1f + 10 * r.next());
-      if (i % 50 == 0) h = Vec3(0.0f);
-      boxes.push_back({c - h, c + h});
-    }
+    std::vector<Box> boxes = randomBoxes(seed, 3, 10.0f);
     BoxQuery q(boxes);
     std::vector<uint32_t> got;
     for (int k = 0; k < 1000; ++k) {
@@ -142,12 +143,8 @@ TEST(LightBvh, RegionQueryMatchesBruteForce) {
       q.queryRegion(region, got);
       std::sort(got.begin(), got.end());
       std::vector<uint32_t> expected;
-      for (uint32_t i = 0; i < boxes.size(); ++i) {
-        const Box& b = boxes[i];
-        if (b.lo.x <= region.hi.x && b.hi.x >= region.lo.x && b.lo.y <= region.hi.y && b.hi.y >= region.lo.y &&
-            b.lo.z <= region.hi.z && b.hi.z >= region.lo.z)
-          expected.push_back(i);
-      }
+      for (uint32_t i = 0; i < boxes.size(); ++i)
+        if (boxes[i].overlaps(region)) expected.push_back(i);
       ASSERT_EQ(got, expected) << "seed " << seed << " region " << k;
     }
   }

@@ -158,11 +158,7 @@ bool boxPointQuery(RTCPointQueryFunctionArguments* args) {
 bool boxRegionQuery(RTCPointQueryFunctionArguments* args) {
   auto* st = static_cast<RegionQueryState*>(args->userPtr);
   // The query sphere encloses the region; keep exactly the boxes that overlap the region.
-  const Box& b = (*st->boxes)[args->primID];
-  const Box& r = st->region;
-  if (b.lo.x <= r.hi.x && b.hi.x >= r.lo.x && b.lo.y <= r.hi.y && b.hi.y >= r.lo.y && b.lo.z <= r.hi.z &&
-      b.hi.z >= r.lo.z)
-    st->out->push_back(args->primID);
+  if ((*st->boxes)[args->primID].overlaps(st->region)) st->out->push_back(args->primID);
   return false;
 }
 }  // namespace

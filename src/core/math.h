@@ -56,6 +56,10 @@ struct Box {
   bool contains(Vec3 p) const {
     return p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y && p.z >= lo.z && p.z <= hi.z;
   }
+  /// Closed boxes: touching counts as overlapping.
+  bool overlaps(const Box& b) const {
+    return b.lo.x <= hi.x && b.hi.x >= lo.x && b.lo.y <= hi.y && b.hi.y >= lo.y && b.lo.z <= hi.z && b.hi.z >= lo.z;
+  }
   Vec3 center() const { return (lo + hi) * 0.5f; }
   Vec3 diagonal() const { return hi - lo; }
 };
