@@ -29,8 +29,12 @@ if(RESTIR_SANITIZE)
   target_compile_options(restir_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(restir_options INTERFACE -fsanitize=address,undefined)
 endif()
+# No contraction into FMA: images are the same whatever instruction set the build targets.
+# No errno from math functions: lets sqrt vectorise.
+target_compile_options(restir_options INTERFACE -ffp-contract=off -fno-math-errno)
+set(RESTIR_ARCH "native" CACHE STRING "-march= of Release builds (native: this machine's instruction set)")
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
-  target_compile_options(restir_options INTERFACE -O3 -march=x86-64-v2)
+  target_compile_options(restir_options INTERFACE -O3 -march=${RESTIR_ARCH})
 endif()
 
 # The library: everything but the CLI entry point.

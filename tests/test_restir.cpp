@@ -3,7 +3,9 @@
 // reference); the biased ones have their bias measured and printed.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
+#include <cstring>
 
 #include "estimators/resampling.h"
 #include "lights/candidate_sources.h"
@@ -88,6 +90,61 @@ TEST(Reservoir, MergeEqualsOneStream) {
     obs[merged.y.emitter] += 1;
   }
   EXPECT_GT(chiSquarePValue(obs, prob, n), sidak(kAlpha, 2));
+}
+
+TEST(Reservoir, BlockUpdateEqualsStream) {
+  // updateBlock must reproduce update() exactly: the same sums, the same kept sample, with
+  // zero, negative and NaN weights skipped.
+  for (int t = 0; t < 2000; ++t) {
+    Sampler rng(23, 0, uint64_t(t), 0);
+    const int n = 1 + int(rng.nextIndex(kTargetBatch));
+    LightSample x[kTargetBatch];
+    float w[kTargetBatch], pHat[kTargetBatch], u[kTargetBatch];
+    for (int j = 0; j < n; ++j) {
+      x[j] = {uint32_t(j), {rng.next(), rng.next()}};
+      float k = rng.next();
+      w[j] = k < 0.1f ? 0.0f : (k < 0.15f ? -1.0f : (k < 0.18f ? std::nanf("") : 10 * rng.next()));
+      pHat[j] = rng.next();
+      u[j] = rng.next();
+    }
+    StreamingReservoir a, b;
+    if (t % 2) a.update({999, {}}, 3.0f, 0.5f, 0.0f), b = a;  // a non-empty start
+    for (int j = 0; j < n; ++j) a.update(x[j], w[j], pHat[j], u[j]);
+    b.updateBlock(x, w, pHat, u, n);
+    ASSERT_EQ(a.y.emitter, b.y.emitter) << t;
+    ASSERT_EQ(a.y.b.x, b.y.b.x);
+    ASSERT_EQ(a.wSum, b.wSum);
+    ASSERT_EQ(a.pHatY, b.pHatY);
+  }
+}
+
+TEST(Target, BatchEqualsScalarBitForBit) {
+  // Random shading points (some invalid, some on the emitters' planes) against every kind of
+  // emitter: targetPdfBatch must return targetPdf's values exactly, and the areas.
+  Scene scene = scatteredEmitters(300, 24);
+  EmitterSet set(scene);
+  int nonzero = 0;
+  for (int t = 0; t < 3000; ++t) {
+    Sampler rng(24, 1, uint64_t(t), 0);
+    SurfacePoint sp;
+    sp.valid = t % 17 != 0;
+    sp.x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
+    sp.n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
+    sp.albedo = Vec3(rng.next(), rng.next(), rng.next());
+    const int n = 1 + int(rng.nextIndex(kTargetBatch));
+    LightSample y[kTargetBatch];
+    for (int j = 0; j < n; ++j) y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+    if (t % 29 == 0) sp.x = set.emitters[y[0].emitter].point(y[0].b);  // distance zero
+    float pHat[kTargetBatch], area[kTargetBatch];
+    targetPdfBatch(sp, set, y, n, pHat, area);
+    for (int j = 0; j < n; ++j) {
+      float ref = targetPdf(sp, set, y[j]);
+      ASSERT_EQ(std::memcmp(&ref, &pHat[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat[j];
+      ASSERT_EQ(area[j], set.emitters[y[j].emitter].area());
+      nonzero += ref > 0;
+    }
+  }
+  EXPECT_GT(nonzero, 10000);  // the comparison covered lit samples, not only zeros
 }
 
 namespace {

@@ -117,6 +117,16 @@ void checkSelector(EmitterSelector::Kind kind, uint64_t seed) {
     obs[sel.sample(rng.next())] += 1;
   }
   EXPECT_GT(chiSquarePValue(obs, prob, n), kLevel);
+  // The block form draws the same emitters with the same pmfs.
+  float u[64], pmf[64];
+  uint32_t e[64];
+  Sampler rng(seed, 1, 0, 0);
+  for (float& x : u) x = rng.next();
+  sel.sampleBlock(u, 64, e, pmf);
+  for (int j = 0; j < 64; ++j) {
+    ASSERT_EQ(e[j], sel.sample(u[j]));
+    ASSERT_EQ(pmf[j], sel.pmf(e[j]));
+  }
 }
 }  // namespace
 
@@ -139,5 +149,20 @@ TEST(Rng, DeterministicAndDistinctStreams) {
     EXPECT_EQ(x, b.next());
     EXPECT_NE(x, c.next());
     EXPECT_NE(x, d.next());
+  }
+}
+
+TEST(Rng, HashBlockEqualsNext2) {
+  for (int n : {1, 7, 64}) {
+    Sampler a(5, 6, 7, 8, 3), b(5, 6, 7, 8, 3);
+    uint64_t h[64];
+    b.nextHashes(h, n);
+    for (int i = 0; i < n; ++i) {
+      Vec2 x = a.next2(), y = Sampler::pair(h[i]);
+      ASSERT_EQ(x.x, y.x);
+      ASSERT_EQ(x.y, y.y);
+    }
+    EXPECT_EQ(a.dimension(), b.dimension());
+    EXPECT_EQ(a.next(), b.next());
   }
 }

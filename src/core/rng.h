@@ -30,10 +30,19 @@ class Sampler {
     return uint32_t((r * n) >> 32);
   }
   /// Two uniform numbers in [0, 1) (24 bits each) from one hash: one dimension.
-  Vec2 next2() {
-    uint64_t h = mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull));
-    return {float(h >> 40) * 0x1p-24f, float((h >> 8) & 0xffffffu) * 0x1p-24f};
+  Vec2 next2() { return pair(mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull))); }
+  /// The hashes of the next n dimensions (a loop that vectorises): pair(h[i]) is what the
+  /// i-th of n calls to next2() would return.
+  void nextHashes(uint64_t* h, int n) {
+    const uint64_t key = key_;
+    const uint32_t d0 = dim_;
+    for (int i = 0; i < n; ++i) h[i] = mix64(key ^ (uint64_t(d0 + uint32_t(i)) * 0xd1b54a32d192ed03ull));
+    dim_ += uint32_t(n);
   }
+  /// next2()'s two numbers from one hash: the high and the low 24 of its upper 56 bits.
+  static float first(uint64_t h) { return float(h >> 40) * 0x1p-24f; }
+  static float second(uint64_t h) { return float((h >> 8) & 0xffffffu) * 0x1p-24f; }
+  static Vec2 pair(uint64_t h) { return {first(h), second(h)}; }
   uint32_t dimension() const { return dim_; }
 
  private:

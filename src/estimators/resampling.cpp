@@ -2,6 +2,51 @@
 
 namespace restir {
 
+void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                    float* area) {
+  if (n <= 0) return;
+  if (!sp.valid) {
+    for (int j = 0; j < n; ++j) pHat[j] = 0.0f;
+    if (area)
+      for (int j = 0; j < n; ++j) area[j] = set.emitters[y[j].emitter].area();
+    return;
+  }
+  localCounters().targetEvals += uint64_t(n);
+  // Transpose: one emitter record (one cache line) per sample into structure-of-arrays lanes.
+  alignas(64) float p0[3][kTargetBatch], e1[3][kTargetBatch], e2[3][kTargetBatch], en[3][kTargetBatch],
+      Le[3][kTargetBatch], bx[kTargetBatch], by[kTargetBatch], signedArea[kTargetBatch];
+  for (int j = 0; j < n; ++j) {
+    const Emitter& e = set.emitters[y[j].emitter];
+    p0[0][j] = e.p0.x, p0[1][j] = e.p0.y, p0[2][j] = e.p0.z;
+    e1[0][j] = e.e1.x, e1[1][j] = e.e1.y, e1[2][j] = e.e1.z;
+    e2[0][j] = e.e2.x, e2[1][j] = e.e2.y, e2[2][j] = e.e2.z;
+    en[0][j] = e.n.x, en[1][j] = e.n.y, en[2][j] = e.n.z;
+    Le[0][j] = e.Le.x, Le[1][j] = e.Le.y, Le[2][j] = e.Le.z;
+    bx[j] = y[j].b.x, by[j] = y[j].b.y;
+    signedArea[j] = e.twoSided() ? -e.area() : e.area();
+  }
+  // unshadowedContribution and luminance, operation for operation, without branches.
+  const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
+#pragma GCC ivdep
+  for (int j = 0; j < n; ++j) {
+    float dx = ((p0[0][j] + e1[0][j] * bx[j]) + e2[0][j] * by[j]) - x.x;
+    float dy = ((p0[1][j] + e1[1][j] * bx[j]) + e2[1][j] * by[j]) - x.y;
+    float dz = ((p0[2][j] + e1[2][j] * bx[j]) + e2[2][j] * by[j]) - x.z;
+    float dist2 = dx * dx + dy * dy + dz * dz;
+    float invDist = 1.0f / std::sqrt(dist2);
+    float wx = dx * invDist, wy = dy * invDist, wz = dz * invDist;
+    float cosX = nx.x * wx + nx.y * wy + nx.z * wz;
+    float cosY = -(en[0][j] * wx + en[1][j] * wy + en[2][j] * wz);
+    cosY = signedArea[j] < 0 ? std::fabs(cosY) : cosY;
+    float s = kInvPi * cosX * cosY / dist2;
+    float lum = 0.2126f * ((a.x * Le[0][j]) * s) + 0.7152f * ((a.y * Le[1][j]) * s) + 0.0722f * ((a.z * Le[2][j]) * s);
+    bool zero = !(dist2 > 0) || cosX <= 0 || cosY <= 0;
+    pHat[j] = zero ? 0.0f : lum;
+  }
+  if (area)
+    for (int j = 0; j < n; ++j) area[j] = std::fabs(signedArea[j]);
+}
+
 namespace {
 /// pHat_j(y) as the MIS weights see it: zero outside the domain's support, times visibility
 /// when requested.

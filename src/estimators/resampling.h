@@ -35,6 +35,15 @@ inline float targetPdf(const SurfacePoint& sp, const EmitterSet& set, const Ligh
   return luminance(unshadowedContribution(sp, e, e.point(y.b)));
 }
 
+/// Largest batch of targetPdfBatch.
+constexpr int kTargetBatch = 64;
+
+/// pHat_x(y_j) for n <= kTargetBatch light samples at one shading point, with the emitters'
+/// areas (area[j], may be null). The same floating-point operations as targetPdf, run across
+/// the samples in SIMD lanes, so every value equals targetPdf's bit for bit.
+void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                    float* area = nullptr);
+
 /// Weighted reservoir sampling over a stream (Chao 1982): keeps each candidate with
 /// probability w / wSum using one uniform number per candidate.
 struct StreamingReservoir {
@@ -50,6 +59,23 @@ struct StreamingReservoir {
       return true;
     }
     return false;
+  }
+  /// update() for candidates[0..n) in order, n <= kTargetBatch: the same sums and the same
+  /// choice, with the running sums first and the keep tests free of branches.
+  void updateBlock(const LightSample* candidates, const float* w, const float* pHat, const float* u, int n) {
+    float sums[kTargetBatch];
+    float sum = wSum;
+    for (int j = 0; j < n; ++j) {
+      sum += w[j] > 0 ? w[j] : 0.0f;  // + 0 leaves the sum unchanged, as a skipped update does
+      sums[j] = sum;
+    }
+    int kept = -1;
+    for (int j = 0; j < n; ++j) kept = (w[j] > 0 && u[j] * sums[j] < w[j]) ? j : kept;
+    wSum = sum;
+    if (kept >= 0) {
+      y = candidates[kept];
+      pHatY = pHat[kept];
+    }
   }
   /// W = wSum / pHat(y) (0 when nothing was kept).
   float contributionWeight() const { return (y.valid() && pHatY > 0) ? wSum / pHatY : 0.0f; }

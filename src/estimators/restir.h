@@ -98,26 +98,28 @@ class Restir final : public Estimator {
           Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Candidates));
           StreamingReservoir s;
           const float invM = 1.0f / float(opt_.M);
-          // In blocks: draw the emitters first and prefetch them (random accesses to the
-          // emitter array dominate otherwise), then evaluate pHat and stream.
-          constexpr uint32_t kBlock = 16;
+          // In blocks: draw the candidates and prefetch their emitters (random accesses to the
+          // emitter array dominate otherwise), evaluate pHat for the block in SIMD lanes, then
+          // stream the weights w_i = pHat / (M p) through the reservoir. Candidate i uses
+          // dimensions 2i (emitter, triangle u1) and 2i + 1 (triangle u2, reservoir).
+          constexpr uint32_t kBlock = 32;
           LightSample x[kBlock];
-          float pmf[kBlock], us[kBlock];
+          uint64_t h[2 * kBlock];
+          uint32_t e[kBlock];
+          float uE[kBlock], u1[kBlock], u2[kBlock], uR[kBlock], pmf[kBlock], pHat[kBlock], area[kBlock], w[kBlock];
           for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
-            const uint32_t nb = std::min(kBlock, opt_.M - i0);
-            for (uint32_t j = 0; j < nb; ++j) {
-              Vec2 a = rng.next2(), b = rng.next2();
-              us[j] = b.y;
-              x[j].emitter = source_.sample(local, i0 + j, opt_.M, a.x, pmf[j]);
-              x[j].b = sampleTriangleUniform(a.y, b.x);
-              __builtin_prefetch(&set_.emitters[x[j].emitter]);
+            const int nb = int(std::min(kBlock, opt_.M - i0));
+            rng.nextHashes(h, 2 * nb);
+            for (int j = 0; j < nb; ++j) {
+              uE[j] = Sampler::first(h[2 * j]), u1[j] = Sampler::second(h[2 * j]);
+              u2[j] = Sampler::first(h[2 * j + 1]), uR[j] = Sampler::second(h[2 * j + 1]);
             }
-            for (uint32_t j = 0; j < nb; ++j) {
-              float pHat = targetPdf(sp, set_, x[j]);
-              if (pHat <= 0) continue;
-              float pdf = pmf[j] / set_.emitters[x[j].emitter].area();
-              s.update(x[j], pHat * invM / pdf, pHat, us[j]);
-            }
+            source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
+            for (int j = 0; j < nb; ++j) __builtin_prefetch(&set_.emitters[e[j]]);
+            for (int j = 0; j < nb; ++j) x[j] = {e[j], sampleTriangleUniform(u1[j], u2[j])};
+            targetPdfBatch(sp, set_, x, nb, pHat, area);
+            for (int j = 0; j < nb; ++j) w[j] = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
+            s.updateBlock(x, w, pHat, uR, nb);
           }
           r = {s.y, s.contributionWeight(), float(opt_.M)};
           if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;

@@ -32,6 +32,11 @@ class SelectorSource {
     pmf = selector_.pmf(e);
     return e;
   }
+  /// sample() for candidates i0, i0 + 1, ... with u[0..n).
+  void sampleBlock(const Local&, uint32_t /*i0*/, uint32_t /*M*/, const float* u, int n, uint32_t* emitter,
+                   float* pmf) const {
+    selector_.sampleBlock(u, n, emitter, pmf);
+  }
   SupportTest support() const { return {}; }
   nlohmann::json stats() const { return nlohmann::json::object(); }
   void recordFrame(const std::vector<uint32_t>&, const std::vector<SurfacePoint>&) {}
@@ -106,6 +111,10 @@ class BvhSource {
     // Drawn from R(x): its box contains x, so p_bvh = 1/|R(x)| without the box test.
     pmf = mixture(1.0f / float(l.count), M);
     return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
+  }
+  void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
+                   float* pmf) const {
+    for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {

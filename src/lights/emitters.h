@@ -52,6 +52,18 @@ class EmitterSelector {
     return kind_ == Kind::Power ? alias_.sample(u) : std::min(uint32_t(u * float(n_)), n_ - 1);
   }
   float pmf(uint32_t emitter) const { return kind_ == Kind::Power ? alias_.pmf(emitter) : 1.0f / float(n_); }
+  /// sample() and pmf() for u[0..n): emitter[j], pmf[j].
+  void sampleBlock(const float* u, int n, uint32_t* emitter, float* pmf) const {
+    if (kind_ == Kind::Power) {
+      for (int j = 0; j < n; ++j) pmf[j] = alias_.pmf(emitter[j] = alias_.sample(u[j]));
+      return;
+    }
+    const float p = 1.0f / float(n_);
+    for (int j = 0; j < n; ++j) {
+      emitter[j] = std::min(uint32_t(u[j] * float(n_)), n_ - 1);
+      pmf[j] = p;
+    }
+  }
   Kind kind() const { return kind_; }
   static Kind parse(const std::string& name);  // "uniform" | "power"; throws InputError
 
