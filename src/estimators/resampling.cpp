@@ -1,5 +1,8 @@
 #include "estimators/resampling.h"
 
+#include <algorithm>
+#include <stdexcept>
+
 namespace restir {
 
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
@@ -84,38 +87,105 @@ float pairwiseWeight(int i, const ReuseInput* inputs, int n, const LightSample& 
 }
 }  // namespace
 
+namespace {
+/// A stack array of light samples left uninitialised (every element is written before use).
+template <int N>
+struct SampleArray {
+  union {
+    LightSample v[N];
+  };
+  SampleArray() {}
+  LightSample& operator[](int i) { return v[i]; }
+  operator LightSample*() { return v; }
+};
+
+/// targetPdfBatch over any n, in chunks of kTargetBatch; one by one below a few samples, where
+/// the transpose costs more than the lanes save (the values are the same either way).
+void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat) {
+  if (n <= 3) {
+    for (int j = 0; j < n; ++j) pHat[j] = targetPdf(sp, set, y[j]);
+    return;
+  }
+  for (int c = 0; c < n; c += kTargetBatch) targetPdfBatch(sp, set, y + c, std::min(kTargetBatch, n - c), pHat + c);
+}
+
+/// Generalized balance heuristic weights m_i(y_i) = M_i pHat_i(y_i) / sum_j M_j pHat_j(y_i) for
+/// the candidates cand[0..c) (input indices idx[]), with pHat_j the domain targets: the matrix
+/// P[j][a] = pHat_j(y_a) is filled one domain at a time, in SIMD lanes over the candidates
+/// inside the domain's support.
+[[gnu::noinline]] void balanceWeights(const ReuseInput* inputs, int n, const LightSample* cand, const int* idx, int c,
+                    const EmitterSet& set, const RayTracer& tracer, const SupportTest& support, bool visibility,
+                    float* m) {
+  constexpr int kMax = 65;  // reuse.k <= 64, plus the canonical input
+  float P[kMax][kMax];
+  SampleArray<kMax> ys;
+  int at[kMax];
+  float p[kMax];
+  for (int j = 0; j < n; ++j) {
+    for (int a = 0; a < c; ++a) P[j][a] = 0.0f;
+    const ReuseInput& in = inputs[j];
+    if (!in.sp->valid || in.r->M <= 0) continue;
+    int cnt = 0;
+    for (int a = 0; a < c; ++a)
+      if (support(in.sp->x, in.relevantCount, cand[a].emitter)) ys[cnt] = cand[a], at[cnt++] = a;
+    targetPdfMany(*in.sp, set, ys, cnt, p);
+    for (int b = 0; b < cnt; ++b) {
+      if (p[b] > 0 && visibility && !sampleVisible(tracer, *in.sp, set, ys[b])) p[b] = 0.0f;
+      P[j][at[b]] = p[b];
+    }
+  }
+  for (int a = 0; a < c; ++a) {
+    float own = 0, denom = 0;
+    for (int j = 0; j < n; ++j) {
+      denom += inputs[j].r->M * P[j][a];
+      if (j == idx[a]) own = inputs[j].r->M * P[j][a];
+    }
+    m[a] = denom > 0 ? own / denom : 0.0f;
+  }
+}
+}  // namespace
+
 Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int n, const EmitterSet& set,
                             const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
                             Sampler& rng) {
-  float Msum = 0;
-  for (int i = 0; i < n; ++i) {
-    Msum += inputs[i].r->M;
-    if (inputs[i].r->y.valid()) __builtin_prefetch(&set.emitters[inputs[i].r->y.emitter]);
-  }
-  StreamingReservoir s;
+  constexpr int kMax = 65;
+  if (n > kMax) throw std::logic_error("combineReservoirs: more than 65 inputs");
+  // 1. M = sum M_i, one uniform number per input, and the inputs' samples y_i that count.
+  float Msum = 0, u[kMax];
+  SampleArray<kMax> y;
+  int idx[kMax], c = 0;
   for (int i = 0; i < n; ++i) {
     const Reservoir& r = *inputs[i].r;
-    float u = rng.next();
+    Msum += r.M;
+    u[i] = rng.next();
     if (!r.y.valid() || r.W <= 0 || r.M <= 0) continue;
-    float pHatQ = targetPdf(q, set, r.y);
-    if (pHatQ <= 0) continue;
-    float m;
-    if (opt.weights == ReuseWeights::Biased) {
-      m = r.M / Msum;
-    } else if (opt.weights == ReuseWeights::Pairwise) {
-      m = pairwiseWeight(i, inputs, n, r.y, set, tracer, support, opt.visibility);
-    } else {
-      // Generalized balance heuristic over every domain that could have produced y_i.
-      float own = 0, denom = 0;
-      for (int j = 0; j < n; ++j) {
-        float pj = domainTarget(inputs[j], r.y, set, tracer, support, opt.visibility);
-        denom += inputs[j].r->M * pj;
-        if (j == i) own = inputs[j].r->M * pj;
-      }
-      m = denom > 0 ? own / denom : 0.0f;
-    }
-    s.update(r.y, m * pHatQ * r.W, pHatQ, u);
+    __builtin_prefetch(&set.emitters[r.y.emitter]);
+    y[c] = r.y, idx[c++] = i;
   }
+  // 2. pHat_q(y_i), evaluated at q; the samples with pHat_q > 0 are the candidates.
+  float pHatQ[kMax];
+  targetPdfMany(q, set, y, c, pHatQ);
+  int kept = 0;
+  for (int a = 0; a < c; ++a)
+    if (pHatQ[a] > 0) y[kept] = y[a], idx[kept] = idx[a], pHatQ[kept++] = pHatQ[a];
+  c = kept;
+  // 3. MIS weights m_i(y_i).
+  float m[kMax];
+  if (opt.weights == ReuseWeights::Biased) {
+    for (int a = 0; a < c; ++a) m[a] = inputs[idx[a]].r->M / Msum;
+  } else if (opt.weights == ReuseWeights::Pairwise) {
+    for (int a = 0; a < c; ++a) m[a] = pairwiseWeight(idx[a], inputs, n, y[a], set, tracer, support, opt.visibility);
+  } else {
+    balanceWeights(inputs, n, y, idx, c, set, tracer, support, opt.visibility, m);
+  }
+  // 4. Resample: w_i = m_i pHat_q(y_i) W_i.
+  float w[kMax], us[kMax];
+  for (int a = 0; a < c; ++a) {
+    w[a] = m[a] * pHatQ[a] * inputs[idx[a]].r->W;
+    us[a] = u[idx[a]];
+  }
+  StreamingReservoir s;
+  for (int a = 0; a < c; a += kTargetBatch) s.updateBlock(y + a, w + a, pHatQ + a, us + a, std::min(kTargetBatch, c - a));
   Reservoir out;
   out.y = s.y;
   out.W = s.contributionWeight();

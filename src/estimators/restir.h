@@ -61,6 +61,10 @@ struct RestirOptions {
 inline bool similar(const SurfacePoint& a, const SurfacePoint& b, float depthA, float depthB, const RestirOptions& o) {
   return b.valid && dot(a.n, b.n) >= o.normalCos && std::fabs(depthA - depthB) <= o.depthRel * depthA;
 }
+/// The same test against a neighbour's packed key (its depth NaN when it has no surface).
+inline bool similar(const SurfacePoint& a, const NeighbourKey& b, float depthA, const RestirOptions& o) {
+  return dot(a.n, b.n) >= o.normalCos && std::fabs(depthA - b.depth) <= o.depthRel * depthA;
+}
 
 template <class Source>
 class Restir final : public Estimator {
@@ -186,9 +190,8 @@ class Restir final : public Estimator {
             int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
             if (nx < 0 || ny < 0 || nx >= W || ny >= H || (nx == px && ny == py)) continue;
             size_t q = size_t(ny) * W + nx;
-            const SurfacePoint& sq = g.points[q];
-            if (!similar(sp, sq, sp.depth, sq.depth, opt_)) continue;
-            inputs[count++] = {&temporal_[q], &sq, relevant_[q]};
+            if (!similar(sp, g.keys[q], sp.depth, opt_)) continue;
+            inputs[count++] = {&temporal_[q], &g.points[q], relevant_[q]};
           }
           final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
         });

@@ -1,5 +1,7 @@
 #include "render/gbuffer.h"
 
+#include <limits>
+
 #include "accel/ray_tracer.h"
 #include "core/rng.h"
 #include "render/parallel.h"
@@ -38,6 +40,7 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
   out.height = camera.height;
   out.camera = CameraModel(camera);
   out.points.resize(size_t(out.width) * size_t(out.height));
+  out.keys.resize(out.points.size());
   const Vec3 org = out.camera.origin();
   forEachPixel(out.width, out.height, [&](int x, int y) {
     size_t pixel = size_t(y) * size_t(out.width) + size_t(x);
@@ -45,7 +48,8 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
     float jx = jitter ? rng.next() : 0.5f, jy = jitter ? rng.next() : 0.5f;
     Vec3 dir = out.camera.direction(float(x) + jx, float(y) + jy);
     Hit h = tracer.intersect(org, dir);
-    out.points[pixel] = h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir, h.t) : SurfacePoint{};
+    const SurfacePoint& sp = out.points[pixel] = h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir, h.t) : SurfacePoint{};
+    out.keys[pixel] = {sp.n, sp.valid ? sp.depth : std::numeric_limits<float>::quiet_NaN()};
   });
 }
 

@@ -23,10 +23,18 @@ struct SurfacePoint {
   bool valid = false;
 };
 
+/// What reuse's neighbour tests read of a pixel, in 16 bytes (a quarter of a SurfacePoint):
+/// the normal and the depth, the depth NaN where the pixel has no surface (every test fails).
+struct NeighbourKey {
+  Vec3 n;
+  float depth;
+};
+
 struct GBuffer {
   int width = 0, height = 0;
   CameraModel camera;
   std::vector<SurfacePoint> points;
+  std::vector<NeighbourKey> keys;  // keys[p] from points[p]
   const SurfacePoint& at(int x, int y) const { return points[size_t(y) * size_t(width) + size_t(x)]; }
 };
 
