@@ -135,12 +135,15 @@ TEST(Target, BatchEqualsScalarBitForBit) {
     LightSample y[kTargetBatch];
     for (int j = 0; j < n; ++j) y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
     if (t % 29 == 0) sp.x = set.emitters[y[0].emitter].point(y[0].b);  // distance zero
-    float pHat[kTargetBatch], area[kTargetBatch];
+    float pHat[kTargetBatch], area[kTargetBatch], pHat2[kTargetBatch], area2[kTargetBatch];
     targetPdfBatch(sp, set, y, n, pHat, area);
+    targetPdfBatchPortable(sp, set, y, n, pHat2, area2);
     for (int j = 0; j < n; ++j) {
       float ref = targetPdf(sp, set, y[j]);
       ASSERT_EQ(std::memcmp(&ref, &pHat[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat[j];
+      ASSERT_EQ(std::memcmp(&ref, &pHat2[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat2[j];
       ASSERT_EQ(area[j], set.emitters[y[j].emitter].area());
+      ASSERT_EQ(area2[j], area[j]);
       nonzero += ref > 0;
     }
   }
@@ -272,8 +275,9 @@ void checkBvhPmf(BvhSource::Mode mode) {
       obs[e] += 1;
     }
     EXPECT_GT(chiSquarePValue(obs, prob, n), sidak(kAlpha, points * 2)) << "point " << k << " |R| " << local.count;
-    if (mode == BvhSource::Mode::Defensive)
+    if (mode == BvhSource::Mode::Defensive) {
       for (double p : prob) EXPECT_GT(p, 0.0);  // full support
+    }
   }
 }
 }  // namespace
@@ -359,7 +363,9 @@ double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs,
     sumRef += refV;
     varSum += var + refVar;
     if (var + refVar <= 0) {
-      if (c.claimedUnbiased) EXPECT_NEAR(mean, refV, 1e-6 * (1 + std::fabs(refV))) << c.method << " pixel " << k / 3;
+      if (c.claimedUnbiased) {
+        EXPECT_NEAR(mean, refV, 1e-6 * (1 + std::fabs(refV))) << c.method << " pixel " << k / 3;
+      }
       continue;
     }
     // A pixel lit by a rare event (e.g. a sliver of light seen past an occluder) gives a

@@ -3,10 +3,16 @@
 #include <algorithm>
 #include <stdexcept>
 
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
+
 namespace restir {
 
-void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
-                    float* area) {
+namespace {
+template <bool kRegisterTranspose>
+void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                        float* area) {
   if (n <= 0) return;
   if (!sp.valid) {
     for (int j = 0; j < n; ++j) pHat[j] = 0.0f;
@@ -15,39 +21,85 @@ void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSa
     return;
   }
   localCounters().targetEvals += uint64_t(n);
-  // Transpose: one emitter record (one cache line) per sample into structure-of-arrays lanes.
-  alignas(64) float p0[3][kTargetBatch], e1[3][kTargetBatch], e2[3][kTargetBatch], en[3][kTargetBatch],
-      Le[3][kTargetBatch], bx[kTargetBatch], by[kTargetBatch], signedArea[kTargetBatch];
-  for (int j = 0; j < n; ++j) {
-    const Emitter& e = set.emitters[y[j].emitter];
-    p0[0][j] = e.p0.x, p0[1][j] = e.p0.y, p0[2][j] = e.p0.z;
-    e1[0][j] = e.e1.x, e1[1][j] = e.e1.y, e1[2][j] = e.e1.z;
-    e2[0][j] = e.e2.x, e2[1][j] = e.e2.y, e2[2][j] = e.e2.z;
-    en[0][j] = e.n.x, en[1][j] = e.n.y, en[2][j] = e.n.z;
-    Le[0][j] = e.Le.x, Le[1][j] = e.Le.y, Le[2][j] = e.Le.z;
-    bx[j] = y[j].b.x, by[j] = y[j].b.y;
-    signedArea[j] = e.twoSided() ? -e.area() : e.area();
+  // Transpose: one emitter record (one cache line) per sample into structure-of-arrays lanes,
+  // field f of sample j at soa[f][j] (the record's order: p0, e1, e2, n, Le, signed area).
+  alignas(64) float soa[16][kTargetBatch], bx[kTargetBatch], by[kTargetBatch], out[kTargetBatch];
+  int lanes = n;  // lanes filled (and evaluated); >= n
+  for (int j = 0; j < n; ++j) bx[j] = y[j].b.x, by[j] = y[j].b.y;
+#ifdef __AVX512F__
+  if constexpr (kRegisterTranspose) {
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
+    lanes = (n + 15) / 16 * 16;
+    for (int j = n; j < lanes; ++j) bx[j] = by[j] = 0.0f;
+    for (int j0 = 0; j0 < lanes; j0 += 16) {
+      // 16 records, 16 x 16 floats, transposed in registers; lanes past n repeat sample n - 1.
+      __m512 r[16], t[16];
+      for (int i = 0; i < 16; ++i)
+        r[i] = _mm512_load_ps(reinterpret_cast<const float*>(&set.emitters[y[std::min(j0 + i, n - 1)].emitter]));
+      for (int i = 0; i < 16; i += 2) t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]), t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
+      for (int i = 0; i < 16; i += 4)
+        for (int k = 0; k < 2; ++k) {
+          __m512d lo = _mm512_castps_pd(t[i + k]), hi = _mm512_castps_pd(t[i + k + 2]);
+          r[i + 2 * k] = _mm512_castpd_ps(_mm512_unpacklo_pd(lo, hi));
+          r[i + 2 * k + 1] = _mm512_castpd_ps(_mm512_unpackhi_pd(lo, hi));
+        }
+      // r[4q + m] holds field 4k + m of records 4q..4q+3 in 128-bit lane k.
+      for (int m = 0; m < 4; ++m) {
+        __m512 v0 = _mm512_shuffle_f32x4(r[m], r[4 + m], 0x88), v1 = _mm512_shuffle_f32x4(r[m], r[4 + m], 0xdd);
+        __m512 v2 = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0x88), v3 = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0xdd);
+        _mm512_store_ps(&soa[m][j0], _mm512_shuffle_f32x4(v0, v2, 0x88));
+        _mm512_store_ps(&soa[4 + m][j0], _mm512_shuffle_f32x4(v1, v3, 0x88));
+        _mm512_store_ps(&soa[8 + m][j0], _mm512_shuffle_f32x4(v0, v2, 0xdd));
+        _mm512_store_ps(&soa[12 + m][j0], _mm512_shuffle_f32x4(v1, v3, 0xdd));
+      }
+    }
+#pragma GCC diagnostic pop
+  } else
+#endif
+  {
+    for (int j = 0; j < n; ++j) {
+      const Emitter& e = set.emitters[y[j].emitter];
+      const Vec3 f[5] = {e.p0, e.e1, e.e2, e.n, e.Le};
+      for (int v = 0; v < 5; ++v) soa[3 * v][j] = f[v].x, soa[3 * v + 1][j] = f[v].y, soa[3 * v + 2][j] = f[v].z;
+      soa[15][j] = e.twoSided() ? -e.area() : e.area();
+    }
   }
   // unshadowedContribution and luminance, operation for operation, without branches.
+  const float *p0x = soa[0], *p0y = soa[1], *p0z = soa[2], *e1x = soa[3], *e1y = soa[4], *e1z = soa[5];
+  const float *e2x = soa[6], *e2y = soa[7], *e2z = soa[8], *enx = soa[9], *eny = soa[10], *enz = soa[11];
+  const float *Lr = soa[12], *Lg = soa[13], *Lb = soa[14], *signedArea = soa[15];
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
 #pragma GCC ivdep
-  for (int j = 0; j < n; ++j) {
-    float dx = ((p0[0][j] + e1[0][j] * bx[j]) + e2[0][j] * by[j]) - x.x;
-    float dy = ((p0[1][j] + e1[1][j] * bx[j]) + e2[1][j] * by[j]) - x.y;
-    float dz = ((p0[2][j] + e1[2][j] * bx[j]) + e2[2][j] * by[j]) - x.z;
+  for (int j = 0; j < lanes; ++j) {
+    float dx = ((p0x[j] + e1x[j] * bx[j]) + e2x[j] * by[j]) - x.x;
+    float dy = ((p0y[j] + e1y[j] * bx[j]) + e2y[j] * by[j]) - x.y;
+    float dz = ((p0z[j] + e1z[j] * bx[j]) + e2z[j] * by[j]) - x.z;
     float dist2 = dx * dx + dy * dy + dz * dz;
     float invDist = 1.0f / std::sqrt(dist2);
     float wx = dx * invDist, wy = dy * invDist, wz = dz * invDist;
     float cosX = nx.x * wx + nx.y * wy + nx.z * wz;
-    float cosY = -(en[0][j] * wx + en[1][j] * wy + en[2][j] * wz);
+    float cosY = -(enx[j] * wx + eny[j] * wy + enz[j] * wz);
     cosY = signedArea[j] < 0 ? std::fabs(cosY) : cosY;
     float s = kInvPi * cosX * cosY / dist2;
-    float lum = 0.2126f * ((a.x * Le[0][j]) * s) + 0.7152f * ((a.y * Le[1][j]) * s) + 0.0722f * ((a.z * Le[2][j]) * s);
+    float lum = 0.2126f * ((a.x * Lr[j]) * s) + 0.7152f * ((a.y * Lg[j]) * s) + 0.0722f * ((a.z * Lb[j]) * s);
     bool zero = !(dist2 > 0) || cosX <= 0 || cosY <= 0;
-    pHat[j] = zero ? 0.0f : lum;
+    out[j] = zero ? 0.0f : lum;
   }
+  for (int j = 0; j < n; ++j) pHat[j] = out[j];
   if (area)
     for (int j = 0; j < n; ++j) area[j] = std::fabs(signedArea[j]);
+}
+}  // namespace
+
+void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                    float* area) {
+  targetPdfBatchImpl<true>(sp, set, y, n, pHat, area);
+}
+
+void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                            float* area) {
+  targetPdfBatchImpl<false>(sp, set, y, n, pHat, area);
 }
 
 namespace {

@@ -43,6 +43,10 @@ constexpr int kTargetBatch = 64;
 /// the samples in SIMD lanes, so every value equals targetPdf's bit for bit.
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                     float* area = nullptr);
+/// targetPdfBatch without the instruction-set-specific transpose (AVX-512 builds register-
+/// transpose the emitter records; other builds always run this one). For tests.
+void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                            float* area = nullptr);
 
 /// Weighted reservoir sampling over a stream (Chao 1982): keeps each candidate with
 /// probability w / wSum using one uniform number per candidate.
