@@ -11,7 +11,9 @@
 #include <map>
 #include <string>
 
+#include "accel/ray_tracer.h"
 #include "core/error.h"
+#include "render/camera_model.h"
 #include "scene/scene.h"
 
 namespace restir {
@@ -166,3 +168,46 @@ TEST(Scenes, Timing) {
 
 }  // namespace
 }  // namespace restir
+
+TEST(RayTracer, PacketHitsEqualSingleRays) {
+  // intersect16 (Embree's packet traversal) must report intersect()'s hits for camera rays, full
+  // and partial packets, in every built-in scene: bit for bit when both find the same triangle;
+  // a different triangle only at a tie (shared edges, coplanar overlaps), at the same distance
+  // to a few ulps, and for under 0.5% of the rays.
+  using namespace restir;
+  for (const char* name : {"city", "mess", "monkey", "atrium", "cornell"}) {
+    Params p;
+    Scene s = loadScene(name, p);
+    RayTracer tracer(s);
+    s.camera.width = 320;
+    s.camera.height = 180;
+    CameraModel cam(s.camera);
+    int hits = 0, rays = 0, ties = 0;
+    for (int y = 0; y < 180; y += 4)
+      for (int x = 0; x < 320; x += 4) {
+        const int count = 1 + (x / 4 + y / 4) % 16;
+        Vec3 dir[16];
+        Hit h16[16];
+        for (int i = 0; i < count; ++i) dir[i] = cam.direction(float(x + i % 4) + 0.3f, float(y + i / 4) + 0.7f);
+        tracer.intersect16(cam.origin(), dir, count, h16);
+        for (int i = 0; i < count; ++i) {
+          Hit h = tracer.intersect(cam.origin(), dir[i]);
+          ASSERT_EQ(h.valid(), h16[i].valid()) << name << " pixel " << x << "," << y << " ray " << i;
+          if (!h.valid()) continue;
+          ++hits;
+          if (h.prim != h16[i].prim) {
+            ++ties;
+            ASSERT_NEAR(h.t, h16[i].t, 1e-6f * h.t) << name << " pixel " << x << "," << y << " ray " << i;
+            continue;
+          }
+          ASSERT_EQ(h.t, h16[i].t) << name;
+          ASSERT_EQ(h.u, h16[i].u) << name;
+          ASSERT_EQ(h.v, h16[i].v) << name;
+        }
+        rays += count;
+      }
+    EXPECT_GT(hits, rays / 2) << name;  // the comparison covered hits, not only misses
+    EXPECT_LT(ties, rays / 200) << name;
+    std::printf("%s: %d rays, %d hits, %d ties resolved to another triangle\n", name, rays, hits, ties);
+  }
+}

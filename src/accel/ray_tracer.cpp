@@ -96,6 +96,40 @@ Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
   return h;
 }
 
+void RayTracer::intersect16(Vec3 o, const Vec3* d, int count, Hit* out) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[16];
+  for (int i = 0; i < 16; ++i) {
+    const bool on = i < count;
+    valid[i] = on ? -1 : 0;
+    Vec3 di = on ? d[i] : Vec3(0.0f, 0.0f, 1.0f);
+    rh.ray.org_x[i] = o.x, rh.ray.org_y[i] = o.y, rh.ray.org_z[i] = o.z;
+    rh.ray.dir_x[i] = di.x, rh.ray.dir_y[i] = di.y, rh.ray.dir_z[i] = di.z;
+    rh.ray.tnear[i] = 0.0f;
+    rh.ray.tfar[i] = kInf;
+    rh.ray.time[i] = 0;
+    rh.ray.mask[i] = 0xffffffffu;
+    rh.ray.id[i] = unsigned(i);
+    rh.ray.flags[i] = 0;
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
+  }
+  rtcIntersect16(valid, impl_->scene, &ctx, &rh);
+  localCounters().closestRays += uint64_t(count);
+  for (int i = 0; i < count; ++i) {
+    out[i] = Hit{};
+    if (rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID) {
+      out[i].t = rh.ray.tfar[i];
+      out[i].prim = rh.hit.primID[i];
+      out[i].u = rh.hit.u[i];
+      out[i].v = rh.hit.v[i];
+    }
+  }
+}
+
 bool RayTracer::occluded(Vec3 o, Vec3 d, float tmin, float tmax) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);

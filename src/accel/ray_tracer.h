@@ -28,6 +28,9 @@ class RayTracer {
 
   /// Closest hit along org + t dir, t in (tmin, tmax); dir need not be unit length.
   Hit intersect(Vec3 org, Vec3 dir, float tmin = 0.0f, float tmax = kInf) const;
+  /// intersect() for up to 16 rays from one origin as one Embree packet (coherent rays, such as
+  /// a block of camera rays, traverse faster together): out[i] for dir[i], i < count.
+  void intersect16(Vec3 org, const Vec3* dir, int count, Hit* out) const;
   /// True when anything blocks org + t dir for t in (tmin, tmax).
   bool occluded(Vec3 org, Vec3 dir, float tmin, float tmax) const;
   /// Mutual visibility of surface points x (normal nx) and y (normal ny): the segment is

@@ -1,5 +1,6 @@
 #include "render/limit_run.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include "estimators/resampling.h"
@@ -29,7 +30,19 @@ double limitFrameMs(const RenderContext& ctx, const Camera& camera, const WorkCo
     auto count = [&](double mean) { return int(mean) + ((double(p % 1024) / 1024.0) < mean - std::floor(mean) ? 1 : 0); };
     float acc = 0;
     int T = count(targetPerPixel), S = count(shadowPerPixel), C = count(closestPerPixel);
-    for (int i = 0; i < T; ++i) acc += targetPdf(sp, set, {uint32_t((p * 7919u + i) % n), {0.25f, 0.25f}});
+    // Target evaluations in batches, as the candidate loops run them, on emitters spread at
+    // random over the array (a multiplicative hash scaled to [0, n)).
+    LightSample y[kTargetBatch];
+    float pHat[kTargetBatch];
+    for (int i0 = 0; i0 < T; i0 += kTargetBatch) {
+      const int nb = std::min(kTargetBatch, T - i0);
+      for (int j = 0; j < nb; ++j) {
+        uint32_t h = uint32_t(p * 7919u + uint32_t(i0 + j)) * 2654435761u;
+        y[j] = {uint32_t((uint64_t(h) * n) >> 32), {0.25f, 0.25f}};
+      }
+      targetPdfBatch(sp, set, y, nb, pHat);
+      for (int j = 0; j < nb; ++j) acc += pHat[j];
+    }
     for (int i = 0; i < S; ++i) {
       const Emitter& e = set.emitters[(p * 104729u + i) % n];
       acc += ctx.tracer.visible(sp.x, sp.n, e.point({0.3f, 0.3f}), e.n) ? 1.0f : 0.0f;

@@ -9,14 +9,22 @@ namespace restir {
 void setThreadCount(int threads);  // <= 0: all hardware threads
 int threadCount();
 
-/// Calls fn(x, y) for every pixel of a width x height image, 16x16 tiles in parallel.
+/// Calls fn(x0, y0, x1, y1) for tiles [x0, x1) x [y0, y1) (at most 16 x 16 pixels) covering a
+/// width x height image, in parallel.
+template <class Fn>
+void forEachTile(int width, int height, Fn&& fn) {
+  tbb::parallel_for(tbb::blocked_range2d<int>(0, height, 16, 0, width, 16), [&](const tbb::blocked_range2d<int>& r) {
+    fn(r.cols().begin(), r.rows().begin(), r.cols().end(), r.rows().end());
+  });
+}
+
+/// Calls fn(x, y) for every pixel of a width x height image, tiles in parallel.
 template <class Fn>
 void forEachPixel(int width, int height, Fn&& fn) {
-  tbb::parallel_for(tbb::blocked_range2d<int>(0, height, 16, 0, width, 16),
-                    [&](const tbb::blocked_range2d<int>& r) {
-                      for (int y = r.rows().begin(); y < r.rows().end(); ++y)
-                        for (int x = r.cols().begin(); x < r.cols().end(); ++x) fn(x, y);
-                    });
+  forEachTile(width, height, [&](int x0, int y0, int x1, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) fn(x, y);
+  });
 }
 
 }  // namespace restir
