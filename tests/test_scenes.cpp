@@ -12,6 +12,10 @@
 #include <string>
 
 #include "accel/ray_tracer.h"
+#include "core/rng.h"
+#include "core/sampling.h"
+#include "lights/emitters.h"
+#include "render/gbuffer.h"
 #include "core/error.h"
 #include "render/camera_model.h"
 #include "scene/scene.h"
@@ -209,5 +213,46 @@ TEST(RayTracer, PacketHitsEqualSingleRays) {
     EXPECT_GT(hits, rays / 2) << name;  // the comparison covered hits, not only misses
     EXPECT_LT(ties, rays / 200) << name;
     std::printf("%s: %d rays, %d hits, %d ties resolved to another triangle\n", name, rays, hits, ties);
+  }
+}
+
+TEST(RayTracer, PacketVisibilityEqualsSingleRays) {
+  // visible16 must answer visible() for segments between random camera hits and random
+  // points on the scenes' emitters (most of them in the sky or far away), any packet size.
+  using namespace restir;
+  for (const char* name : {"city", "mess", "monkey", "atrium", "cornell"}) {
+    Params p;
+    Scene s = loadScene(name, p);
+    RayTracer tracer(s);
+    EmitterSet set(s);
+    s.camera.width = 160;
+    s.camera.height = 90;
+    CameraModel cam(s.camera);
+    int tested = 0, blocked = 0;
+    for (int t = 0; t < 600; ++t) {
+      Sampler rng(31, 0, uint64_t(t), 0);
+      const int count = 1 + t % 16;
+      Vec3 x[16], nx[16], y[16], ny[16];
+      int n = 0;
+      for (int i = 0; i < count; ++i) {
+        Vec3 dir = cam.direction(160 * rng.next(), 90 * rng.next());
+        Hit h = tracer.intersect(cam.origin(), dir);
+        if (!h.valid()) continue;
+        SurfacePoint sp = surfaceAt(s, h.prim, h.u, h.v, cam.origin(), dir, h.t);
+        if (!sp.valid) continue;
+        const Emitter& e = set.emitters[rng.nextIndex(uint32_t(set.size()))];
+        x[n] = sp.x, nx[n] = sp.n, y[n] = e.point(sampleTriangleUniform(rng.next(), rng.next())), ny[n++] = e.n;
+      }
+      bool vis[16];
+      tracer.visible16(x, nx, y, ny, n, vis);
+      for (int i = 0; i < n; ++i) {
+        ASSERT_EQ(vis[i], tracer.visible(x[i], nx[i], y[i], ny[i])) << name << " packet " << t << " ray " << i;
+        blocked += !vis[i];
+      }
+      tested += n;
+    }
+    EXPECT_GT(tested, 2000) << name;
+    EXPECT_GT(blocked, 0) << name;  // both answers occurred
+    EXPECT_LT(blocked, tested) << name;
   }
 }

@@ -147,11 +147,44 @@ bool RayTracer::occluded(Vec3 o, Vec3 d, float tmin, float tmax) const {
   return r.tfar < 0.0f;
 }
 
+namespace {
+/// The shadow segment of visible(): from x to y, each end moved off its surface by eps along
+/// its normal, towards the other end; the ray is org + t dir for t in (0, kShadowTmax).
+constexpr float kShadowTmax = 1.0f - 1e-4f;
+void shadowSegment(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny, float eps, Vec3& org, Vec3& dir) {
+  org = x + nx * (dot(nx, y - x) >= 0 ? eps : -eps);
+  Vec3 e = y + ny * (dot(ny, x - y) >= 0 ? eps : -eps);
+  dir = e - org;
+}
+}  // namespace
+
 bool RayTracer::visible(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) const {
-  Vec3 o = x + nx * (dot(nx, y - x) >= 0 ? eps_ : -eps_);
-  Vec3 e = y + ny * (dot(ny, x - y) >= 0 ? eps_ : -eps_);
-  Vec3 d = e - o;
-  return !occluded(o, d, 0.0f, 1.0f - 1e-4f);
+  Vec3 o, d;
+  shadowSegment(x, nx, y, ny, eps_, o, d);
+  return !occluded(o, d, 0.0f, kShadowTmax);
+}
+
+void RayTracer::visible16(const Vec3* x, const Vec3* nx, const Vec3* y, const Vec3* ny, int count, bool* vis) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  alignas(64) RTCRay16 r;
+  alignas(64) int valid[16];
+  for (int i = 0; i < 16; ++i) {
+    Vec3 o(0.0f), d(0.0f, 0.0f, 1.0f);
+    if (i < count) shadowSegment(x[i], nx[i], y[i], ny[i], eps_, o, d);
+    valid[i] = i < count ? -1 : 0;
+    r.org_x[i] = o.x, r.org_y[i] = o.y, r.org_z[i] = o.z;
+    r.dir_x[i] = d.x, r.dir_y[i] = d.y, r.dir_z[i] = d.z;
+    r.tnear[i] = 0.0f;
+    r.tfar[i] = kShadowTmax;
+    r.time[i] = 0;
+    r.mask[i] = 0xffffffffu;
+    r.id[i] = unsigned(i);
+    r.flags[i] = 0;
+  }
+  rtcOccluded16(valid, impl_->scene, &ctx, &r);
+  localCounters().shadowRays += uint64_t(count);
+  for (int i = 0; i < count; ++i) vis[i] = !(r.tfar[i] < 0.0f);
 }
 
 // ---------------------------------------------------------------------------------------------

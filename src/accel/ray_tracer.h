@@ -36,6 +36,8 @@ class RayTracer {
   /// Mutual visibility of surface points x (normal nx) and y (normal ny): the segment is
   /// shortened at both ends by the scene's offset epsilon along the normals.
   bool visible(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) const;
+  /// visible() for up to 16 point pairs as one Embree packet: vis[i] for (x[i], y[i]).
+  void visible16(const Vec3* x, const Vec3* nx, const Vec3* y, const Vec3* ny, int count, bool* vis) const;
   /// Offset for ray origins, scaled to the scene's size.
   float epsilon() const { return eps_; }
   double buildMs() const { return buildMs_; }

@@ -198,19 +198,30 @@ class Restir final : public Estimator {
       }
     }
 
-    // 4. Shading with one shadow ray.
+    // 4. Shading with one shadow ray, in packets of 4 x 4 pixels.
     {
       StageTimer t(times.shading);
-      forEachPixel(W, H, [&](int px, int py) {
-        size_t p = size_t(py) * W + px;
-        const SurfacePoint& sp = g.points[p];
-        const Reservoir& r = final_[p];
-        if (!sp.valid || !r.y.valid() || r.W <= 0) return;
-        const Emitter& e = set_.emitters[r.y.emitter];
-        Vec3 y = e.point(r.y.b);
-        Vec3 f = unshadowedContribution(sp, e, y);
-        if (maxComponent(f) <= 0 || !tracer_.visible(sp.x, sp.n, y, e.n)) return;
-        out[p] = f * r.W;
+      forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) {
+        size_t pixel[16];
+        Vec3 f[16], x[16], nx[16], y[16], ny[16];
+        bool vis[16];
+        int count = 0;
+        for (int py = y0; py < y1; ++py)
+          for (int px = x0; px < x1; ++px) {
+            size_t p = size_t(py) * W + px;
+            const SurfacePoint& sp = g.points[p];
+            const Reservoir& r = final_[p];
+            if (!sp.valid || !r.y.valid() || r.W <= 0) continue;
+            const Emitter& e = set_.emitters[r.y.emitter];
+            y[count] = e.point(r.y.b);
+            f[count] = unshadowedContribution(sp, e, y[count]);
+            if (maxComponent(f[count]) <= 0) continue;
+            x[count] = sp.x, nx[count] = sp.n, ny[count] = e.n;
+            pixel[count++] = p;
+          }
+        tracer_.visible16(x, nx, y, ny, count, vis);
+        for (int i = 0; i < count; ++i)
+          if (vis[i]) out[pixel[i]] = f[i] * final_[pixel[i]].W;
       });
     }
     std::swap(prevFinal_, final_);

@@ -44,29 +44,26 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
   out.keys.resize(out.points.size());
   const Vec3 org = out.camera.origin();
   // Blocks of 4 x 4 pixels, one Embree packet each.
-  forEachTile(out.width, out.height, [&](int x0, int y0, int x1, int y1) {
-    for (int by = y0; by < y1; by += 4)
-      for (int bx = x0; bx < x1; bx += 4) {
-        size_t pixel[16];
-        Vec3 dir[16];
-        Hit hit[16];
-        int count = 0;
-        for (int y = by; y < std::min(by + 4, y1); ++y)
-          for (int x = bx; x < std::min(bx + 4, x1); ++x) {
-            size_t p = size_t(y) * size_t(out.width) + size_t(x);
-            Sampler rng(seed, frame, p, streamSlot(sample, Stream::Primary));
-            float jx = jitter ? rng.next() : 0.5f, jy = jitter ? rng.next() : 0.5f;
-            pixel[count] = p;
-            dir[count++] = out.camera.direction(float(x) + jx, float(y) + jy);
-          }
-        tracer.intersect16(org, dir, count, hit);
-        for (int i = 0; i < count; ++i) {
-          const Hit& h = hit[i];
-          const SurfacePoint& sp = out.points[pixel[i]] =
-              h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir[i], h.t) : SurfacePoint{};
-          out.keys[pixel[i]] = {sp.n, sp.valid ? sp.depth : std::numeric_limits<float>::quiet_NaN()};
-        }
+  forEachBlock(out.width, out.height, [&](int x0, int y0, int x1, int y1) {
+    size_t pixel[16];
+    Vec3 dir[16];
+    Hit hit[16];
+    int count = 0;
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x) {
+        size_t p = size_t(y) * size_t(out.width) + size_t(x);
+        Sampler rng(seed, frame, p, streamSlot(sample, Stream::Primary));
+        float jx = jitter ? rng.next() : 0.5f, jy = jitter ? rng.next() : 0.5f;
+        pixel[count] = p;
+        dir[count++] = out.camera.direction(float(x) + jx, float(y) + jy);
       }
+    tracer.intersect16(org, dir, count, hit);
+    for (int i = 0; i < count; ++i) {
+      const Hit& h = hit[i];
+      const SurfacePoint& sp = out.points[pixel[i]] =
+          h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir[i], h.t) : SurfacePoint{};
+      out.keys[pixel[i]] = {sp.n, sp.valid ? sp.depth : std::numeric_limits<float>::quiet_NaN()};
+    }
   });
 }
 

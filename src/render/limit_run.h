@@ -1,6 +1,7 @@
 // The benchmark's limit run: only the work no estimator can avoid, in a tight loop over the
 // same pixels: the primary rays, the same number of shadow rays and other closest-hit rays,
-// and the same number of target-function evaluations (per pixel, on fixed emitter samples).
+// and the same number of target-function evaluations (per pixel, on fixed emitter samples),
+// each in its fastest form (camera and shadow rays in Embree packets, targets in batches).
 #pragma once
 #include "core/counters.h"
 #include "render/frame_loop.h"
