@@ -112,9 +112,20 @@ class BvhSource {
     pmf = mixture(1.0f / float(l.count), M);
     return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
   }
+  /// sample() for candidates i0, i0 + 1, ... with u[0..n): the uniform ones one by one, those
+  /// from R(x) in one loop (their pmf is the same).
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
-    for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
+    const uint32_t nUni = uniformCount(M);
+    int j = 0;
+    for (; j < n && (i0 + uint32_t(j) < nUni || l.count == 0); ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
+    if (j == n) return;
+    const float p = mixture(1.0f / float(l.count), M);
+    const float count = float(l.count);
+    for (; j < n; ++j) {
+      emitter[j] = l.relevant[std::min(uint32_t(u[j] * count), l.count - 1)];
+      pmf[j] = p;
+    }
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
