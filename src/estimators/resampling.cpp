@@ -165,9 +165,9 @@ void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSam
 /// the candidates cand[0..c) (input indices idx[]), with pHat_j the domain targets: the matrix
 /// P[j][a] = pHat_j(y_a) is filled one domain at a time, in SIMD lanes over the candidates
 /// inside the domain's support.
-[[gnu::noinline]] void balanceWeights(const ReuseInput* inputs, int n, const LightSample* cand, const int* idx, int c,
-                    const EmitterSet& set, const RayTracer& tracer, const SupportTest& support, bool visibility,
-                    float* m) {
+[[gnu::noinline]] void balanceWeights(const ReuseInput* inputs, int n, const LightSample* cand, const int* idx,
+                                      int c, const EmitterSet& set, const RayTracer& tracer,
+                                      const SupportTest& support, bool visibility, float* m) {
   constexpr int kMax = 65;  // reuse.k <= 64, plus the canonical input
   float P[kMax][kMax];
   SampleArray<kMax> ys;
@@ -202,8 +202,9 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
                             Sampler& rng) {
   constexpr int kMax = 65;
   if (n > kMax) throw std::logic_error("combineReservoirs: more than 65 inputs");
-  // 1. M = sum M_i, one uniform number per input, and the inputs' samples y_i that count.
-  float Msum = 0, u[kMax];
+  // 1. M = sum M_i, one uniform number per input, and the samples y_i that count, with their
+  //    inputs' M_i and W_i.
+  float Msum = 0, u[kMax], Mi[kMax], Wi[kMax];
   SampleArray<kMax> y;
   int idx[kMax], c = 0;
   for (int i = 0; i < n; ++i) {
@@ -212,19 +213,19 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
     u[i] = rng.next();
     if (!r.y.valid() || r.W <= 0 || r.M <= 0) continue;
     __builtin_prefetch(&set.emitters[r.y.emitter]);
-    y[c] = r.y, idx[c++] = i;
+    y[c] = r.y, idx[c] = i, Mi[c] = r.M, Wi[c++] = r.W;
   }
   // 2. pHat_q(y_i), evaluated at q; the samples with pHat_q > 0 are the candidates.
   float pHatQ[kMax];
   targetPdfMany(q, set, y, c, pHatQ);
   int kept = 0;
   for (int a = 0; a < c; ++a)
-    if (pHatQ[a] > 0) y[kept] = y[a], idx[kept] = idx[a], pHatQ[kept++] = pHatQ[a];
+    if (pHatQ[a] > 0) y[kept] = y[a], idx[kept] = idx[a], Mi[kept] = Mi[a], Wi[kept] = Wi[a], pHatQ[kept++] = pHatQ[a];
   c = kept;
   // 3. MIS weights m_i(y_i).
   float m[kMax];
   if (opt.weights == ReuseWeights::Biased) {
-    for (int a = 0; a < c; ++a) m[a] = inputs[idx[a]].r->M / Msum;
+    for (int a = 0; a < c; ++a) m[a] = Mi[a] / Msum;
   } else if (opt.weights == ReuseWeights::Pairwise) {
     for (int a = 0; a < c; ++a) m[a] = pairwiseWeight(idx[a], inputs, n, y[a], set, tracer, support, opt.visibility);
   } else {
@@ -232,10 +233,8 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   }
   // 4. Resample: w_i = m_i pHat_q(y_i) W_i.
   float w[kMax], us[kMax];
-  for (int a = 0; a < c; ++a) {
-    w[a] = m[a] * pHatQ[a] * inputs[idx[a]].r->W;
-    us[a] = u[idx[a]];
-  }
+  for (int a = 0; a < c; ++a) w[a] = m[a] * pHatQ[a] * Wi[a];
+  for (int a = 0; a < c; ++a) us[a] = u[idx[a]];
   StreamingReservoir s;
   for (int a = 0; a < c; a += kTargetBatch) s.updateBlock(y + a, w + a, pHatQ + a, us + a, std::min(kTargetBatch, c - a));
   Reservoir out;

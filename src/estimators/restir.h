@@ -57,11 +57,8 @@ struct RestirOptions {
 };
 
 /// Neighbour similarity (Bitterli et al. 2020, section 6): normals within the angle, depths
-/// within the relative difference.
-inline bool similar(const SurfacePoint& a, const SurfacePoint& b, float depthA, float depthB, const RestirOptions& o) {
-  return b.valid && dot(a.n, b.n) >= o.normalCos && std::fabs(depthA - depthB) <= o.depthRel * depthA;
-}
-/// The same test against a neighbour's packed key (its depth NaN when it has no surface).
+/// within the relative difference (depthA: the receiver's depth as the neighbour's camera
+/// would see it). Fails for a neighbour without a surface (its key's depth is NaN).
 inline bool similar(const SurfacePoint& a, const NeighbourKey& b, float depthA, const RestirOptions& o) {
   return dot(a.n, b.n) >= o.normalCos && std::fabs(depthA - b.depth) <= o.depthRel * depthA;
 }
@@ -151,9 +148,9 @@ class Restir final : public Estimator {
           int ix = int(std::floor(qx)), iy = int(std::floor(qy));
           if (ix < 0 || iy < 0 || ix >= W || iy >= H) return;
           size_t pp = size_t(iy) * W + ix;
-          const SurfacePoint& spPrev = prev.points[pp];
           float expectedDepth = length(sp.x - prev.camera.origin());
-          if (!similar(sp, spPrev, expectedDepth, spPrev.depth, opt_)) return;
+          if (!similar(sp, prev.keys[pp], expectedDepth, opt_)) return;
+          const SurfacePoint& spPrev = prev.points[pp];
           Reservoir history = prevFinal_[pp];
           history.M = std::min(history.M, opt_.cap * initial_[p].M);
           ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &spPrev, prevRelevant_[pp]}};
