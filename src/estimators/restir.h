@@ -60,7 +60,7 @@ struct RestirOptions {
 /// within the relative difference (depthA: the receiver's depth as the neighbour's camera
 /// would see it). Fails for a neighbour without a surface (its key's depth is NaN).
 inline bool similar(const SurfacePoint& a, const NeighbourKey& b, float depthA, const RestirOptions& o) {
-  return dot(a.n, b.n) >= o.normalCos && std::fabs(depthA - b.depth) <= o.depthRel * depthA;
+  return (dot(a.n, b.n) >= o.normalCos) & (std::fabs(depthA - b.depth) <= o.depthRel * depthA);
 }
 
 template <class Source>
@@ -185,10 +185,12 @@ class Restir final : public Estimator {
               d = {2 * d.x - 1, 2 * d.y - 1};
             } while (d.x * d.x + d.y * d.y > 1);
             int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
-            if (nx < 0 || ny < 0 || nx >= W || ny >= H || (nx == px && ny == py)) continue;
-            size_t q = size_t(ny) * W + nx;
-            if (!similar(sp, g.keys[q], sp.depth, opt_)) continue;
-            inputs[count++] = {&temporal_[q], &g.points[q], relevant_[q]};
+            // Without branches on the outcome (they mispredict): an out-of-image or centre
+            // draw reads the centre's key and is not counted.
+            const bool inside = (nx >= 0) & (ny >= 0) & (nx < W) & (ny < H) & !((nx == px) & (ny == py));
+            const size_t q = inside ? size_t(ny) * W + nx : p;
+            inputs[count] = {&temporal_[q], &g.points[q], relevant_[q]};
+            count += int(inside & similar(sp, g.keys[q], sp.depth, opt_));
           }
           final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
         });
