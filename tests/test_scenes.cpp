@@ -256,3 +256,40 @@ TEST(RayTracer, PacketVisibilityEqualsSingleRays) {
     EXPECT_LT(blocked, tested) << name;
   }
 }
+
+TEST(RayTracer, PacketGBufferEqualsSingleRayGBuffer) {
+  // tracePrimary (4x4 packets) against one intersect() per pixel: the same pixels have a
+  // surface, every surface point is the same point (to 1e-5 of the depth), and all of the
+  // G-buffer is bit-identical except at ties (a shared edge, or coplanar overlapping faces,
+  // which in atrium can carry different materials): under 0.5% of the pixels.
+  using namespace restir;
+  for (const char* name : {"city", "atrium", "cornell", "monkey"}) {
+    Params p;
+    Scene s = loadScene(name, p);
+    RayTracer tracer(s);
+    s.camera.width = 400;
+    s.camera.height = 225;
+    GBuffer g;
+    tracePrimary(s, tracer, s.camera, 7, 0, 0, true, g);
+    auto same = [](Vec3 a, Vec3 b) { return a.x == b.x && a.y == b.y && a.z == b.z; };
+    int exact = 0, valid = 0;
+    for (int y = 0; y < s.camera.height; ++y)
+      for (int x = 0; x < s.camera.width; ++x) {
+        const size_t k = size_t(y) * size_t(s.camera.width) + size_t(x);
+        Sampler rng(7, 0, k, streamSlot(0, Stream::Primary));
+        float jx = rng.next(), jy = rng.next();
+        Vec3 dir = g.camera.direction(float(x) + jx, float(y) + jy);
+        Hit h = tracer.intersect(g.camera.origin(), dir);
+        SurfacePoint ref = h.valid() ? surfaceAt(s, h.prim, h.u, h.v, g.camera.origin(), dir, h.t) : SurfacePoint{};
+        const SurfacePoint& sp = g.points[k];
+        ASSERT_EQ(sp.valid, ref.valid) << name << " " << x << "," << y;
+        if (!ref.valid) continue;
+        ++valid;
+        ASSERT_LE(length(sp.x - ref.x), 1e-5f * ref.depth) << name << " " << x << "," << y;
+        exact += same(sp.x, ref.x) && same(sp.n, ref.n) && same(sp.albedo, ref.albedo) && same(sp.Le, ref.Le) &&
+                 sp.depth == ref.depth;
+      }
+    EXPECT_GT(exact, valid - valid / 200) << name;
+    std::printf("%s: %d of %d surface pixels bit-identical\n", name, exact, valid);
+  }
+}
