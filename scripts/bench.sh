@@ -4,6 +4,9 @@
 # Writes results/bench/*.json and prints markdown tables (scripts/bench_table.py).
 # Environment: RESTIR_BENCH_WIDTH/HEIGHT (1920x1080), RESTIR_BENCH_FRAMES (5 timed frames),
 # RESTIR_BENCH_WARMUP (1), RESTIR_BENCH_STEPS ("city fairground"), RESTIR_BIN (build/restir).
+# Step "compare" (not in the default steps): `restir` biased and `restir-bvh` on city with
+# RESTIR_BIN_BASE (another build, e.g. an older commit's) and RESTIR_BIN, interleaved for
+# RESTIR_BENCH_ROUNDS (3) rounds, so that the machine's drift hits both alike.
 # Run on an otherwise idle machine; timings are medians of the timed frames.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -42,7 +45,18 @@ for step in $STEPS; do
         bench "fairground_${n}" fairground restir-bvh --set "scene.emitters=$n"
       done
       ;;
-    *) echo "bench: unknown step '$step' (city, fairground)" >&2; exit 2 ;;
+    compare)
+      BASE="${RESTIR_BIN_BASE:?compare: set RESTIR_BIN_BASE to the baseline restir binary}"
+      [ -x "$BASE" ] || { echo "bench: $BASE is not executable" >&2; exit 1; }
+      for round in $(seq 1 "${RESTIR_BENCH_ROUNDS:-3}"); do
+        for side in base new; do
+          bin="$BIN"; [ "$side" = base ] && bin="$BASE"
+          BIN="$bin" bench "compare_${side}_restir_biased_$round" city restir --set reuse.weights=biased
+          BIN="$bin" bench "compare_${side}_restir-bvh_truncated_$round" city restir-bvh --set bvh.mode=truncated
+        done
+      done
+      ;;
+    *) echo "bench: unknown step '$step' (city, fairground, compare)" >&2; exit 2 ;;
   esac
 done
 "$ROOT/.venv/bin/python" "$ROOT/scripts/bench_table.py" "$OUT"

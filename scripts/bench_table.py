@@ -50,6 +50,25 @@ def fairground_table(folder: Path) -> list[str]:
     return out
 
 
+def compare_table(folder: Path) -> list[str]:
+    """The "compare" step: per round, base and new median ms and new / base; then the median ratio."""
+    out = ["| method | round | base median ms | new median ms | new / base | base stages: candidates / spatial / shading | new stages: candidates / spatial / shading |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
+    for label, method in (("restir biased", "restir_biased"), ("restir-bvh truncated", "restir-bvh_truncated")):
+        ratios = []
+        round_ = 1
+        while (b := load(folder, f"compare_base_{method}_{round_}")) and (n := load(folder, f"compare_new_{method}_{round_}")):
+            r = n["median_ms"] / b["median_ms"]
+            ratios.append(r)
+            st = lambda j: " / ".join(f"{j['stages_median_ms'][k]:.0f}" for k in ("candidates", "spatial", "shading"))
+            out.append(f"| {label} | {round_} | {b['median_ms']:.0f} | {n['median_ms']:.0f} | {r:.2f} | {st(b)} | {st(n)} |")
+            round_ += 1
+        if ratios:
+            ratios.sort()
+            out.append(f"| {label} | median of {len(ratios)} | | | **{ratios[len(ratios) // 2]:.2f}** | | |")
+    return out
+
+
 def main() -> int:
     folder = Path(sys.argv[1] if len(sys.argv) > 1 else "results/bench")
     any_city = load(folder, "city_restir_biased") or load(folder, "city_power")
@@ -57,6 +76,9 @@ def main() -> int:
         print(f"city {any_city['width']}x{any_city['height']}, {any_city['timed_frames']} timed frames "
               f"after {any_city['warmup']} warm-up, {any_city['threads_used']} threads:\n")
         print("\n".join(city_table(folder)) + "\n")
+    if load(folder, "compare_base_restir_biased_1"):
+        print("compare (city 1920x1080, base and new builds interleaved):\n")
+        print("\n".join(compare_table(folder)) + "\n")
     fg = load(folder, "fairground_1000")
     if fg:
         print(f"fairground {fg['width']}x{fg['height']}, restir-bvh truncated:\n")
