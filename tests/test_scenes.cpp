@@ -173,6 +173,16 @@ TEST(Scenes, Timing) {
 }  // namespace
 }  // namespace restir
 
+namespace {
+/// A built-in scene with its default keys, its camera resized to w x h.
+restir::Scene sceneAt(const char* name, int w, int h) {
+  restir::Scene s = restir::build(name);
+  s.camera.width = w;
+  s.camera.height = h;
+  return s;
+}
+}  // namespace
+
 TEST(RayTracer, PacketHitsEqualSingleRays) {
   // intersect16 (Embree's packet traversal) must report intersect()'s hits for camera rays, full
   // and partial packets, in every built-in scene: bit for bit when both find the same triangle;
@@ -180,11 +190,8 @@ TEST(RayTracer, PacketHitsEqualSingleRays) {
   // to a few ulps, and for under 0.5% of the rays.
   using namespace restir;
   for (const char* name : {"city", "mess", "monkey", "atrium", "cornell"}) {
-    Params p;
-    Scene s = loadScene(name, p);
+    Scene s = sceneAt(name, 320, 180);
     RayTracer tracer(s);
-    s.camera.width = 320;
-    s.camera.height = 180;
     CameraModel cam(s.camera);
     int hits = 0, rays = 0, ties = 0;
     for (int y = 0; y < 180; y += 4)
@@ -221,12 +228,9 @@ TEST(RayTracer, PacketVisibilityEqualsSingleRays) {
   // points on the scenes' emitters (most of them in the sky or far away), any packet size.
   using namespace restir;
   for (const char* name : {"city", "mess", "monkey", "atrium", "cornell"}) {
-    Params p;
-    Scene s = loadScene(name, p);
+    Scene s = sceneAt(name, 160, 90);
     RayTracer tracer(s);
     EmitterSet set(s);
-    s.camera.width = 160;
-    s.camera.height = 90;
     CameraModel cam(s.camera);
     int tested = 0, blocked = 0;
     for (int t = 0; t < 600; ++t) {
@@ -264,11 +268,8 @@ TEST(RayTracer, PacketGBufferEqualsSingleRayGBuffer) {
   // which in atrium can carry different materials): under 0.5% of the pixels.
   using namespace restir;
   for (const char* name : {"city", "atrium", "cornell", "monkey"}) {
-    Params p;
-    Scene s = loadScene(name, p);
+    Scene s = sceneAt(name, 400, 225);
     RayTracer tracer(s);
-    s.camera.width = 400;
-    s.camera.height = 225;
     GBuffer g;
     tracePrimary(s, tracer, s.camera, 7, 0, 0, true, g);
     auto same = [](Vec3 a, Vec3 b) { return a.x == b.x && a.y == b.y && a.z == b.z; };

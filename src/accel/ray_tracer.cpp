@@ -97,6 +97,7 @@ Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
 }
 
 void RayTracer::intersect16(Vec3 o, const Vec3* d, int count, Hit* out) const {
+  if (count <= 0) return;
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
@@ -165,6 +166,7 @@ bool RayTracer::visible(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) const {
 }
 
 void RayTracer::visible16(const Vec3* x, const Vec3* nx, const Vec3* y, const Vec3* ny, int count, bool* vis) const {
+  if (count <= 0) return;
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   alignas(64) RTCRay16 r;
