@@ -70,7 +70,6 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const Lig
   const float *e2x = soa[6], *e2y = soa[7], *e2z = soa[8], *enx = soa[9], *eny = soa[10], *enz = soa[11];
   const float *Lr = soa[12], *Lg = soa[13], *Lb = soa[14], *signedArea = soa[15];
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
-#pragma GCC ivdep
   for (int j = 0; j < lanes; ++j) {
     float dx = ((p0x[j] + e1x[j] * bx[j]) + e2x[j] * by[j]) - x.x;
     float dy = ((p0y[j] + e1y[j] * bx[j]) + e2y[j] * by[j]) - x.y;
