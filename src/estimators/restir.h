@@ -127,7 +127,7 @@ class Restir final : public Estimator {
         }
         initial_[p] = r;
       });
-      source_.recordFrame(relevant_, g.points);
+      source_.recordFrame(relevant_, g.keys);
     }
 
     // 2. Temporal reuse with reprojection.

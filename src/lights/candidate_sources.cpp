@@ -89,20 +89,24 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
   buildMs_ = boxesMs_ + query_->buildMs();
 }
 
-void BvhSource::recordFrame(const std::vector<uint32_t>& relevant, const std::vector<SurfacePoint>& points) {
+void BvhSource::recordFrame(const std::vector<uint32_t>& relevant, const std::vector<NeighbourKey>& keys) {
+  uint64_t pixels = 0, sum = 0, empty = 0;
+  uint32_t mx = 0;
   for (size_t i = 0; i < relevant.size(); ++i) {
-    if (!points[i].valid) continue;
-    ++pixels_;
-    relevantSum_ += relevant[i];
-    relevantMax_ = std::max<uint64_t>(relevantMax_, relevant[i]);
-    empty_ += relevant[i] == 0 ? 1 : 0;
+    const uint32_t valid = std::isnan(keys[i].depth) ? 0 : 1, r = relevant[i] * valid;
+    pixels += valid;
+    sum += r;
+    mx = std::max(mx, r);
+    empty += valid & (r == 0 ? 1u : 0u);
   }
+  pixels_ += pixels, relevantSum_ += sum, empty_ += empty;
+  relevantMax_ = std::max<uint64_t>(relevantMax_, mx);
 }
 
 nlohmann::json BvhSource::stats() const {
   return {{"bvh_build_ms", buildMs_},
           {"bvh_boxes_ms", boxesMs_},
-          {"relevant_mean", pixels_ ? relevantSum_ / double(pixels_) : 0.0},
+          {"relevant_mean", pixels_ ? double(relevantSum_) / double(pixels_) : 0.0},
           {"relevant_max", relevantMax_},
           {"relevant_empty_fraction", pixels_ ? double(empty_) / double(pixels_) : 0.0}};
 }

@@ -39,7 +39,7 @@ class SelectorSource {
   }
   SupportTest support() const { return {}; }
   nlohmann::json stats() const { return nlohmann::json::object(); }
-  void recordFrame(const std::vector<uint32_t>&, const std::vector<SurfacePoint>&) {}
+  void recordFrame(const std::vector<uint32_t>&, const std::vector<NeighbourKey>&) {}
 
  private:
   EmitterSelector selector_;
@@ -145,8 +145,9 @@ class BvhSource {
   SupportTest support() const { return mode_ == Mode::Truncated ? SupportTest{&boxes_} : SupportTest{}; }
   const std::vector<Box>& boxes() const { return boxes_; }
   nlohmann::json stats() const;
-  /// Accumulates the influence statistics of one frame (relevant counts of valid pixels).
-  void recordFrame(const std::vector<uint32_t>& relevant, const std::vector<SurfacePoint>& points);
+  /// Accumulates the influence statistics of one frame: the relevant counts of the pixels with
+  /// a surface (those whose G-buffer key has a depth).
+  void recordFrame(const std::vector<uint32_t>& relevant, const std::vector<NeighbourKey>& keys);
 
  private:
   uint32_t n_;
@@ -156,7 +157,7 @@ class BvhSource {
   std::unique_ptr<BoxQuery> query_;
   float cell_ = 0;  // side of the cache's cubes (0: no cache)
   double boxesMs_ = 0, buildMs_ = 0;
-  double relevantSum_ = 0;
+  uint64_t relevantSum_ = 0;
   uint64_t relevantMax_ = 0, pixels_ = 0, empty_ = 0;
 };
 
