@@ -118,7 +118,8 @@ class BvhSource {
                    float* pmf) const {
     const uint32_t nUni = uniformCount(M);
     int j = 0;
-    for (; j < n && (i0 + uint32_t(j) < nUni || l.count == 0); ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
+    for (; j < n && (i0 + uint32_t(j) < nUni || l.count == 0); ++j)
+      emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
     if (j == n) return;
     const float p = mixture(1.0f / float(l.count), M);
     const float count = float(l.count);
