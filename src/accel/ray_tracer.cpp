@@ -96,6 +96,20 @@ Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
   return h;
 }
 
+namespace {
+/// Lane i of a 16-ray packet: org + t dir for t in (0, tfar).
+void setPacketRay(RTCRay16& r, int i, Vec3 o, Vec3 d, float tfar) {
+  r.org_x[i] = o.x, r.org_y[i] = o.y, r.org_z[i] = o.z;
+  r.dir_x[i] = d.x, r.dir_y[i] = d.y, r.dir_z[i] = d.z;
+  r.tnear[i] = 0.0f;
+  r.tfar[i] = tfar;
+  r.time[i] = 0;
+  r.mask[i] = 0xffffffffu;
+  r.id[i] = unsigned(i);
+  r.flags[i] = 0;
+}
+}  // namespace
+
 void RayTracer::intersect16(Vec3 o, const Vec3* d, int count, Hit* out) const {
   if (count <= 0) return;
   RTCIntersectContext ctx;
@@ -104,17 +118,8 @@ void RayTracer::intersect16(Vec3 o, const Vec3* d, int count, Hit* out) const {
   alignas(64) RTCRayHit16 rh;
   alignas(64) int valid[16];
   for (int i = 0; i < 16; ++i) {
-    const bool on = i < count;
-    valid[i] = on ? -1 : 0;
-    Vec3 di = on ? d[i] : Vec3(0.0f, 0.0f, 1.0f);
-    rh.ray.org_x[i] = o.x, rh.ray.org_y[i] = o.y, rh.ray.org_z[i] = o.z;
-    rh.ray.dir_x[i] = di.x, rh.ray.dir_y[i] = di.y, rh.ray.dir_z[i] = di.z;
-    rh.ray.tnear[i] = 0.0f;
-    rh.ray.tfar[i] = kInf;
-    rh.ray.time[i] = 0;
-    rh.ray.mask[i] = 0xffffffffu;
-    rh.ray.id[i] = unsigned(i);
-    rh.ray.flags[i] = 0;
+    valid[i] = i < count ? -1 : 0;
+    setPacketRay(rh.ray, i, o, i < count ? d[i] : Vec3(0.0f, 0.0f, 1.0f), kInf);
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
   }
@@ -175,14 +180,7 @@ void RayTracer::visible16(const Vec3* x, const Vec3* nx, const Vec3* y, const Ve
     Vec3 o(0.0f), d(0.0f, 0.0f, 1.0f);
     if (i < count) shadowSegment(x[i], nx[i], y[i], ny[i], eps_, o, d);
     valid[i] = i < count ? -1 : 0;
-    r.org_x[i] = o.x, r.org_y[i] = o.y, r.org_z[i] = o.z;
-    r.dir_x[i] = d.x, r.dir_y[i] = d.y, r.dir_z[i] = d.z;
-    r.tnear[i] = 0.0f;
-    r.tfar[i] = kShadowTmax;
-    r.time[i] = 0;
-    r.mask[i] = 0xffffffffu;
-    r.id[i] = unsigned(i);
-    r.flags[i] = 0;
+    setPacketRay(r, i, o, d, kShadowTmax);
   }
   rtcOccluded16(valid, impl_->scene, &ctx, &r);
   localCounters().shadowRays += uint64_t(count);
