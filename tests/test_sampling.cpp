@@ -12,7 +12,7 @@ using namespace restir::test;
 
 namespace {
 constexpr double kAlpha = 1e-3;
-constexpr int kTestsInFile = 5;
+constexpr int kTestsInFile = 6;
 const double kLevel = sidak(kAlpha, kTestsInFile);
 }  // namespace
 
@@ -61,6 +61,25 @@ TEST(Sampling, CosineHemisphere) {
   EXPECT_GT(chiSquarePValue(obs, prob, n), kLevel);
   EXPECT_NEAR(cosineHemispherePdf(0.5f), 0.5f / kPi, 1e-7f);
   EXPECT_EQ(cosineHemispherePdf(-0.1f), 0.0f);
+}
+
+TEST(Sampling, DiscRejectionUniform) {
+  // Bins of equal area: R rings (r^2 uniform) times P sectors, each of probability 1 / (R P).
+  const int R = 8, P = 16, k = 8, draws = 50000;
+  std::vector<double> obs(R * P, 0), prob(R * P, 1.0 / (R * P));
+  Vec2 d[k];
+  for (int s = 0; s < draws; ++s) {
+    Sampler rng(13, 0, uint64_t(s), 0);
+    sampleDiscRejection(rng, k, d);
+    for (const Vec2& p : d) {
+      double r2 = double(p.x) * p.x + double(p.y) * p.y, phi = std::atan2(p.y, p.x);
+      ASSERT_LE(r2, 1.0);
+      if (phi < 0) phi += 2 * M_PI;
+      int i = std::min(R - 1, int(r2 * R)), j = std::min(P - 1, int(phi / (2 * M_PI) * P));
+      obs[i * P + j] += 1;
+    }
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, double(draws) * k), kLevel);
 }
 
 TEST(Sampling, AliasTableMatchesWeights) {
@@ -164,5 +183,27 @@ TEST(Rng, HashBlockEqualsNext2) {
     }
     EXPECT_EQ(a.dimension(), b.dimension());
     EXPECT_EQ(a.next(), b.next());
+  }
+}
+
+TEST(Rng, DiscBlockEqualsOneTryAtATime) {
+  // sampleDiscRejection against the plain loop: one next2() per try, rejected outside the
+  // disc. The same points, and the stream goes on at the same dimension (k > 16 spans blocks).
+  for (int k : {1, 3, 8, 16, 40, 64}) {
+    for (uint64_t pixel = 0; pixel < 200; ++pixel) {
+      Sampler a(3, 1, pixel, 5, 7), b(3, 1, pixel, 5, 7);
+      Vec2 d[64];
+      sampleDiscRejection(b, k, d);
+      for (int i = 0; i < k; ++i) {
+        Vec2 e;
+        do {
+          e = a.next2();
+          e = {2 * e.x - 1, 2 * e.y - 1};
+        } while (e.x * e.x + e.y * e.y > 1);
+        ASSERT_EQ(e.x, d[i].x);
+        ASSERT_EQ(e.y, d[i].y);
+      }
+      ASSERT_EQ(a.dimension(), b.dimension()) << "k " << k << " pixel " << pixel;
+    }
   }
 }

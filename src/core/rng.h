@@ -44,6 +44,9 @@ class Sampler {
   static float second(uint64_t h) { return float((h >> 8) & 0xffffffu) * 0x1p-24f; }
   static Vec2 pair(uint64_t h) { return {first(h), second(h)}; }
   uint32_t dimension() const { return dim_; }
+  /// Continues the stream at dimension `dim` (after a block of hashes of which only a prefix
+  /// was used).
+  void seek(uint32_t dim) { dim_ = dim; }
 
  private:
   uint64_t key_;

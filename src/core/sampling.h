@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "core/math.h"
+#include "core/rng.h"
 
 namespace restir {
 
@@ -27,6 +28,33 @@ inline float cosineHemispherePdf(float cosTheta) { return cosTheta > 0 ? cosThet
 inline Vec2 sampleDiscUniform(float u1, float u2) {
   float r = std::sqrt(u1), phi = 2.0f * kPi * u2;
   return {r * std::cos(phi), r * std::sin(phi)};
+}
+
+/// k points uniform in the unit disc (density 1/pi per unit area) by rejection from the square
+/// [-1, 1)^2, one next2() dimension per try, the accepted tries in order. The one sampler that
+/// takes the stream, because rejection uses a variable number of dimensions. Hashes 16 tries
+/// at a time and leaves the stream just after the k-th accepted try: the same points and the
+/// same stream position as one next2() call per try, without a branch on each outcome.
+inline void sampleDiscRejection(Sampler& rng, int k, Vec2* d) {
+  constexpr int kTries = 16;
+  int got = 0;
+  while (got < k) {
+    uint64_t h[kTries];
+    float x[kTries], y[kTries];
+    uint32_t accepted = 0;
+    const uint32_t d0 = rng.dimension();
+    rng.nextHashes(h, kTries);
+    for (int j = 0; j < kTries; ++j) {
+      x[j] = 2 * Sampler::first(h[j]) - 1, y[j] = 2 * Sampler::second(h[j]) - 1;
+      accepted |= uint32_t(!(x[j] * x[j] + y[j] * y[j] > 1)) << j;
+    }
+    int last = 0;
+    for (; accepted != 0 && got < k; accepted &= accepted - 1) {
+      last = __builtin_ctz(accepted);
+      d[got++] = {x[last], y[last]};
+    }
+    rng.seek(got == k ? d0 + uint32_t(last) + 1 : d0 + kTries);
+  }
 }
 
 /// Walker's alias table over non-negative weights (Vose's construction).

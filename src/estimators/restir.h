@@ -177,13 +177,10 @@ class Restir final : public Estimator {
           ReuseInput inputs[65];
           int count = 0;
           inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
+          Vec2 disc[64];
+          sampleDiscRejection(rng, opt_.k, disc);
           for (int i = 0; i < opt_.k; ++i) {
-            // Uniform in the disc by rejection from the square (no trigonometry).
-            Vec2 d;
-            do {
-              d = rng.next2();
-              d = {2 * d.x - 1, 2 * d.y - 1};
-            } while (d.x * d.x + d.y * d.y > 1);
+            const Vec2 d = disc[i];
             int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
             // Without branches on the outcome (they mispredict): an out-of-image or centre
             // draw reads the centre's key and is not counted.
