@@ -184,6 +184,11 @@ TEST(Rng, HashBlockEqualsNext2) {
     EXPECT_EQ(a.dimension(), b.dimension());
     EXPECT_EQ(a.next(), b.next());
   }
+  // first() of a hash is what next() returns for that dimension.
+  Sampler a(9, 1, 2, 3), b(9, 1, 2, 3);
+  uint64_t h[16];
+  b.nextHashes(h, 16);
+  for (int i = 0; i < 16; ++i) ASSERT_EQ(a.next(), Sampler::first(h[i]));
 }
 
 TEST(Rng, DiscBlockEqualsOneTryAtATime) {

@@ -39,7 +39,8 @@ class Sampler {
     for (int i = 0; i < n; ++i) h[i] = mix64(key ^ (uint64_t(d0 + uint32_t(i)) * 0xd1b54a32d192ed03ull));
     dim_ += uint32_t(n);
   }
-  /// next2()'s two numbers from one hash: the high and the low 24 of its upper 56 bits.
+  /// next2()'s two numbers from one hash: the high and the low 24 of its upper 56 bits
+  /// (first() alone is next()'s number).
   static float first(uint64_t h) { return float(h >> 40) * 0x1p-24f; }
   static float second(uint64_t h) { return float((h >> 8) & 0xffffffu) * 0x1p-24f; }
   static Vec2 pair(uint64_t h) { return {first(h), second(h)}; }
