@@ -51,7 +51,8 @@ double limitFrameMs(const RenderContext& ctx, const Camera& camera, const WorkCo
       auto mean = [&](double m) { return int(m) + ((double(p % 1024) / 1024.0) < m - std::floor(m) ? 1 : 0); };
       int T = mean(targetPerPixel), S = mean(shadowPerPixel), C = mean(closestPerPixel);
       // Target evaluations in batches, as the candidate loops run them, on emitters spread at
-      // random over the array (a multiplicative hash scaled to [0, n)).
+      // random over the array (a multiplicative hash scaled to [0, n)), their records
+      // prefetched as the candidate loop prefetches them.
       LightSample y[kTargetBatch];
       float pHat[kTargetBatch];
       for (int i0 = 0; i0 < T; i0 += kTargetBatch) {
@@ -59,6 +60,7 @@ double limitFrameMs(const RenderContext& ctx, const Camera& camera, const WorkCo
         for (int j = 0; j < nb; ++j) {
           uint32_t hash = uint32_t(p * 7919u + uint32_t(i0 + j)) * 2654435761u;
           y[j] = {uint32_t((uint64_t(hash) * n) >> 32), {0.25f, 0.25f}};
+          __builtin_prefetch(&set.emitters[y[j].emitter]);
         }
         targetPdfBatch(sp, set, y, nb, pHat);
         for (int j = 0; j < nb; ++j) acc += pHat[j];
