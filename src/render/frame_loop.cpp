@@ -75,7 +75,9 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
       FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};
       estimator.render(in, out, st);
       // Directly seen emitters show their radiance.
-      for (size_t i = 0; i < out.size(); ++i) out[i] += current.points[i].Le;
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, out.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i) out[i] += current.points[i].Le;
+      });
       film.add(out);
     }
     havePrevious = true;
