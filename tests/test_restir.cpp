@@ -211,7 +211,9 @@ TEST(LightBvh, RegionQueryMatchesBruteForce) {
 }
 
 // The per-thread region cache of BvhSource::prepare returns exactly the uncached R(x), in the
-// same order, along a path of nearby points (cache hits) with jumps (misses).
+// same order, along a path of nearby points (cache hits) with jumps (misses) and returns to
+// the path's start (hits on cubes cached before the jump, or misses where another cube took
+// their slot).
 TEST(LightBvh, CachedRelevantSetsEqualUncached) {
   Scene s = scatteredEmitters(2000, 5);
   RayTracer tracer(s);
@@ -226,14 +228,16 @@ TEST(LightBvh, CachedRelevantSetsEqualUncached) {
   sp.n = Vec3(0, 1, 0);
   sp.x = Vec3(5.0f);
   size_t hits = 0, nonEmpty = 0;
+  Vec3 start = sp.x, walk = sp.x;
   for (int k = 0; k < 20000; ++k) {
     Sampler r(77, 0, uint64_t(k), 0);
-    if (k % 200 == 0) sp.x = Vec3(10 * r.next(), 10 * r.next(), 10 * r.next());
-    else sp.x = sp.x + Vec3(r.next() - 0.5f, r.next() - 0.5f, r.next() - 0.5f) * 0.02f;
-    Box before = a.region;
+    if (k % 200 == 0) start = walk = Vec3(10 * r.next(), 10 * r.next(), 10 * r.next());
+    else walk = walk + Vec3(r.next() - 0.5f, r.next() - 0.5f, r.next() - 0.5f) * 0.02f;
+    sp.x = k % 10 == 5 ? start : walk;
+    const uint64_t before = a.misses;
     auto la = cached.prepare(sp, a);
     auto lb = plain.prepare(sp, b);
-    hits += before.contains(sp.x) ? 1 : 0;
+    hits += a.misses == before ? 1 : 0;
     nonEmpty += la.count > 0 ? 1 : 0;
     ASSERT_EQ(std::vector<uint32_t>(la.relevant, la.relevant + la.count),
               std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count)) << "point " << k;

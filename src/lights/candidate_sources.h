@@ -69,12 +69,22 @@ class BvhSource {
     uint32_t count = 0;
     Vec3 x;
   };
-  /// Per-thread state of prepare(): the relevant list, and a cache of the boxes overlapping a
-  /// small cube `region` (sorted). Shading points of neighbouring pixels mostly fall in the
-  /// same cube, so one Embree query serves many of them; the result is exact either way.
+  /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
+  static constexpr uint32_t kCacheCells = 128;
+  /// Per-thread state of prepare(): the relevant list, and a cache of the sorted lists of the
+  /// boxes overlapping cubes of a fixed grid. Shading points of nearby pixels mostly fall in
+  /// cubes already cached, so one Embree query serves many of them; the result is exact
+  /// either way.
   struct Scratch {
-    std::vector<uint32_t> relevant, overlapping;
-    Box region;
+    struct Cell {
+      int32_t i = 0, j = 0, k = 0;  // grid coordinates
+      bool valid = false;
+      Box region;  // the cube (widened to the point that filled it, should rounding leave it out)
+      std::vector<uint32_t> overlapping;
+    };
+    std::vector<uint32_t> relevant;
+    std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
+    uint64_t misses = 0;  // region queries run
   };
   /// `cache`: use the per-thread region cache (`bvh.cache`); the result does not depend on it.
   BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
@@ -88,15 +98,23 @@ class BvhSource {
       query_->query(sp.x, scratch.relevant);
       std::sort(scratch.relevant.begin(), scratch.relevant.end());
     } else {
-      if (!scratch.region.contains(sp.x)) {
-        // A new cube around x; every box containing a point of the cube overlaps it.
-        const Vec3 h(cell_ * 0.5f, cell_ * 0.5f, cell_ * 0.5f);
-        scratch.region = Box{sp.x - h, sp.x + h};
-        scratch.overlapping.clear();
-        query_->queryRegion(scratch.region, scratch.overlapping);
-        std::sort(scratch.overlapping.begin(), scratch.overlapping.end());
+      // The grid cube of x: its cached list, or a region query (every box containing a point
+      // of the cube overlaps it).
+      auto coord = [&](float v) { return int32_t(std::clamp(std::floor(double(v) / cell_), -1e9, 1e9)); };
+      const int32_t i = coord(sp.x.x), j = coord(sp.x.y), k = coord(sp.x.z);
+      auto& c = scratch.cells[(uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u) &
+                              (kCacheCells - 1)];
+      if (!c.valid || c.i != i || c.j != j || c.k != k || !c.region.contains(sp.x)) {
+        const double h = cell_;
+        c.i = i, c.j = j, c.k = k, c.valid = true;
+        c.region = Box{Vec3(float(i * h), float(j * h), float(k * h)), Vec3(float((i + 1) * h), float((j + 1) * h), float((k + 1) * h))};
+        c.region.extend(sp.x);
+        c.overlapping.clear();
+        query_->queryRegion(c.region, c.overlapping);
+        std::sort(c.overlapping.begin(), c.overlapping.end());
+        ++scratch.misses;
       }
-      for (uint32_t e : scratch.overlapping)
+      for (uint32_t e : c.overlapping)
         if (boxes_[e].contains(sp.x)) scratch.relevant.push_back(e);
     }
     return {scratch.relevant.data(), uint32_t(scratch.relevant.size()), sp.x};
