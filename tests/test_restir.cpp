@@ -48,6 +48,16 @@ Scene scatteredEmitters(int n, uint64_t seed) {
   s.source = "scattered";
   return s;
 }
+
+/// scatteredEmitters(n, seed) with its tracer, emitter set and influence options (threshold
+/// 0.05), for the light-BVH tests.
+struct BvhScene {
+  Scene s;
+  RayTracer tracer;
+  EmitterSet set;
+  InfluenceOptions io;
+  BvhScene(int n, uint64_t seed) : s(scatteredEmitters(n, seed)), tracer(s), set(s) { io.threshold = 0.05; }
+};
 }  // namespace
 
 TEST(Reservoir, SelectionProportionalToWeight) {
@@ -215,13 +225,9 @@ TEST(LightBvh, RegionQueryMatchesBruteForce) {
 // the path's start (hits on cubes cached before the jump, or misses where another cube took
 // their slot).
 TEST(LightBvh, CachedRelevantSetsEqualUncached) {
-  Scene s = scatteredEmitters(2000, 5);
-  RayTracer tracer(s);
-  EmitterSet set(s);
-  InfluenceOptions io;
-  io.threshold = 0.05;
-  BvhSource cached(set, tracer, io, BvhSource::Mode::Truncated, 0.125, true);
-  BvhSource plain(set, tracer, io, BvhSource::Mode::Truncated, 0.125, false);
+  BvhScene scene(2000, 5);
+  BvhSource cached(scene.set, scene.tracer, scene.io, BvhSource::Mode::Truncated, 0.125, true);
+  BvhSource plain(scene.set, scene.tracer, scene.io, BvhSource::Mode::Truncated, 0.125, false);
   BvhSource::Scratch a, b;
   SurfacePoint sp;
   sp.valid = true;
@@ -248,12 +254,9 @@ TEST(LightBvh, CachedRelevantSetsEqualUncached) {
 
 namespace {
 void checkBvhPmf(BvhSource::Mode mode) {
-  Scene s = scatteredEmitters(400, 9);
-  RayTracer tracer(s);
-  EmitterSet set(s);
-  InfluenceOptions io;
-  io.threshold = 0.05;
-  BvhSource src(set, tracer, io, mode, 0.125);
+  BvhScene b(400, 9);
+  const EmitterSet& set = b.set;
+  BvhSource src(set, b.tracer, b.io, mode, 0.125);
   const uint32_t M = 16;
   const int points = 4;
   for (int k = 0; k < points; ++k) {
@@ -288,6 +291,42 @@ void checkBvhPmf(BvhSource::Mode mode) {
 
 TEST(Candidates, BvhTruncatedPmf) { checkBvhPmf(BvhSource::Mode::Truncated); }
 TEST(Candidates, BvhDefensivePmf) { checkBvhPmf(BvhSource::Mode::Defensive); }
+
+// sampleBlock equals sample() candidate by candidate (emitter and pmf, bit for bit) in both
+// modes, for points with and without relevant emitters, over blocks that start anywhere.
+TEST(Candidates, BvhBlockEqualsOneAtATime) {
+  BvhScene b(400, 9);
+  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive}) {
+    BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
+    int empty = 0;
+    for (Vec3 x : {Vec3(4.0f, 5.0f, 5.0f), Vec3(6.0f, 5.0f, 5.0f), Vec3(100.0f, 100.0f, 100.0f)}) {
+      SurfacePoint sp;
+      sp.valid = true;
+      sp.x = x;
+      sp.n = Vec3(0, 1, 0);
+      BvhSource::Scratch scratch;
+      auto local = src.prepare(sp, scratch);
+      empty += local.count == 0 ? 1 : 0;
+      for (uint32_t M : {1u, 8u, 40u}) {
+        Sampler rng(5, 0, uint64_t(M), 0);
+        std::vector<float> u(M);
+        for (float& v : u) v = rng.next();
+        for (uint32_t i0 = 0; i0 < M; i0 += 7) {
+          const int n = int(std::min(M - i0, 7u));
+          uint32_t e[7];
+          float pmf[7];
+          src.sampleBlock(local, i0, M, &u[i0], n, e, pmf);
+          for (int j = 0; j < n; ++j) {
+            float p;
+            ASSERT_EQ(e[j], src.sample(local, i0 + uint32_t(j), M, u[i0 + uint32_t(j)], p)) << "M " << M << " i " << i0 + j;
+            ASSERT_EQ(pmf[j], p);
+          }
+        }
+      }
+    }
+    EXPECT_EQ(empty, 1) << "one of the points should see no box";
+  }
+}
 
 TEST(Influence, BoxesScaleWithSceneNotWithEmission) {
   Scene s = scatteredEmitters(50, 4);

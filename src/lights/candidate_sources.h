@@ -134,10 +134,16 @@ class BvhSource {
     pmf = mixture(1.0f / float(l.count), M);
     return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
   }
-  /// sample() for candidates i0, i0 + 1, ... with u[0..n): the uniform ones one by one, those
-  /// from R(x) in one loop (their pmf is the same).
+  /// sample() for candidates i0, i0 + 1, ... with u[0..n): with R(x) empty all in one loop
+  /// (uniform, one pmf); otherwise the uniform ones one by one, those from R(x) in one loop
+  /// (their pmf is the same).
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
+    if (l.count == 0) {
+      const float p = mixture(1.0f / float(n_), M), count = float(n_);
+      for (int j = 0; j < n; ++j) emitter[j] = std::min(uint32_t(u[j] * count), n_ - 1), pmf[j] = p;
+      return;
+    }
     const uint32_t nUni = uniformCount(M);
     int j = 0;
     for (; j < n && (i0 + uint32_t(j) < nUni || l.count == 0); ++j)
