@@ -146,7 +146,7 @@ class BvhSource {
     }
     const uint32_t nUni = uniformCount(M);
     int j = 0;
-    for (; j < n && (i0 + uint32_t(j) < nUni || l.count == 0); ++j)
+    for (; j < n && i0 + uint32_t(j) < nUni; ++j)
       emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
     if (j == n) return;
     const float p = mixture(1.0f / float(l.count), M);
