@@ -77,9 +77,8 @@ class BvhSource {
   /// either way.
   struct Scratch {
     struct Cell {
-      int32_t i = 0, j = 0, k = 0;  // grid coordinates
-      bool valid = false;
-      Box region;  // the cube (widened to the point that filled it, should rounding leave it out)
+      Box region;  // a grid cube (widened to the point that filled it, should rounding leave it
+                   // out); empty until filled. Any region containing x serves x exactly.
       std::vector<uint32_t> overlapping;
     };
     std::vector<uint32_t> relevant;
@@ -107,9 +106,8 @@ class BvhSource {
       const int32_t i = coord(sp.x.x), j = coord(sp.x.y), k = coord(sp.x.z);
       auto& c = scratch.cells[(uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u) &
                               (kCacheCells - 1)];
-      if (!c.valid || c.i != i || c.j != j || c.k != k || !c.region.contains(sp.x)) {
+      if (!c.region.contains(sp.x)) {
         const double h = cell_;
-        c.i = i, c.j = j, c.k = k, c.valid = true;
         c.region = Box{Vec3(float(i * h), float(j * h), float(k * h)),
                        Vec3(float((i + 1) * h), float((j + 1) * h), float((k + 1) * h))};
         c.region.extend(sp.x);
