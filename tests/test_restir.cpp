@@ -160,6 +160,66 @@ TEST(Target, BatchEqualsScalarBitForBit) {
   EXPECT_GT(nonzero, 10000);  // the comparison covered lit samples, not only zeros
 }
 
+TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
+  // Random biased combinations (invalid samples, zero W and M, slots not taken, lanes partly
+  // filled, receivers on an emitter) run 16 at a time in SIMD lanes: every result, and the
+  // count of target evaluations, must equal combineReservoirs' bit for bit.
+  Scene scene = scatteredEmitters(300, 25);
+  EmitterSet set(scene);
+  RayTracer tracer(scene);
+  const CombineOptions biased;
+  const SupportTest full;
+  auto lanes = std::make_unique<CombineLanes>();
+  int kept = 0;
+  for (int t = 0; t < 400; ++t) {
+    Sampler rng(25, 0, uint64_t(t), 0);
+    lanes->lanes = 1 + int(rng.nextIndex(kLanes));
+    lanes->slots = 1 + int(rng.nextIndex(CombineLanes::kSlots));
+    SurfacePoint q[kLanes];
+    std::vector<Reservoir> r(size_t(kLanes) * CombineLanes::kSlots);
+    std::vector<bool> use(r.size());
+    for (int l = 0; l < lanes->lanes; ++l) {
+      q[l].valid = true;
+      q[l].x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
+      q[l].n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
+      q[l].albedo = Vec3(rng.next(), rng.next(), rng.next());
+      Sampler stream(26, uint32_t(t), uint64_t(l), 0, rng.nextIndex(50));
+      lanes->setReceiver(l, q[l], stream);
+      for (int i = 0; i < lanes->slots; ++i) {
+        Reservoir& x = r[size_t(l) * CombineLanes::kSlots + i];
+        if (rng.next() > 0.1f) x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+        x.W = rng.next() < 0.1f ? 0.0f : 5 * rng.next();
+        x.M = rng.next() < 0.05f ? 0.0f : float(1 + rng.nextIndex(40));
+        use[size_t(l) * CombineLanes::kSlots + i] = i == 0 || rng.next() < 0.7f;
+        lanes->setInput(i, l, x, use[size_t(l) * CombineLanes::kSlots + i]);
+      }
+      if (t % 23 == 0) {  // a receiver on the first slot's emitter
+        const Reservoir& x = r[size_t(l) * CombineLanes::kSlots];
+        if (x.y.valid()) q[l].x = set.emitters[x.y.emitter].point(x.y.b), lanes->setReceiver(l, q[l], stream);
+      }
+    }
+    Reservoir out[kLanes];
+    const uint64_t evals0 = localCounters().targetEvals;
+    combineBiasedLanes(*lanes, set, out);
+    const uint64_t evals1 = localCounters().targetEvals;
+    for (int l = 0; l < lanes->lanes; ++l) {
+      ReuseInput inputs[CombineLanes::kSlots];
+      int n = 0;
+      for (int i = 0; i < lanes->slots; ++i)
+        if (use[size_t(l) * CombineLanes::kSlots + i]) inputs[n++] = {&r[size_t(l) * CombineLanes::kSlots + i], &q[l], 0};
+      Sampler stream(26, uint32_t(t), uint64_t(l), 0, lanes->dim[l]);
+      Reservoir ref = combineReservoirs(q[l], inputs, n, set, tracer, full, biased, stream);
+      ASSERT_EQ(ref.y.emitter, out[l].y.emitter) << t << " " << l;
+      ASSERT_EQ(std::memcmp(&ref.y.b, &out[l].y.b, sizeof(Vec2)), 0) << t << " " << l;
+      ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0) << t << " " << l << ": " << ref.W << " vs " << out[l].W;
+      ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
+      kept += ref.y.valid();
+    }
+    ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
+  }
+  EXPECT_GT(kept, 2000);  // most combinations kept a sample
+}
+
 namespace {
 /// 3000 boxes in a 100 m cube, half-sizes 0.1 to 0.1 + maxHalf; every 50th a point box.
 std::vector<Box> randomBoxes(uint64_t seed, uint32_t stream, float maxHalf) {

@@ -21,24 +21,28 @@ class Sampler {
   Sampler(uint64_t seed, uint32_t frame, uint64_t pixel, uint32_t sample, uint32_t firstDim = 0)
       : key_(mix64(mix64(mix64(mix64(seed) ^ frame) ^ pixel) ^ sample)), dim_(firstDim) {}
   /// Uniform in [0, 1): 24 random bits.
-  float next() { return float(mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull)) >> 40) * 0x1p-24f; }
+  float next() { return first(hash(key_, dim_++)); }
   /// Uniform in [0, 1) with 53 bits.
-  double nextDouble() { return double(mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull)) >> 11) * 0x1p-53; }
+  double nextDouble() { return double(hash(key_, dim_++) >> 11) * 0x1p-53; }
   /// Uniform integer in [0, n), n > 0.
   uint32_t nextIndex(uint32_t n) {
-    uint64_t r = mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull)) >> 32;
+    uint64_t r = hash(key_, dim_++) >> 32;
     return uint32_t((r * n) >> 32);
   }
   /// Two uniform numbers in [0, 1) (24 bits each) from one hash: one dimension.
-  Vec2 next2() { return pair(mix64(key_ ^ (uint64_t(dim_++) * 0xd1b54a32d192ed03ull))); }
+  Vec2 next2() { return pair(hash(key_, dim_++)); }
   /// The hashes of the next n dimensions (a loop that vectorises): pair(h[i]) is what the
   /// i-th of n calls to next2() would return.
   void nextHashes(uint64_t* h, int n) {
     const uint64_t key = key_;
     const uint32_t d0 = dim_;
-    for (int i = 0; i < n; ++i) h[i] = mix64(key ^ (uint64_t(d0 + uint32_t(i)) * 0xd1b54a32d192ed03ull));
+    for (int i = 0; i < n; ++i) h[i] = hash(key, d0 + uint32_t(i));
     dim_ += uint32_t(n);
   }
+  /// The hash of dimension `dim` of the stream with key `key` (what every draw is made of), for
+  /// code that runs several pixels' streams side by side.
+  static uint64_t hash(uint64_t key, uint32_t dim) { return mix64(key ^ (uint64_t(dim) * 0xd1b54a32d192ed03ull)); }
+  uint64_t key() const { return key_; }
   /// next2()'s two numbers from one hash: the high and the low 24 of its upper 56 bits
   /// (first() alone is next()'s number).
   static float first(uint64_t h) { return float(h >> 40) * 0x1p-24f; }

@@ -10,33 +10,22 @@
 namespace restir {
 
 namespace {
-template <bool kRegisterTranspose>
-void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
-                        float* area) {
-  if (n <= 0) return;
-  if (!sp.valid) {
-    for (int j = 0; j < n; ++j) pHat[j] = 0.0f;
-    if (area)
-      for (int j = 0; j < n; ++j) area[j] = set.emitters[y[j].emitter].area();
-    return;
-  }
-  localCounters().targetEvals += uint64_t(n);
-  // Transpose: one emitter record (one cache line) per sample into structure-of-arrays lanes,
-  // field f of sample j at soa[f][j] (the record's order: p0, e1, e2, n, Le, signed area).
-  alignas(64) float soa[16][kTargetBatch], bx[kTargetBatch], by[kTargetBatch], out[kTargetBatch];
-  int lanes = n;  // lanes filled (and evaluated); >= n
-  for (int j = 0; j < n; ++j) bx[j] = y[j].b.x, by[j] = y[j].b.y;
+/// Loads the emitter records of idx(0), ..., idx(n - 1) (n > 0) into structure-of-arrays lanes:
+/// field f of record j at soa[f * stride + j] (the record's order: p0, e1, e2, n, Le, signed
+/// area). Returns the lanes filled, >= n: AVX-512 builds with kRegisterTranspose fill a
+/// multiple of 16 (stride too must be one), the lanes past n repeating record n - 1.
+template <bool kRegisterTranspose, class Index>
+[[gnu::always_inline]] inline int loadEmitterLanes(const EmitterSet& set, Index idx, int n, float* soa, int stride) {
 #ifdef __AVX512F__
   if constexpr (kRegisterTranspose) {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-    lanes = (n + 15) / 16 * 16;
-    for (int j = n; j < lanes; ++j) bx[j] = by[j] = 0.0f;
+    const int lanes = (n + 15) / 16 * 16;
     for (int j0 = 0; j0 < lanes; j0 += 16) {
-      // 16 records, 16 x 16 floats, transposed in registers; lanes past n repeat sample n - 1.
+      // 16 records, 16 x 16 floats, transposed in registers.
       __m512 r[16], t[16];
       for (int i = 0; i < 16; ++i)
-        r[i] = _mm512_load_ps(reinterpret_cast<const float*>(&set.emitters[y[std::min(j0 + i, n - 1)].emitter]));
+        r[i] = _mm512_load_ps(reinterpret_cast<const float*>(&set.emitters[idx(std::min(j0 + i, n - 1))]));
       for (int i = 0; i < 16; i += 2) t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]), t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
       for (int i = 0; i < 16; i += 4)
         for (int k = 0; k < 2; ++k) {
@@ -48,46 +37,67 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const Lig
       for (int m = 0; m < 4; ++m) {
         __m512 v0 = _mm512_shuffle_f32x4(r[m], r[4 + m], 0x88), v1 = _mm512_shuffle_f32x4(r[m], r[4 + m], 0xdd);
         __m512 v2 = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0x88), v3 = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0xdd);
-        _mm512_store_ps(&soa[m][j0], _mm512_shuffle_f32x4(v0, v2, 0x88));
-        _mm512_store_ps(&soa[4 + m][j0], _mm512_shuffle_f32x4(v1, v3, 0x88));
-        _mm512_store_ps(&soa[8 + m][j0], _mm512_shuffle_f32x4(v0, v2, 0xdd));
-        _mm512_store_ps(&soa[12 + m][j0], _mm512_shuffle_f32x4(v1, v3, 0xdd));
+        _mm512_store_ps(&soa[m * stride + j0], _mm512_shuffle_f32x4(v0, v2, 0x88));
+        _mm512_store_ps(&soa[(4 + m) * stride + j0], _mm512_shuffle_f32x4(v1, v3, 0x88));
+        _mm512_store_ps(&soa[(8 + m) * stride + j0], _mm512_shuffle_f32x4(v0, v2, 0xdd));
+        _mm512_store_ps(&soa[(12 + m) * stride + j0], _mm512_shuffle_f32x4(v1, v3, 0xdd));
       }
     }
+    return lanes;
 #pragma GCC diagnostic pop
-  } else
+  }
 #endif
-  {
-    for (int j = 0; j < n; ++j) {
-      const Emitter& e = set.emitters[y[j].emitter];
-      const Vec3 f[5] = {e.p0, e.e1, e.e2, e.n, e.Le};
-      for (int v = 0; v < 5; ++v) soa[3 * v][j] = f[v].x, soa[3 * v + 1][j] = f[v].y, soa[3 * v + 2][j] = f[v].z;
-      soa[15][j] = e.twoSided() ? -e.area() : e.area();
-    }
+  for (int j = 0; j < n; ++j) {
+    const Emitter& e = set.emitters[idx(j)];
+    const Vec3 f[5] = {e.p0, e.e1, e.e2, e.n, e.Le};
+    for (int v = 0; v < 5; ++v)
+      soa[3 * v * stride + j] = f[v].x, soa[(3 * v + 1) * stride + j] = f[v].y, soa[(3 * v + 2) * stride + j] = f[v].z;
+    soa[15 * stride + j] = e.twoSided() ? -e.area() : e.area();
   }
-  // unshadowedContribution and luminance, operation for operation, without branches.
-  const float *p0x = soa[0], *p0y = soa[1], *p0z = soa[2], *e1x = soa[3], *e1y = soa[4], *e1z = soa[5];
-  const float *e2x = soa[6], *e2y = soa[7], *e2z = soa[8], *enx = soa[9], *eny = soa[10], *enz = soa[11];
-  const float *Lr = soa[12], *Lg = soa[13], *Lb = soa[14], *signedArea = soa[15];
+  return n;
+}
+
+/// pHat_x(y) of lane j of loadEmitterLanes' output at barycentrics (bx, by) for a receiver at x
+/// with normal nx and albedo a: unshadowedContribution and luminance, operation for operation,
+/// without branches (so that loops over lanes vectorise and equal targetPdf bit for bit).
+[[gnu::always_inline]] inline float targetLane(Vec3 x, Vec3 nx, Vec3 a, const float* soa, int stride, int j, float bx,
+                                              float by) {
+  auto f = [&](int field) { return soa[field * stride + j]; };
+  float dx = ((f(0) + f(3) * bx) + f(6) * by) - x.x;
+  float dy = ((f(1) + f(4) * bx) + f(7) * by) - x.y;
+  float dz = ((f(2) + f(5) * bx) + f(8) * by) - x.z;
+  float dist2 = dx * dx + dy * dy + dz * dz;
+  float invDist = 1.0f / std::sqrt(dist2);
+  float wx = dx * invDist, wy = dy * invDist, wz = dz * invDist;
+  float cosX = nx.x * wx + nx.y * wy + nx.z * wz;
+  float cosY = -(f(9) * wx + f(10) * wy + f(11) * wz);
+  cosY = f(15) < 0 ? std::fabs(cosY) : cosY;
+  float s = kInvPi * cosX * cosY / dist2;
+  float lum = 0.2126f * ((a.x * f(12)) * s) + 0.7152f * ((a.y * f(13)) * s) + 0.0722f * ((a.z * f(14)) * s);
+  bool zero = !(dist2 > 0) || cosX <= 0 || cosY <= 0;
+  return zero ? 0.0f : lum;
+}
+
+template <bool kRegisterTranspose>
+void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                        float* area) {
+  if (n <= 0) return;
+  if (!sp.valid) {
+    for (int j = 0; j < n; ++j) pHat[j] = 0.0f;
+    if (area)
+      for (int j = 0; j < n; ++j) area[j] = set.emitters[y[j].emitter].area();
+    return;
+  }
+  localCounters().targetEvals += uint64_t(n);
+  alignas(64) float soa[16 * kTargetBatch], bx[kTargetBatch], by[kTargetBatch], out[kTargetBatch];
+  const int lanes = loadEmitterLanes<kRegisterTranspose>(set, [&](int j) { return y[j].emitter; }, n, soa, kTargetBatch);
+  for (int j = 0; j < n; ++j) bx[j] = y[j].b.x, by[j] = y[j].b.y;
+  for (int j = n; j < lanes; ++j) bx[j] = by[j] = 0.0f;
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
-  for (int j = 0; j < lanes; ++j) {
-    float dx = ((p0x[j] + e1x[j] * bx[j]) + e2x[j] * by[j]) - x.x;
-    float dy = ((p0y[j] + e1y[j] * bx[j]) + e2y[j] * by[j]) - x.y;
-    float dz = ((p0z[j] + e1z[j] * bx[j]) + e2z[j] * by[j]) - x.z;
-    float dist2 = dx * dx + dy * dy + dz * dz;
-    float invDist = 1.0f / std::sqrt(dist2);
-    float wx = dx * invDist, wy = dy * invDist, wz = dz * invDist;
-    float cosX = nx.x * wx + nx.y * wy + nx.z * wz;
-    float cosY = -(enx[j] * wx + eny[j] * wy + enz[j] * wz);
-    cosY = signedArea[j] < 0 ? std::fabs(cosY) : cosY;
-    float s = kInvPi * cosX * cosY / dist2;
-    float lum = 0.2126f * ((a.x * Lr[j]) * s) + 0.7152f * ((a.y * Lg[j]) * s) + 0.0722f * ((a.z * Lb[j]) * s);
-    bool zero = !(dist2 > 0) || cosX <= 0 || cosY <= 0;
-    out[j] = zero ? 0.0f : lum;
-  }
+  for (int j = 0; j < lanes; ++j) out[j] = targetLane(x, nx, a, soa, kTargetBatch, j, bx[j], by[j]);
   for (int j = 0; j < n; ++j) pHat[j] = out[j];
   if (area)
-    for (int j = 0; j < n; ++j) area[j] = std::fabs(signedArea[j]);
+    for (int j = 0; j < n; ++j) area[j] = std::fabs(soa[15 * kTargetBatch + j]);
 }
 }  // namespace
 
@@ -241,6 +251,85 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   out.W = s.contributionWeight();
   out.M = Msum;
   return out;
+}
+
+}  // namespace restir
+
+namespace restir {
+
+void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out) {
+  constexpr int L = kLanes;
+  const int lanes = in.lanes;
+  if (lanes <= 0) return;
+  // 1. M = sum M_i over each lane's inputs, in slot order (+ 0 for a slot not taken leaves the
+  //    sum as a skipped input does).
+  alignas(64) float Msum[L] = {};
+  for (int i = 0; i < in.slots; ++i) {
+    const CombineLanes::Slot& s = in.slot[i];
+    for (int l = 0; l < L; ++l) {
+      const float Mi = s.M[l];
+      Msum[l] += (uint32_t(l < lanes) & s.use[l]) ? Mi : 0.0f;
+    }
+  }
+  // 2. Slot by slot across the lanes: pHat_q(y_i) at each lane's receiver, w_i = m_i pHat_q W_i
+  //    with m_i = M_i / M, and the weighted reservoir's running sum and keep test.
+  alignas(64) float wSum[L] = {}, pHatY[L] = {}, soa[16 * L], pHat[L];
+  alignas(64) int32_t kept[L];
+  alignas(64) uint32_t taken[L] = {}, e[L], valid[L], use[L];
+  for (int l = 0; l < L; ++l) kept[l] = -1;
+  uint64_t evals = 0;
+  for (int i = 0; i < in.slots; ++i) {
+    const CombineLanes::Slot& s = in.slot[i];
+    uint32_t anyValid = 0;
+    for (int l = 0; l < L; ++l) {
+      use[l] = uint32_t(l < lanes) & s.use[l];
+      valid[l] = use[l] & uint32_t(s.emitter[l] != UINT32_MAX) & uint32_t(s.W[l] > 0) & uint32_t(s.M[l] > 0);
+      e[l] = valid[l] ? s.emitter[l] : 0u;
+      anyValid += valid[l];
+    }
+    evals += anyValid;
+    if (anyValid > 0) {
+      loadEmitterLanes<true>(set, [&](int l) { return e[l]; }, L, soa, L);
+      for (int l = 0; l < L; ++l)
+        pHat[l] = targetLane(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
+                             Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
+    } else {
+      for (int l = 0; l < L; ++l) pHat[l] = 0.0f;
+    }
+    // Every lane computes every value (no branches, so that the loop vectorises); a slot not
+    // taken, or a sample without weight, contributes w = 0 and is never kept.
+    alignas(64) float w[L], u[L];
+    for (int l = 0; l < L; ++l) {
+      const float p = valid[l] ? pHat[l] : 0.0f;
+      const float m = s.M[l] / Msum[l];
+      const float wi = m * p * s.W[l];
+      pHat[l] = p;
+      w[l] = (valid[l] & uint32_t(p > 0)) ? wi : 0.0f;
+    }
+    for (int l = 0; l < L; ++l) {
+      u[l] = Sampler::first(Sampler::hash(in.key[l], in.dim[l] + taken[l]));
+      taken[l] += use[l];
+    }
+    for (int l = 0; l < L; ++l) {
+      const float sum = wSum[l] + (w[l] > 0 ? w[l] : 0.0f);
+      wSum[l] = sum;
+      const bool keep = (w[l] > 0) & (u[l] * sum < w[l]);
+      kept[l] = keep ? i : kept[l];
+      pHatY[l] = keep ? pHat[l] : pHatY[l];
+    }
+  }
+  localCounters().targetEvals += evals;
+  // 3. W = wSum / pHat_q(y), M = sum M_i.
+  for (int l = 0; l < lanes; ++l) {
+    Reservoir r;
+    if (kept[l] >= 0) {
+      const CombineLanes::Slot& s = in.slot[kept[l]];
+      r.y = {s.emitter[l], {s.bx[l], s.by[l]}};
+      r.W = pHatY[l] > 0 ? wSum[l] / pHatY[l] : 0.0f;
+    }
+    r.M = Msum[l];
+    out[l] = r;
+  }
 }
 
 }  // namespace restir

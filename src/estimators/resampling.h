@@ -120,6 +120,49 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
                             const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
                             Sampler& rng);
 
+/// Receiving pixels that combineBiasedLanes combines at once, one per SIMD lane.
+constexpr int kLanes = 16;
+
+/// The receivers and inputs of up to kLanes biased combinations in structure-of-arrays form.
+/// Lane l is one receiving pixel q_l; its inputs are the slots i = 0, 1, ... with use[i][l]
+/// set, in slot order (slot 0 its canonical reservoir). The combination's uniform numbers come
+/// from the lane's stream: input c (counting used slots) takes dimension dim[l] + c of key[l],
+/// as `combineReservoirs` takes one `next()` per input.
+struct CombineLanes {
+  static constexpr int kSlots = 65;  // reuse.k <= 64, plus the canonical input
+  struct Slot {
+    alignas(64) uint32_t emitter[kLanes];
+    alignas(64) float bx[kLanes];
+    alignas(64) float by[kLanes];
+    alignas(64) float W[kLanes];
+    alignas(64) float M[kLanes];
+    alignas(64) uint32_t use[kLanes];  // 0 or 1
+  };
+  int lanes = 0;  // lanes in use: 0..lanes-1
+  int slots = 0;  // slots filled for every lane in use
+  alignas(64) float x[3][kLanes], n[3][kLanes], albedo[3][kLanes];
+  alignas(64) uint64_t key[kLanes];
+  alignas(64) uint32_t dim[kLanes];
+  Slot slot[kSlots];
+
+  /// Lane l receives at q and draws from rng's stream where rng stands now.
+  void setReceiver(int l, const SurfacePoint& q, const Sampler& rng) {
+    for (int c = 0; c < 3; ++c) x[c][l] = q.x[c], n[c][l] = q.n[c], albedo[c][l] = q.albedo[c];
+    key[l] = rng.key(), dim[l] = rng.dimension();
+  }
+  /// Slot i of lane l holds reservoir r, an input of the lane's combination when `use`.
+  void setInput(int i, int l, const Reservoir& r, bool use) {
+    Slot& s = slot[i];
+    s.emitter[l] = r.y.emitter, s.bx[l] = r.y.b.x, s.by[l] = r.y.b.y, s.W[l] = r.W, s.M[l] = r.M;
+    s.use[l] = uint32_t(use);
+  }
+};
+
+/// combineReservoirs with ReuseWeights::Biased (m_i = M_i / sum_j M_j) for the lanes of `in`,
+/// out[l] for lane l: the same floating-point operations in the same order for every pixel,
+/// run across the pixels in SIMD lanes, so each result equals combineReservoirs' bit for bit.
+void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out);
+
 /// Is x visible from emitter point y of sample s?
 inline bool sampleVisible(const RayTracer& tracer, const SurfacePoint& sp, const EmitterSet& set, const LightSample& s) {
   const Emitter& e = set.emitters[s.emitter];

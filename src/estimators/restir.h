@@ -63,6 +63,35 @@ inline bool similar(const SurfacePoint& a, const NeighbourKey& b, float depthA, 
   return (dot(a.n, b.n) >= o.normalCos) & (std::fabs(depthA - b.depth) <= o.depthRel * depthA);
 }
 
+/// Pixels waiting for their biased combination in the SIMD lanes of a CombineLanes: begin()
+/// gives a pixel its lane (the caller then sets its `slots` inputs), end() runs the lanes when
+/// all are taken, flush() runs what is left; each result goes to dst[pixel].
+struct LaneQueue {
+  CombineLanes& lanes;
+  const EmitterSet& set;
+  std::vector<Reservoir>& dst;
+  size_t pixel[kLanes];
+  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, std::vector<Reservoir>& d) : lanes(l), set(s), dst(d) {
+    lanes.lanes = 0;
+    lanes.slots = slots;
+  }
+  int begin(size_t p, const SurfacePoint& q, const Sampler& rng) {
+    const int l = lanes.lanes;
+    pixel[l] = p;
+    lanes.setReceiver(l, q, rng);
+    return l;
+  }
+  void end() {
+    if (++lanes.lanes == kLanes) flush();
+  }
+  void flush() {
+    Reservoir out[kLanes];
+    combineBiasedLanes(lanes, set, out);
+    for (int l = 0; l < lanes.lanes; ++l) dst[pixel[l]] = out[l];
+    lanes.lanes = 0;
+  }
+};
+
 template <class Source>
 class Restir final : public Estimator {
  public:
@@ -130,66 +159,97 @@ class Restir final : public Estimator {
       source_.recordFrame(relevant_, g.keys);
     }
 
-    // 2. Temporal reuse with reprojection.
+    // 2. Temporal reuse with reprojection. Biased combinations run 16 pixels at a time in SIMD
+    //    lanes (combineBiasedLanes, equal to combineReservoirs); the others pixel by pixel.
     const bool haveHistory = opt_.temporal && in.previous && prevFinal_.size() == n && in.previous->points.size() == n;
+    const bool lanes = opt_.combine.weights == ReuseWeights::Biased;
     {
       StageTimer t(times.temporal);
       if (!haveHistory) {
         temporal_ = initial_;
       } else {
         const GBuffer& prev = *in.previous;
-        forEachPixel(W, H, [&](int px, int py) {
-          size_t p = size_t(py) * W + px;
-          const SurfacePoint& sp = g.points[p];
-          temporal_[p] = initial_[p];
-          if (!sp.valid) return;
-          float qx, qy;
-          if (!prev.camera.project(sp.x, qx, qy)) return;
-          int ix = int(std::floor(qx)), iy = int(std::floor(qy));
-          if (ix < 0 || iy < 0 || ix >= W || iy >= H) return;
-          size_t pp = size_t(iy) * W + ix;
-          float expectedDepth = length(sp.x - prev.camera.origin());
-          if (!similar(sp, prev.keys[pp], expectedDepth, opt_)) return;
-          const SurfacePoint& spPrev = prev.points[pp];
-          Reservoir history = prevFinal_[pp];
-          history.M = std::min(history.M, opt_.cap * initial_[p].M);
-          ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &spPrev, prevRelevant_[pp]}};
-          Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Temporal));
-          temporal_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
+        forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
+          LaneQueue queue(lanes_.local(), 2, set_, temporal_);
+          for (int py = y0; py < y1; ++py)
+            for (int px = x0; px < x1; ++px) {
+              size_t p = size_t(py) * W + px;
+              const SurfacePoint& sp = g.points[p];
+              temporal_[p] = initial_[p];
+              if (!sp.valid) continue;
+              float qx, qy;
+              if (!prev.camera.project(sp.x, qx, qy)) continue;
+              int ix = int(std::floor(qx)), iy = int(std::floor(qy));
+              if (ix < 0 || iy < 0 || ix >= W || iy >= H) continue;
+              size_t pp = size_t(iy) * W + ix;
+              float expectedDepth = length(sp.x - prev.camera.origin());
+              if (!similar(sp, prev.keys[pp], expectedDepth, opt_)) continue;
+              Reservoir history = prevFinal_[pp];
+              history.M = std::min(history.M, opt_.cap * initial_[p].M);
+              Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Temporal));
+              if (lanes) {
+                const int l = queue.begin(p, sp, rng);
+                queue.lanes.setInput(0, l, initial_[p], true);
+                queue.lanes.setInput(1, l, history, true);
+                queue.end();
+              } else {
+                ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
+                temporal_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
+              }
+            }
+          queue.flush();
         });
       }
     }
 
-    // 3. Spatial reuse: read temporal_, write final_.
+    // 3. Spatial reuse: read temporal_, write final_ (biased in lanes, as above).
     {
       StageTimer t(times.spatial);
       if (!opt_.spatial || opt_.k == 0) {
         final_ = temporal_;
       } else {
-        forEachPixel(W, H, [&](int px, int py) {
-          size_t p = size_t(py) * W + px;
-          const SurfacePoint& sp = g.points[p];
-          if (!sp.valid) {
-            final_[p] = temporal_[p];
-            return;
-          }
-          Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Spatial));
-          ReuseInput inputs[65];
-          int count = 0;
-          inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
-          Vec2 disc[64];
-          sampleDiscRejection(rng, opt_.k, disc);
-          for (int i = 0; i < opt_.k; ++i) {
-            const Vec2 d = disc[i];
-            int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
-            // Without branches on the outcome (they mispredict): an out-of-image or centre
-            // draw reads the centre's key and is not counted.
-            const bool inside = (nx >= 0) & (ny >= 0) & (nx < W) & (ny < H) & !((nx == px) & (ny == py));
-            const size_t q = inside ? size_t(ny) * W + nx : p;
-            inputs[count] = {&temporal_[q], &g.points[q], relevant_[q]};
-            count += int(inside & similar(sp, g.keys[q], sp.depth, opt_));
-          }
-          final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+        forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
+          LaneQueue queue(lanes_.local(), opt_.k + 1, set_, final_);
+          for (int py = y0; py < y1; ++py)
+            for (int px = x0; px < x1; ++px) {
+              size_t p = size_t(py) * W + px;
+              const SurfacePoint& sp = g.points[p];
+              if (!sp.valid) {
+                final_[p] = temporal_[p];
+                continue;
+              }
+              Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Spatial));
+              Vec2 disc[64];
+              sampleDiscRejection(rng, opt_.k, disc);
+              ReuseInput inputs[65];
+              int count = 0, l = 0;
+              if (lanes) {
+                l = queue.begin(p, sp, rng);
+                queue.lanes.setInput(0, l, temporal_[p], true);
+              } else {
+                inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
+              }
+              for (int i = 0; i < opt_.k; ++i) {
+                const Vec2 d = disc[i];
+                int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
+                // Without branches on the outcome (they mispredict): an out-of-image or centre
+                // draw reads the centre's key and is not counted.
+                const bool inside = (nx >= 0) & (ny >= 0) & (nx < W) & (ny < H) & !((nx == px) & (ny == py));
+                const size_t q = inside ? size_t(ny) * W + nx : p;
+                const bool use = inside & similar(sp, g.keys[q], sp.depth, opt_);
+                if (lanes) {
+                  queue.lanes.setInput(i + 1, l, temporal_[q], use);
+                } else {
+                  inputs[count] = {&temporal_[q], &g.points[q], relevant_[q]};
+                  count += int(use);
+                }
+              }
+              if (lanes)
+                queue.end();
+              else
+                final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+            }
+          queue.flush();
         });
       }
     }
@@ -232,6 +292,7 @@ class Restir final : public Estimator {
   std::vector<Reservoir> initial_, temporal_, final_, prevFinal_;
   std::vector<uint32_t> relevant_, prevRelevant_;
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
+  tbb::enumerable_thread_specific<CombineLanes> lanes_;
 };
 
 }  // namespace restir
