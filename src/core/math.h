@@ -77,6 +77,19 @@ struct Frame {
   Vec3 toWorld(Vec3 v) const { return s * v.x + t * v.y + n * v.z; }
 };
 
+/// A stack array of N T left uninitialised (for scratch arrays whose elements are all written
+/// before they are read, where zeroing them would cost more than the work that uses them).
+template <class T, int N>
+struct Uninitialized {
+  union {
+    T v[N];
+  };
+  Uninitialized() {}
+  T& operator[](int i) { return v[i]; }
+  const T& operator[](int i) const { return v[i]; }
+  operator T*() { return v; }
+};
+
 /// Row-major affine transform (3x4): p' = A p + b.
 struct Affine {
   float m[3][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}};

@@ -149,16 +149,6 @@ float pairwiseWeight(int i, const ReuseInput* inputs, int n, const LightSample& 
 }  // namespace
 
 namespace {
-/// A stack array of light samples left uninitialised (every element is written before use).
-template <int N>
-struct SampleArray {
-  union {
-    LightSample v[N];
-  };
-  SampleArray() {}
-  LightSample& operator[](int i) { return v[i]; }
-  operator LightSample*() { return v; }
-};
 
 /// targetPdfBatch over any n, in chunks of kTargetBatch; one by one below a few samples, where
 /// the transpose costs more than the lanes save (the values are the same either way).
@@ -179,7 +169,7 @@ void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSam
                                       const SupportTest& support, bool visibility, float* m) {
   constexpr int kMax = 65;  // reuse.k <= 64, plus the canonical input
   float P[kMax][kMax];
-  SampleArray<kMax> ys;
+  Uninitialized<LightSample, kMax> ys;
   int at[kMax];
   float p[kMax];
   for (int j = 0; j < n; ++j) {
@@ -214,7 +204,7 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   // 1. M = sum M_i, one uniform number per input, and the samples y_i that count, with their
   //    inputs' M_i and W_i.
   float Msum = 0, u[kMax], Mi[kMax], Wi[kMax];
-  SampleArray<kMax> y;
+  Uninitialized<LightSample, kMax> y;
   int idx[kMax], c = 0;
   for (int i = 0; i < n; ++i) {
     const Reservoir& r = *inputs[i].r;

@@ -10,6 +10,9 @@
 // or generalized balance heuristic weights (resampling.h).
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
 
 #include <string>
 #include <vector>
@@ -64,14 +67,18 @@ inline bool similar(const SurfacePoint& a, const NeighbourKey& b, float depthA, 
 }
 
 /// Pixels waiting for their biased combination in the SIMD lanes of a CombineLanes: begin()
-/// gives a pixel its lane (the caller then sets its `slots` inputs), end() runs the lanes when
-/// all are taken, flush() runs what is left; each result goes to dst[pixel].
+/// gives a pixel its lane (the caller then sets its inputs, or leaves them to `prepare`),
+/// end() runs the lanes when all are taken, flush() runs what is left: prepare(), then the
+/// combination, each result to dst[pixel].
+template <class Prepare>
 struct LaneQueue {
   CombineLanes& lanes;
   const EmitterSet& set;
   std::vector<Reservoir>& dst;
+  Prepare prepare;
   size_t pixel[kLanes];
-  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, std::vector<Reservoir>& d) : lanes(l), set(s), dst(d) {
+  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, std::vector<Reservoir>& d, Prepare p)
+      : lanes(l), set(s), dst(d), prepare(p) {
     lanes.lanes = 0;
     lanes.slots = slots;
   }
@@ -85,12 +92,34 @@ struct LaneQueue {
     if (++lanes.lanes == kLanes) flush();
   }
   void flush() {
+    if (lanes.lanes == 0) return;
+    prepare();
     Reservoir out[kLanes];
     combineBiasedLanes(lanes, set, out);
     for (int l = 0; l < lanes.lanes; ++l) dst[pixel[l]] = out[l];
     lanes.lanes = 0;
   }
 };
+
+/// The spatial neighbours of the pixels in a CombineLanes' lanes: pixel (px, py) of lane l, its
+/// depth, and its k disc offsets in whole pixels.
+struct NeighbourLanes {
+  alignas(64) int32_t px[kLanes], py[kLanes];
+  alignas(64) float depth[kLanes];
+  alignas(64) int32_t ox[64][kLanes], oy[64][kLanes];
+};
+
+/// Neighbour (px + ox, py + oy) of pixel p = (px, py) in a W x H image: its index, and whether
+/// it counts (inside the image and not the centre). A neighbour that does not count gives p
+/// (whose key is then read, without a branch on the outcome).
+inline size_t neighbourPixel(int px, int py, int ox, int oy, int W, int H, size_t p, bool& inside) {
+  const int nx = px + ox, ny = py + oy;
+  inside = (nx >= 0) & (ny >= 0) & (nx < W) & (ny < H) & !((nx == px) & (ny == py));
+  return inside ? size_t(ny) * W + nx : p;
+}
+
+/// A disc offset in pixels: the nearest whole pixel to d * radius.
+inline int discOffset(float d, float radius) { return int(std::floor(d * radius + 0.5f)); }
 
 template <class Source>
 class Restir final : public Estimator {
@@ -170,7 +199,7 @@ class Restir final : public Estimator {
       } else {
         const GBuffer& prev = *in.previous;
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
-          LaneQueue queue(lanes_.local(), 2, set_, temporal_);
+          LaneQueue queue(lanes_.local(), 2, set_, temporal_, [] {});
           for (int py = y0; py < y1; ++py)
             for (int px = x0; px < x1; ++px) {
               size_t p = size_t(py) * W + px;
@@ -209,7 +238,11 @@ class Restir final : public Estimator {
         final_ = temporal_;
       } else {
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
-          LaneQueue queue(lanes_.local(), opt_.k + 1, set_, final_);
+          NeighbourLanes& nb = neighbours_.local();
+          CombineLanes& cl = lanes_.local();
+          // The k neighbours of every lane at once: keys and reservoirs loaded in SIMD lanes.
+          auto gather = [&] { gatherNeighbours(g, nb, cl); };
+          LaneQueue queue(cl, opt_.k + 1, set_, final_, gather);
           for (int py = y0; py < y1; ++py)
             for (int px = x0; px < x1; ++px) {
               size_t p = size_t(py) * W + px;
@@ -219,35 +252,28 @@ class Restir final : public Estimator {
                 continue;
               }
               Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Spatial));
-              Vec2 disc[64];
+              Uninitialized<Vec2, 64> disc;
               sampleDiscRejection(rng, opt_.k, disc);
-              ReuseInput inputs[65];
-              int count = 0, l = 0;
               if (lanes) {
-                l = queue.begin(p, sp, rng);
-                queue.lanes.setInput(0, l, temporal_[p], true);
-              } else {
-                inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
-              }
-              for (int i = 0; i < opt_.k; ++i) {
-                const Vec2 d = disc[i];
-                int nx = px + int(std::floor(d.x * opt_.radius + 0.5f)), ny = py + int(std::floor(d.y * opt_.radius + 0.5f));
-                // Without branches on the outcome (they mispredict): an out-of-image or centre
-                // draw reads the centre's key and is not counted.
-                const bool inside = (nx >= 0) & (ny >= 0) & (nx < W) & (ny < H) & !((nx == px) & (ny == py));
-                const size_t q = inside ? size_t(ny) * W + nx : p;
-                const bool use = inside & similar(sp, g.keys[q], sp.depth, opt_);
-                if (lanes) {
-                  queue.lanes.setInput(i + 1, l, temporal_[q], use);
-                } else {
-                  inputs[count] = {&temporal_[q], &g.points[q], relevant_[q]};
-                  count += int(use);
-                }
-              }
-              if (lanes)
+                const int l = queue.begin(p, sp, rng);
+                cl.setInput(0, l, temporal_[p], true);
+                nb.px[l] = px, nb.py[l] = py, nb.depth[l] = sp.depth;
+                for (int i = 0; i < opt_.k; ++i)
+                  nb.ox[i][l] = discOffset(disc[i].x, opt_.radius), nb.oy[i][l] = discOffset(disc[i].y, opt_.radius);
                 queue.end();
-              else
-                final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+                continue;
+              }
+              Uninitialized<ReuseInput, 65> inputs;
+              int count = 0;
+              inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
+              for (int i = 0; i < opt_.k; ++i) {
+                bool inside;
+                const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
+                                                discOffset(disc[i].y, opt_.radius), W, H, p, inside);
+                inputs[count] = {&temporal_[q], &g.points[q], relevant_[q]};
+                count += int(inside & similar(sp, g.keys[q], sp.depth, opt_));
+              }
+              final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
             }
           queue.flush();
         });
@@ -285,6 +311,59 @@ class Restir final : public Estimator {
   }
 
  private:
+  /// Slots 1..k of the lanes of cl: neighbour i of lane l (offsets in nb) with its key test
+  /// (as similar() decides it) and its reservoir from temporal_. AVX-512 builds gather the
+  /// keys and reservoirs of the 16 lanes at once; the answer is the same either way.
+  void gatherNeighbours(const GBuffer& g, const NeighbourLanes& nb, CombineLanes& cl) const {
+    const int W = g.width, H = g.height, lanes = cl.lanes;
+#ifdef __AVX512F__
+    static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
+    const float* keys = &g.keys.data()->n.x;
+    const int* res = reinterpret_cast<const int*>(temporal_.data());
+    const __m512i vW = _mm512_set1_epi32(W), vH = _mm512_set1_epi32(H), zero = _mm512_setzero_si512();
+    const __m512i px = _mm512_load_si512(nb.px), py = _mm512_load_si512(nb.py);
+    const __m512i centre = _mm512_add_epi32(_mm512_mullo_epi32(py, vW), px);
+    const __m512 n0 = _mm512_load_ps(cl.n[0]), n1 = _mm512_load_ps(cl.n[1]), n2 = _mm512_load_ps(cl.n[2]);
+    const __m512 depth = _mm512_load_ps(nb.depth), maxDiff = _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth);
+    const __m512 cosMin = _mm512_set1_ps(opt_.normalCos);
+    const __mmask16 inUse = __mmask16((1u << lanes) - 1u);
+    for (int i = 0; i < opt_.k; ++i) {
+      CombineLanes::Slot& slot = cl.slot[i + 1];
+      const __m512i nx = _mm512_add_epi32(px, _mm512_load_si512(nb.ox[i]));
+      const __m512i ny = _mm512_add_epi32(py, _mm512_load_si512(nb.oy[i]));
+      const __mmask16 inside = inUse & _mm512_cmpge_epi32_mask(nx, zero) & _mm512_cmpge_epi32_mask(ny, zero) &
+                               _mm512_cmplt_epi32_mask(nx, vW) & _mm512_cmplt_epi32_mask(ny, vH) &
+                               ~(_mm512_cmpeq_epi32_mask(nx, px) & _mm512_cmpeq_epi32_mask(ny, py));
+      const __m512i q = _mm512_mask_blend_epi32(inside, centre, _mm512_add_epi32(_mm512_mullo_epi32(ny, vW), nx));
+      const __m512i k4 = _mm512_slli_epi32(q, 2), r5 = _mm512_add_epi32(k4, q);
+      const __m512 kx = _mm512_i32gather_ps(k4, keys, 4);
+      const __m512 ky = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(1)), keys, 4);
+      const __m512 kz = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(2)), keys, 4);
+      const __m512 kd = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(3)), keys, 4);
+      // similar(): (n . n_q >= cos) & (|depth - depth_q| <= rel * depth), the same operations.
+      const __m512 cosN = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(n0, kx), _mm512_mul_ps(n1, ky)), _mm512_mul_ps(n2, kz));
+      const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, kd));
+      const __mmask16 use = inside & _mm512_cmp_ps_mask(cosN, cosMin, _CMP_GE_OQ) & _mm512_cmp_ps_mask(diff, maxDiff, _CMP_LE_OQ);
+      _mm512_store_si512(slot.emitter, _mm512_i32gather_epi32(r5, res, 4));
+      _mm512_store_si512(slot.bx, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(1)), res, 4));
+      _mm512_store_si512(slot.by, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(2)), res, 4));
+      _mm512_store_si512(slot.W, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(3)), res, 4));
+      _mm512_store_si512(slot.M, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(4)), res, 4));
+      _mm512_store_si512(slot.use, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
+    }
+#else
+    for (int i = 0; i < opt_.k; ++i)
+      for (int l = 0; l < kLanes; ++l) {
+        const size_t p = size_t(nb.py[l]) * W + nb.px[l];
+        bool inside;
+        const size_t q = neighbourPixel(nb.px[l], nb.py[l], nb.ox[i][l], nb.oy[i][l], W, H, p, inside);
+        SurfacePoint sp;
+        sp.n = Vec3(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
+        cl.setInput(i + 1, l, temporal_[q], (l < lanes) & inside & similar(sp, g.keys[q], nb.depth[l], opt_));
+      }
+#endif
+  }
+
   const EmitterSet& set_;
   const RayTracer& tracer_;
   RestirOptions opt_;
@@ -293,6 +372,7 @@ class Restir final : public Estimator {
   std::vector<uint32_t> relevant_, prevRelevant_;
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
   tbb::enumerable_thread_specific<CombineLanes> lanes_;
+  tbb::enumerable_thread_specific<NeighbourLanes> neighbours_;
 };
 
 }  // namespace restir
