@@ -552,21 +552,50 @@ TEST(Restir, NoNonFiniteOver200Frames) {
 }
 
 // bvh.cache changes only how R(x) is found, never the image.
-TEST(Restir, BvhCacheGivesTheSameImage) {
-  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 48, 27);
+namespace {
+/// Renders `method` with spec's keys plus `a`, then plus `b`, and expects the two images equal
+/// bit for bit and not black; `what` names the case in messages.
+void expectSameImage(const Scene& s, const char* method, RenderSpec spec, const std::string& a, const std::string& b,
+                     const std::string& what) {
   RayTracer tracer(s);
   EmitterSet emitters(s);
+  const std::vector<std::string> sets = spec.sets;
+  spec.sets.push_back(a);
+  Rendered first = renderWith(s, tracer, emitters, method, spec);
+  spec.sets = sets;
+  spec.sets.push_back(b);
+  Rendered second = renderWith(s, tracer, emitters, method, spec);
+  ASSERT_EQ(first.mean.pixels.size(), second.mean.pixels.size());
+  int lit = 0;
+  for (size_t i = 0; i < first.mean.pixels.size(); ++i)
+    for (int ch = 0; ch < 3; ++ch) {
+      ASSERT_EQ(first.mean.pixels[i][ch], second.mean.pixels[i][ch]) << what << " pixel " << i;
+      lit += first.mean.pixels[i][ch] > 0;
+    }
+  EXPECT_GT(lit, int(first.mean.pixels.size() / 4)) << what;  // the comparison covered lit pixels
+}
+}  // namespace
+
+TEST(Restir, BvhCacheGivesTheSameImage) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 48, 27);
+  RenderSpec spec;
+  spec.frames = 3;
   for (const char* mode : {"bvh.mode=truncated", "bvh.mode=defensive"}) {
-    RenderSpec spec;
-    spec.frames = 3;
-    spec.sets = {mode, "bvh.cache=true"};
-    Rendered on = renderWith(s, tracer, emitters, "restir-bvh", spec);
-    spec.sets = {mode, "bvh.cache=false"};
-    Rendered off = renderWith(s, tracer, emitters, "restir-bvh", spec);
-    ASSERT_EQ(on.mean.pixels.size(), off.mean.pixels.size());
-    for (size_t i = 0; i < on.mean.pixels.size(); ++i)
-      for (int ch = 0; ch < 3; ++ch) ASSERT_EQ(on.mean.pixels[i][ch], off.mean.pixels[i][ch]) << mode << " pixel " << i;
+    spec.sets = {mode};
+    expectSameImage(s, "restir-bvh", spec, "bvh.cache=true", "bvh.cache=false", mode);
   }
+}
+
+TEST(Restir, LanesGiveTheSameImage) {
+  // Biased temporal and spatial reuse in SIMD lanes (reuse.lanes=true: neighbour keys and
+  // reservoirs gathered 16 pixels at a time, combineBiasedLanes) against the same
+  // combinations pixel by pixel (combineReservoirs), with a moving camera and sky pixels.
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 61, 37);
+  RenderSpec spec;
+  spec.frames = 4;
+  spec.orbitDegPerFrame = 2.0f;
+  for (const char* method : {"restir", "restir-bvh"})
+    expectSameImage(s, method, spec, "reuse.lanes=true", "reuse.lanes=false", method);
 }
 
 TEST(Restir, SameImageWithOneThreadAndAll) {

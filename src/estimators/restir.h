@@ -6,8 +6,9 @@
 //   3. spatial: combine with k neighbours in a disc of `reuse.radius` pixels (same tests),
 //      reading one buffer and writing another; the centre reservoir is always included.
 //   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
-// With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased` selects 1/M
-// or generalized balance heuristic weights (resampling.h).
+// With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
+// selects 1/M, generalized balance heuristic or pairwise MIS weights (resampling.h). Biased
+// combinations run 16 pixels at a time in SIMD lanes (`reuse.lanes`, the same image).
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 #ifdef __AVX512F__
@@ -36,6 +37,7 @@ struct RestirOptions {
   float normalCos = 0.9063f;   // cos of `reuse.normal_deg` (25 degrees, Bitterli et al.)
   float depthRel = 0.1f;       // `reuse.depth`: relative depth difference
   CombineOptions combine;      // `reuse.weights`, `reuse.visibility`
+  bool lanes = true;           // `reuse.lanes`: biased combinations 16 pixels at a time (same image)
 
   /// Reads the keys; `withReuse` false (RIS) reads only candidates.count.
   static RestirOptions read(Params& p, bool withReuse) {
@@ -55,6 +57,7 @@ struct RestirOptions {
     std::string w = p.getString("reuse.weights", "biased", {"biased", "unbiased", "pairwise"});
     o.combine.weights = w == "biased" ? ReuseWeights::Biased : (w == "unbiased" ? ReuseWeights::Unbiased : ReuseWeights::Pairwise);
     o.combine.visibility = p.getBool("reuse.visibility", false);
+    o.lanes = p.getBool("reuse.lanes", true);
     return o;
   }
 };
@@ -191,7 +194,7 @@ class Restir final : public Estimator {
     // 2. Temporal reuse with reprojection. Biased combinations run 16 pixels at a time in SIMD
     //    lanes (combineBiasedLanes, equal to combineReservoirs); the others pixel by pixel.
     const bool haveHistory = opt_.temporal && in.previous && prevFinal_.size() == n && in.previous->points.size() == n;
-    const bool lanes = opt_.combine.weights == ReuseWeights::Biased;
+    const bool lanes = opt_.lanes && opt_.combine.weights == ReuseWeights::Biased;
     {
       StageTimer t(times.temporal);
       if (!haveHistory) {
@@ -318,50 +321,55 @@ class Restir final : public Estimator {
     const int W = g.width, H = g.height, lanes = cl.lanes;
 #ifdef __AVX512F__
     static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
-    const float* keys = &g.keys.data()->n.x;
-    const int* res = reinterpret_cast<const int*>(temporal_.data());
-    const __m512i vW = _mm512_set1_epi32(W), vH = _mm512_set1_epi32(H), zero = _mm512_setzero_si512();
-    const __m512i px = _mm512_load_si512(nb.px), py = _mm512_load_si512(nb.py);
-    const __m512i centre = _mm512_add_epi32(_mm512_mullo_epi32(py, vW), px);
-    const __m512 n0 = _mm512_load_ps(cl.n[0]), n1 = _mm512_load_ps(cl.n[1]), n2 = _mm512_load_ps(cl.n[2]);
-    const __m512 depth = _mm512_load_ps(nb.depth), maxDiff = _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth);
-    const __m512 cosMin = _mm512_set1_ps(opt_.normalCos);
-    const __mmask16 inUse = __mmask16((1u << lanes) - 1u);
-    for (int i = 0; i < opt_.k; ++i) {
-      CombineLanes::Slot& slot = cl.slot[i + 1];
-      const __m512i nx = _mm512_add_epi32(px, _mm512_load_si512(nb.ox[i]));
-      const __m512i ny = _mm512_add_epi32(py, _mm512_load_si512(nb.oy[i]));
-      const __mmask16 inside = inUse & _mm512_cmpge_epi32_mask(nx, zero) & _mm512_cmpge_epi32_mask(ny, zero) &
-                               _mm512_cmplt_epi32_mask(nx, vW) & _mm512_cmplt_epi32_mask(ny, vH) &
-                               ~(_mm512_cmpeq_epi32_mask(nx, px) & _mm512_cmpeq_epi32_mask(ny, py));
-      const __m512i q = _mm512_mask_blend_epi32(inside, centre, _mm512_add_epi32(_mm512_mullo_epi32(ny, vW), nx));
-      const __m512i k4 = _mm512_slli_epi32(q, 2), r5 = _mm512_add_epi32(k4, q);
-      const __m512 kx = _mm512_i32gather_ps(k4, keys, 4);
-      const __m512 ky = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(1)), keys, 4);
-      const __m512 kz = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(2)), keys, 4);
-      const __m512 kd = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(3)), keys, 4);
-      // similar(): (n . n_q >= cos) & (|depth - depth_q| <= rel * depth), the same operations.
-      const __m512 cosN = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(n0, kx), _mm512_mul_ps(n1, ky)), _mm512_mul_ps(n2, kz));
-      const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, kd));
-      const __mmask16 use = inside & _mm512_cmp_ps_mask(cosN, cosMin, _CMP_GE_OQ) & _mm512_cmp_ps_mask(diff, maxDiff, _CMP_LE_OQ);
-      _mm512_store_si512(slot.emitter, _mm512_i32gather_epi32(r5, res, 4));
-      _mm512_store_si512(slot.bx, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(1)), res, 4));
-      _mm512_store_si512(slot.by, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(2)), res, 4));
-      _mm512_store_si512(slot.W, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(3)), res, 4));
-      _mm512_store_si512(slot.M, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(4)), res, 4));
-      _mm512_store_si512(slot.use, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
+    // 32-bit gather indices (5 per reservoir) reach images of up to 429 million pixels.
+    if (uint64_t(W) * uint64_t(H) * 5 <= uint64_t(INT32_MAX)) {
+      const float* keys = &g.keys.data()->n.x;
+      const int* res = reinterpret_cast<const int*>(temporal_.data());
+      const __m512i vW = _mm512_set1_epi32(W), vH = _mm512_set1_epi32(H), zero = _mm512_setzero_si512();
+      const __m512i px = _mm512_load_si512(nb.px), py = _mm512_load_si512(nb.py);
+      const __m512i centre = _mm512_add_epi32(_mm512_mullo_epi32(py, vW), px);
+      const __m512 n0 = _mm512_load_ps(cl.n[0]), n1 = _mm512_load_ps(cl.n[1]), n2 = _mm512_load_ps(cl.n[2]);
+      const __m512 depth = _mm512_load_ps(nb.depth), maxDiff = _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth);
+      const __m512 cosMin = _mm512_set1_ps(opt_.normalCos);
+      const __mmask16 inUse = __mmask16((1u << lanes) - 1u);
+      for (int i = 0; i < opt_.k; ++i) {
+        CombineLanes::Slot& slot = cl.slot[i + 1];
+        const __m512i nx = _mm512_add_epi32(px, _mm512_load_si512(nb.ox[i]));
+        const __m512i ny = _mm512_add_epi32(py, _mm512_load_si512(nb.oy[i]));
+        const __mmask16 inside = inUse & _mm512_cmpge_epi32_mask(nx, zero) & _mm512_cmpge_epi32_mask(ny, zero) &
+                                 _mm512_cmplt_epi32_mask(nx, vW) & _mm512_cmplt_epi32_mask(ny, vH) &
+                                 ~(_mm512_cmpeq_epi32_mask(nx, px) & _mm512_cmpeq_epi32_mask(ny, py));
+        // Lanes not in use read pixel 0 (their offsets may be stale).
+        const __m512i q = _mm512_maskz_mov_epi32(
+            inUse, _mm512_mask_blend_epi32(inside, centre, _mm512_add_epi32(_mm512_mullo_epi32(ny, vW), nx)));
+        const __m512i k4 = _mm512_slli_epi32(q, 2), r5 = _mm512_add_epi32(k4, q);
+        const __m512 kx = _mm512_i32gather_ps(k4, keys, 4);
+        const __m512 ky = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(1)), keys, 4);
+        const __m512 kz = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(2)), keys, 4);
+        const __m512 kd = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(3)), keys, 4);
+        // similar(): (n . n_q >= cos) & (|depth - depth_q| <= rel * depth), the same operations.
+        const __m512 cosN = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(n0, kx), _mm512_mul_ps(n1, ky)), _mm512_mul_ps(n2, kz));
+        const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, kd));
+        const __mmask16 use = inside & _mm512_cmp_ps_mask(cosN, cosMin, _CMP_GE_OQ) & _mm512_cmp_ps_mask(diff, maxDiff, _CMP_LE_OQ);
+        _mm512_store_si512(slot.emitter, _mm512_i32gather_epi32(r5, res, 4));
+        _mm512_store_si512(slot.bx, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(1)), res, 4));
+        _mm512_store_si512(slot.by, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(2)), res, 4));
+        _mm512_store_si512(slot.W, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(3)), res, 4));
+        _mm512_store_si512(slot.M, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(4)), res, 4));
+        _mm512_store_si512(slot.use, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
+      }
+      return;
     }
-#else
+#endif
     for (int i = 0; i < opt_.k; ++i)
-      for (int l = 0; l < kLanes; ++l) {
+      for (int l = 0; l < lanes; ++l) {
         const size_t p = size_t(nb.py[l]) * W + nb.px[l];
         bool inside;
         const size_t q = neighbourPixel(nb.px[l], nb.py[l], nb.ox[i][l], nb.oy[i][l], W, H, p, inside);
         SurfacePoint sp;
         sp.n = Vec3(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
-        cl.setInput(i + 1, l, temporal_[q], (l < lanes) & inside & similar(sp, g.keys[q], nb.depth[l], opt_));
+        cl.setInput(i + 1, l, temporal_[q], inside & similar(sp, g.keys[q], nb.depth[l], opt_));
       }
-#endif
   }
 
   const EmitterSet& set_;
