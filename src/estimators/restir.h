@@ -320,6 +320,8 @@ class Restir final : public Estimator {
   void gatherNeighbours(const GBuffer& g, const NeighbourLanes& nb, CombineLanes& cl) const {
     const int W = g.width, H = g.height, lanes = cl.lanes;
 #ifdef __AVX512F__
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
     static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
     // 32-bit gather indices (5 per reservoir) reach images of up to 429 million pixels.
     if (uint64_t(W) * uint64_t(H) * 5 <= uint64_t(INT32_MAX)) {
@@ -360,6 +362,7 @@ class Restir final : public Estimator {
       }
       return;
     }
+#pragma GCC diagnostic pop
 #endif
     for (int i = 0; i < opt_.k; ++i)
       for (int l = 0; l < lanes; ++l) {
