@@ -161,9 +161,9 @@ TEST(Target, BatchEqualsScalarBitForBit) {
 }
 
 TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
-  // Random biased combinations (invalid samples, zero W and M, slots not taken, lanes partly
-  // filled, receivers on an emitter) run 16 at a time in SIMD lanes: every result, and the
-  // count of target evaluations, must equal combineReservoirs' bit for bit.
+  // Random biased combinations (invalid samples, zero and NaN W, zero M, slots not taken, lanes
+  // partly filled, receivers on an emitter) run 16 at a time in SIMD lanes: every result, and
+  // the count of target evaluations, must equal combineReservoirs' bit for bit.
   Scene scene = scatteredEmitters(300, 25);
   EmitterSet set(scene);
   RayTracer tracer(scene);
@@ -188,7 +188,8 @@ TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
       for (int i = 0; i < lanes->slots; ++i) {
         Reservoir& x = r[size_t(l) * CombineLanes::kSlots + i];
         if (rng.next() > 0.1f) x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
-        x.W = rng.next() < 0.1f ? 0.0f : 5 * rng.next();
+        const float kind = rng.next();
+        x.W = kind < 0.1f ? 0.0f : (kind < 0.12f ? std::nanf("") : 5 * rng.next());
         x.M = rng.next() < 0.05f ? 0.0f : float(1 + rng.nextIndex(40));
         use[size_t(l) * CombineLanes::kSlots + i] = i == 0 || rng.next() < 0.7f;
         lanes->setInput(i, l, x, use[size_t(l) * CombineLanes::kSlots + i]);

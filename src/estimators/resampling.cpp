@@ -273,7 +273,8 @@ void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir
     uint32_t anyValid = 0;
     for (int l = 0; l < L; ++l) {
       use[l] = uint32_t(l < lanes) & s.use[l];
-      valid[l] = use[l] & uint32_t(s.emitter[l] != UINT32_MAX) & uint32_t(s.W[l] > 0) & uint32_t(s.M[l] > 0);
+      // combineReservoirs' test, NaN included: an input counts unless y is invalid or W, M <= 0.
+      valid[l] = use[l] & uint32_t(s.emitter[l] != UINT32_MAX) & uint32_t(!(s.W[l] <= 0)) & uint32_t(!(s.M[l] <= 0));
       e[l] = valid[l] ? s.emitter[l] : 0u;
       anyValid += valid[l];
     }
