@@ -23,7 +23,9 @@ FUZZ_SECONDS="${RESTIR_FUZZ_SECONDS:-60}"
 # Everything but the slowest statistical (Unbiased.*) tests would be "-Unbiased.*"; by default
 # the whole binary runs (see the report in the commit that added this script for timings).
 ASAN_FILTER="${RESTIR_ASAN_FILTER:-*}"
-TSAN_FILTER="${RESTIR_TSAN_FILTER:-Cli.*:Restir.*:Analytic.*:Soak.RestirBvhLongRun}"
+# Restir.NoNonFiniteOver200Frames is left out: it runs the methods of
+# Restir.SameImageWithOneThreadAndAll for 200 frames instead of 3, for numbers, not races.
+TSAN_FILTER="${RESTIR_TSAN_FILTER:-Cli.*:Restir.*:Analytic.*:Soak.RestirBvhLongRun:-Restir.NoNonFiniteOver200Frames}"
 FUZZ_TARGETS=(fuzz_scene_json fuzz_obj fuzz_gltf)
 
 DEB_PACKAGES=(cmake ninja-build clang libclang-rt-14-dev)
