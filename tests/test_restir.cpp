@@ -552,7 +552,6 @@ TEST(Restir, NoNonFiniteOver200Frames) {
   }
 }
 
-// bvh.cache changes only how R(x) is found, never the image.
 namespace {
 /// Renders `method` with spec's keys plus `a`, then plus `b`, and expects the two images equal
 /// bit for bit and not black; `what` names the case in messages.
@@ -577,6 +576,7 @@ void expectSameImage(const Scene& s, const char* method, RenderSpec spec, const 
 }
 }  // namespace
 
+// bvh.cache changes only how R(x) is found, never the image.
 TEST(Restir, BvhCacheGivesTheSameImage) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 48, 27);
   RenderSpec spec;
