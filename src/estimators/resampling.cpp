@@ -149,7 +149,6 @@ float pairwiseWeight(int i, const ReuseInput* inputs, int n, const LightSample& 
 }  // namespace
 
 namespace {
-
 /// targetPdfBatch over any n, in chunks of kTargetBatch; one by one below a few samples, where
 /// the transpose costs more than the lanes save (the values are the same either way).
 void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat) {
@@ -242,10 +241,6 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   out.M = Msum;
   return out;
 }
-
-}  // namespace restir
-
-namespace restir {
 
 void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out) {
   constexpr int L = kLanes;

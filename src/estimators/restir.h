@@ -63,10 +63,11 @@ struct RestirOptions {
 };
 
 /// Neighbour similarity (Bitterli et al. 2020, section 6): normals within the angle, depths
-/// within the relative difference (depthA: the receiver's depth as the neighbour's camera
-/// would see it). Fails for a neighbour without a surface (its key's depth is NaN).
-inline bool similar(const SurfacePoint& a, const NeighbourKey& b, float depthA, const RestirOptions& o) {
-  return (dot(a.n, b.n) >= o.normalCos) & (std::fabs(depthA - b.depth) <= o.depthRel * depthA);
+/// within the relative difference (nA: the receiver's normal; depthA: its depth as the
+/// neighbour's camera would see it). Fails for a neighbour without a surface (its key's depth
+/// is NaN).
+inline bool similar(Vec3 nA, const NeighbourKey& b, float depthA, const RestirOptions& o) {
+  return (dot(nA, b.n) >= o.normalCos) & (std::fabs(depthA - b.depth) <= o.depthRel * depthA);
 }
 
 /// Pixels waiting for their biased combination in the SIMD lanes of a CombineLanes: begin()
@@ -215,7 +216,7 @@ class Restir final : public Estimator {
               if (ix < 0 || iy < 0 || ix >= W || iy >= H) continue;
               size_t pp = size_t(iy) * W + ix;
               float expectedDepth = length(sp.x - prev.camera.origin());
-              if (!similar(sp, prev.keys[pp], expectedDepth, opt_)) continue;
+              if (!similar(sp.n, prev.keys[pp], expectedDepth, opt_)) continue;
               Reservoir history = prevFinal_[pp];
               history.M = std::min(history.M, opt_.cap * initial_[p].M);
               Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Temporal));
@@ -274,7 +275,7 @@ class Restir final : public Estimator {
                 const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
                                                 discOffset(disc[i].y, opt_.radius), W, H, p, inside);
                 inputs[count] = {&temporal_[q], &g.points[q], relevant_[q]};
-                count += int(inside & similar(sp, g.keys[q], sp.depth, opt_));
+                count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
               }
               final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
             }
@@ -369,9 +370,8 @@ class Restir final : public Estimator {
         const size_t p = size_t(nb.py[l]) * W + nb.px[l];
         bool inside;
         const size_t q = neighbourPixel(nb.px[l], nb.py[l], nb.ox[i][l], nb.oy[i][l], W, H, p, inside);
-        SurfacePoint sp;
-        sp.n = Vec3(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
-        cl.setInput(i + 1, l, temporal_[q], inside & similar(sp, g.keys[q], nb.depth[l], opt_));
+        const Vec3 n(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
+        cl.setInput(i + 1, l, temporal_[q], inside & similar(n, g.keys[q], nb.depth[l], opt_));
       }
   }
 
