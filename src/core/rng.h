@@ -15,11 +15,20 @@ inline uint64_t mix64(uint64_t z) {
   return z ^ (z >> 31);
 }
 
+/// The part of a Sampler's key that one (seed, frame) shares: computed once per frame, it
+/// saves two of the four hashes of every pixel's key.
+struct FrameKey {
+  uint64_t key;
+  FrameKey(uint64_t seed, uint32_t frame) : key(mix64(mix64(seed) ^ frame)) {}
+};
+
 /// Stream of uniform numbers for one (seed, frame, pixel, sample); the dimension counts up.
 class Sampler {
  public:
+  Sampler(FrameKey f, uint64_t pixel, uint32_t sample, uint32_t firstDim = 0)
+      : key_(mix64(mix64(f.key ^ pixel) ^ sample)), dim_(firstDim) {}
   Sampler(uint64_t seed, uint32_t frame, uint64_t pixel, uint32_t sample, uint32_t firstDim = 0)
-      : key_(mix64(mix64(mix64(mix64(seed) ^ frame) ^ pixel) ^ sample)), dim_(firstDim) {}
+      : Sampler(FrameKey(seed, frame), pixel, sample, firstDim) {}
   /// Uniform in [0, 1): 24 random bits.
   float next() { return first(hash(key_, dim_++)); }
   /// Uniform in [0, 1) with 53 bits.

@@ -17,11 +17,12 @@ class EmitterSampling final : public Estimator {
     if (set.empty()) return;
     StageTimer timer(times.shading);
     const GBuffer& g = in.current;
+    const FrameKey frameKey(in.ctx.seed, in.frame);
     forEachPixel(g.width, g.height, [&](int px, int py) {
       size_t pixel = size_t(py) * g.width + px;
       const SurfacePoint& sp = g.points[pixel];
       if (!sp.valid) return;
-      Sampler rng(in.ctx.seed, in.frame, pixel, streamSlot(in.sample, Stream::Light));
+      Sampler rng(frameKey, pixel, streamSlot(in.sample, Stream::Light));
       uint32_t e = selector_.sample(rng.next());
       const Emitter& em = set.emitters[e];
       float u1 = rng.next(), u2 = rng.next();

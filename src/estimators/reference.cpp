@@ -19,12 +19,13 @@ class Reference final : public Estimator {
     if (set.empty()) return;
     StageTimer timer(times.shading);
     const GBuffer& g = in.current;
+    const FrameKey frameKey(in.ctx.seed, in.frame);
     const RayTracer& tracer = in.ctx.tracer;
     forEachPixel(g.width, g.height, [&](int px, int py) {
       size_t pixel = size_t(py) * g.width + px;
       const SurfacePoint& sp = g.points[pixel];
       if (!sp.valid) return;
-      Sampler rng(in.ctx.seed, in.frame, pixel, streamSlot(in.sample, Stream::Light));
+      Sampler rng(frameKey, pixel, streamSlot(in.sample, Stream::Light));
       Vec3 L(0.0f);
       // Emitter sample.
       {

@@ -106,11 +106,11 @@ struct LaneQueue {
 };
 
 /// The spatial neighbours of the pixels in a CombineLanes' lanes: pixel (px, py) of lane l, its
-/// depth, and its k disc offsets in whole pixels.
+/// depth, and its k points in the unit disc (discOffset() makes them whole-pixel offsets).
 struct NeighbourLanes {
   alignas(64) int32_t px[kLanes], py[kLanes];
   alignas(64) float depth[kLanes];
-  alignas(64) int32_t ox[64][kLanes], oy[64][kLanes];
+  alignas(64) float dx[64][kLanes], dy[64][kLanes];
 };
 
 /// Neighbour (px + ox, py + oy) of pixel p = (px, py) in a W x H image: its index, and whether
@@ -143,7 +143,7 @@ class Restir final : public Estimator {
     relevant_.resize(n);
     temporal_.resize(n);
     final_.resize(n);
-    const uint64_t seed = in.ctx.seed;
+    const FrameKey frameKey(in.ctx.seed, in.frame);
     const SupportTest support = source_.support();
 
     // 1. Initial candidates (RIS), with the source's per-pixel preparation (e.g. BVH query).
@@ -158,7 +158,7 @@ class Restir final : public Estimator {
           auto& scratch = scratch_.local();
           auto local = source_.prepare(sp, scratch);
           relevant_[p] = source_.relevantCount(local);
-          Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Candidates));
+          Sampler rng(frameKey, p, streamSlot(in.sample, Stream::Candidates));
           StreamingReservoir s;
           const float invM = 1.0f / float(opt_.M);
           // In blocks: draw the candidates and prefetch their emitters (random accesses to the
@@ -166,7 +166,7 @@ class Restir final : public Estimator {
           // stream the weights w_i = pHat / (M p) through the reservoir. Candidate i uses
           // dimensions 2i (emitter, triangle u1) and 2i + 1 (triangle u2, reservoir).
           constexpr uint32_t kBlock = 32;
-          LightSample x[kBlock];
+          Uninitialized<LightSample, kBlock> x;
           uint64_t h[2 * kBlock];
           uint32_t e[kBlock];
           float uE[kBlock], u1[kBlock], u2[kBlock], uR[kBlock], pmf[kBlock], pHat[kBlock], area[kBlock], w[kBlock];
@@ -219,7 +219,7 @@ class Restir final : public Estimator {
               if (!similar(sp.n, prev.keys[pp], expectedDepth, opt_)) continue;
               Reservoir history = prevFinal_[pp];
               history.M = std::min(history.M, opt_.cap * initial_[p].M);
-              Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Temporal));
+              Sampler rng(frameKey, p, streamSlot(in.sample, Stream::Temporal));
               if (lanes) {
                 const int l = queue.begin(p, sp, rng);
                 queue.lanes.setInput(0, l, initial_[p], true);
@@ -255,15 +255,14 @@ class Restir final : public Estimator {
                 final_[p] = temporal_[p];
                 continue;
               }
-              Sampler rng(seed, in.frame, p, streamSlot(in.sample, Stream::Spatial));
+              Sampler rng(frameKey, p, streamSlot(in.sample, Stream::Spatial));
               Uninitialized<Vec2, 64> disc;
               sampleDiscRejection(rng, opt_.k, disc);
               if (lanes) {
                 const int l = queue.begin(p, sp, rng);
                 cl.setInput(0, l, temporal_[p], true);
                 nb.px[l] = px, nb.py[l] = py, nb.depth[l] = sp.depth;
-                for (int i = 0; i < opt_.k; ++i)
-                  nb.ox[i][l] = discOffset(disc[i].x, opt_.radius), nb.oy[i][l] = discOffset(disc[i].y, opt_.radius);
+                for (int i = 0; i < opt_.k; ++i) nb.dx[i][l] = disc[i].x, nb.dy[i][l] = disc[i].y;
                 queue.end();
                 continue;
               }
@@ -335,14 +334,20 @@ class Restir final : public Estimator {
       const __m512 depth = _mm512_load_ps(nb.depth), maxDiff = _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth);
       const __m512 cosMin = _mm512_set1_ps(opt_.normalCos);
       const __mmask16 inUse = __mmask16((1u << lanes) - 1u);
+      // discOffset(): int(floor(d * radius + 0.5)), the same operations.
+      const __m512 radius = _mm512_set1_ps(opt_.radius), half = _mm512_set1_ps(0.5f);
+      auto offset = [&](const float* d) {
+        const __m512 v = _mm512_add_ps(_mm512_mul_ps(_mm512_load_ps(d), radius), half);
+        return _mm512_cvttps_epi32(_mm512_roundscale_ps(v, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC));
+      };
       for (int i = 0; i < opt_.k; ++i) {
         CombineLanes::Slot& slot = cl.slot[i + 1];
-        const __m512i nx = _mm512_add_epi32(px, _mm512_load_si512(nb.ox[i]));
-        const __m512i ny = _mm512_add_epi32(py, _mm512_load_si512(nb.oy[i]));
+        const __m512i nx = _mm512_add_epi32(px, offset(nb.dx[i]));
+        const __m512i ny = _mm512_add_epi32(py, offset(nb.dy[i]));
         const __mmask16 inside = inUse & _mm512_cmpge_epi32_mask(nx, zero) & _mm512_cmpge_epi32_mask(ny, zero) &
                                  _mm512_cmplt_epi32_mask(nx, vW) & _mm512_cmplt_epi32_mask(ny, vH) &
                                  ~(_mm512_cmpeq_epi32_mask(nx, px) & _mm512_cmpeq_epi32_mask(ny, py));
-        // Lanes not in use read pixel 0 (their offsets may be stale).
+        // Lanes not in use read pixel 0 (their disc points may be stale).
         const __m512i q = _mm512_maskz_mov_epi32(
             inUse, _mm512_mask_blend_epi32(inside, centre, _mm512_add_epi32(_mm512_mullo_epi32(ny, vW), nx)));
         const __m512i k4 = _mm512_slli_epi32(q, 2), r5 = _mm512_add_epi32(k4, q);
@@ -369,7 +374,8 @@ class Restir final : public Estimator {
       for (int l = 0; l < lanes; ++l) {
         const size_t p = size_t(nb.py[l]) * W + nb.px[l];
         bool inside;
-        const size_t q = neighbourPixel(nb.px[l], nb.py[l], nb.ox[i][l], nb.oy[i][l], W, H, p, inside);
+        const size_t q = neighbourPixel(nb.px[l], nb.py[l], discOffset(nb.dx[i][l], opt_.radius),
+                                        discOffset(nb.dy[i][l], opt_.radius), W, H, p, inside);
         const Vec3 n(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
         cl.setInput(i + 1, l, temporal_[q], inside & similar(n, g.keys[q], nb.depth[l], opt_));
       }

@@ -43,6 +43,7 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
   out.points.resize(size_t(out.width) * size_t(out.height));
   out.keys.resize(out.points.size());
   const Vec3 org = out.camera.origin();
+  const FrameKey frameKey(seed, frame);
   // Blocks of 4 x 4 pixels, one Embree packet each.
   forEachBlock(out.width, out.height, [&](int x0, int y0, int x1, int y1) {
     size_t pixel[16];
@@ -52,7 +53,7 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
     for (int y = y0; y < y1; ++y)
       for (int x = x0; x < x1; ++x) {
         size_t p = size_t(y) * size_t(out.width) + size_t(x);
-        Sampler rng(seed, frame, p, streamSlot(sample, Stream::Primary));
+        Sampler rng(frameKey, p, streamSlot(sample, Stream::Primary));
         float jx = jitter ? rng.next() : 0.5f, jy = jitter ? rng.next() : 0.5f;
         pixel[count] = p;
         dir[count++] = out.camera.direction(float(x) + jx, float(y) + jy);
