@@ -79,19 +79,19 @@ template <bool kRegisterTranspose, class Index>
 }
 
 template <bool kRegisterTranspose>
-void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
-                        float* area) {
+void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bxIn,
+                        const float* byIn, int n, float* pHat, float* area) {
   if (n <= 0) return;
   if (!sp.valid) {
     for (int j = 0; j < n; ++j) pHat[j] = 0.0f;
     if (area)
-      for (int j = 0; j < n; ++j) area[j] = set.emitters[y[j].emitter].area();
+      for (int j = 0; j < n; ++j) area[j] = set.emitters[emitter[j]].area();
     return;
   }
   localCounters().targetEvals += uint64_t(n);
   alignas(64) float soa[16 * kTargetBatch], bx[kTargetBatch], by[kTargetBatch], out[kTargetBatch];
-  const int lanes = loadEmitterLanes<kRegisterTranspose>(set, [&](int j) { return y[j].emitter; }, n, soa, kTargetBatch);
-  for (int j = 0; j < n; ++j) bx[j] = y[j].b.x, by[j] = y[j].b.y;
+  const int lanes = loadEmitterLanes<kRegisterTranspose>(set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
+  for (int j = 0; j < n; ++j) bx[j] = bxIn[j], by[j] = byIn[j];
   for (int j = n; j < lanes; ++j) bx[j] = by[j] = 0.0f;
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
   for (int j = 0; j < lanes; ++j) out[j] = targetLane(x, nx, a, soa, kTargetBatch, j, bx[j], by[j]);
@@ -99,16 +99,31 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const Lig
   if (area)
     for (int j = 0; j < n; ++j) area[j] = std::fabs(soa[15 * kTargetBatch + j]);
 }
+
+/// targetPdfBatchImpl on samples in an array of LightSample.
+template <bool kRegisterTranspose>
+void targetPdfBatchSamples(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
+                           float* area) {
+  uint32_t e[kTargetBatch];
+  float bx[kTargetBatch], by[kTargetBatch];
+  for (int j = 0; j < n; ++j) e[j] = y[j].emitter, bx[j] = y[j].b.x, by[j] = y[j].b.y;
+  targetPdfBatchImpl<kRegisterTranspose>(sp, set, e, bx, by, n, pHat, area);
+}
 }  // namespace
 
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                     float* area) {
-  targetPdfBatchImpl<true>(sp, set, y, n, pHat, area);
+  targetPdfBatchSamples<true>(sp, set, y, n, pHat, area);
+}
+
+void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bx,
+                    const float* by, int n, float* pHat, float* area) {
+  targetPdfBatchImpl<true>(sp, set, emitter, bx, by, n, pHat, area);
 }
 
 void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                             float* area) {
-  targetPdfBatchImpl<false>(sp, set, y, n, pHat, area);
+  targetPdfBatchSamples<false>(sp, set, y, n, pHat, area);
 }
 
 namespace {

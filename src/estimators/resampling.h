@@ -43,6 +43,9 @@ constexpr int kTargetBatch = 64;
 /// the samples in SIMD lanes, so every value equals targetPdf's bit for bit.
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                     float* area = nullptr);
+/// targetPdfBatch on samples in structure-of-arrays form: y_j = (emitter[j], (bx[j], by[j])).
+void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bx,
+                    const float* by, int n, float* pHat, float* area = nullptr);
 /// targetPdfBatch without the instruction-set-specific transpose (AVX-512 builds register-
 /// transpose the emitter records; other builds always run this one). For tests.
 void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
@@ -67,6 +70,12 @@ struct StreamingReservoir {
   /// update() for candidates[0..n) in order, n <= kTargetBatch: the same sums and the same
   /// choice, with the running sums first and the keep tests free of branches.
   void updateBlock(const LightSample* candidates, const float* w, const float* pHat, const float* u, int n) {
+    const int kept = updateWeights(w, pHat, u, n);
+    if (kept >= 0) y = candidates[kept];
+  }
+  /// updateBlock without the samples: returns the index of the candidate kept from this block
+  /// (-1: none), whose sample the caller then stores in y.
+  int updateWeights(const float* w, const float* pHat, const float* u, int n) {
     float sums[kTargetBatch];
     float sum = wSum;
     for (int j = 0; j < n; ++j) {
@@ -76,10 +85,8 @@ struct StreamingReservoir {
     int kept = -1;
     for (int j = 0; j < n; ++j) kept = (w[j] > 0 && u[j] * sums[j] < w[j]) ? j : kept;
     wSum = sum;
-    if (kept >= 0) {
-      y = candidates[kept];
-      pHatY = pHat[kept];
-    }
+    if (kept >= 0) pHatY = pHat[kept];
+    return kept;
   }
   /// W = wSum / pHat(y) (0 when nothing was kept).
   float contributionWeight() const { return (y.valid() && pHatY > 0) ? wSum / pHatY : 0.0f; }

@@ -166,10 +166,10 @@ class Restir final : public Estimator {
           // stream the weights w_i = pHat / (M p) through the reservoir. Candidate i uses
           // dimensions 2i (emitter, triangle u1) and 2i + 1 (triangle u2, reservoir).
           constexpr uint32_t kBlock = 32;
-          Uninitialized<LightSample, kBlock> x;
           uint64_t h[2 * kBlock];
           uint32_t e[kBlock];
-          float uE[kBlock], u1[kBlock], u2[kBlock], uR[kBlock], pmf[kBlock], pHat[kBlock], area[kBlock], w[kBlock];
+          float uE[kBlock], u1[kBlock], u2[kBlock], uR[kBlock], bx[kBlock], by[kBlock], pmf[kBlock], pHat[kBlock],
+              area[kBlock], w[kBlock];
           for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
             const int nb = int(std::min(kBlock, opt_.M - i0));
             rng.nextHashes(h, 2 * nb);
@@ -179,10 +179,14 @@ class Restir final : public Estimator {
             }
             source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
             for (int j = 0; j < nb; ++j) __builtin_prefetch(&set_.emitters[e[j]]);
-            for (int j = 0; j < nb; ++j) x[j] = {e[j], sampleTriangleUniform(u1[j], u2[j])};
-            targetPdfBatch(sp, set_, x, nb, pHat, area);
+            for (int j = 0; j < nb; ++j) {
+              const Vec2 b = sampleTriangleUniform(u1[j], u2[j]);
+              bx[j] = b.x, by[j] = b.y;
+            }
+            targetPdfBatch(sp, set_, e, bx, by, nb, pHat, area);
             for (int j = 0; j < nb; ++j) w[j] = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
-            s.updateBlock(x, w, pHat, uR, nb);
+            const int kept = s.updateWeights(w, pHat, uR, nb);
+            if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
           }
           r = {s.y, s.contributionWeight(), float(opt_.M)};
           if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
