@@ -26,9 +26,14 @@ struct FrameKey {
 class Sampler {
  public:
   Sampler(FrameKey f, uint64_t pixel, uint32_t sample, uint32_t firstDim = 0)
-      : key_(mix64(mix64(f.key ^ pixel) ^ sample)), dim_(firstDim) {}
+      : key_(keyOf(f, pixel, sample)), dim_(firstDim) {}
   Sampler(uint64_t seed, uint32_t frame, uint64_t pixel, uint32_t sample, uint32_t firstDim = 0)
       : Sampler(FrameKey(seed, frame), pixel, sample, firstDim) {}
+  /// The stream with key `key` (keyOf() or key()) from dimension `dim` on.
+  static Sampler resume(uint64_t key, uint32_t dim) { return Sampler(key, dim); }
+  /// The key of the stream of (f, pixel, sample), for code that runs several pixels' streams
+  /// side by side.
+  static uint64_t keyOf(FrameKey f, uint64_t pixel, uint32_t sample) { return mix64(mix64(f.key ^ pixel) ^ sample); }
   /// Uniform in [0, 1): 24 random bits.
   float next() { return first(hash(key_, dim_++)); }
   /// Uniform in [0, 1) with 53 bits.
@@ -50,7 +55,8 @@ class Sampler {
   }
   /// The hash of dimension `dim` of the stream with key `key` (what every draw is made of), for
   /// code that runs several pixels' streams side by side.
-  static uint64_t hash(uint64_t key, uint32_t dim) { return mix64(key ^ (uint64_t(dim) * 0xd1b54a32d192ed03ull)); }
+  static uint64_t hash(uint64_t key, uint32_t dim) { return mix64(key ^ (uint64_t(dim) * kDimStep)); }
+  static constexpr uint64_t kDimStep = 0xd1b54a32d192ed03ull;  // odd: distinct dimensions, distinct words
   uint64_t key() const { return key_; }
   /// next2()'s two numbers from one hash: the high and the low 24 of its upper 56 bits
   /// (first() alone is next()'s number).
@@ -63,6 +69,7 @@ class Sampler {
   void seek(uint32_t dim) { dim_ = dim; }
 
  private:
+  Sampler(uint64_t key, uint32_t dim) : key_(key), dim_(dim) {}
   uint64_t key_;
   uint32_t dim_;
 };

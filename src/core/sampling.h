@@ -57,6 +57,16 @@ inline void sampleDiscRejection(Sampler& rng, int k, Vec2* d) {
   }
 }
 
+/// Streams that sampleDiscRejectionLanes runs side by side.
+constexpr int kDiscLanes = 16;
+
+/// sampleDiscRejection for the streams of lanes < kDiscLanes pixels at once, k <= 64: lane l
+/// draws from the stream (key[l], from dimension dim[l] on) its points i < k to (dx[i][l],
+/// dy[i][l]), and dim[l] goes on as the stream does. The same points and dimensions as
+/// sampleDiscRejection; AVX-512 builds run the lanes in SIMD (the tries of every lane at once).
+void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[kDiscLanes],
+                              float (*dy)[kDiscLanes]);
+
 /// Walker's alias table over non-negative weights (Vose's construction).
 /// sample(u) returns an index i with probability pmf(i) = w_i / sum(w).
 class AliasTable {

@@ -152,10 +152,19 @@ struct CombineLanes {
   alignas(64) uint32_t dim[kLanes];
   Slot slot[kSlots];
 
+  /// Lane l receives at q (its stream set apart, by setStreams or as below).
+  void setReceiver(int l, const SurfacePoint& q) {
+    for (int c = 0; c < 3; ++c) x[c][l] = q.x[c], n[c][l] = q.n[c], albedo[c][l] = q.albedo[c];
+  }
   /// Lane l receives at q and draws from rng's stream where rng stands now.
   void setReceiver(int l, const SurfacePoint& q, const Sampler& rng) {
-    for (int c = 0; c < 3; ++c) x[c][l] = q.x[c], n[c][l] = q.n[c], albedo[c][l] = q.albedo[c];
+    setReceiver(l, q);
     key[l] = rng.key(), dim[l] = rng.dimension();
+  }
+  /// Every lane l draws from the start of the stream of (f, pixel[l], sample), as a fresh
+  /// Sampler(f, pixel[l], sample) would (one loop for all lanes, which vectorises).
+  void setStreams(FrameKey f, const size_t* pixel, uint32_t sample) {
+    for (int l = 0; l < kLanes; ++l) key[l] = Sampler::keyOf(f, pixel[l], sample), dim[l] = 0;
   }
   /// Slot i of lane l holds reservoir r, an input of the lane's combination when `use`.
   void setInput(int i, int l, const Reservoir& r, bool use) {

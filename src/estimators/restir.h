@@ -72,24 +72,25 @@ inline bool similar(Vec3 nA, const NeighbourKey& b, float depthA, const RestirOp
 
 /// Pixels waiting for their biased combination in the SIMD lanes of a CombineLanes: begin()
 /// gives a pixel its lane (the caller then sets its inputs, or leaves them to `prepare`),
-/// end() runs the lanes when all are taken, flush() runs what is left: prepare(), then the
-/// combination, each result to dst[pixel].
+/// end() runs the lanes when all are taken, flush() runs what is left: prepare(pixel) (pixel[l]
+/// the pixel of lane l; lanes not in use hold an earlier pixel or 0), then the combination,
+/// each result to dst[pixel].
 template <class Prepare>
 struct LaneQueue {
   CombineLanes& lanes;
   const EmitterSet& set;
   std::vector<Reservoir>& dst;
   Prepare prepare;
-  size_t pixel[kLanes];
+  size_t pixel[kLanes] = {};
   LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, std::vector<Reservoir>& d, Prepare p)
       : lanes(l), set(s), dst(d), prepare(p) {
     lanes.lanes = 0;
     lanes.slots = slots;
   }
-  int begin(size_t p, const SurfacePoint& q, const Sampler& rng) {
+  int begin(size_t p, const SurfacePoint& q) {
     const int l = lanes.lanes;
     pixel[l] = p;
-    lanes.setReceiver(l, q, rng);
+    lanes.setReceiver(l, q);
     return l;
   }
   void end() {
@@ -97,13 +98,15 @@ struct LaneQueue {
   }
   void flush() {
     if (lanes.lanes == 0) return;
-    prepare();
+    prepare(static_cast<const size_t*>(pixel));
     Reservoir out[kLanes];
     combineBiasedLanes(lanes, set, out);
     for (int l = 0; l < lanes.lanes; ++l) dst[pixel[l]] = out[l];
     lanes.lanes = 0;
   }
 };
+
+static_assert(kLanes == kDiscLanes, "the disc points of a CombineLanes' lanes come from sampleDiscRejectionLanes");
 
 /// The spatial neighbours of the pixels in a CombineLanes' lanes: pixel (px, py) of lane l, its
 /// depth, and its k points in the unit disc (discOffset() makes them whole-pixel offsets).
@@ -206,8 +209,10 @@ class Restir final : public Estimator {
         temporal_ = initial_;
       } else {
         const GBuffer& prev = *in.previous;
+        const uint32_t slot = streamSlot(in.sample, Stream::Temporal);
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
-          LaneQueue queue(lanes_.local(), 2, set_, temporal_, [] {});
+          CombineLanes& cl = lanes_.local();
+          LaneQueue queue(cl, 2, set_, temporal_, [&](const size_t* pixel) { cl.setStreams(frameKey, pixel, slot); });
           for (int py = y0; py < y1; ++py)
             for (int px = x0; px < x1; ++px) {
               size_t p = size_t(py) * W + px;
@@ -223,13 +228,13 @@ class Restir final : public Estimator {
               if (!similar(sp.n, prev.keys[pp], expectedDepth, opt_)) continue;
               Reservoir history = prevFinal_[pp];
               history.M = std::min(history.M, opt_.cap * initial_[p].M);
-              Sampler rng(frameKey, p, streamSlot(in.sample, Stream::Temporal));
               if (lanes) {
-                const int l = queue.begin(p, sp, rng);
-                queue.lanes.setInput(0, l, initial_[p], true);
-                queue.lanes.setInput(1, l, history, true);
+                const int l = queue.begin(p, sp);
+                cl.setInput(0, l, initial_[p], true);
+                cl.setInput(1, l, history, true);
                 queue.end();
               } else {
+                Sampler rng(frameKey, p, slot);
                 ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
                 temporal_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
               }
@@ -245,12 +250,18 @@ class Restir final : public Estimator {
       if (!opt_.spatial || opt_.k == 0) {
         final_ = temporal_;
       } else {
+        const uint32_t slot = streamSlot(in.sample, Stream::Spatial);
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
           NeighbourLanes& nb = neighbours_.local();
           CombineLanes& cl = lanes_.local();
-          // The k neighbours of every lane at once: keys and reservoirs loaded in SIMD lanes.
-          auto gather = [&] { gatherNeighbours(g, nb, cl); };
-          LaneQueue queue(cl, opt_.k + 1, set_, final_, gather);
+          // For every lane at once: its stream, its k disc points, then its neighbours' keys and
+          // reservoirs, loaded in SIMD lanes.
+          auto prepare = [&](const size_t* pixel) {
+            cl.setStreams(frameKey, pixel, slot);
+            sampleDiscRejectionLanes(cl.key, cl.dim, cl.lanes, opt_.k, nb.dx, nb.dy);
+            gatherNeighbours(g, nb, cl);
+          };
+          LaneQueue queue(cl, opt_.k + 1, set_, final_, prepare);
           for (int py = y0; py < y1; ++py)
             for (int px = x0; px < x1; ++px) {
               size_t p = size_t(py) * W + px;
@@ -259,17 +270,16 @@ class Restir final : public Estimator {
                 final_[p] = temporal_[p];
                 continue;
               }
-              Sampler rng(frameKey, p, streamSlot(in.sample, Stream::Spatial));
-              Uninitialized<Vec2, 64> disc;
-              sampleDiscRejection(rng, opt_.k, disc);
               if (lanes) {
-                const int l = queue.begin(p, sp, rng);
+                const int l = queue.begin(p, sp);
                 cl.setInput(0, l, temporal_[p], true);
                 nb.px[l] = px, nb.py[l] = py, nb.depth[l] = sp.depth;
-                for (int i = 0; i < opt_.k; ++i) nb.dx[i][l] = disc[i].x, nb.dy[i][l] = disc[i].y;
                 queue.end();
                 continue;
               }
+              Sampler rng(frameKey, p, slot);
+              Uninitialized<Vec2, 64> disc;
+              sampleDiscRejection(rng, opt_.k, disc);
               Uninitialized<ReuseInput, 65> inputs;
               int count = 0;
               inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
