@@ -169,6 +169,26 @@ TEST(Cli, BenchWritesTimingsAndLimitRun) {
   // Every pixel traces one primary ray per frame; restir evaluates at least M targets per hit.
   EXPECT_GE(j["per_frame"]["closest_rays"].get<uint64_t>(), 32u * 32u);
   EXPECT_GT(j["per_frame"]["target_evals"].get<uint64_t>(), 32u * 32u);
+  EXPECT_EQ(j["limit_frames_ms"].size(), 3u);
   EXPECT_EQ(run("bench cornell --out " + (d / "b.txt").string()).code, 2);
+  fs::remove_all(d);
+}
+
+TEST(Cli, BenchCountsOnlyTheFramesWork) {
+  // ris traces one closest-hit ray per pixel (its primary ray) and evaluates M = 32 targets per
+  // surface pixel: the per-frame counts are exactly that, although a limit run of the same
+  // work follows every timed frame.
+  fs::path d = tempDir("benchcount");
+  Result r = run("bench cornell --method ris --width 32 --height 32 --warmup 1 --frames 2 --set film.jitter=false --quiet --out " +
+                 (d / "b.json").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream f(d / "b.json");
+  nlohmann::json j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["per_frame"]["closest_rays"].get<uint64_t>(), 32u * 32u);
+  const uint64_t evals = j["per_frame"]["target_evals"].get<uint64_t>();
+  EXPECT_EQ(evals % 32u, 0u);
+  EXPECT_GT(evals, 0u);
+  EXPECT_LE(evals, 32u * 32u * 32u);
+  EXPECT_EQ(j["limit_frames_ms"].size(), 3u);  // two after the frames, one more of their mean work
   fs::remove_all(d);
 }

@@ -164,26 +164,37 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   session.checkParams();
   session.checkMemory(sizeof(SurfacePoint) * 2 + sizeof(Vec3) + 6 * sizeof(double) + 64);
   Film film(session.width(), session.height());
-  std::vector<double> ms;
+  std::vector<double> ms, limit;
   std::vector<StageTimes> stages;
-  WorkCounters before = totalCounters(), timedStart;
+  // Each timed frame is followed by a limit run of that frame's work, so that frames and limit
+  // runs meet the machine in the same state (on a shared machine the load drifts within a
+  // run). The limit runs' own rays and evaluations are left out of the frames' counts.
+  auto minus = [](const WorkCounters& a, const WorkCounters& b) {
+    WorkCounters d;
+    d.closestRays = a.closestRays - b.closestRays, d.shadowRays = a.shadowRays - b.shadowRays;
+    d.targetEvals = a.targetEvals - b.targetEvals;
+    return d;
+  };
+  WorkCounters frameStart = totalCounters(), timedWork;
   const uint32_t total = uint32_t(opt.warmup + opt.frames);
   runFrames(ctx, *estimator, total, 1, [&](uint32_t f) { return session.cameraAt(f); }, film, [&](const FrameReport& r) {
-    if (int(r.frame) + 1 == opt.warmup) timedStart = totalCounters();
     if (int(r.frame) >= opt.warmup) {
+      const WorkCounters work = minus(totalCounters(), frameStart);
       ms.push_back(r.ms);
       stages.push_back(r.stages);
+      timedWork += work;
+      limit.push_back(limitFrameMs(ctx, session.cameraAt(0), work));
     }
     progress("bench " + opt.method, r.frame + 1, total, common.quiet);
+    frameStart = totalCounters();
     return true;
   });
-  if (opt.warmup == 0) timedStart = before;
-  WorkCounters work = totalCounters(), perFrame;
-  perFrame.closestRays = (work.closestRays - timedStart.closestRays) / uint64_t(opt.frames);
-  perFrame.shadowRays = (work.shadowRays - timedStart.shadowRays) / uint64_t(opt.frames);
-  perFrame.targetEvals = (work.targetEvals - timedStart.targetEvals) / uint64_t(opt.frames);
-  std::vector<double> limit;
-  for (int i = 0; i < std::max(3, std::min(opt.frames, 10)); ++i) limit.push_back(limitFrameMs(ctx, session.cameraAt(0), perFrame));
+  WorkCounters perFrame;
+  perFrame.closestRays = timedWork.closestRays / uint64_t(opt.frames);
+  perFrame.shadowRays = timedWork.shadowRays / uint64_t(opt.frames);
+  perFrame.targetEvals = timedWork.targetEvals / uint64_t(opt.frames);
+  // At least three limit runs; where fewer frames were timed, the rest of their mean work.
+  while (limit.size() < 3) limit.push_back(limitFrameMs(ctx, session.cameraAt(0), perFrame));
 
   nlohmann::json j = session.baseJson(opt.method);
   std::vector<double> primary, candidates, temporal, spatial, shading;
