@@ -154,13 +154,20 @@ TEST(Cli, SceneWithoutEmittersRendersBlackWithWarning) {
   fs::remove_all(d);
 }
 
+/// The JSON of `restir bench ARGS --quiet --out DIR/b.json` (null, and a failure, if it fails).
+nlohmann::json benchJson(const std::string& args, const fs::path& d) {
+  Result r = run("bench " + args + " --quiet --out " + (d / "b.json").string());
+  EXPECT_EQ(r.code, 0) << r.output;
+  if (r.code != 0) return nullptr;
+  std::ifstream f(d / "b.json");
+  return nlohmann::json::parse(f);
+}
+
 TEST(Cli, BenchWritesTimingsAndLimitRun) {
   fs::path d = tempDir("bench");
-  Result r = run("bench cornell --method restir-bvh --set bvh.boxes=visibility --width 32 --height 32 --warmup 1 --frames 3 --quiet --out " +
-                 (d / "b.json").string());
-  ASSERT_EQ(r.code, 0) << r.output;
-  std::ifstream f(d / "b.json");
-  nlohmann::json j = nlohmann::json::parse(f);
+  nlohmann::json j =
+      benchJson("cornell --method restir-bvh --set bvh.boxes=visibility --width 32 --height 32 --warmup 1 --frames 3", d);
+  ASSERT_FALSE(j.is_null());
   for (const char* k : {"median_ms", "limit_ms", "overhead_ratio", "frame_ms", "stages_median_ms", "per_frame",
                         "primary_rays_per_s", "shadow_rays_per_s", "bvh_build_ms", "relevant_mean"})
     EXPECT_TRUE(j.contains(k)) << k;
@@ -179,11 +186,8 @@ TEST(Cli, BenchCountsOnlyTheFramesWork) {
   // surface pixel: the per-frame counts are exactly that, although a limit run of the same
   // work follows every timed frame.
   fs::path d = tempDir("benchcount");
-  Result r = run("bench cornell --method ris --width 32 --height 32 --warmup 1 --frames 2 --set film.jitter=false --quiet --out " +
-                 (d / "b.json").string());
-  ASSERT_EQ(r.code, 0) << r.output;
-  std::ifstream f(d / "b.json");
-  nlohmann::json j = nlohmann::json::parse(f);
+  nlohmann::json j = benchJson("cornell --method ris --width 32 --height 32 --warmup 1 --frames 2 --set film.jitter=false", d);
+  ASSERT_FALSE(j.is_null());
   EXPECT_EQ(j["per_frame"]["closest_rays"].get<uint64_t>(), 32u * 32u);
   const uint64_t evals = j["per_frame"]["target_evals"].get<uint64_t>();
   EXPECT_EQ(evals % 32u, 0u);
