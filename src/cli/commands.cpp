@@ -168,7 +168,13 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   std::vector<StageTimes> stages;
   // Each timed frame is followed by a limit run of that frame's work, so that frames and limit
   // runs meet the machine in the same state (on a shared machine the load drifts within a
-  // run). The limit runs' own rays and evaluations are left out of the frames' counts.
+  // run). Each timed limit run comes after an untimed one, so that it finds the caches warm, as
+  // back-to-back limit runs (the work's fastest form) do. The limit runs' own rays and
+  // evaluations are left out of the frames' counts.
+  auto limitRun = [&](const WorkCounters& work) {
+    limitFrameMs(ctx, session.cameraAt(0), work);
+    return limitFrameMs(ctx, session.cameraAt(0), work);
+  };
   auto minus = [](const WorkCounters& a, const WorkCounters& b) {
     WorkCounters d;
     d.closestRays = a.closestRays - b.closestRays, d.shadowRays = a.shadowRays - b.shadowRays;
@@ -183,7 +189,7 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
       ms.push_back(r.ms);
       stages.push_back(r.stages);
       timedWork += work;
-      limit.push_back(limitFrameMs(ctx, session.cameraAt(0), work));
+      limit.push_back(limitRun(work));
     }
     progress("bench " + opt.method, r.frame + 1, total, common.quiet);
     frameStart = totalCounters();
@@ -194,7 +200,7 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   perFrame.shadowRays = timedWork.shadowRays / uint64_t(opt.frames);
   perFrame.targetEvals = timedWork.targetEvals / uint64_t(opt.frames);
   // At least three limit runs; where fewer frames were timed, the rest of their mean work.
-  while (limit.size() < 3) limit.push_back(limitFrameMs(ctx, session.cameraAt(0), perFrame));
+  while (limit.size() < 3) limit.push_back(limitRun(perFrame));
 
   nlohmann::json j = session.baseJson(opt.method);
   std::vector<double> primary, candidates, temporal, spatial, shading;
