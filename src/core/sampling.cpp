@@ -9,6 +9,8 @@
 namespace restir {
 
 #if defined(__AVX512F__) && defined(__AVX512DQ__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
 namespace {
 /// mix64 of 8 words.
 __m512i mix64x8(__m512i z) {
@@ -62,6 +64,7 @@ void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int
   }
   // The stream goes on just after the k-th accepted try.
   _mm512_mask_storeu_epi32(dim, active, _mm512_add_epi32(last, inc));
+#pragma GCC diagnostic pop
 #else
   for (int l = 0; l < lanes; ++l) {
     Sampler rng = Sampler::resume(key[l], dim[l]);
