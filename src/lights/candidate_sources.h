@@ -80,6 +80,10 @@ class BvhSource {
       Box region;  // a grid cube (widened to the point that filled it, should rounding leave it
                    // out); empty until filled. Any region containing x serves x exactly.
       std::vector<uint32_t> overlapping;
+      // The boxes of `overlapping` as rows lo.x, lo.y, lo.z, hi.x, hi.y, hi.z of `stride` floats
+      // (structure of arrays, for the SIMD filter).
+      std::vector<float> bounds;
+      size_t stride = 0;
     };
     std::vector<uint32_t> relevant;
     std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
@@ -114,10 +118,10 @@ class BvhSource {
         c.overlapping.clear();
         query_->queryRegion(c.region, c.overlapping);
         std::sort(c.overlapping.begin(), c.overlapping.end());
+        fillBounds(c);
         ++scratch.misses;
       }
-      for (uint32_t e : c.overlapping)
-        if (boxes_[e].contains(sp.x)) scratch.relevant.push_back(e);
+      containing(c, sp.x, scratch.relevant);
     }
     return {scratch.relevant.data(), uint32_t(scratch.relevant.size()), sp.x};
   }
@@ -177,6 +181,12 @@ class BvhSource {
   void recordFrame(const std::vector<uint32_t>& relevant, const std::vector<NeighbourKey>& keys);
 
  private:
+  /// c.bounds and c.stride from c.overlapping.
+  void fillBounds(Scratch::Cell& c) const;
+  /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
+  /// test 16 boxes at once and compress the ids that pass; the same list either way).
+  void containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const;
+
   uint32_t n_;
   Mode mode_;
   double fraction_;
