@@ -26,6 +26,7 @@ void BvhSource::fillBounds(Scratch::Cell& c) const {
 
 void BvhSource::containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const {
   const uint32_t n = uint32_t(c.overlapping.size());
+  out.clear();
 #ifdef __AVX512F__
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
