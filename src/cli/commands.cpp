@@ -175,17 +175,12 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
     limitFrameMs(ctx, session.cameraAt(0), work);
     return limitFrameMs(ctx, session.cameraAt(0), work);
   };
-  auto minus = [](const WorkCounters& a, const WorkCounters& b) {
-    WorkCounters d;
-    d.closestRays = a.closestRays - b.closestRays, d.shadowRays = a.shadowRays - b.shadowRays;
-    d.targetEvals = a.targetEvals - b.targetEvals;
-    return d;
-  };
   WorkCounters frameStart = totalCounters(), timedWork;
   const uint32_t total = uint32_t(opt.warmup + opt.frames);
   runFrames(ctx, *estimator, total, 1, [&](uint32_t f) { return session.cameraAt(f); }, film, [&](const FrameReport& r) {
     if (int(r.frame) >= opt.warmup) {
-      const WorkCounters work = minus(totalCounters(), frameStart);
+      WorkCounters work = totalCounters();
+      work -= frameStart;
       ms.push_back(r.ms);
       stages.push_back(r.stages);
       timedWork += work;

@@ -15,6 +15,13 @@ struct WorkCounters {
     targetEvals += o.targetEvals;
     return *this;
   }
+  /// The work done between an earlier total `o` and this one.
+  WorkCounters& operator-=(const WorkCounters& o) {
+    closestRays -= o.closestRays;
+    shadowRays -= o.shadowRays;
+    targetEvals -= o.targetEvals;
+    return *this;
+  }
 };
 
 namespace detail {

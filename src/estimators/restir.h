@@ -98,7 +98,7 @@ struct LaneQueue {
   }
   void flush() {
     if (lanes.lanes == 0) return;
-    prepare(static_cast<const size_t*>(pixel));
+    prepare(pixel);
     Reservoir out[kLanes];
     combineBiasedLanes(lanes, set, out);
     for (int l = 0; l < lanes.lanes; ++l) dst[pixel[l]] = out[l];
