@@ -35,6 +35,14 @@ target_compile_options(restir_options INTERFACE -ffp-contract=off -fno-math-errn
 set(RESTIR_ARCH "native" CACHE STRING "-march= of Release builds (native: this machine's instruction set)")
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(restir_options INTERFACE -O3 -march=${RESTIR_ARCH})
+  # Loops that vectorise use all 16 lanes of AVX-512 where the target has it (GCC's tuning for
+  # AVX-512 CPUs stops at 8): the candidate hashes and the target batches run about 8% faster
+  # on this project's machine. No effect on other instruction sets; the images are the same.
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-mprefer-vector-width=512 RESTIR_HAVE_VECTOR_WIDTH_512)
+  if(RESTIR_HAVE_VECTOR_WIDTH_512)
+    target_compile_options(restir_options INTERFACE -mprefer-vector-width=512)
+  endif()
 endif()
 
 # The library: everything but the CLI entry point.

@@ -128,6 +128,31 @@ TEST(Reservoir, BlockUpdateEqualsStream) {
   }
 }
 
+TEST(Reservoir, LanesEqualStreams) {
+  // StreamingLanes must give every lane the wSum and the choice of a StreamingReservoir fed
+  // the lane's candidates one by one, with zero, negative and NaN weights skipped.
+  for (int t = 0; t < 300; ++t) {
+    Sampler rng(29, 0, uint64_t(t), 0);
+    const int n = 1 + int(rng.nextIndex(100));
+    std::vector<float> w(size_t(n) * kLanes), u(w.size());
+    for (size_t i = 0; i < w.size(); ++i) {
+      float k = rng.next();
+      w[i] = k < 0.1f ? 0.0f : (k < 0.15f ? -1.0f : (k < 0.18f ? std::nanf("") : 10 * rng.next()));
+      u[i] = rng.next();
+    }
+    StreamingLanes lanes;
+    lanes.stream(w.data(), u.data(), n);
+    for (int l = 0; l < kLanes; ++l) {
+      StreamingReservoir s;
+      int kept = -1;
+      for (int j = 0; j < n; ++j)
+        if (s.update({uint32_t(j), {}}, w[size_t(j) * kLanes + l], 1.0f, u[size_t(j) * kLanes + l])) kept = j;
+      ASSERT_EQ(lanes.kept[l], kept) << t << " lane " << l;
+      ASSERT_EQ(lanes.wSum[l], s.wSum) << t << " lane " << l;
+    }
+  }
+}
+
 TEST(Target, BatchEqualsScalarBitForBit) {
   // Random shading points (some invalid, some on the emitters' planes) against every kind of
   // emitter: targetPdfBatch must return targetPdf's values exactly, and the areas.

@@ -92,6 +92,35 @@ struct StreamingReservoir {
   float contributionWeight() const { return (y.valid() && pHatY > 0) ? wSum / pHatY : 0.0f; }
 };
 
+/// Pixels whose reservoirs run side by side in SIMD lanes (StreamingLanes, CombineLanes).
+constexpr int kLanes = 16;
+
+/// kLanes weighted reservoirs side by side, one per lane (pixel), for candidate loops that
+/// draw several pixels' candidates before they stream them: stream(w, u, n) runs candidates
+/// j = 0 .. n-1 with weights w[j * kLanes + l] and uniform numbers u[j * kLanes + l] through
+/// lane l as StreamingReservoir::update runs them through one reservoir, with the same running
+/// sums in the same order and the same keep tests, so that each lane's wSum and choice equal
+/// the reservoir's bit for bit. The lanes' serial sums run side by side instead of one after
+/// another.
+struct StreamingLanes {
+  alignas(64) float wSum[kLanes];
+  alignas(64) int32_t kept[kLanes];  // index of the candidate kept (-1: none)
+  StreamingLanes() {
+    for (int l = 0; l < kLanes; ++l) wSum[l] = 0.0f, kept[l] = -1;
+  }
+  void stream(const float* w, const float* u, int n) {
+    for (int j = 0; j < n; ++j) {
+      const float* wj = w + size_t(j) * kLanes;
+      const float* uj = u + size_t(j) * kLanes;
+      for (int l = 0; l < kLanes; ++l) {
+        const float sum = wSum[l] + (wj[l] > 0 ? wj[l] : 0.0f);  // + 0: as a skipped update
+        wSum[l] = sum;
+        kept[l] = ((wj[l] > 0) & (uj[l] * sum < wj[l])) ? j : kept[l];
+      }
+    }
+  }
+};
+
 /// Weighting of reservoirs when they are combined (Bitterli et al. 2020; Lin et al. 2022).
 enum class ReuseWeights {
   Biased,    // m_i = M_i / sum_j M_j
@@ -126,9 +155,6 @@ struct CombineOptions {
 Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int n, const EmitterSet& set,
                             const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
                             Sampler& rng);
-
-/// Receiving pixels that combineBiasedLanes combines at once, one per SIMD lane.
-constexpr int kLanes = 16;
 
 /// The receivers and inputs of up to kLanes biased combinations in structure-of-arrays form.
 /// Lane l is one receiving pixel q_l; its inputs are the slots i = 0, 1, ... with use[i][l]

@@ -7,8 +7,9 @@
 //      reading one buffer and writing another; the centre reservoir is always included.
 //   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
 // With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
-// selects 1/M, generalized balance heuristic or pairwise MIS weights (resampling.h). Biased
-// combinations run 16 pixels at a time in SIMD lanes (`reuse.lanes`, the same image).
+// selects 1/M, generalized balance heuristic or pairwise MIS weights (resampling.h). The
+// candidates' reservoirs and the biased combinations run 16 pixels at a time in SIMD lanes
+// (`reuse.lanes`, the same image).
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 #ifdef __AVX512F__
@@ -37,7 +38,7 @@ struct RestirOptions {
   float normalCos = 0.9063f;   // cos of `reuse.normal_deg` (25 degrees, Bitterli et al.)
   float depthRel = 0.1f;       // `reuse.depth`: relative depth difference
   CombineOptions combine;      // `reuse.weights`, `reuse.visibility`
-  bool lanes = true;           // `reuse.lanes`: biased combinations 16 pixels at a time (same image)
+  bool lanes = true;           // `reuse.lanes`: candidate reservoirs and biased combinations 16 pixels at a time (same image)
 
   /// Reads the keys; `withReuse` false (RIS) reads only candidates.count.
   static RestirOptions read(Params& p, bool withReuse) {
@@ -150,52 +151,84 @@ class Restir final : public Estimator {
     const SupportTest support = source_.support();
 
     // 1. Initial candidates (RIS), with the source's per-pixel preparation (e.g. BVH query).
+    //    With lanes, the 16 pixels of a 4 x 4 block draw their candidates one after another,
+    //    then stream them through their reservoirs side by side (StreamingLanes, the same
+    //    reservoirs); without, each pixel streams its own.
     {
       StageTimer t(times.candidates);
-      forEachPixel(W, H, [&](int px, int py) {
-        size_t p = size_t(py) * W + px;
-        const SurfacePoint& sp = g.points[p];
-        Reservoir r;
-        relevant_[p] = 0;
-        if (sp.valid) {
-          auto& scratch = scratch_.local();
-          auto local = source_.prepare(sp, scratch);
-          relevant_[p] = source_.relevantCount(local);
-          Sampler rng(frameKey, p, streamSlot(in.sample, Stream::Candidates));
-          StreamingReservoir s;
-          const float invM = 1.0f / float(opt_.M);
-          // In blocks: draw the candidates and prefetch their emitters (random accesses to the
-          // emitter array dominate otherwise), evaluate pHat for the block in SIMD lanes, then
-          // stream the weights w_i = pHat / (M p) through the reservoir. Candidate i uses
-          // dimensions 2i (emitter, triangle u1) and 2i + 1 (triangle u2, reservoir).
-          constexpr uint32_t kBlock = 32;
-          uint64_t h[2 * kBlock];
-          uint32_t e[kBlock];
-          float uE[kBlock], u1[kBlock], u2[kBlock], uR[kBlock], bx[kBlock], by[kBlock], pmf[kBlock], pHat[kBlock],
-              area[kBlock], w[kBlock];
-          for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
-            const int nb = int(std::min(kBlock, opt_.M - i0));
-            rng.nextHashes(h, 2 * nb);
-            for (int j = 0; j < nb; ++j) {
-              uE[j] = Sampler::first(h[2 * j]), u1[j] = Sampler::second(h[2 * j]);
-              u2[j] = Sampler::first(h[2 * j + 1]), uR[j] = Sampler::second(h[2 * j + 1]);
+      const uint32_t M = opt_.M;
+      const uint32_t slot = streamSlot(in.sample, Stream::Candidates);
+      if (opt_.lanes) {
+        forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) {
+          CandidateLanes& c = candidateLanes_.local();
+          c.resize(M);
+          size_t pixel[kLanes];
+          int lanes = 0;
+          for (int py = y0; py < y1; ++py)
+            for (int px = x0; px < x1; ++px) {
+              const int l = lanes++;
+              const size_t p = pixel[l] = size_t(py) * W + px;
+              const SurfacePoint& sp = g.points[p];
+              relevant_[p] = 0;
+              float* wl = c.w.data() + l;
+              float* ul = c.u.data() + l;
+              if (!sp.valid) {
+                for (uint32_t i = 0; i < M; ++i) wl[size_t(i) * kLanes] = 0.0f;  // never kept
+                continue;
+              }
+              auto local = source_.prepare(sp, scratch_.local());
+              relevant_[p] = source_.relevantCount(local);
+              Sampler rng(frameKey, p, slot);
+              const size_t row = size_t(l) * M;
+              for (uint32_t i0 = 0; i0 < M; i0 += kBlock) {
+                const int nb = int(std::min(kBlock, M - i0));
+                float w[kBlock], uR[kBlock];
+                drawCandidates(sp, local, rng, i0, nb, &c.e[row + i0], &c.bx[row + i0], &c.by[row + i0],
+                               &c.pHat[row + i0], w, uR);
+                for (int j = 0; j < nb; ++j) wl[(i0 + j) * kLanes] = w[j], ul[(i0 + j) * kLanes] = uR[j];
+              }
             }
-            source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
-            for (int j = 0; j < nb; ++j) __builtin_prefetch(&set_.emitters[e[j]]);
-            for (int j = 0; j < nb; ++j) {
-              const Vec2 b = sampleTriangleUniform(u1[j], u2[j]);
-              bx[j] = b.x, by[j] = b.y;
+          StreamingLanes s;
+          s.stream(c.w.data(), c.u.data(), int(M));
+          for (int l = 0; l < lanes; ++l) {
+            const size_t p = pixel[l];
+            Reservoir r;
+            if (g.points[p].valid) {
+              StreamingReservoir sr;
+              sr.wSum = s.wSum[l];
+              if (s.kept[l] >= 0) {
+                const size_t k = size_t(l) * M + size_t(s.kept[l]);
+                sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
+              }
+              r = finishInitial(g.points[p], sr);
             }
-            targetPdfBatch(sp, set_, e, bx, by, nb, pHat, area);
-            for (int j = 0; j < nb; ++j) w[j] = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
-            const int kept = s.updateWeights(w, pHat, uR, nb);
-            if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
+            initial_[p] = r;
           }
-          r = {s.y, s.contributionWeight(), float(opt_.M)};
-          if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
-        }
-        initial_[p] = r;
-      });
+        });
+      } else {
+        forEachPixel(W, H, [&](int px, int py) {
+          const size_t p = size_t(py) * W + px;
+          const SurfacePoint& sp = g.points[p];
+          Reservoir r;
+          relevant_[p] = 0;
+          if (sp.valid) {
+            auto local = source_.prepare(sp, scratch_.local());
+            relevant_[p] = source_.relevantCount(local);
+            Sampler rng(frameKey, p, slot);
+            StreamingReservoir s;
+            for (uint32_t i0 = 0; i0 < M; i0 += kBlock) {
+              const int nb = int(std::min(kBlock, M - i0));
+              uint32_t e[kBlock];
+              float bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
+              drawCandidates(sp, local, rng, i0, nb, e, bx, by, pHat, w, uR);
+              const int kept = s.updateWeights(w, pHat, uR, nb);
+              if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
+            }
+            r = finishInitial(sp, s);
+          }
+          initial_[p] = r;
+        });
+      }
       source_.recordFrame(relevant_, g.keys);
     }
 
@@ -328,6 +361,56 @@ class Restir final : public Estimator {
   }
 
  private:
+  /// Candidates per block: one targetPdfBatch, one run of the reservoir's sums.
+  static constexpr uint32_t kBlock = 32;
+
+  /// Per-thread buffers of the candidate lanes: the weights and reservoir numbers of the
+  /// kLanes pixels' M candidates, candidate-major (w[i * kLanes + l]: candidate i of lane l),
+  /// and their samples and pHat, lane-major ([l * M + i]).
+  struct CandidateLanes {
+    std::vector<float> w, u, bx, by, pHat;
+    std::vector<uint32_t> e;
+    void resize(uint32_t M) {
+      const size_t n = size_t(M) * kLanes;
+      if (w.size() == n) return;
+      w.assign(n, 0.0f), u.assign(n, 0.0f), bx.assign(n, 0.0f), by.assign(n, 0.0f), pHat.assign(n, 0.0f);
+      e.assign(n, 0u);
+    }
+  };
+
+  /// Candidates i0 .. i0 + nb - 1 (nb <= kBlock) of the pixel at sp: emitters e, barycentrics
+  /// (bx, by), pHat and the resampling weights w_i = pHat / (M p), with the uniform numbers uR
+  /// of their keep tests. The candidates' emitters are prefetched as soon as they are drawn
+  /// (random accesses to the emitter array dominate otherwise), pHat runs in SIMD lanes.
+  /// Candidate i uses dimensions 2i (emitter, triangle u1) and 2i + 1 (triangle u2, reservoir).
+  void drawCandidates(const SurfacePoint& sp, const typename Source::Local& local, Sampler& rng, uint32_t i0, int nb,
+                      uint32_t* e, float* bx, float* by, float* pHat, float* w, float* uR) const {
+    uint64_t h[2 * kBlock];
+    float uE[kBlock], u1[kBlock], u2[kBlock], pmf[kBlock], area[kBlock];
+    rng.nextHashes(h, 2 * nb);
+    for (int j = 0; j < nb; ++j) {
+      uE[j] = Sampler::first(h[2 * j]), u1[j] = Sampler::second(h[2 * j]);
+      u2[j] = Sampler::first(h[2 * j + 1]), uR[j] = Sampler::second(h[2 * j + 1]);
+    }
+    source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
+    for (int j = 0; j < nb; ++j) __builtin_prefetch(&set_.emitters[e[j]]);
+    for (int j = 0; j < nb; ++j) {
+      const Vec2 b = sampleTriangleUniform(u1[j], u2[j]);
+      bx[j] = b.x, by[j] = b.y;
+    }
+    targetPdfBatch(sp, set_, e, bx, by, nb, pHat, area);
+    const float invM = 1.0f / float(opt_.M);
+    for (int j = 0; j < nb; ++j) w[j] = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
+  }
+
+  /// The initial reservoir of a pixel from its streamed candidates: W = wSum / pHat(y) and
+  /// M, its sample dropped (W = 0) when `reuse.visibility` finds it occluded.
+  Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s) const {
+    Reservoir r{s.y, s.contributionWeight(), float(opt_.M)};
+    if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
+    return r;
+  }
+
   /// Slots 1..k of the lanes of cl: neighbour i of lane l (offsets in nb) with its key test
   /// (as similar() decides it) and its reservoir from temporal_. AVX-512 builds gather the
   /// keys and reservoirs of the 16 lanes at once; the answer is the same either way.
@@ -402,6 +485,7 @@ class Restir final : public Estimator {
   std::vector<Reservoir> initial_, temporal_, final_, prevFinal_;
   std::vector<uint32_t> relevant_, prevRelevant_;
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
+  tbb::enumerable_thread_specific<CandidateLanes> candidateLanes_;
   tbb::enumerable_thread_specific<CombineLanes> lanes_;
   tbb::enumerable_thread_specific<NeighbourLanes> neighbours_;
 };

@@ -58,9 +58,12 @@ class EmitterSelector {
       for (int j = 0; j < n; ++j) pmf[j] = alias_.pmf(emitter[j] = alias_.sample(u[j]));
       return;
     }
-    const float p = 1.0f / float(n_);
+    // n_ in a local: the stores through emitter[] could otherwise alias it, and the compiler
+    // would peel the first iteration (whose unaligned vector load after it stalls).
+    const uint32_t count = n_;
+    const float p = 1.0f / float(count);
     for (int j = 0; j < n; ++j) {
-      emitter[j] = std::min(uint32_t(u[j] * float(n_)), n_ - 1);
+      emitter[j] = std::min(uint32_t(u[j] * float(count)), count - 1);
       pmf[j] = p;
     }
   }
