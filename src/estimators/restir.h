@@ -156,78 +156,11 @@ class Restir final : public Estimator {
     //    reservoirs); without, each pixel streams its own.
     {
       StageTimer t(times.candidates);
-      const uint32_t M = opt_.M;
       const uint32_t slot = streamSlot(in.sample, Stream::Candidates);
       if (opt_.lanes) {
-        forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) {
-          CandidateLanes& c = candidateLanes_.local();
-          c.resize(M);
-          size_t pixel[kLanes];
-          int lanes = 0;
-          for (int py = y0; py < y1; ++py)
-            for (int px = x0; px < x1; ++px) {
-              const int l = lanes++;
-              const size_t p = pixel[l] = size_t(py) * W + px;
-              const SurfacePoint& sp = g.points[p];
-              relevant_[p] = 0;
-              float* wl = c.w.data() + l;
-              float* ul = c.u.data() + l;
-              if (!sp.valid) {
-                for (uint32_t i = 0; i < M; ++i) wl[size_t(i) * kLanes] = 0.0f;  // never kept
-                continue;
-              }
-              auto local = source_.prepare(sp, scratch_.local());
-              relevant_[p] = source_.relevantCount(local);
-              Sampler rng(frameKey, p, slot);
-              const size_t row = size_t(l) * M;
-              for (uint32_t i0 = 0; i0 < M; i0 += kBlock) {
-                const int nb = int(std::min(kBlock, M - i0));
-                float w[kBlock], uR[kBlock];
-                drawCandidates(sp, local, rng, i0, nb, &c.e[row + i0], &c.bx[row + i0], &c.by[row + i0],
-                               &c.pHat[row + i0], w, uR);
-                for (int j = 0; j < nb; ++j) wl[(i0 + j) * kLanes] = w[j], ul[(i0 + j) * kLanes] = uR[j];
-              }
-            }
-          StreamingLanes s;
-          s.stream(c.w.data(), c.u.data(), int(M));
-          for (int l = 0; l < lanes; ++l) {
-            const size_t p = pixel[l];
-            Reservoir r;
-            if (g.points[p].valid) {
-              StreamingReservoir sr;
-              sr.wSum = s.wSum[l];
-              if (s.kept[l] >= 0) {
-                const size_t k = size_t(l) * M + size_t(s.kept[l]);
-                sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
-              }
-              r = finishInitial(g.points[p], sr);
-            }
-            initial_[p] = r;
-          }
-        });
+        forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) { candidateBlock(g, frameKey, slot, x0, y0, x1, y1); });
       } else {
-        forEachPixel(W, H, [&](int px, int py) {
-          const size_t p = size_t(py) * W + px;
-          const SurfacePoint& sp = g.points[p];
-          Reservoir r;
-          relevant_[p] = 0;
-          if (sp.valid) {
-            auto local = source_.prepare(sp, scratch_.local());
-            relevant_[p] = source_.relevantCount(local);
-            Sampler rng(frameKey, p, slot);
-            StreamingReservoir s;
-            for (uint32_t i0 = 0; i0 < M; i0 += kBlock) {
-              const int nb = int(std::min(kBlock, M - i0));
-              uint32_t e[kBlock];
-              float bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
-              drawCandidates(sp, local, rng, i0, nb, e, bx, by, pHat, w, uR);
-              const int kept = s.updateWeights(w, pHat, uR, nb);
-              if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
-            }
-            r = finishInitial(sp, s);
-          }
-          initial_[p] = r;
-        });
+        forEachPixel(W, H, [&](int px, int py) { candidatePixel(g, frameKey, slot, size_t(py) * W + px); });
       }
       source_.recordFrame(relevant_, g.keys);
     }
@@ -241,38 +174,9 @@ class Restir final : public Estimator {
       if (!haveHistory) {
         temporal_ = initial_;
       } else {
-        const GBuffer& prev = *in.previous;
         const uint32_t slot = streamSlot(in.sample, Stream::Temporal);
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
-          CombineLanes& cl = lanes_.local();
-          LaneQueue queue(cl, 2, set_, temporal_, [&](const size_t* pixel) { cl.setStreams(frameKey, pixel, slot); });
-          for (int py = y0; py < y1; ++py)
-            for (int px = x0; px < x1; ++px) {
-              size_t p = size_t(py) * W + px;
-              const SurfacePoint& sp = g.points[p];
-              temporal_[p] = initial_[p];
-              if (!sp.valid) continue;
-              float qx, qy;
-              if (!prev.camera.project(sp.x, qx, qy)) continue;
-              int ix = int(std::floor(qx)), iy = int(std::floor(qy));
-              if (ix < 0 || iy < 0 || ix >= W || iy >= H) continue;
-              size_t pp = size_t(iy) * W + ix;
-              float expectedDepth = length(sp.x - prev.camera.origin());
-              if (!similar(sp.n, prev.keys[pp], expectedDepth, opt_)) continue;
-              Reservoir history = prevFinal_[pp];
-              history.M = std::min(history.M, opt_.cap * initial_[p].M);
-              if (lanes) {
-                const int l = queue.begin(p, sp);
-                cl.setInput(0, l, initial_[p], true);
-                cl.setInput(1, l, history, true);
-                queue.end();
-              } else {
-                Sampler rng(frameKey, p, slot);
-                ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
-                temporal_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
-              }
-            }
-          queue.flush();
+          temporalTile(g, *in.previous, frameKey, slot, support, lanes, x0, y0, x1, y1);
         });
       }
     }
@@ -401,6 +305,116 @@ class Restir final : public Estimator {
     targetPdfBatch(sp, set_, e, bx, by, nb, pHat, area);
     const float invM = 1.0f / float(opt_.M);
     for (int j = 0; j < nb; ++j) w[j] = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
+  }
+
+  /// Initial reservoirs (initial_, relevant_) of the pixels of block [x0, x1) x [y0, y1), at
+  /// most kLanes of them: each draws its candidates, then all stream them side by side.
+  void candidateBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, int x0, int y0, int x1, int y1) {
+    const uint32_t M = opt_.M;
+    CandidateLanes& c = candidateLanes_.local();
+    c.resize(M);
+    size_t pixel[kLanes];
+    int lanes = 0;
+    for (int py = y0; py < y1; ++py)
+      for (int px = x0; px < x1; ++px) {
+        const int l = lanes++;
+        const size_t p = pixel[l] = size_t(py) * g.width + px;
+        const SurfacePoint& sp = g.points[p];
+        relevant_[p] = 0;
+        float* wl = c.w.data() + l;
+        float* ul = c.u.data() + l;
+        if (!sp.valid) {
+          for (uint32_t i = 0; i < M; ++i) wl[size_t(i) * kLanes] = 0.0f;  // never kept
+          continue;
+        }
+        auto local = source_.prepare(sp, scratch_.local());
+        relevant_[p] = source_.relevantCount(local);
+        Sampler rng(frameKey, p, slot);
+        const size_t row = size_t(l) * M;
+        for (uint32_t i0 = 0; i0 < M; i0 += kBlock) {
+          const int nb = int(std::min(kBlock, M - i0));
+          float w[kBlock], uR[kBlock];
+          drawCandidates(sp, local, rng, i0, nb, &c.e[row + i0], &c.bx[row + i0], &c.by[row + i0], &c.pHat[row + i0],
+                         w, uR);
+          for (int j = 0; j < nb; ++j) wl[(i0 + j) * kLanes] = w[j], ul[(i0 + j) * kLanes] = uR[j];
+        }
+      }
+    StreamingLanes s;
+    s.stream(c.w.data(), c.u.data(), int(M));
+    for (int l = 0; l < lanes; ++l) {
+      const size_t p = pixel[l];
+      Reservoir r;
+      if (g.points[p].valid) {
+        StreamingReservoir sr;
+        sr.wSum = s.wSum[l];
+        if (s.kept[l] >= 0) {
+          const size_t k = size_t(l) * M + size_t(s.kept[l]);
+          sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
+        }
+        r = finishInitial(g.points[p], sr);
+      }
+      initial_[p] = r;
+    }
+  }
+
+  /// The initial reservoir of pixel p, its candidates streamed through one reservoir.
+  void candidatePixel(const GBuffer& g, FrameKey frameKey, uint32_t slot, size_t p) {
+    const SurfacePoint& sp = g.points[p];
+    Reservoir r;
+    relevant_[p] = 0;
+    if (sp.valid) {
+      auto local = source_.prepare(sp, scratch_.local());
+      relevant_[p] = source_.relevantCount(local);
+      Sampler rng(frameKey, p, slot);
+      StreamingReservoir s;
+      for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
+        const int nb = int(std::min(kBlock, opt_.M - i0));
+        uint32_t e[kBlock];
+        float bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
+        drawCandidates(sp, local, rng, i0, nb, e, bx, by, pHat, w, uR);
+        const int kept = s.updateWeights(w, pHat, uR, nb);
+        if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
+      }
+      r = finishInitial(sp, s);
+    }
+    initial_[p] = r;
+  }
+
+  /// Temporal reuse (temporal_) for the pixels of tile [x0, x1) x [y0, y1): each combines its
+  /// initial reservoir with the previous frame's final one at its reprojected pixel when that
+  /// pixel is similar (`lanes`: biased, 16 pixels at a time in lanes), else keeps its initial one.
+  void temporalTile(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const SupportTest& support,
+                    bool lanes, int x0, int y0, int x1, int y1) {
+    const int W = g.width, H = g.height;
+    CombineLanes& cl = lanes_.local();
+    LaneQueue queue(cl, 2, set_, temporal_, [&](const size_t* pixel) { cl.setStreams(frameKey, pixel, slot); });
+    for (int py = y0; py < y1; ++py)
+      for (int px = x0; px < x1; ++px) {
+        size_t p = size_t(py) * W + px;
+        const SurfacePoint& sp = g.points[p];
+        temporal_[p] = initial_[p];
+        if (!sp.valid) continue;
+        float qx, qy;
+        if (!prev.camera.project(sp.x, qx, qy)) continue;
+        int ix = int(std::floor(qx)), iy = int(std::floor(qy));
+        if (ix < 0 || iy < 0 || ix >= W || iy >= H) continue;
+        size_t pp = size_t(iy) * W + ix;
+        float expectedDepth = length(sp.x - prev.camera.origin());
+        if (!similar(sp.n, prev.keys[pp], expectedDepth, opt_)) continue;
+        Reservoir history = prevFinal_[pp];
+        history.M = std::min(history.M, opt_.cap * initial_[p].M);
+        if (lanes) {
+          const int l = queue.begin(p, sp);
+          cl.setInput(0, l, initial_[p], true);
+          cl.setInput(1, l, history, true);
+          queue.end();
+        } else {
+          Sampler rng(frameKey, p, slot);
+          ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
+          temporal_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
+        }
+      }
+    queue.flush();
   }
 
   /// The initial reservoir of a pixel from its streamed candidates: W = wSum / pHat(y) and

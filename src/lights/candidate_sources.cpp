@@ -1,12 +1,13 @@
 #include "lights/candidate_sources.h"
 
-#include <tbb/parallel_for.h>
+#include <tbb/blocked_range.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 
 #include "core/sampling.h"
+#include "render/parallel.h"
 
 #ifdef __AVX512F__
 #include <immintrin.h>
@@ -61,7 +62,7 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
   double meanL = 0;
   for (const Emitter& e : set.emitters) meanL += luminance(e.Le);
   meanL /= double(n);
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& range) {
+  parallelFor(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& range) {
     for (size_t i = range.begin(); i < range.end(); ++i) {
       const Emitter& e = set.emitters[i];
       Box tri;

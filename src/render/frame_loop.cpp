@@ -17,7 +17,7 @@ nlohmann::json StageTimes::toJson() const {
 
 void Film::add(const std::vector<Vec3>& s) {
   const size_t n = s.size();
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
+  parallelFor(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i < r.end(); ++i)
       for (int c = 0; c < 3; ++c) {
         double v = s[i][c];
@@ -75,7 +75,7 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
       FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};
       estimator.render(in, out, st);
       // Directly seen emitters show their radiance.
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, out.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+      parallelFor(tbb::blocked_range<size_t>(0, out.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i < r.end(); ++i) out[i] += current.points[i].Le;
       });
       film.add(out);

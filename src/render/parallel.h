@@ -1,21 +1,51 @@
-// The one parallel loop: tiles of the image in parallel (TBB), each pixel independent.
+// The one parallel loop: tiles of the image in parallel (TBB), each pixel independent; and
+// parallelFor, the one entry to TBB's loops.
 // Thread count is set once with setThreadCount (tbb::global_control); results never depend on it.
 #pragma once
 #include <tbb/blocked_range2d.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 
 namespace restir {
 
 void setThreadCount(int threads);  // <= 0: all hardware threads
 int threadCount();
 
+#if defined(__SANITIZE_THREAD__)
+#define RESTIR_TSAN_JOIN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define RESTIR_TSAN_JOIN 1
+#endif
+#endif
+
+/// tbb::parallel_for(range, body), the project's only way into TBB's loops. ThreadSanitizer
+/// builds make the loop's join visible: TBB waits for the tasks inside libtbb, which is not
+/// instrumented, so without this TSan sees no happens-before edge from a task's writes to the
+/// caller's reads after the loop (it reports them whenever the task's stack has left its
+/// history, where the libtbb suppression cannot match). Each task ends with a release on one
+/// atomic that the caller acquires after the loop. Other builds run tbb::parallel_for as is.
+template <class Range, class Body>
+void parallelFor(const Range& range, const Body& body) {
+#ifdef RESTIR_TSAN_JOIN
+  std::atomic<int> done{0};
+  tbb::parallel_for(range, [&](const Range& r) {
+    body(r);
+    done.fetch_add(1, std::memory_order_acq_rel);
+  });
+  (void)done.load(std::memory_order_acquire);
+#else
+  tbb::parallel_for(range, body);
+#endif
+}
+
 /// Calls fn(x0, y0, x1, y1) for tiles [x0, x1) x [y0, y1) (at most 16 x 16 pixels) covering a
 /// width x height image, in parallel.
 template <class Fn>
 void forEachTile(int width, int height, Fn&& fn) {
-  tbb::parallel_for(tbb::blocked_range2d<int>(0, height, 16, 0, width, 16), [&](const tbb::blocked_range2d<int>& r) {
+  parallelFor(tbb::blocked_range2d<int>(0, height, 16, 0, width, 16), [&](const tbb::blocked_range2d<int>& r) {
     fn(r.cols().begin(), r.rows().begin(), r.cols().end(), r.rows().end());
   });
 }
