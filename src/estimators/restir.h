@@ -21,6 +21,7 @@
 
 #include "core/error.h"
 #include "core/params.h"
+#include "core/prefetch.h"
 #include "core/sampling.h"
 #include "estimators/resampling.h"
 #include "render/frame_loop.h"
@@ -124,6 +125,17 @@ inline size_t neighbourPixel(int px, int py, int ox, int oy, int W, int H, size_
   const int nx = px + ox, ny = py + oy;
   inside = (nx >= 0) & (ny >= 0) & (nx < W) & (ny < H) & !((nx == px) & (ny == py));
   return inside ? size_t(ny) * W + nx : p;
+}
+
+/// Prefetches, of a per-pixel array of a W-pixel-wide image, rows y0 .. y1 - 1 of the 4 x 4
+/// block right of column x1 (the block forEachBlock most often runs next), for a block loop to
+/// call as it starts a block: each block row is a jump in memory that the hardware prefetcher
+/// does not follow.
+template <class T>
+void prefetchNextBlock(int W, int x1, int y0, int y1, const T* array) {
+  if (x1 >= W) return;
+  const size_t count = size_t(std::min(4, W - x1));
+  for (int py = y0; py < y1; ++py) prefetchRange(array + size_t(py) * W + x1, count);
 }
 
 /// A disc offset in pixels: the nearest whole pixel to d * radius.
@@ -315,6 +327,7 @@ class Restir final : public Estimator {
     c.resize(M);
     size_t pixel[kLanes];
     int lanes = 0;
+    prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
         const int l = lanes++;
