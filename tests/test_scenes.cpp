@@ -281,13 +281,14 @@ TEST(RayTracer, PacketGBufferEqualsSingleRayGBuffer) {
         float jx = rng.next(), jy = rng.next();
         Vec3 dir = g.camera.direction(float(x) + jx, float(y) + jy);
         Hit h = tracer.intersect(g.camera.origin(), dir);
-        SurfacePoint ref = h.valid() ? surfaceAt(s, h.prim, h.u, h.v, g.camera.origin(), dir, h.t) : SurfacePoint{};
+        Vec3 refLe(0.0f);
+        SurfacePoint ref = h.valid() ? surfaceAt(s, h.prim, h.u, h.v, g.camera.origin(), dir, h.t, &refLe) : SurfacePoint{};
         const SurfacePoint& sp = g.points[k];
         ASSERT_EQ(sp.valid, ref.valid) << name << " " << x << "," << y;
         if (!ref.valid) continue;
         ++valid;
         ASSERT_LE(length(sp.x - ref.x), 1e-5f * ref.depth) << name << " " << x << "," << y;
-        exact += same(sp.x, ref.x) && same(sp.n, ref.n) && same(sp.albedo, ref.albedo) && same(sp.Le, ref.Le) &&
+        exact += same(sp.x, ref.x) && same(sp.n, ref.n) && same(sp.albedo, ref.albedo) && same(g.emitted[k], refLe) &&
                  sp.depth == ref.depth;
       }
     EXPECT_GT(exact, valid - valid / 200) << name;

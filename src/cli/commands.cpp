@@ -13,6 +13,12 @@
 namespace restir {
 
 namespace {
+/// Memory a frame loop holds per pixel, about: two G-buffers (points, keys, emitted radiance),
+/// the frame's estimate, the film's sums, and 88 bytes for an estimator's buffers (ReSTIR's
+/// four reservoirs and two relevant counts).
+constexpr size_t kFrameBytesPerPixel =
+    2 * (sizeof(SurfacePoint) + sizeof(NeighbourKey) + sizeof(Vec3)) + sizeof(Vec3) + 6 * sizeof(double) + 88;
+
 double msNow(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -50,7 +56,7 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
                        std::to_string(reference.height) + ", the render " + std::to_string(session.width()) + "x" +
                        std::to_string(session.height()));
   }
-  session.checkMemory(sizeof(SurfacePoint) * 2 + sizeof(Vec3) + 6 * sizeof(double) + 64);
+  session.checkMemory(kFrameBytesPerPixel);
 
   Film film(session.width(), session.height());
   nlohmann::json frames = nlohmann::json::array();
@@ -101,7 +107,7 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   RenderContext ctx = session.context();
   auto estimator = makeReference(ctx, session.params());
   session.checkParams();
-  session.checkMemory(sizeof(SurfacePoint) * 2 + sizeof(Vec3) + 6 * sizeof(double) + 64);
+  session.checkMemory(kFrameBytesPerPixel);
   Film film(session.width(), session.height());
   auto t0 = std::chrono::steady_clock::now();
   double relErr = 0;
@@ -162,7 +168,7 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   RenderContext ctx = session.context();
   auto estimator = makeEstimator(opt.method, ctx, session.params());
   session.checkParams();
-  session.checkMemory(sizeof(SurfacePoint) * 2 + sizeof(Vec3) + 6 * sizeof(double) + 64);
+  session.checkMemory(kFrameBytesPerPixel);
   Film film(session.width(), session.height());
   std::vector<double> ms, limit;
   std::vector<StageTimes> stages;

@@ -76,7 +76,7 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
       estimator.render(in, out, st);
       // Directly seen emitters show their radiance.
       parallelFor(tbb::blocked_range<size_t>(0, out.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i < r.end(); ++i) out[i] += current.points[i].Le;
+        for (size_t i = r.begin(); i < r.end(); ++i) out[i] += current.emitted[i];
       });
       film.add(out);
     }

@@ -10,8 +10,9 @@
 
 namespace restir {
 
-SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org, Vec3 dir, float t) {
+SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org, Vec3 dir, float t, Vec3* Le) {
   SurfacePoint sp;
+  if (Le) *Le = Vec3(0.0f);
   const Triangle& tri = s.triangles[prim];
   Vec3 p0 = s.positions[tri.v[0]], p1 = s.positions[tri.v[1]], p2 = s.positions[tri.v[2]];
   Vec3 ng = cross(p1 - p0, p2 - p0);
@@ -29,7 +30,7 @@ SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org
     Vec2 uv{t0.x + (t1.x - t0.x) * u + (t2.x - t0.x) * v, t0.y + (t1.y - t0.y) * u + (t2.y - t0.y) * v};
     sp.albedo = sp.albedo * s.textures[size_t(m.albedoTexture)].lookup(uv);
   }
-  if (m.emissive() && (front || m.twoSided)) sp.Le = m.emission;
+  if (Le && m.emissive() && (front || m.twoSided)) *Le = m.emission;
   sp.depth = t * length(dir);
   (void)org;
   return sp;
@@ -42,6 +43,7 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
   out.camera = CameraModel(camera);
   out.points.resize(size_t(out.width) * size_t(out.height));
   out.keys.resize(out.points.size());
+  out.emitted.resize(out.points.size());
   const Vec3 org = out.camera.origin();
   const FrameKey frameKey(seed, frame);
   // Blocks of 4 x 4 pixels, one Embree packet each.
@@ -61,8 +63,9 @@ void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& cam
     tracer.intersect16(org, dir, count, hit);
     for (int i = 0; i < count; ++i) {
       const Hit& h = hit[i];
+      Vec3& Le = out.emitted[pixel[i]] = Vec3(0.0f);
       const SurfacePoint& sp = out.points[pixel[i]] =
-          h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir[i], h.t) : SurfacePoint{};
+          h.valid() ? surfaceAt(scene, h.prim, h.u, h.v, org, dir[i], h.t, &Le) : SurfacePoint{};
       out.keys[pixel[i]] = {sp.n, sp.valid ? sp.depth : std::numeric_limits<float>::quiet_NaN()};
     }
   });

@@ -13,17 +13,17 @@ namespace restir {
 class RayTracer;
 struct Scene;
 
-/// The first hit of a pixel. `n` is the geometric normal turned towards the camera.
+/// The first hit of a pixel. `n` is the geometric normal turned towards the camera. What every
+/// stage reads of it, in 44 bytes (the radiance x emits is in GBuffer::emitted, read once).
 struct SurfacePoint {
   Vec3 x;
   Vec3 n;
   Vec3 albedo;     // Lambertian reflectance at x
-  Vec3 Le;         // radiance emitted towards the camera (0 unless x is on an emitter's lit side)
   float depth = 0; // distance from the camera
   bool valid = false;
 };
 
-/// What reuse's neighbour tests read of a pixel, in 16 bytes (a quarter of a SurfacePoint):
+/// What reuse's neighbour tests read of a pixel, in 16 bytes (of a SurfacePoint's 44):
 /// the normal and the depth, the depth NaN where the pixel has no surface (every test fails).
 struct NeighbourKey {
   Vec3 n;
@@ -35,6 +35,7 @@ struct GBuffer {
   CameraModel camera;
   std::vector<SurfacePoint> points;
   std::vector<NeighbourKey> keys;  // keys[p] from points[p]
+  std::vector<Vec3> emitted;       // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
   const SurfacePoint& at(int x, int y) const { return points[size_t(y) * size_t(width) + size_t(x)]; }
 };
 
@@ -43,8 +44,10 @@ struct GBuffer {
 void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
                   uint32_t frame, uint32_t sample, bool jitter, GBuffer& out);
 
-/// Shading point data at a ray hit (ray direction `dir`, hit from the tracer).
-SurfacePoint surfaceAt(const Scene& scene, uint32_t prim, float u, float v, Vec3 org, Vec3 dir, float t);
+/// Shading point data at a ray hit (ray direction `dir`, hit from the tracer), and in *Le (when
+/// given) the radiance the point emits towards the ray's origin.
+SurfacePoint surfaceAt(const Scene& scene, uint32_t prim, float u, float v, Vec3 org, Vec3 dir, float t,
+                       Vec3* Le = nullptr);
 
 /// Unshadowed contribution f_r(x) L_e(y) G(x, y) of emitter point y (area measure);
 /// zero below the receiver's surface or behind a one-sided emitter.
