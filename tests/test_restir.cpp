@@ -393,19 +393,22 @@ TEST(Candidates, BvhBlockEqualsOneAtATime) {
       BvhSource::Scratch scratch;
       auto local = src.prepare(sp, scratch);
       empty += local.count == 0 ? 1 : 0;
-      for (uint32_t M : {1u, 8u, 40u}) {
+      for (uint32_t M : {1u, 8u, 40u, 77u}) {
         Sampler rng(5, 0, uint64_t(M), 0);
         std::vector<float> u(M);
         for (float& v : u) v = rng.next();
-        for (uint32_t i0 = 0; i0 < M; i0 += 7) {
-          const int n = int(std::min(M - i0, 7u));
-          uint32_t e[7];
-          float pmf[7];
-          src.sampleBlock(local, i0, M, &u[i0], n, e, pmf);
-          for (int j = 0; j < n; ++j) {
-            float p;
-            ASSERT_EQ(e[j], src.sample(local, i0 + uint32_t(j), M, u[i0 + uint32_t(j)], p)) << "M " << M << " i " << i0 + j;
-            ASSERT_EQ(pmf[j], p);
+        u[0] = 0.0f, u[M - 1] = 0x1.fffffep-1f;  // the ends of [0, 1)
+        for (uint32_t block : {7u, 32u}) {  // tails, and full 16-wide steps
+          for (uint32_t i0 = 0; i0 < M; i0 += block) {
+            const int n = int(std::min(M - i0, block));
+            uint32_t e[32];
+            float pmf[32];
+            src.sampleBlock(local, i0, M, &u[i0], n, e, pmf);
+            for (int j = 0; j < n; ++j) {
+              float p;
+              ASSERT_EQ(e[j], src.sample(local, i0 + uint32_t(j), M, u[i0 + uint32_t(j)], p)) << "M " << M << " i " << i0 + j;
+              ASSERT_EQ(pmf[j], p);
+            }
           }
         }
       }

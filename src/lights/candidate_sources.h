@@ -2,6 +2,9 @@
 // point (prepare), then draws candidate i of M: sample() returns the emitter and its pmf, the
 // point on the emitter being uniform by area, so p(y) = pmf / area (area measure).
 #pragma once
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
 #include <algorithm>
 #include <cstdint>
 #include <memory>
@@ -153,10 +156,25 @@ class BvhSource {
     if (j == n) return;
     const float p = mixture(1.0f / float(l.count), M);
     const float count = float(l.count);
+#ifdef __AVX512F__
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
+    // 16 at a time: the same truncation and clamp, the list read by a gather.
+    const __m512 vCount = _mm512_set1_ps(count), vP = _mm512_set1_ps(p);
+    const __m512i vLast = _mm512_set1_epi32(int(l.count - 1));
+    for (; j < n; j += 16) {
+      const __mmask16 m = n - j >= 16 ? __mmask16(0xffff) : __mmask16((1u << (n - j)) - 1u);
+      const __m512i i = _mm512_min_epu32(_mm512_cvttps_epu32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m, u + j), vCount)), vLast);
+      _mm512_mask_storeu_epi32(emitter + j, m, _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m, i, l.relevant, 4));
+      _mm512_mask_storeu_ps(pmf + j, m, vP);
+    }
+#pragma GCC diagnostic pop
+#else
     for (; j < n; ++j) {
       emitter[j] = l.relevant[std::min(uint32_t(u[j] * count), l.count - 1)];
       pmf[j] = p;
     }
+#endif
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
