@@ -35,9 +35,9 @@ target_compile_options(restir_options INTERFACE -ffp-contract=off -fno-math-errn
 set(RESTIR_ARCH "native" CACHE STRING "-march= of Release builds (native: this machine's instruction set)")
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(restir_options INTERFACE -O3 -march=${RESTIR_ARCH})
-  # Loops that vectorise use all 16 lanes of AVX-512 where the target has it (GCC's tuning for
-  # AVX-512 CPUs stops at 8): the candidate hashes and the target batches run about 8% faster
-  # on this project's machine. No effect on other instruction sets; the images are the same.
+  # Loops that vectorise use full 512-bit vectors where the target has AVX-512 (GCC's tuning
+  # for such CPUs prefers 256 bits): the candidates' hashes and the pHat batches run about 8%
+  # faster on this project's machine. No effect on other instruction sets; the same images.
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag(-mprefer-vector-width=512 RESTIR_HAVE_VECTOR_WIDTH_512)
   if(RESTIR_HAVE_VECTOR_WIDTH_512)
