@@ -109,7 +109,7 @@ Scene emitterScene() {
   for (int i = 0; i < 40; ++i) {
     float size = 0.1f + 0.05f * float(i % 7);
     Vec3 Le(1.0f + float(i % 5), 0.5f * float(i % 3), 2.0f);
-    uint32_t m = addMaterial(s, "e" + std::to_string(i), Vec3(0.5f), Le, i % 4 == 0);
+    uint32_t m = addMaterial(s, std::string("e").append(std::to_string(i)), Vec3(0.5f), Le, i % 4 == 0);
     addTriangle(s, {float(i), 0, 0}, {float(i) + size, 0, 0}, {float(i), size, 0}, m);
   }
   return s;

@@ -69,7 +69,8 @@ struct RestirOptions {
 /// neighbour's camera would see it). Fails for a neighbour without a surface (its key's depth
 /// is NaN).
 inline bool similar(Vec3 nA, const NeighbourKey& b, float depthA, const RestirOptions& o) {
-  return (dot(nA, b.n) >= o.normalCos) & (std::fabs(depthA - b.depth) <= o.depthRel * depthA);
+  const bool normal = dot(nA, b.n) >= o.normalCos, depth = std::fabs(depthA - b.depth) <= o.depthRel * depthA;
+  return normal & depth;  // both evaluated: no branch on the first
 }
 
 /// Pixels waiting for their biased combination in the SIMD lanes of a CombineLanes: begin()

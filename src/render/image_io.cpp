@@ -20,7 +20,10 @@ namespace {
 std::string tempName(const std::string& path) {
   namespace fs = std::filesystem;
   fs::path p(path);
-  return (p.parent_path() / ("." + p.filename().string() + ".partial")).string();
+  std::string name = ".";  // appended, not "." + ...: GCC 12 warns wrongly (-Wrestrict) on that form
+  name += p.filename().string();
+  name += ".partial";
+  return (p.parent_path() / name).string();
 }
 void commit(const std::string& tmp, const std::string& path) {
   std::error_code ec;
