@@ -2,6 +2,8 @@
 # Reliability checks (issue "Reliability: bad input, sanitizers, fuzzing, long runs"):
 #   fuzz  libFuzzer targets fuzz/fuzz_{scene_json,obj,gltf}.cpp, built with clang in build-fuzz
 #         (-DRESTIR_FUZZ=ON: ASan + UBSan + coverage), each run RESTIR_FUZZ_SECONDS (default 60)
+#         with libFuzzer seed RESTIR_FUZZ_SEED (default 1, so that a run explores the same inputs
+#         on every machine, a slower one a prefix of them; 0 = a random seed, for exploring)
 #         from the committed seeds in fuzz/corpus/<target>/; any crash, sanitizer report, leak,
 #         timeout or non-InputError exception fails. Reproducers land in build-fuzz/artifacts/.
 #   asan  the whole C++ test binary under AddressSanitizer + UndefinedBehaviorSanitizer (UB halts),
@@ -20,6 +22,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 STEPS="${RESTIR_RELIABILITY_STEPS:-fuzz asan tsan}"
 FUZZ_SECONDS="${RESTIR_FUZZ_SECONDS:-60}"
+FUZZ_SEED="${RESTIR_FUZZ_SEED:-1}"
 # Everything but the slowest statistical (Unbiased.*) tests would be "-Unbiased.*"; by default
 # the whole binary runs (see the report in the commit that added this script for timings).
 ASAN_FILTER="${RESTIR_ASAN_FILTER:-*}"
@@ -72,10 +75,10 @@ run_fuzz() {
     local work="build-fuzz/corpus/$t" art="build-fuzz/artifacts/$t"
     mkdir -p "$work" "$art"
     local log="build-fuzz/$t.log"
-    echo "-- $t: build-fuzz/$t -max_total_time=$FUZZ_SECONDS (log $log)"
+    echo "-- $t: build-fuzz/$t -max_total_time=$FUZZ_SECONDS -seed=$FUZZ_SEED (log $log)"
     # The first corpus directory receives new inputs; the committed seeds are only read.
     if ASAN_OPTIONS="detect_leaks=1:allocator_may_return_null=0" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
-       LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp" "build-fuzz/$t" -max_total_time="$FUZZ_SECONDS" -max_len=65536 -rss_limit_mb=2048 -timeout=25 \
+       LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp" "build-fuzz/$t" -max_total_time="$FUZZ_SECONDS" -seed="$FUZZ_SEED" -max_len=65536 -rss_limit_mb=2048 -timeout=25 \
          -print_final_stats=1 -artifact_prefix="$art/" "$work" "fuzz/corpus/$t" >"$log" 2>&1 \
        && [ -z "$(ls -A "$art")" ]; then
       step_done "fuzz $t" "ok, $(grep -Eo 'stat::number_of_executed_units: *[0-9]+' "$log" | grep -Eo '[0-9]+$' || echo ?) runs" "$t1"

@@ -380,6 +380,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"gltf_missing_texture.gltf", {"no_such_texture.png"}},
         BadCase{"glb_truncated.glb", {}},
         BadCase{"glb_garbled.glb", {}},
+        BadCase{"fuzz_glb_image_view_range.glb", {"image 0", "buffer view 4", "runs past its buffer of 174 bytes"}},
         BadCase{"json_truncated.json", {":4:1:", "syntax error"}},
         BadCase{"json_garbled.json", {":3:28:", "syntax error"}},
         BadCase{"json_missing_include.json", {"meshes[1].file", "does_not_exist.obj"}},

@@ -423,6 +423,29 @@ class GltfReader {
   Camera camera_;
 };
 
+/// tinygltf's image loader behind a range check. tinygltf 2.7 hands the loader an image's
+/// buffer view without checking that the view ends inside its buffer (a fuzzed GLB made
+/// stb_image read past the buffer). The view and buffer indices are checked by tinygltf before
+/// the call; images from URIs (bufferView -1) come from tinygltf's own decoded bytes. `user`:
+/// the model being loaded. The image is then decoded by tinygltf's own loader with its
+/// default options (user data null).
+bool loadImageInRange(tinygltf::Image* image, const int index, std::string* err, std::string* warn, int width,
+                      int height, const unsigned char* bytes, int size, void* user) {
+  const auto& model = *static_cast<const tinygltf::Model*>(user);
+  if (image->bufferView >= 0) {
+    const tinygltf::BufferView& view = model.bufferViews[size_t(image->bufferView)];
+    const size_t have = model.buffers[size_t(view.buffer)].data.size();
+    if (view.byteOffset > have || view.byteLength > have - view.byteOffset || size < 0) {
+      if (err)
+        *err += "image " + std::to_string(index) + ": buffer view " + std::to_string(image->bufferView) + " (bytes " +
+                std::to_string(view.byteOffset) + " + " + std::to_string(view.byteLength) + ") runs past its buffer of " +
+                std::to_string(have) + " bytes";
+      return false;
+    }
+  }
+  return tinygltf::LoadImageData(image, index, err, warn, width, height, bytes, size, nullptr);
+}
+
 }  // namespace
 
 Scene loadGltf(const std::string& path) {
@@ -440,9 +463,14 @@ Scene loadGltf(const std::string& path) {
   if (ext == ".glb" && !binary) throw InputError(path + ": not a binary glTF file (no 'glTF' magic)");
   tinygltf::TinyGLTF loader;
   tinygltf::Model model;
+  loader.SetImageLoader(loadImageInRange, &model);
   std::string err, wrn;
-  bool ok = binary ? loader.LoadBinaryFromFile(&model, &err, &wrn, path)
-                   : loader.LoadASCIIFromFile(&model, &err, &wrn, path);
+  bool ok = false;
+  try {
+    ok = binary ? loader.LoadBinaryFromFile(&model, &err, &wrn, path) : loader.LoadASCIIFromFile(&model, &err, &wrn, path);
+  } catch (const std::exception& e) {  // e.g. a vector's at() on an index tinygltf did not check
+    throw InputError(path + ": tinygltf failed on the file (" + e.what() + ")");
+  }
   auto trimmed = [](std::string s) {
     while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
     return s;
