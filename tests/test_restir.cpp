@@ -619,12 +619,20 @@ TEST(Restir, LanesGiveTheSameImage) {
   // Biased temporal and spatial reuse in SIMD lanes (reuse.lanes=true: neighbour keys and
   // reservoirs gathered 16 pixels at a time, combineBiasedLanes) against the same
   // combinations pixel by pixel (combineReservoirs), with a moving camera and sky pixels.
+  // The candidate reservoirs too (StreamingLanes against one reservoir per pixel), also with
+  // M = 40, whose candidates span two blocks of 32, and in defensive mode, whose blocks start
+  // with uniform candidates.
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 61, 37);
   RenderSpec spec;
   spec.frames = 4;
   spec.orbitDegPerFrame = 2.0f;
   for (const char* method : {"restir", "restir-bvh"})
     expectSameImage(s, method, spec, "reuse.lanes=true", "reuse.lanes=false", method);
+  spec.sets = {"candidates.count=40"};
+  for (const char* method : {"restir", "restir-bvh"})
+    expectSameImage(s, method, spec, "reuse.lanes=true", "reuse.lanes=false", std::string(method) + " M = 40");
+  spec.sets = {"candidates.count=40", "bvh.mode=defensive"};
+  expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", "restir-bvh defensive M = 40");
 }
 
 TEST(Restir, SameImageWithOneThreadAndAll) {
