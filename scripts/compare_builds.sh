@@ -13,6 +13,7 @@ runs=(
   "rb city --method restir --set reuse.weights=biased"
   "ru city --method restir --set reuse.weights=unbiased"
   "rp mess --method restir --set reuse.weights=pairwise"
+  "rt city --method restir --set reuse.spatial=false"
   "rv cornell --method restir --set reuse.visibility=true --set reuse.weights=unbiased"
   "bt city --method restir-bvh"
   "bd mess --method restir-bvh --set bvh.mode=defensive --set reuse.weights=unbiased"

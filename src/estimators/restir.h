@@ -82,10 +82,10 @@ template <class Prepare>
 struct LaneQueue {
   CombineLanes& lanes;
   const EmitterSet& set;
-  std::vector<Reservoir>& dst;
+  PixelArray<Reservoir>& dst;
   Prepare prepare;
   size_t pixel[kLanes] = {};
-  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, std::vector<Reservoir>& d, Prepare p)
+  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, PixelArray<Reservoir>& d, Prepare p)
       : lanes(l), set(s), dst(d), prepare(p) {
     lanes.lanes = 0;
     lanes.slots = slots;
@@ -151,14 +151,13 @@ class Restir final : public Estimator {
   int maxSamplesPerFrame() const override { return 1; }
   nlohmann::json stats() const override { return source_.stats(); }
 
-  void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
+  void render(const FrameInput& in, PixelArray<Vec3>& out, StageTimes& times) override {
     if (set_.empty()) return;
     const GBuffer& g = in.current;
     const size_t n = g.points.size();
     const int W = g.width, H = g.height;
-    initial_.resize(n);
+    current_.resize(n);
     relevant_.resize(n);
-    temporal_.resize(n);
     final_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
     const SupportTest support = source_.support();
@@ -178,15 +177,14 @@ class Restir final : public Estimator {
       source_.recordFrame(relevant_, g.keys);
     }
 
-    // 2. Temporal reuse with reprojection. Biased combinations run 16 pixels at a time in SIMD
-    //    lanes (combineBiasedLanes, equal to combineReservoirs); the others pixel by pixel.
+    // 2. Temporal reuse with reprojection, in place in current_. Biased combinations run 16
+    //    pixels at a time in SIMD lanes (combineBiasedLanes, equal to combineReservoirs); the
+    //    others pixel by pixel.
     const bool haveHistory = opt_.temporal && in.previous && prevFinal_.size() == n && in.previous->points.size() == n;
     const bool lanes = opt_.lanes && opt_.combine.weights == ReuseWeights::Biased;
     {
       StageTimer t(times.temporal);
-      if (!haveHistory) {
-        temporal_ = initial_;
-      } else {
+      if (haveHistory) {
         const uint32_t slot = streamSlot(in.sample, Stream::Temporal);
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
           temporalTile(g, *in.previous, frameKey, slot, support, lanes, x0, y0, x1, y1);
@@ -194,11 +192,11 @@ class Restir final : public Estimator {
       }
     }
 
-    // 3. Spatial reuse: read temporal_, write final_ (biased in lanes, as above).
+    // 3. Spatial reuse: read current_, write final_ (biased in lanes, as above).
     {
       StageTimer t(times.spatial);
       if (!opt_.spatial || opt_.k == 0) {
-        final_ = temporal_;
+        std::swap(final_, current_);  // current_ is rewritten by the next frame's candidates
       } else {
         const uint32_t slot = streamSlot(in.sample, Stream::Spatial);
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
@@ -217,12 +215,12 @@ class Restir final : public Estimator {
               size_t p = size_t(py) * W + px;
               const SurfacePoint& sp = g.points[p];
               if (!sp.valid) {
-                final_[p] = temporal_[p];
+                final_[p] = current_[p];
                 continue;
               }
               if (lanes) {
                 const int l = queue.begin(p, sp);
-                cl.setInput(0, l, temporal_[p], true);
+                cl.setInput(0, l, current_[p], true);
                 nb.px[l] = px, nb.py[l] = py, nb.depth[l] = sp.depth;
                 queue.end();
                 continue;
@@ -232,12 +230,12 @@ class Restir final : public Estimator {
               sampleDiscRejection(rng, opt_.k, disc);
               Uninitialized<ReuseInput, 65> inputs;
               int count = 0;
-              inputs[count++] = {&temporal_[p], &sp, relevant_[p]};
+              inputs[count++] = {&current_[p], &sp, relevant_[p]};
               for (int i = 0; i < opt_.k; ++i) {
                 bool inside;
                 const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
                                                 discOffset(disc[i].y, opt_.radius), W, H, p, inside);
-                inputs[count] = {&temporal_[q], &g.points[q], relevant_[q]};
+                inputs[count] = {&current_[q], &g.points[q], relevant_[q]};
                 count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
               }
               final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
@@ -320,7 +318,7 @@ class Restir final : public Estimator {
     for (int j = 0; j < nb; ++j) w[j] = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
   }
 
-  /// Initial reservoirs (initial_, relevant_) of the pixels of block [x0, x1) x [y0, y1), at
+  /// Initial reservoirs (current_, relevant_) of the pixels of block [x0, x1) x [y0, y1), at
   /// most kLanes of them: each draws its candidates, then all stream them side by side.
   void candidateBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, int x0, int y0, int x1, int y1) {
     const uint32_t M = opt_.M;
@@ -367,7 +365,7 @@ class Restir final : public Estimator {
         }
         r = finishInitial(g.points[p], sr);
       }
-      initial_[p] = r;
+      current_[p] = r;
     }
   }
 
@@ -391,22 +389,21 @@ class Restir final : public Estimator {
       }
       r = finishInitial(sp, s);
     }
-    initial_[p] = r;
+    current_[p] = r;
   }
 
-  /// Temporal reuse (temporal_) for the pixels of tile [x0, x1) x [y0, y1): each combines its
+  /// Temporal reuse, in place in current_, for the pixels of tile [x0, x1) x [y0, y1): each combines its
   /// initial reservoir with the previous frame's final one at its reprojected pixel when that
   /// pixel is similar (`lanes`: biased, 16 pixels at a time in lanes), else keeps its initial one.
   void temporalTile(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const SupportTest& support,
                     bool lanes, int x0, int y0, int x1, int y1) {
     const int W = g.width, H = g.height;
     CombineLanes& cl = lanes_.local();
-    LaneQueue queue(cl, 2, set_, temporal_, [&](const size_t* pixel) { cl.setStreams(frameKey, pixel, slot); });
+    LaneQueue queue(cl, 2, set_, current_, [&](const size_t* pixel) { cl.setStreams(frameKey, pixel, slot); });
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
         size_t p = size_t(py) * W + px;
         const SurfacePoint& sp = g.points[p];
-        temporal_[p] = initial_[p];
         if (!sp.valid) continue;
         float qx, qy;
         if (!prev.camera.project(sp.x, qx, qy)) continue;
@@ -416,16 +413,16 @@ class Restir final : public Estimator {
         float expectedDepth = length(sp.x - prev.camera.origin());
         if (!similar(sp.n, prev.keys[pp], expectedDepth, opt_)) continue;
         Reservoir history = prevFinal_[pp];
-        history.M = std::min(history.M, opt_.cap * initial_[p].M);
+        history.M = std::min(history.M, opt_.cap * current_[p].M);
         if (lanes) {
           const int l = queue.begin(p, sp);
-          cl.setInput(0, l, initial_[p], true);
+          cl.setInput(0, l, current_[p], true);
           cl.setInput(1, l, history, true);
           queue.end();
         } else {
           Sampler rng(frameKey, p, slot);
-          ReuseInput inputs[2] = {{&initial_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
-          temporal_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
+          ReuseInput inputs[2] = {{&current_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
+          current_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
         }
       }
     queue.flush();
@@ -440,7 +437,7 @@ class Restir final : public Estimator {
   }
 
   /// Slots 1..k of the lanes of cl: neighbour i of lane l (offsets in nb) with its key test
-  /// (as similar() decides it) and its reservoir from temporal_. AVX-512 builds gather the
+  /// (as similar() decides it) and its reservoir from current_. AVX-512 builds gather the
   /// keys and reservoirs of the 16 lanes at once; the answer is the same either way.
   void gatherNeighbours(const GBuffer& g, const NeighbourLanes& nb, CombineLanes& cl) const {
     const int W = g.width, H = g.height, lanes = cl.lanes;
@@ -451,7 +448,7 @@ class Restir final : public Estimator {
     // 32-bit gather indices (5 per reservoir) reach images of up to 429 million pixels.
     if (uint64_t(W) * uint64_t(H) * 5 <= uint64_t(INT32_MAX)) {
       const float* keys = &g.keys.data()->n.x;
-      const int* res = reinterpret_cast<const int*>(temporal_.data());
+      const int* res = reinterpret_cast<const int*>(current_.data());
       const __m512i vW = _mm512_set1_epi32(W), vH = _mm512_set1_epi32(H), zero = _mm512_setzero_si512();
       const __m512i px = _mm512_load_si512(nb.px), py = _mm512_load_si512(nb.py);
       const __m512i centre = _mm512_add_epi32(_mm512_mullo_epi32(py, vW), px);
@@ -502,7 +499,7 @@ class Restir final : public Estimator {
         const size_t q = neighbourPixel(nb.px[l], nb.py[l], discOffset(nb.dx[i][l], opt_.radius),
                                         discOffset(nb.dy[i][l], opt_.radius), W, H, p, inside);
         const Vec3 n(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
-        cl.setInput(i + 1, l, temporal_[q], inside & similar(n, g.keys[q], nb.depth[l], opt_));
+        cl.setInput(i + 1, l, current_[q], inside & similar(n, g.keys[q], nb.depth[l], opt_));
       }
   }
 
@@ -510,8 +507,10 @@ class Restir final : public Estimator {
   const RayTracer& tracer_;
   RestirOptions opt_;
   Source source_;
-  std::vector<Reservoir> initial_, temporal_, final_, prevFinal_;
-  std::vector<uint32_t> relevant_, prevRelevant_;
+  // current_: each pixel's initial reservoir, then (temporal reuse, in place) its temporal one;
+  // final_: after spatial reuse; prevFinal_: the previous frame's final_.
+  PixelArray<Reservoir> current_, final_, prevFinal_;
+  PixelArray<uint32_t> relevant_, prevRelevant_;
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
   tbb::enumerable_thread_specific<CandidateLanes> candidateLanes_;
   tbb::enumerable_thread_specific<CombineLanes> lanes_;

@@ -15,15 +15,18 @@ nlohmann::json StageTimes::toJson() const {
           {"spatial", spatial}, {"shading", shading}};
 }
 
-void Film::add(const std::vector<Vec3>& s) {
-  const size_t n = s.size();
+void Film::add(PixelArray<Vec3>& reflected, const PixelArray<Vec3>& emitted) {
+  const size_t n = reflected.size();
   parallelFor(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
-    for (size_t i = r.begin(); i < r.end(); ++i)
+    for (size_t i = r.begin(); i < r.end(); ++i) {
+      const Vec3 s = reflected[i] + emitted[i];
       for (int c = 0; c < 3; ++c) {
-        double v = s[i][c];
+        double v = s[c];
         sum_[3 * i + c] += v;
         sumSq_[3 * i + c] += v * v;
       }
+      reflected[i] = Vec3(0.0f);
+    }
   });
   ++count_;
 }
@@ -59,7 +62,7 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
                const std::function<Camera(uint32_t)>& cameraAt, Film& film,
                const std::function<bool(const FrameReport&)>& onFrame) {
   GBuffer current, previous;
-  std::vector<Vec3> out;
+  PixelArray<Vec3> out;
   bool havePrevious = false;
   for (uint32_t f = 0; f < frames; ++f) {
     auto t0 = std::chrono::steady_clock::now();
@@ -71,14 +74,11 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
         StageTimer timer(st.primary);
         tracePrimary(ctx.scene, ctx.tracer, cam, ctx.seed, f, s, ctx.jitter, current);
       }
-      out.assign(current.points.size(), Vec3(0.0f));
+      if (out.size() != current.points.size()) out.assign(current.points.size(), Vec3(0.0f));  // film.add leaves it zero
       FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};
       estimator.render(in, out, st);
       // Directly seen emitters show their radiance.
-      parallelFor(tbb::blocked_range<size_t>(0, out.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i < r.end(); ++i) out[i] += current.emitted[i];
-      });
-      film.add(out);
+      film.add(out, current.emitted);
     }
     havePrevious = true;
     FrameReport rep{f, msBetween(t0, std::chrono::steady_clock::now()), st, film};

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/huge_pages.h"
 #include "core/math.h"
 #include "lights/emitters.h"
 #include "render/camera_model.h"
@@ -33,9 +34,9 @@ struct NeighbourKey {
 struct GBuffer {
   int width = 0, height = 0;
   CameraModel camera;
-  std::vector<SurfacePoint> points;
-  std::vector<NeighbourKey> keys;  // keys[p] from points[p]
-  std::vector<Vec3> emitted;       // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
+  PixelArray<SurfacePoint> points;
+  PixelArray<NeighbourKey> keys;  // keys[p] from points[p]
+  PixelArray<Vec3> emitted;       // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
   const SurfacePoint& at(int x, int y) const { return points[size_t(y) * size_t(width) + size_t(x)]; }
 };
 

@@ -41,8 +41,10 @@ void parallelFor(const Range& range, const Body& body) {
 #endif
 }
 
-/// Calls fn(x0, y0, x1, y1) for tiles [x0, x1) x [y0, y1) (at most 16 x 16 pixels) covering a
-/// width x height image, in parallel.
+/// Calls fn(x0, y0, x1, y1) for tiles [x0, x1) x [y0, y1) covering a width x height image, in
+/// parallel. TBB's auto partitioner cuts the tiles (no side of 16 pixels or fewer is cut): 1920 x
+/// 1080 on 2 threads gives 128 tiles of 120 x 135, which measured faster than 16 x 16, 32 x 32 or
+/// 64 x 64 tiles (primary rays and every reuse pass).
 template <class Fn>
 void forEachTile(int width, int height, Fn&& fn) {
   parallelFor(tbb::blocked_range2d<int>(0, height, 16, 0, width, 16), [&](const tbb::blocked_range2d<int>& r) {
