@@ -156,9 +156,13 @@ class Restir final : public Estimator {
     const GBuffer& g = in.current;
     const size_t n = g.points.size();
     const int W = g.width, H = g.height;
+    // All buffers, the previous frame's too, are sized on the first frame (not on the second,
+    // after the swaps below): only the first frame faults in new pages.
     current_.resize(n);
     relevant_.resize(n);
     final_.resize(n);
+    prevFinal_.resize(n);
+    prevRelevant_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
     const SupportTest support = source_.support();
 
@@ -180,7 +184,8 @@ class Restir final : public Estimator {
     // 2. Temporal reuse with reprojection, in place in current_. Biased combinations run 16
     //    pixels at a time in SIMD lanes (combineBiasedLanes, equal to combineReservoirs); the
     //    others pixel by pixel.
-    const bool haveHistory = opt_.temporal && in.previous && prevFinal_.size() == n && in.previous->points.size() == n;
+    // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
+    const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
     const bool lanes = opt_.lanes && opt_.combine.weights == ReuseWeights::Biased;
     {
       StageTimer t(times.temporal);

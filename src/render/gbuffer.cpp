@@ -38,12 +38,8 @@ SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org
 
 void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
                   uint32_t frame, uint32_t sample, bool jitter, GBuffer& out) {
-  out.width = camera.width;
-  out.height = camera.height;
+  out.resize(camera.width, camera.height);
   out.camera = CameraModel(camera);
-  out.points.resize(size_t(out.width) * size_t(out.height));
-  out.keys.resize(out.points.size());
-  out.emitted.resize(out.points.size());
   const Vec3 org = out.camera.origin();
   const FrameKey frameKey(seed, frame);
   // Blocks of 4 x 4 pixels, one Embree packet each.

@@ -37,6 +37,13 @@ struct GBuffer {
   PixelArray<SurfacePoint> points;
   PixelArray<NeighbourKey> keys;  // keys[p] from points[p]
   PixelArray<Vec3> emitted;       // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
+  /// Sizes the arrays for a w x h image (new pages are touched now, by this thread).
+  void resize(int w, int h) {
+    width = w, height = h;
+    points.resize(size_t(w) * size_t(h));
+    keys.resize(points.size());
+    emitted.resize(points.size());
+  }
   const SurfacePoint& at(int x, int y) const { return points[size_t(y) * size_t(width) + size_t(x)]; }
 };
 
