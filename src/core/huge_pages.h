@@ -1,6 +1,6 @@
 // Per-pixel arrays in transparent huge pages. A 1080p frame's G-buffer, reservoirs, image and
 // film span about 600 MB, and every stage streams several of them at once: with 4 KB pages that
-// is some 150k pages and a TLB miss every few dozen pixels per array. Linux gives 2 MB pages to
+// is some 150k pages, a new one every 100-200 pixels in each array. Linux gives 2 MB pages to
 // ranges marked with madvise(MADV_HUGEPAGE) (Debian's default THP mode is "madvise", so nothing
 // else gets them). Elsewhere, or where the kernel refuses, the arrays stay in ordinary pages:
 // the allocator changes where the bytes live, never their values.
