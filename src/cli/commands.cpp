@@ -14,10 +14,10 @@ namespace restir {
 
 namespace {
 /// Memory a frame loop holds per pixel, about: two G-buffers (points, keys, emitted radiance),
-/// the frame's estimate, the film's sums, and 88 bytes for an estimator's buffers (ReSTIR's
-/// four reservoirs and two relevant counts).
+/// the frame's estimate, the film's sums, and 68 bytes for an estimator's buffers (ReSTIR's
+/// three reservoir buffers and two relevant counts).
 constexpr size_t kFrameBytesPerPixel =
-    2 * (sizeof(SurfacePoint) + sizeof(NeighbourKey) + sizeof(Vec3)) + sizeof(Vec3) + 6 * sizeof(double) + 88;
+    2 * (sizeof(SurfacePoint) + sizeof(NeighbourKey) + sizeof(Vec3)) + sizeof(Vec3) + 6 * sizeof(double) + 68;
 
 double msNow(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
