@@ -1,7 +1,6 @@
 // Each sampling routine against its density (chi-square, Šidák-corrected over the file).
 #include <gtest/gtest.h>
 
-#include "core/huge_pages.h"
 #include "core/rng.h"
 #include "core/sampling.h"
 #include "lights/emitters.h"
@@ -250,25 +249,4 @@ TEST(Rng, DiscLanesEqualSampleDiscRejection) {
   // A fresh Sampler and resume(keyOf(...), 0) are the same stream.
   Sampler a(FrameKey(2, 3), 4, 5), b = Sampler::resume(Sampler::keyOf(FrameKey(2, 3), 4, 5), 0);
   for (int i = 0; i < 8; ++i) ASSERT_EQ(a.next(), b.next());
-}
-
-// Per-pixel arrays: blocks of at least a huge page start on a huge-page boundary (where the
-// kernel can back them with 2 MB pages), smaller ones come from operator new; both hold their
-// values through growth and copies like a std::vector.
-TEST(Memory, PixelArrayAlignsLargeBlocks) {
-  constexpr size_t kPage = HugePageAllocator<float>::kHugePage;
-  PixelArray<float> small(100, 1.5f), large(kPage / sizeof(float) + 7, 0.0f);
-  EXPECT_EQ(reinterpret_cast<uintptr_t>(large.data()) % kPage, 0u);
-  EXPECT_EQ(reinterpret_cast<uintptr_t>(small.data()) % alignof(float), 0u);
-  for (size_t i = 0; i < large.size(); ++i) large[i] = float(i % 1000);
-  small.resize(large.size() * 2, 2.5f);  // from operator new to an aligned block
-  EXPECT_EQ(reinterpret_cast<uintptr_t>(small.data()) % kPage, 0u);
-  EXPECT_EQ(small[99], 1.5f);
-  EXPECT_EQ(small[100], 2.5f);
-  PixelArray<float> copy = large;
-  for (size_t i = 0; i < copy.size(); i += 4099) ASSERT_EQ(copy[i], float(i % 1000)) << i;
-  copy.assign(3, 4.0f);
-  copy.shrink_to_fit();  // back to operator new
-  EXPECT_EQ(copy.size(), 3u);
-  EXPECT_EQ(copy[2], 4.0f);
 }

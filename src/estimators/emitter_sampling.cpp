@@ -12,7 +12,7 @@ class EmitterSampling final : public Estimator {
  public:
   EmitterSampling(const RenderContext& ctx, EmitterSelector::Kind kind) : selector_(ctx.emitters, kind) {}
 
-  void render(const FrameInput& in, PixelArray<Vec3>& out, StageTimes& times) override {
+  void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
     const EmitterSet& set = in.ctx.emitters;
     if (set.empty()) return;
     StageTimer timer(times.shading);

@@ -14,7 +14,7 @@ class Reference final : public Estimator {
  public:
   explicit Reference(const RenderContext& ctx) : selector_(ctx.emitters, EmitterSelector::Kind::Power) {}
 
-  void render(const FrameInput& in, PixelArray<Vec3>& out, StageTimes& times) override {
+  void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
     const EmitterSet& set = in.ctx.emitters;
     if (set.empty()) return;
     StageTimer timer(times.shading);

@@ -82,10 +82,10 @@ template <class Prepare>
 struct LaneQueue {
   CombineLanes& lanes;
   const EmitterSet& set;
-  PixelArray<Reservoir>& dst;
+  std::vector<Reservoir>& dst;
   Prepare prepare;
   size_t pixel[kLanes] = {};
-  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, PixelArray<Reservoir>& d, Prepare p)
+  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, std::vector<Reservoir>& d, Prepare p)
       : lanes(l), set(s), dst(d), prepare(p) {
     lanes.lanes = 0;
     lanes.slots = slots;
@@ -151,7 +151,7 @@ class Restir final : public Estimator {
   int maxSamplesPerFrame() const override { return 1; }
   nlohmann::json stats() const override { return source_.stats(); }
 
-  void render(const FrameInput& in, PixelArray<Vec3>& out, StageTimes& times) override {
+  void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
     if (set_.empty()) return;
     const GBuffer& g = in.current;
     const size_t n = g.points.size();
@@ -514,8 +514,8 @@ class Restir final : public Estimator {
   Source source_;
   // current_: each pixel's initial reservoir, then (temporal reuse, in place) its temporal one;
   // final_: after spatial reuse; prevFinal_: the previous frame's final_.
-  PixelArray<Reservoir> current_, final_, prevFinal_;
-  PixelArray<uint32_t> relevant_, prevRelevant_;
+  std::vector<Reservoir> current_, final_, prevFinal_;
+  std::vector<uint32_t> relevant_, prevRelevant_;
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
   tbb::enumerable_thread_specific<CandidateLanes> candidateLanes_;
   tbb::enumerable_thread_specific<CombineLanes> lanes_;

@@ -134,7 +134,7 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
   buildMs_ = boxesMs_ + query_->buildMs();
 }
 
-void BvhSource::recordFrame(const PixelArray<uint32_t>& relevant, const PixelArray<NeighbourKey>& keys) {
+void BvhSource::recordFrame(const std::vector<uint32_t>& relevant, const std::vector<NeighbourKey>& keys) {
   uint64_t pixels = 0, sum = 0, empty = 0;
   uint32_t mx = 0;
   for (size_t i = 0; i < relevant.size(); ++i) {

@@ -12,7 +12,6 @@
 #include <vector>
 
 #include "accel/ray_tracer.h"
-#include "core/huge_pages.h"
 #include "core/params.h"
 #include "estimators/resampling.h"
 #include "lights/emitters.h"
@@ -43,7 +42,7 @@ class SelectorSource {
   }
   SupportTest support() const { return {}; }
   nlohmann::json stats() const { return nlohmann::json::object(); }
-  void recordFrame(const PixelArray<uint32_t>&, const PixelArray<NeighbourKey>&) {}
+  void recordFrame(const std::vector<uint32_t>&, const std::vector<NeighbourKey>&) {}
 
  private:
   EmitterSelector selector_;
@@ -197,7 +196,7 @@ class BvhSource {
   nlohmann::json stats() const;
   /// Accumulates the influence statistics of one frame: the relevant counts of the pixels with
   /// a surface (those whose G-buffer key has a depth).
-  void recordFrame(const PixelArray<uint32_t>& relevant, const PixelArray<NeighbourKey>& keys);
+  void recordFrame(const std::vector<uint32_t>& relevant, const std::vector<NeighbourKey>& keys);
 
  private:
   /// c.bounds and c.stride from c.overlapping.

@@ -15,7 +15,7 @@ nlohmann::json StageTimes::toJson() const {
           {"spatial", spatial}, {"shading", shading}};
 }
 
-void Film::add(PixelArray<Vec3>& reflected, const PixelArray<Vec3>& emitted) {
+void Film::add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted) {
   const size_t n = reflected.size();
   parallelFor(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i < r.end(); ++i) {
@@ -62,7 +62,7 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
                const std::function<Camera(uint32_t)>& cameraAt, Film& film,
                const std::function<bool(const FrameReport&)>& onFrame) {
   GBuffer current, previous;
-  PixelArray<Vec3> out;
+  std::vector<Vec3> out;
   bool havePrevious = false;
   for (uint32_t f = 0; f < frames; ++f) {
     auto t0 = std::chrono::steady_clock::now();

@@ -9,7 +9,6 @@
 #include <nlohmann/json.hpp>
 
 #include "accel/ray_tracer.h"
-#include "core/huge_pages.h"
 #include "lights/emitters.h"
 #include "render/gbuffer.h"
 #include "render/image_io.h"
@@ -45,7 +44,7 @@ struct FrameInput {
 class Estimator {
  public:
   virtual ~Estimator() = default;
-  virtual void render(const FrameInput& in, PixelArray<Vec3>& out, StageTimes& times) = 0;
+  virtual void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) = 0;
   /// Samples per pixel per frame this estimator supports (ReSTIR methods: 1).
   virtual int maxSamplesPerFrame() const { return 1 << 30; }
   /// Method-specific figures for the run JSON (e.g. bvh_build_ms, influence statistics).
@@ -58,7 +57,7 @@ class Film {
   Film(int w, int h) : width_(w), height_(h), sum_(size_t(w) * h * 3, 0.0), sumSq_(size_t(w) * h * 3, 0.0) {}
   /// Adds one sample, reflected + emitted per pixel, and leaves `reflected` zero for the next
   /// one: a single pass over the arrays.
-  void add(PixelArray<Vec3>& reflected, const PixelArray<Vec3>& emitted);
+  void add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted);
   /// Forgets everything accumulated so far.
   void clear();
   Image mean() const;
@@ -71,7 +70,7 @@ class Film {
  private:
   int width_, height_;
   uint64_t count_ = 0;
-  PixelArray<double> sum_, sumSq_;
+  std::vector<double> sum_, sumSq_;
 };
 
 struct FrameReport {

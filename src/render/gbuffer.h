@@ -4,7 +4,6 @@
 #include <cstdint>
 #include <vector>
 
-#include "core/huge_pages.h"
 #include "core/math.h"
 #include "lights/emitters.h"
 #include "render/camera_model.h"
@@ -34,9 +33,9 @@ struct NeighbourKey {
 struct GBuffer {
   int width = 0, height = 0;
   CameraModel camera;
-  PixelArray<SurfacePoint> points;
-  PixelArray<NeighbourKey> keys;  // keys[p] from points[p]
-  PixelArray<Vec3> emitted;       // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
+  std::vector<SurfacePoint> points;
+  std::vector<NeighbourKey> keys;  // keys[p] from points[p]
+  std::vector<Vec3> emitted;       // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
   /// Sizes the arrays for a w x h image (new pages are touched now, by this thread).
   void resize(int w, int h) {
     width = w, height = h;
