@@ -397,9 +397,10 @@ class Restir final : public Estimator {
     current_[p] = r;
   }
 
-  /// Temporal reuse, in place in current_, for the pixels of tile [x0, x1) x [y0, y1): each combines its
-  /// initial reservoir with the previous frame's final one at its reprojected pixel when that
-  /// pixel is similar (`lanes`: biased, 16 pixels at a time in lanes), else keeps its initial one.
+  /// Temporal reuse, in place in current_, for the pixels of tile [x0, x1) x [y0, y1): each
+  /// combines its initial reservoir with the previous frame's final one at its reprojected pixel
+  /// when that pixel is similar (`lanes`: biased, 16 pixels at a time in lanes), else keeps its
+  /// initial one.
   void temporalTile(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const SupportTest& support,
                     bool lanes, int x0, int y0, int x1, int y1) {
     const int W = g.width, H = g.height;

@@ -77,7 +77,8 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
       // The second G-buffer is allocated with the first, so that the first frame after one
       // warm-up frame does not spend its time faulting in new pages.
       if (f == 0 && s == 0) previous.resize(current.width, current.height);
-      if (out.size() != current.points.size()) out.assign(current.points.size(), Vec3(0.0f));  // film.add leaves it zero
+      // film.add leaves `out` zero for the next sample.
+      if (out.size() != current.points.size()) out.assign(current.points.size(), Vec3(0.0f));
       FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};
       estimator.render(in, out, st);
       // Directly seen emitters show their radiance.
