@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "core/transpose.h"
 #include "estimators/resampling.h"
 #include "lights/candidate_sources.h"
 #include "render/parallel.h"
@@ -150,6 +151,22 @@ TEST(Reservoir, LanesEqualStreams) {
       ASSERT_EQ(lanes.kept[l], kept) << t << " lane " << l;
       ASSERT_EQ(lanes.wSum[l], s.wSum) << t << " lane " << l;
     }
+  }
+}
+
+TEST(Reservoir, TransposeRows16MovesEveryValue) {
+  // transposeRows16 (16 x 16 register transposes, then a scalar tail) must put row l, column i
+  // at out[i * 16 + l] for every row length, whole blocks of 16 and tails alike, and any stride.
+  for (int t = 0; t < 200; ++t) {
+    Sampler rng(31, 0, uint64_t(t), 0);
+    const int n = 1 + int(rng.nextIndex(100));
+    const size_t stride = size_t(n) + rng.nextIndex(8);
+    std::vector<float> in(stride * 16), out(size_t(n) * 16, -1.0f);
+    for (float& v : in) v = rng.next();
+    transposeRows16(in.data(), stride, n, out.data());
+    for (int l = 0; l < 16; ++l)
+      for (int i = 0; i < n; ++i)
+        ASSERT_EQ(out[size_t(i) * 16 + l], in[size_t(l) * stride + i]) << "n " << n << " row " << l << " column " << i;
   }
 }
 

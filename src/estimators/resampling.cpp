@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "core/transpose.h"
+
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
@@ -23,25 +25,11 @@ template <bool kRegisterTranspose, class Index>
     const int lanes = (n + 15) / 16 * 16;
     for (int j0 = 0; j0 < lanes; j0 += 16) {
       // 16 records, 16 x 16 floats, transposed in registers.
-      __m512 r[16], t[16];
+      __m512 r[16], c[16];
       for (int i = 0; i < 16; ++i)
         r[i] = _mm512_load_ps(reinterpret_cast<const float*>(&set.emitters[idx(std::min(j0 + i, n - 1))]));
-      for (int i = 0; i < 16; i += 2) t[i] = _mm512_unpacklo_ps(r[i], r[i + 1]), t[i + 1] = _mm512_unpackhi_ps(r[i], r[i + 1]);
-      for (int i = 0; i < 16; i += 4)
-        for (int k = 0; k < 2; ++k) {
-          __m512d lo = _mm512_castps_pd(t[i + k]), hi = _mm512_castps_pd(t[i + k + 2]);
-          r[i + 2 * k] = _mm512_castpd_ps(_mm512_unpacklo_pd(lo, hi));
-          r[i + 2 * k + 1] = _mm512_castpd_ps(_mm512_unpackhi_pd(lo, hi));
-        }
-      // r[4q + m] holds field 4k + m of records 4q..4q+3 in 128-bit lane k.
-      for (int m = 0; m < 4; ++m) {
-        __m512 v0 = _mm512_shuffle_f32x4(r[m], r[4 + m], 0x88), v1 = _mm512_shuffle_f32x4(r[m], r[4 + m], 0xdd);
-        __m512 v2 = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0x88), v3 = _mm512_shuffle_f32x4(r[8 + m], r[12 + m], 0xdd);
-        _mm512_store_ps(&soa[m * stride + j0], _mm512_shuffle_f32x4(v0, v2, 0x88));
-        _mm512_store_ps(&soa[(4 + m) * stride + j0], _mm512_shuffle_f32x4(v1, v3, 0x88));
-        _mm512_store_ps(&soa[(8 + m) * stride + j0], _mm512_shuffle_f32x4(v0, v2, 0xdd));
-        _mm512_store_ps(&soa[(12 + m) * stride + j0], _mm512_shuffle_f32x4(v1, v3, 0xdd));
-      }
+      transpose16x16(r, c);
+      for (int f = 0; f < 16; ++f) _mm512_store_ps(&soa[f * stride + j0], c[f]);
     }
     return lanes;
 #pragma GCC diagnostic pop

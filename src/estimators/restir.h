@@ -22,6 +22,7 @@
 #include "core/error.h"
 #include "core/params.h"
 #include "core/prefetch.h"
+#include "core/transpose.h"
 #include "core/sampling.h"
 #include "estimators/resampling.h"
 #include "render/frame_loop.h"
@@ -281,32 +282,32 @@ class Restir final : public Estimator {
   }
 
  private:
-  /// Candidates per block: one targetPdfBatch, one run of the reservoir's sums.
+  /// Candidates drawn per block (one hash block); weighed in batches of twice as many.
   static constexpr uint32_t kBlock = 32;
 
-  /// Per-thread buffers of the candidate lanes: the weights and reservoir numbers of the
-  /// kLanes pixels' M candidates, candidate-major (w[i * kLanes + l]: candidate i of lane l),
-  /// and their samples and pHat, lane-major ([l * M + i]).
+  /// Per-thread buffers of the candidate lanes: the samples, pmf, pHat, weights and keep
+  /// numbers of the kLanes pixels' M candidates, lane-major ([l * M + i]: candidate i of lane
+  /// l), and the weights and keep numbers candidate-major for StreamingLanes (wT, uT:
+  /// [i * kLanes + l]).
   struct CandidateLanes {
-    std::vector<float> w, u, bx, by, pHat;
+    std::vector<float> bx, by, pmf, pHat, w, u, wT, uT;
     std::vector<uint32_t> e;
     void resize(uint32_t M) {
       const size_t n = size_t(M) * kLanes;
       if (w.size() == n) return;
-      w.assign(n, 0.0f), u.assign(n, 0.0f), bx.assign(n, 0.0f), by.assign(n, 0.0f), pHat.assign(n, 0.0f);
+      for (auto* v : {&bx, &by, &pmf, &pHat, &w, &u, &wT, &uT}) v->assign(n, 0.0f);
       e.assign(n, 0u);
     }
   };
 
-  /// Candidates i0 .. i0 + nb - 1 (nb <= kBlock) of the pixel at sp: emitters e, barycentrics
-  /// (bx, by), pHat and the resampling weights w_i = pHat / (M p), with the uniform numbers uR
-  /// of their keep tests. The candidates' emitters are prefetched as soon as they are drawn
-  /// (random accesses to the emitter array dominate otherwise), pHat runs in SIMD lanes.
-  /// Candidate i uses dimensions 2i (emitter, triangle u1) and 2i + 1 (triangle u2, reservoir).
-  void drawCandidates(const SurfacePoint& sp, const typename Source::Local& local, Sampler& rng, uint32_t i0, int nb,
-                      uint32_t* e, float* bx, float* by, float* pHat, float* w, float* uR) const {
+  /// Draws candidates i0 .. i0 + nb - 1 (nb <= kBlock) of a pixel from the source: emitters e
+  /// (their records prefetched, for weighCandidates), their pmf, barycentrics (bx, by), and the
+  /// uniform numbers uR of their keep tests. Candidate i uses dimensions 2i (emitter, triangle
+  /// u1) and 2i + 1 (triangle u2, reservoir).
+  void drawCandidates(const typename Source::Local& local, Sampler& rng, uint32_t i0, int nb, uint32_t* e,
+                      float* pmf, float* bx, float* by, float* uR) const {
     uint64_t h[2 * kBlock];
-    float uE[kBlock], u1[kBlock], u2[kBlock], pmf[kBlock], area[kBlock];
+    float uE[kBlock], u1[kBlock], u2[kBlock];
     rng.nextHashes(h, 2 * nb);
     for (int j = 0; j < nb; ++j) {
       uE[j] = Sampler::first(h[2 * j]), u1[j] = Sampler::second(h[2 * j]);
@@ -318,46 +319,63 @@ class Restir final : public Estimator {
       const Vec2 b = sampleTriangleUniform(u1[j], u2[j]);
       bx[j] = b.x, by[j] = b.y;
     }
-    targetPdfBatch(sp, set_, e, bx, by, nb, pHat, area);
+  }
+
+  /// pHat (in SIMD lanes) and the resampling weights w_i = pHat / (M p), p = pmf / area, of n
+  /// drawn candidates of the pixel at sp.
+  void weighCandidates(const SurfacePoint& sp, const uint32_t* e, const float* pmf, const float* bx, const float* by,
+                       int n, float* pHat, float* w) const {
     const float invM = 1.0f / float(opt_.M);
-    for (int j = 0; j < nb; ++j) w[j] = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
+    for (int i0 = 0; i0 < n; i0 += kTargetBatch) {
+      const int nb = std::min(kTargetBatch, n - i0);
+      float area[kTargetBatch];
+      targetPdfBatch(sp, set_, e + i0, bx + i0, by + i0, nb, pHat + i0, area);
+      for (int j = 0; j < nb; ++j)
+        w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
+    }
   }
 
   /// Initial reservoirs (current_, relevant_) of the pixels of block [x0, x1) x [y0, y1), at
-  /// most kLanes of them: each draws its candidates, then all stream them side by side.
+  /// most kLanes of them: each draws its candidates, then (one pixel later, so that the drawn
+  /// emitters' records arrive meanwhile) weighs them; then all stream them side by side, their
+  /// weights and keep numbers transposed to candidate-major rows.
   void candidateBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, int x0, int y0, int x1, int y1) {
     const uint32_t M = opt_.M;
     CandidateLanes& c = candidateLanes_.local();
+    typename Source::Scratch& scratch = scratch_.local();
     c.resize(M);
     size_t pixel[kLanes];
     int lanes = 0;
     prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
+    auto weigh = [&](int l) {
+      const SurfacePoint& sp = g.points[pixel[l]];
+      const size_t row = size_t(l) * M;
+      if (sp.valid) weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
+    };
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
         const int l = lanes++;
         const size_t p = pixel[l] = size_t(py) * g.width + px;
         const SurfacePoint& sp = g.points[p];
         relevant_[p] = 0;
-        float* wl = c.w.data() + l;
-        float* ul = c.u.data() + l;
-        if (!sp.valid) {
-          for (uint32_t i = 0; i < M; ++i) wl[size_t(i) * kLanes] = 0.0f;  // never kept
-          continue;
-        }
-        auto local = source_.prepare(sp, scratch_.local());
-        relevant_[p] = source_.relevantCount(local);
-        Sampler rng(frameKey, p, slot);
         const size_t row = size_t(l) * M;
-        for (uint32_t i0 = 0; i0 < M; i0 += kBlock) {
-          const int nb = int(std::min(kBlock, M - i0));
-          float w[kBlock], uR[kBlock];
-          drawCandidates(sp, local, rng, i0, nb, &c.e[row + i0], &c.bx[row + i0], &c.by[row + i0], &c.pHat[row + i0],
-                         w, uR);
-          for (int j = 0; j < nb; ++j) wl[(i0 + j) * kLanes] = w[j], ul[(i0 + j) * kLanes] = uR[j];
+        if (!sp.valid) {
+          std::fill_n(&c.w[row], M, 0.0f);  // never kept
+        } else {
+          auto local = source_.prepare(sp, scratch);
+          relevant_[p] = source_.relevantCount(local);
+          Sampler rng(frameKey, p, slot);
+          for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
+            drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
+                           &c.bx[row + i0], &c.by[row + i0], &c.u[row + i0]);
         }
+        if (l > 0) weigh(l - 1);
       }
+    if (lanes > 0) weigh(lanes - 1);
+    transposeRows16(c.w.data(), M, int(M), c.wT.data());
+    transposeRows16(c.u.data(), M, int(M), c.uT.data());
     StreamingLanes s;
-    s.stream(c.w.data(), c.u.data(), int(M));
+    s.stream(c.wT.data(), c.uT.data(), int(M));
     for (int l = 0; l < lanes; ++l) {
       const size_t p = pixel[l];
       Reservoir r;
@@ -387,8 +405,9 @@ class Restir final : public Estimator {
       for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
         const int nb = int(std::min(kBlock, opt_.M - i0));
         uint32_t e[kBlock];
-        float bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
-        drawCandidates(sp, local, rng, i0, nb, e, bx, by, pHat, w, uR);
+        float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
+        drawCandidates(local, rng, i0, nb, e, pmf, bx, by, uR);
+        weighCandidates(sp, e, pmf, bx, by, nb, pHat, w);
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
       }
