@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -178,6 +179,25 @@ TEST(Cli, BenchWritesTimingsAndLimitRun) {
   EXPECT_GT(j["per_frame"]["target_evals"].get<uint64_t>(), 32u * 32u);
   EXPECT_EQ(j["limit_frames_ms"].size(), 3u);
   EXPECT_EQ(run("bench cornell --out " + (d / "b.txt").string()).code, 2);
+  fs::remove_all(d);
+}
+
+TEST(Cli, BenchLimitRunDoesTheFramesWork) {
+  // The limit run must do the frames' counted work: the same closest-hit and shadow rays and
+  // target evaluations. city's camera sees sky, where a frame does nothing beyond the primary
+  // ray, so work shared out over all pixels rather than the surface pixels falls short. Each
+  // timed limit run does its frame's counts, or one fewer where the shares' rounding takes one
+  // away; the means over three frames then differ by at most one.
+  fs::path d = tempDir("benchlimit");
+  nlohmann::json j = benchJson("city --method restir --width 96 --height 54 --warmup 1 --frames 3 --set film.jitter=false", d);
+  ASSERT_FALSE(j.is_null());
+  ASSERT_TRUE(j.contains("limit_work"));
+  EXPECT_LT(j["per_frame"]["shadow_rays"].get<uint64_t>(), 96u * 54u);  // sky pixels shade nothing
+  for (const char* k : {"closest_rays", "shadow_rays", "target_evals"}) {
+    const int64_t frame = j["per_frame"][k].get<int64_t>(), limit = j["limit_work"][k].get<int64_t>();
+    EXPECT_GT(frame, 0) << k;
+    EXPECT_LE(std::llabs(frame - limit), 1) << k << ": frame " << frame << ", limit run " << limit;
+  }
   fs::remove_all(d);
 }
 

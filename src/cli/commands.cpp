@@ -176,10 +176,20 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   // runs meet the machine in the same state (on a shared machine the load drifts within a
   // run). Each timed limit run comes after an untimed one, so that it finds the caches warm, as
   // back-to-back limit runs (the work's fastest form) do. The limit runs' own rays and
-  // evaluations are left out of the frames' counts.
+  // evaluations are left out of the frames' counts; what the timed ones counted goes to the
+  // JSON (`limit_work`, their mean), to be compared with the frames' (`per_frame`).
+  WorkCounters limitWork;
+  int limitRuns = 0;
+  const LimitRun limitFrame(ctx, session.cameraAt(0));
   auto limitRun = [&](const WorkCounters& work) {
-    limitFrameMs(ctx, session.cameraAt(0), work);
-    return limitFrameMs(ctx, session.cameraAt(0), work);
+    limitFrame.run(work);
+    const WorkCounters before = totalCounters();
+    const double ms = limitFrame.run(work);
+    WorkCounters done = totalCounters();
+    done -= before;
+    limitWork += done;
+    ++limitRuns;
+    return ms;
   };
   WorkCounters frameStart = totalCounters(), timedWork;
   const uint32_t total = uint32_t(opt.warmup + opt.frames);
@@ -227,6 +237,9 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   j["primary_rays_per_s"] = pixels / (percentile(primary, 0.5) / 1000.0);
   j["shadow_rays_per_s"] = double(perFrame.shadowRays) / (median / 1000.0);
   j["limit_ms"] = limitMs;
+  j["limit_work"] = {{"closest_rays", limitWork.closestRays / uint64_t(limitRuns)},
+                     {"shadow_rays", limitWork.shadowRays / uint64_t(limitRuns)},
+                     {"target_evals", limitWork.targetEvals / uint64_t(limitRuns)}};
   j["limit_frames_ms"] = limit;
   j["overhead_ratio"] = median / limitMs;
   j["threads_used"] = threadCount();

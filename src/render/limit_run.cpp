@@ -2,54 +2,82 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "estimators/resampling.h"
 #include "render/parallel.h"
 
 namespace restir {
 
-double limitFrameMs(const RenderContext& ctx, const Camera& camera, const WorkCounters& perFrame) {
+namespace {
+/// Traces the primary rays of block [x0, x1) x [y0, y1) in one Embree packet and calls
+/// visit(p, sp) for each surface pixel p, sp its surface point.
+template <class Visit>
+void tracePrimaryBlock(const RenderContext& ctx, const CameraModel& cam, int W, int x0, int y0, int x1, int y1,
+                       Visit&& visit) {
+  Vec3 dir[16];
+  Hit hit[16];
+  size_t pixel[16];
+  int count = 0;
+  for (int py = y0; py < y1; ++py)
+    for (int px = x0; px < x1; ++px) {
+      pixel[count] = size_t(py) * W + px;
+      dir[count++] = cam.direction(float(px) + 0.5f, float(py) + 0.5f);
+    }
+  ctx.tracer.intersect16(cam.origin(), dir, count, hit);
+  for (int k = 0; k < count; ++k) {
+    const Hit& h = hit[k];
+    if (!h.valid()) continue;
+    const SurfacePoint sp = surfaceAt(ctx.scene, h.prim, h.u, h.v, cam.origin(), dir[k], h.t);
+    if (sp.valid) visit(pixel[k], sp);
+  }
+}
+}  // namespace
+
+LimitRun::LimitRun(const RenderContext& ctx, const Camera& camera)
+    : ctx_(ctx), camera_(camera), rank_(size_t(camera.width) * camera.height, 0) {
+  // 1. Mark the surface pixels (in parallel), 2. rank them in pixel order.
   const int W = camera.width, H = camera.height;
-  const double pixels = double(W) * H;
-  const double closestPerPixel = std::max(0.0, double(perFrame.closestRays) / pixels - 1.0);  // beyond primary
-  const double shadowPerPixel = double(perFrame.shadowRays) / pixels;
-  const double targetPerPixel = double(perFrame.targetEvals) / pixels;
-  const EmitterSet& set = ctx.emitters;
-  const uint32_t n = uint32_t(set.size());
   CameraModel cam(camera);
+  std::vector<uint8_t> surface(rank_.size(), 0);
+  forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) {
+    tracePrimaryBlock(ctx, cam, W, x0, y0, x1, y1, [&](size_t p, const SurfacePoint&) { surface[p] = 1; });
+  });
+  for (size_t p = 0; p < rank_.size(); ++p) {
+    rank_[p] = uint32_t(surface_);
+    surface_ += surface[p];
+  }
+}
+
+double LimitRun::run(const WorkCounters& perFrame) const {
+  const int W = camera_.width, H = camera_.height;
+  const uint64_t pixels = uint64_t(W) * uint64_t(H);
+  const EmitterSet& set = ctx_.emitters;
+  const uint32_t n = uint32_t(set.size());
+  const double N = double(std::max<uint64_t>(surface_, 1));
+  // Per surface pixel, on average: closest-hit rays beyond the primary ray, shadow rays, targets.
+  const double mC = double(perFrame.closestRays > pixels ? perFrame.closestRays - pixels : 0) / N;
+  const double mS = double(perFrame.shadowRays) / N, mT = double(perFrame.targetEvals) / N;
+  CameraModel cam(camera_);
   std::vector<float> sink(size_t(W) * H);
   auto t0 = std::chrono::steady_clock::now();
   // Each query in its fastest form: camera and shadow rays in 4 x 4 packets, targets in batches.
   forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) {
-    Vec3 dir[16];
-    Hit hit[16];
-    size_t pixel[16];
-    int count = 0;
-    for (int py = y0; py < y1; ++py)
-      for (int px = x0; px < x1; ++px) {
-        pixel[count] = size_t(py) * W + px;
-        dir[count++] = cam.direction(float(px) + 0.5f, float(py) + 0.5f);
-      }
-    ctx.tracer.intersect16(cam.origin(), dir, count, hit);
-    if (n == 0) return;
     Vec3 sx[16], sn[16], ey[16], en[16];
     bool vis[16];
     int shadows = 0;
     float acc = 0;
     auto flushShadows = [&] {
-      ctx.tracer.visible16(sx, sn, ey, en, shadows, vis);
+      ctx_.tracer.visible16(sx, sn, ey, en, shadows, vis);
       for (int i = 0; i < shadows; ++i) acc += vis[i] ? 1.0f : 0.0f;
       shadows = 0;
     };
-    for (int k = 0; k < count; ++k) {
-      const size_t p = pixel[k];
-      const Hit& h = hit[k];
-      if (!h.valid()) continue;
-      SurfacePoint sp = surfaceAt(ctx.scene, h.prim, h.u, h.v, cam.origin(), dir[k], h.t);
-      if (!sp.valid) continue;
-      // Per-pixel counts: floor or ceil of the mean, alternating by pixel so the totals match.
-      auto mean = [&](double m) { return int(m) + ((double(p % 1024) / 1024.0) < m - std::floor(m) ? 1 : 0); };
-      int T = mean(targetPerPixel), S = mean(shadowPerPixel), C = mean(closestPerPixel);
+    size_t first = size_t(y0) * W + x0;
+    tracePrimaryBlock(ctx_, cam, W, x0, y0, x1, y1, [&](size_t p, const SurfacePoint& sp) {
+      if (n == 0) return;
+      const double r = double(rank_[p]);
+      auto share = [&](double m) { return int(std::floor((r + 1.0) * m) - std::floor(r * m)); };
+      const int T = share(mT), S = share(mS), C = share(mC);
       // Target evaluations in batches, as the candidate loops run them, on emitters spread at
       // random over the array (a multiplicative hash scaled to [0, n)), their records
       // prefetched as the candidate loop prefetches them.
@@ -70,10 +98,10 @@ double limitFrameMs(const RenderContext& ctx, const Camera& camera, const WorkCo
         sx[shadows] = sp.x, sn[shadows] = sp.n, ey[shadows] = e.point({0.3f, 0.3f}), en[shadows++] = e.n;
         if (shadows == 16) flushShadows();
       }
-      for (int i = 0; i < C; ++i) acc += ctx.tracer.intersect(sp.x + sp.n * ctx.tracer.epsilon(), sp.n).t;
-    }
+      for (int i = 0; i < C; ++i) acc += ctx_.tracer.intersect(sp.x + sp.n * ctx_.tracer.epsilon(), sp.n).t;
+    });
     if (shadows > 0) flushShadows();
-    sink[pixel[0]] = acc;
+    sink[first] = acc;
   });
   return msBetween(t0, std::chrono::steady_clock::now());
 }
