@@ -180,7 +180,7 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   // JSON (`limit_work`, their mean), to be compared with the frames' (`per_frame`).
   WorkCounters limitWork;
   int limitRuns = 0;
-  const LimitRun limitFrame(ctx, session.cameraAt(0));
+  LimitRun limitFrame(ctx, session.cameraAt(0));
   auto limitRun = [&](const WorkCounters& work) {
     limitFrame.run(work);
     const WorkCounters before = totalCounters();

@@ -21,15 +21,21 @@ class LimitRun {
   /// primary rays, one per pixel, and the rest), shadow rays and target evaluations. Surface
   /// pixel r (in pixel order) does share(E, r) = floor((r + 1) m) - floor(r m), m = E / N, of
   /// each count E beyond the primary rays: the shares of the N surface pixels add up to E
-  /// (to E - 1 where m's rounding makes N m fall just short of it).
-  double run(const WorkCounters& perFrame) const;
+  /// (to E - 1 where m's rounding makes N m fall just short of it). The shares are worked out
+  /// before the timed loop.
+  double run(const WorkCounters& perFrame);
   uint64_t surfacePixels() const { return surface_; }
 
  private:
+  struct Shares {
+    uint32_t targets = 0, shadows = 0, closest = 0;
+  };
   const RenderContext& ctx_;
   Camera camera_;
   std::vector<uint32_t> rank_;  // rank of each surface pixel among them, in pixel order
   uint64_t surface_ = 0;
+  std::vector<Shares> shares_;  // per pixel, for the next timed loop
+  std::vector<float> sink_;     // per 4 x 4 block: what the timed loop computed (kept from the optimiser)
 };
 
 }  // namespace restir
