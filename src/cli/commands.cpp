@@ -168,7 +168,7 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   RenderContext ctx = session.context();
   auto estimator = makeEstimator(opt.method, ctx, session.params());
   session.checkParams();
-  session.checkMemory(kFrameBytesPerPixel);
+  session.checkMemory(kFrameBytesPerPixel + LimitRun::kBytesPerPixel);
   Film film(session.width(), session.height());
   std::vector<double> ms, limit;
   std::vector<StageTimes> stages;

@@ -6,6 +6,8 @@
 // primary ray finds a surface, the only ones where a frame does such work), so that a limit
 // frame does exactly the counted work of the frame it stands for.
 #pragma once
+#include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "core/counters.h"
@@ -15,6 +17,8 @@ namespace restir {
 
 class LimitRun {
  public:
+  /// Memory it holds per pixel (ranks and shares), for memory estimates.
+  static constexpr size_t kBytesPerPixel = sizeof(uint32_t) + 3 * sizeof(uint32_t);
   /// Finds the surface pixels of `camera` (one untimed pass of primary rays).
   LimitRun(const RenderContext& ctx, const Camera& camera);
   /// Wall time in ms of one limit frame doing the work `perFrame`: its closest-hit rays (the
@@ -30,6 +34,7 @@ class LimitRun {
   struct Shares {
     uint32_t targets = 0, shadows = 0, closest = 0;
   };
+  static_assert(kBytesPerPixel == sizeof(uint32_t) + sizeof(Shares));
   const RenderContext& ctx_;
   Camera camera_;
   std::vector<uint32_t> rank_;  // rank of each surface pixel among them, in pixel order
