@@ -80,7 +80,7 @@ double LimitRun::run(const WorkCounters& perFrame) {
     int shadows = 0;
     float acc = 0;
     // Target batches in structure-of-arrays form, as the candidate loops pass them.
-    uint32_t e[kTargetBatch];
+    uint32_t emitter[kTargetBatch];
     float bx[kTargetBatch], by[kTargetBatch], pHat[kTargetBatch];
     std::fill_n(bx, kTargetBatch, 0.25f), std::fill_n(by, kTargetBatch, 0.25f);
     auto flushShadows = [&] {
@@ -98,10 +98,10 @@ double LimitRun::run(const WorkCounters& perFrame) {
         const int nb = std::min(kTargetBatch, T - i0);
         for (int j = 0; j < nb; ++j) {
           uint32_t hash = uint32_t(p * 7919u + uint32_t(i0 + j)) * 2654435761u;
-          e[j] = uint32_t((uint64_t(hash) * n) >> 32);
-          __builtin_prefetch(&set.emitters[e[j]]);
+          emitter[j] = uint32_t((uint64_t(hash) * n) >> 32);
+          __builtin_prefetch(&set.emitters[emitter[j]]);
         }
-        targetPdfBatch(sp, set, e, bx, by, nb, pHat);
+        targetPdfBatch(sp, set, emitter, bx, by, nb, pHat);
         for (int j = 0; j < nb; ++j) acc += pHat[j];
       }
       for (int i = 0; i < S; ++i) {
