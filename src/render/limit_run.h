@@ -28,7 +28,6 @@ class LimitRun {
   /// (to E - 1 where m's rounding makes N m fall just short of it). The shares are worked out
   /// before the timed loop.
   double run(const WorkCounters& perFrame);
-  uint64_t surfacePixels() const { return surface_; }
 
  private:
   struct Shares {
