@@ -178,6 +178,10 @@ TEST(Cli, BenchWritesTimingsAndLimitRun) {
   EXPECT_GE(j["per_frame"]["closest_rays"].get<uint64_t>(), 32u * 32u);
   EXPECT_GT(j["per_frame"]["target_evals"].get<uint64_t>(), 32u * 32u);
   EXPECT_EQ(j["limit_frames_ms"].size(), 3u);
+  // Temporal reuse runs inside the candidate pass here (biased, in lanes); the split still
+  // gives it its time. Every timed frame has a previous one.
+  EXPECT_GT(j["stages_median_ms"]["temporal"].get<double>(), 0.0);
+  EXPECT_GT(j["stages_median_ms"]["candidates"].get<double>(), 0.0);
   EXPECT_EQ(run("bench cornell --out " + (d / "b.txt").string()).code, 2);
   fs::remove_all(d);
 }

@@ -3,6 +3,7 @@
 // reference); the biased ones have their bias measured and printed.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -630,6 +631,28 @@ TEST(Restir, BvhCacheGivesTheSameImage) {
     spec.sets = {mode};
     expectSameImage(s, "restir-bvh", spec, "bvh.cache=true", "bvh.cache=false", mode);
   }
+}
+
+TEST(Restir, SplitStageTimerSharesTheStagesTime) {
+  // A step without cycles leaves the stage all its time; a step with more cycles than the
+  // threads had takes it all (clamped), never more. The two parts always add up to the time.
+  auto busy = [] {
+    const auto t0 = std::chrono::steady_clock::now();
+    while (std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(2)) {
+    }
+  };
+  SplitStageTimer none;
+  busy();
+  double stage = 0, step = 0;
+  none.finish(0, 2, stage, step);
+  EXPECT_EQ(step, 0.0);
+  EXPECT_GE(stage, 2.0);
+  SplitStageTimer all;
+  busy();
+  double stage2 = 0, step2 = 0;
+  all.finish(UINT64_MAX / 4, 1, stage2, step2);
+  EXPECT_EQ(stage2, 0.0);
+  EXPECT_GE(step2, 2.0);
 }
 
 TEST(Restir, LanesGiveTheSameImage) {

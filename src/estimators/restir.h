@@ -9,7 +9,9 @@
 // With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
 // selects 1/M, generalized balance heuristic or pairwise MIS weights (resampling.h). The
 // candidates' reservoirs and the biased combinations run 16 pixels at a time in SIMD lanes
-// (`reuse.lanes`, the same image).
+// (`reuse.lanes`, the same image); biased temporal reuse in lanes then runs inside the
+// candidate pass, on each 4 x 4 block as its reservoirs are made (the stage split still
+// reports its time as `temporal`).
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 #ifdef __AVX512F__
@@ -167,33 +169,42 @@ class Restir final : public Estimator {
     const FrameKey frameKey(in.ctx.seed, in.frame);
     const SupportTest support = source_.support();
 
+    // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
+    const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
+    const bool lanes = opt_.lanes && opt_.combine.weights == ReuseWeights::Biased;
+    const uint32_t temporalSlot = streamSlot(in.sample, Stream::Temporal);
+
     // 1. Initial candidates (RIS), with the source's per-pixel preparation (e.g. BVH query).
     //    With lanes, the 16 pixels of a 4 x 4 block draw their candidates one after another,
     //    then stream them through their reservoirs side by side (StreamingLanes, the same
-    //    reservoirs); without, each pixel streams its own.
+    //    reservoirs); without, each pixel streams its own. Biased temporal reuse in lanes runs
+    //    here too, on each block's reservoirs as they are made (temporalLanes).
+    const bool fusedTemporal = lanes && haveHistory;
     {
-      StageTimer t(times.candidates);
+      SplitStageTimer t;
+      for (CandidateLanes& c : candidateLanes_) c.temporalCycles = 0;
       const uint32_t slot = streamSlot(in.sample, Stream::Candidates);
       if (opt_.lanes) {
-        forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) { candidateBlock(g, frameKey, slot, x0, y0, x1, y1); });
+        const TemporalStep step{fusedTemporal ? in.previous : nullptr, temporalSlot};
+        forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) {
+          candidateBlock(g, frameKey, slot, step, x0, y0, x1, y1);
+        });
       } else {
         forEachPixel(W, H, [&](int px, int py) { candidatePixel(g, frameKey, slot, size_t(py) * W + px); });
       }
       source_.recordFrame(relevant_, g.keys);
+      uint64_t temporalCycles = 0;
+      for (const CandidateLanes& c : candidateLanes_) temporalCycles += c.temporalCycles;
+      t.finish(temporalCycles, threadCount(), times.candidates, times.temporal);
     }
 
-    // 2. Temporal reuse with reprojection, in place in current_. Biased combinations run 16
-    //    pixels at a time in SIMD lanes (combineBiasedLanes, equal to combineReservoirs); the
-    //    others pixel by pixel.
-    // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
-    const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
-    const bool lanes = opt_.lanes && opt_.combine.weights == ReuseWeights::Biased;
+    // 2. Temporal reuse with reprojection, in place in current_, pixel by pixel (where step 1
+    //    did not run it in lanes).
     {
       StageTimer t(times.temporal);
-      if (haveHistory) {
-        const uint32_t slot = streamSlot(in.sample, Stream::Temporal);
+      if (haveHistory && !fusedTemporal) {
         forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
-          temporalTile(g, *in.previous, frameKey, slot, support, lanes, x0, y0, x1, y1);
+          temporalTile(g, *in.previous, frameKey, temporalSlot, support, x0, y0, x1, y1);
         });
       }
     }
@@ -282,6 +293,13 @@ class Restir final : public Estimator {
   }
 
  private:
+  /// Where temporal reuse runs in the candidate blocks: the previous frame's G-buffer (null:
+  /// not there) and the stream slot of its uniform numbers.
+  struct TemporalStep {
+    const GBuffer* previous;
+    uint32_t slot;
+  };
+
   /// Candidates drawn per block (one hash block); weighed in batches of twice as many.
   static constexpr uint32_t kBlock = 32;
 
@@ -292,6 +310,7 @@ class Restir final : public Estimator {
   struct CandidateLanes {
     std::vector<float> bx, by, pmf, pHat, w, u, wT, uT;
     std::vector<uint32_t> e;
+    uint64_t temporalCycles = 0;  // this frame's cycles in temporalLanes, for the stage split
     void resize(uint32_t M) {
       const size_t n = size_t(M) * kLanes;
       if (w.size() == n) return;
@@ -338,15 +357,25 @@ class Restir final : public Estimator {
   /// Initial reservoirs (current_, relevant_) of the pixels of block [x0, x1) x [y0, y1), at
   /// most kLanes of them: each draws its candidates, then (one pixel later, so that the drawn
   /// emitters' records arrive meanwhile) weighs them; then all stream them side by side, their
-  /// weights and keep numbers transposed to candidate-major rows.
-  void candidateBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, int x0, int y0, int x1, int y1) {
+  /// weights and keep numbers transposed to candidate-major rows; then, with
+  /// `temporal.previous`, temporalLanes combines them with their histories.
+  void candidateBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, const TemporalStep& temporal, int x0, int y0,
+                      int x1, int y1) {
     const uint32_t M = opt_.M;
     CandidateLanes& c = candidateLanes_.local();
     typename Source::Scratch& scratch = scratch_.local();
     c.resize(M);
-    size_t pixel[kLanes];
+    size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (setStreams reads them)
     int lanes = 0;
     prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
+    // The histories temporalLanes reads once the candidates are done, where the camera has
+    // moved little: the previous frame's keys and reservoirs of this block's pixels.
+    if (temporal.previous)
+      for (int py = y0; py < y1; ++py) {
+        const size_t first = size_t(py) * g.width + x0, count = size_t(x1 - x0);
+        prefetchRange(&temporal.previous->keys[first], count);
+        prefetchRange(&prevFinal_[first], count);
+      }
     auto weigh = [&](int l) {
       const SurfacePoint& sp = g.points[pixel[l]];
       const size_t row = size_t(l) * M;
@@ -376,9 +405,9 @@ class Restir final : public Estimator {
     transposeRows16(c.u.data(), M, int(M), c.uT.data());
     StreamingLanes s;
     s.stream(c.wT.data(), c.uT.data(), int(M));
+    Reservoir r[kLanes];
     for (int l = 0; l < lanes; ++l) {
       const size_t p = pixel[l];
-      Reservoir r;
       if (g.points[p].valid) {
         StreamingReservoir sr;
         sr.wSum = s.wSum[l];
@@ -386,10 +415,15 @@ class Restir final : public Estimator {
           const size_t k = size_t(l) * M + size_t(s.kept[l]);
           sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
         }
-        r = finishInitial(g.points[p], sr);
+        r[l] = finishInitial(g.points[p], sr);
       }
-      current_[p] = r;
     }
+    if (temporal.previous) {
+      const uint64_t c0 = cycleCount();
+      temporalLanes(g, *temporal.previous, frameKey, temporal.slot, pixel, lanes, r);
+      c.temporalCycles += cycleCount() - c0;
+    }
+    for (int l = 0; l < lanes; ++l) current_[pixel[l]] = r[l];
   }
 
   /// The initial reservoir of pixel p, its candidates streamed through one reservoir.
@@ -416,41 +450,165 @@ class Restir final : public Estimator {
     current_[p] = r;
   }
 
-  /// Temporal reuse, in place in current_, for the pixels of tile [x0, x1) x [y0, y1): each
-  /// combines its initial reservoir with the previous frame's final one at its reprojected pixel
-  /// when that pixel is similar (`lanes`: biased, 16 pixels at a time in lanes), else keeps its
-  /// initial one.
+  /// Temporal reuse, in place in current_, for the pixels of tile [x0, x1) x [y0, y1), pixel by
+  /// pixel: each combines its initial reservoir with the previous frame's final one at its
+  /// reprojected pixel when that pixel is similar (reprojectedHistory), else keeps its initial
+  /// one.
   void temporalTile(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const SupportTest& support,
-                    bool lanes, int x0, int y0, int x1, int y1) {
-    const int W = g.width, H = g.height;
-    CombineLanes& cl = lanes_.local();
-    LaneQueue queue(cl, 2, set_, current_, [&](const size_t* pixel) { cl.setStreams(frameKey, pixel, slot); });
+                    int x0, int y0, int x1, int y1) {
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
-        size_t p = size_t(py) * W + px;
+        const size_t p = size_t(py) * g.width + px;
         const SurfacePoint& sp = g.points[p];
-        if (!sp.valid) continue;
-        float qx, qy;
-        if (!prev.camera.project(sp.x, qx, qy)) continue;
-        int ix = int(std::floor(qx)), iy = int(std::floor(qy));
-        if (ix < 0 || iy < 0 || ix >= W || iy >= H) continue;
-        size_t pp = size_t(iy) * W + ix;
-        float expectedDepth = length(sp.x - prev.camera.origin());
-        if (!similar(sp.n, prev.keys[pp], expectedDepth, opt_)) continue;
+        size_t pp;
+        if (!reprojectedHistory(g, prev, sp, pp)) continue;
         Reservoir history = prevFinal_[pp];
         history.M = std::min(history.M, opt_.cap * current_[p].M);
-        if (lanes) {
-          const int l = queue.begin(p, sp);
-          cl.setInput(0, l, current_[p], true);
-          cl.setInput(1, l, history, true);
-          queue.end();
-        } else {
-          Sampler rng(frameKey, p, slot);
-          ReuseInput inputs[2] = {{&current_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
-          current_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
-        }
+        Sampler rng(frameKey, p, slot);
+        ReuseInput inputs[2] = {{&current_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
+        current_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
       }
-    queue.flush();
+  }
+
+  /// Does the surface point sp of the current frame reuse the previous frame's reservoir, and of
+  /// which pixel (pp)? It must have a surface, project into the previous image, and pass the
+  /// similarity test against the pixel it lands in. Written without branches, for loops over
+  /// SIMD lanes (pp = 0 where it does not).
+  bool reprojectedHistory(const GBuffer& g, const GBuffer& prev, const SurfacePoint& sp, size_t& pp) const {
+    float qx, qy;
+    bool inFront;
+    prev.camera.projectLane(sp.x, qx, qy, inFront);
+    // 0 <= floor(q) < W is 0 <= q < W (no conversion of q before it is known to be in range).
+    const bool inside = sp.valid & inFront & (qx >= 0) & (qy >= 0) & (qx < float(g.width)) & (qy < float(g.height));
+    pp = inside ? size_t(int(qy)) * size_t(g.width) + size_t(int(qx)) : 0;
+    const float expectedDepth = length(sp.x - prev.camera.origin());
+    return inside & similar(sp.n, prev.keys[pp], expectedDepth, opt_);
+  }
+
+  /// temporalLanes' steps 1 and 2 (receivers, tests, inputs) in AVX-512 registers, the 16
+  /// lanes at once with the same operations (reprojectedHistory's; std::min as min(b, a)).
+  /// Returns false, having done nothing, in builds without AVX-512 or where an image is too
+  /// large for 32-bit gather indices.
+  bool temporalInputsAvx512(const GBuffer& g, const GBuffer& prev, const size_t* pixel, int lanes, const Reservoir* r,
+                            CombineLanes& cl, uint32_t* pass) const {
+#ifdef __AVX512F__
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
+    static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, valid) == 40);
+    static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
+    const int W = g.width, H = g.height;
+    if (uint64_t(W) * uint64_t(H) * 11 > uint64_t(INT32_MAX)) return false;
+    const CameraModel& cam = prev.camera;
+    auto set3 = [](Vec3 v, __m512* out) {
+      for (int c = 0; c < 3; ++c) out[c] = _mm512_set1_ps(v[c]);
+    };
+    auto dot3 = [](const __m512* a, const __m512* b) {
+      return _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(a[0], b[0]), _mm512_mul_ps(a[1], b[1])), _mm512_mul_ps(a[2], b[2]));
+    };
+    auto field = [](const void* base, __m512i index, int f) {
+      return _mm512_i32gather_ps(_mm512_add_epi32(index, _mm512_set1_epi32(f)), base, 4);
+    };
+    const __mmask16 inUse = __mmask16((1u << lanes) - 1u);
+    // 1. The receivers (SurfacePoint: 11 words, `valid` the low byte of word 10).
+    const __m512i pix = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel))),
+                                           _mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel + 8)), 1);
+    const __m512i sp = _mm512_mullo_epi32(pix, _mm512_set1_epi32(11));
+    __m512 x[3], n[3];
+    for (int c = 0; c < 3; ++c) {
+      x[c] = field(g.points.data(), sp, c), n[c] = field(g.points.data(), sp, 3 + c);
+      _mm512_store_ps(cl.x[c], x[c]), _mm512_store_ps(cl.n[c], n[c]);
+      _mm512_store_ps(cl.albedo[c], field(g.points.data(), sp, 6 + c));
+    }
+    const __m512i validWord = _mm512_i32gather_epi32(_mm512_add_epi32(sp, _mm512_set1_epi32(10)), g.points.data(), 4);
+    const __mmask16 valid = inUse & _mm512_test_epi32_mask(validWord, _mm512_set1_epi32(0xff));
+    // projectLane: d = x - origin, z = d . forward, sx, sy, then the pixel position q.
+    __m512 o[3], fwd[3], right[3], up[3], d[3];
+    set3(cam.origin(), o), set3(cam.forward(), fwd), set3(cam.right(), right), set3(cam.up(), up);
+    for (int c = 0; c < 3; ++c) d[c] = _mm512_sub_ps(x[c], o[c]);
+    const __m512 z = dot3(d, fwd), zt = _mm512_mul_ps(z, _mm512_set1_ps(cam.tanHalf()));
+    const __mmask16 inFront = _mm512_cmp_ps_mask(z, _mm512_setzero_ps(), _CMP_NLE_UQ);  // !(z <= 0)
+    const __m512 sx = _mm512_div_ps(dot3(d, right), _mm512_mul_ps(zt, _mm512_set1_ps(cam.aspect())));
+    const __m512 sy = _mm512_div_ps(dot3(d, up), zt);
+    const __m512 one = _mm512_set1_ps(1.0f), half = _mm512_set1_ps(0.5f), zero = _mm512_setzero_ps();
+    const __m512 vW = _mm512_set1_ps(float(W)), vH = _mm512_set1_ps(float(H));
+    const __m512 qx = _mm512_mul_ps(_mm512_mul_ps(_mm512_add_ps(sx, one), half), _mm512_set1_ps(float(cam.width())));
+    const __m512 qy = _mm512_mul_ps(_mm512_mul_ps(_mm512_sub_ps(one, sy), half), _mm512_set1_ps(float(cam.height())));
+    const __mmask16 inside = valid & inFront & _mm512_cmp_ps_mask(qx, zero, _CMP_GE_OQ) &
+                             _mm512_cmp_ps_mask(qy, zero, _CMP_GE_OQ) & _mm512_cmp_ps_mask(qx, vW, _CMP_LT_OQ) &
+                             _mm512_cmp_ps_mask(qy, vH, _CMP_LT_OQ);
+    const __m512i pp = _mm512_maskz_add_epi32(inside, _mm512_mullo_epi32(_mm512_cvttps_epi32(qy), _mm512_set1_epi32(W)),
+                                              _mm512_cvttps_epi32(qx));
+    // similar(): the previous key at pp against the normal and the depth the previous camera sees.
+    const __m512i k4 = _mm512_slli_epi32(pp, 2);
+    const __m512 kn[3] = {field(prev.keys.data(), k4, 0), field(prev.keys.data(), k4, 1), field(prev.keys.data(), k4, 2)};
+    const __m512 depth = _mm512_sqrt_ps(dot3(d, d));
+    const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, field(prev.keys.data(), k4, 3)));
+    const __mmask16 use = inside & _mm512_cmp_ps_mask(dot3(n, kn), _mm512_set1_ps(opt_.normalCos), _CMP_GE_OQ) &
+                          _mm512_cmp_ps_mask(diff, _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth), _CMP_LE_OQ);
+    _mm512_store_si512(pass, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
+    if (use == 0) return true;
+    // 2. The inputs: r[l] (slot 0) and the history prevFinal_[pp] (slot 1), M capped.
+    CombineLanes::Slot &s0 = cl.slot[0], &s1 = cl.slot[1];
+    const __m512i r5 = _mm512_mullo_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
+                                          _mm512_set1_epi32(5));
+    const __m512i h5 = _mm512_add_epi32(k4, pp);
+    float* dst0[5] = {reinterpret_cast<float*>(s0.emitter), s0.bx, s0.by, s0.W, s0.M};
+    float* dst1[4] = {reinterpret_cast<float*>(s1.emitter), s1.bx, s1.by, s1.W};
+    for (int f = 0; f < 5; ++f) _mm512_store_ps(dst0[f], field(r, r5, f));
+    for (int f = 0; f < 4; ++f) _mm512_store_ps(dst1[f], field(prevFinal_.data(), h5, f));
+    const __m512 capM = _mm512_mul_ps(_mm512_set1_ps(opt_.cap), _mm512_load_ps(s0.M));
+    _mm512_store_ps(s1.M, _mm512_min_ps(capM, field(prevFinal_.data(), h5, 4)));  // std::min(h.M, cap M)
+    _mm512_store_si512(s0.use, _mm512_load_si512(pass));
+    _mm512_store_si512(s1.use, _mm512_load_si512(pass));
+    return true;
+#pragma GCC diagnostic pop
+#else
+    (void)g, (void)prev, (void)pixel, (void)lanes, (void)r, (void)cl, (void)pass;
+    return false;
+#endif
+  }
+
+  /// Biased temporal reuse of the initial reservoirs r[0..lanes) of the pixels pixel[l] of one
+  /// block, in place, in one combineBiasedLanes: the lanes whose reprojected pixel passes the
+  /// tests (reprojectedHistory's, lane by lane) combine r[l] with its history, as
+  /// temporalTile's combineReservoirs would; the others (their inputs not in use) keep r[l].
+  /// Each step is a loop over all kLanes lanes without branches (it vectorises); lanes past
+  /// `lanes` read pixel[l] = 0 and take no input.
+  void temporalLanes(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const size_t* pixel,
+                     int lanes, Reservoir* r) {
+    CombineLanes& cl = lanes_.local();
+    cl.lanes = lanes, cl.slots = 2;
+    alignas(64) uint32_t pass[kLanes];
+    if (!temporalInputsAvx512(g, prev, pixel, lanes, r, cl, pass)) {
+      alignas(64) size_t pp[kLanes];
+      // 1. The receivers, their reprojection and the tests.
+      uint32_t any = 0;
+      for (int l = 0; l < kLanes; ++l) {
+        const SurfacePoint& sp = g.points[pixel[l]];
+        for (int c = 0; c < 3; ++c) cl.x[c][l] = sp.x[c], cl.n[c][l] = sp.n[c], cl.albedo[c][l] = sp.albedo[c];
+        pass[l] = uint32_t((l < lanes) & reprojectedHistory(g, prev, sp, pp[l]));
+        any |= pass[l];
+      }
+      if (!any) return;
+      // 2. The inputs: r[l], and its history with M capped at cap x r[l].M.
+      CombineLanes::Slot &s0 = cl.slot[0], &s1 = cl.slot[1];
+      for (int l = 0; l < kLanes; ++l) {
+        const Reservoir& h = prevFinal_[pp[l]];
+        s0.emitter[l] = r[l].y.emitter, s0.bx[l] = r[l].y.b.x, s0.by[l] = r[l].y.b.y, s0.W[l] = r[l].W, s0.M[l] = r[l].M;
+        s1.emitter[l] = h.y.emitter, s1.bx[l] = h.y.b.x, s1.by[l] = h.y.b.y, s1.W[l] = h.W;
+        s1.M[l] = std::min(h.M, opt_.cap * r[l].M);
+        s0.use[l] = s1.use[l] = pass[l];
+      }
+    } else {
+      uint32_t any = 0;
+      for (int l = 0; l < kLanes; ++l) any |= pass[l];
+      if (!any) return;
+    }
+    cl.setStreams(frameKey, pixel, slot);
+    Reservoir out[kLanes];
+    combineBiasedLanes(cl, set_, out);
+    for (int l = 0; l < lanes; ++l)
+      if (pass[l]) r[l] = out[l];
   }
 
   /// The initial reservoir of a pixel from its streamed candidates: W = wSum / pHat(y) and

@@ -16,15 +16,4 @@ Vec3 CameraModel::direction(float px, float py) const {
   return normalize(fwd_ + right_ * sx + up_ * sy);
 }
 
-bool CameraModel::project(Vec3 p, float& px, float& py) const {
-  Vec3 d = p - pos_;
-  float z = dot(d, fwd_);
-  if (z <= 0) return false;
-  float sx = dot(d, right_) / (z * tanHalf_ * aspect_);
-  float sy = dot(d, up_) / (z * tanHalf_);
-  px = (sx + 1.0f) * 0.5f * float(w_);
-  py = (1.0f - sy) * 0.5f * float(h_);
-  return true;
-}
-
 }  // namespace restir

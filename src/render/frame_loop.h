@@ -1,12 +1,18 @@
 // The one frame loop shared by every estimator: per frame and sample, trace primary rays into
 // a G-buffer, let the estimator shade, accumulate into the film. Stage times are recorded.
 #pragma once
+#include <algorithm>
+#include <chrono>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#if defined(__x86_64__) || defined(__i386__)
+#include <x86intrin.h>
+#endif
 
 #include "accel/ray_tracer.h"
 #include "lights/emitters.h"
@@ -97,6 +103,36 @@ class StageTimer {
  private:
   double& into_;
   std::chrono::steady_clock::time_point t0_;
+};
+
+/// A cycle count for timing short spells of work: the time-stamp counter on x86 (a few cycles
+/// to read), else steady_clock's nanoseconds.
+inline uint64_t cycleCount() {
+#if defined(__x86_64__) || defined(__i386__)
+  return __rdtsc();
+#else
+  return uint64_t(std::chrono::steady_clock::now().time_since_epoch().count());
+#endif
+}
+
+/// Times a parallel stage with a step inside its loop (run in short spells on every thread):
+/// made before the loop; finish() after it, given the spells' cycleCount() differences summed
+/// over the threads, gives the step its share of the threads' time (all `threads` threads
+/// busy through the loop) and the stage the rest.
+class SplitStageTimer {
+ public:
+  SplitStageTimer() : t0_(std::chrono::steady_clock::now()), c0_(cycleCount()) {}
+  void finish(uint64_t stepCycles, int threads, double& stage, double& step) const {
+    const double ms = msBetween(t0_, std::chrono::steady_clock::now());
+    const double threadCycles = double(cycleCount() - c0_) * double(threads);
+    const double stepMs = threadCycles > 0 ? std::min(ms, ms * double(stepCycles) / threadCycles) : 0.0;
+    stage += ms - stepMs;
+    step += stepMs;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point t0_;
+  uint64_t c0_;
 };
 
 }  // namespace restir
