@@ -76,43 +76,45 @@ inline bool similar(Vec3 nA, const NeighbourKey& b, float depthA, const RestirOp
   return normal & depth;  // both evaluated: no branch on the first
 }
 
-/// Pixels waiting for their biased combination in the SIMD lanes of a CombineLanes: begin()
-/// gives a pixel its lane (the caller then sets its inputs, or leaves them to `prepare`),
-/// end() runs the lanes when all are taken, flush() runs what is left: prepare(pixel) (pixel[l]
-/// the pixel of lane l; lanes not in use hold an earlier pixel or 0), then the combination,
-/// each result to dst[pixel].
-template <class Prepare>
-struct LaneQueue {
-  CombineLanes& lanes;
-  const EmitterSet& set;
-  std::vector<Reservoir>& dst;
-  Prepare prepare;
-  size_t pixel[kLanes] = {};
-  LaneQueue(CombineLanes& l, int slots, const EmitterSet& s, std::vector<Reservoir>& d, Prepare p)
-      : lanes(l), set(s), dst(d), prepare(p) {
-    lanes.lanes = 0;
-    lanes.slots = slots;
-  }
-  int begin(size_t p, const SurfacePoint& q) {
-    const int l = lanes.lanes;
-    pixel[l] = p;
-    lanes.setReceiver(l, q);
-    return l;
-  }
-  void end() {
-    if (++lanes.lanes == kLanes) flush();
-  }
-  void flush() {
-    if (lanes.lanes == 0) return;
-    prepare(pixel);
-    Reservoir out[kLanes];
-    combineBiasedLanes(lanes, set, out);
-    for (int l = 0; l < lanes.lanes; ++l) dst[pixel[l]] = out[l];
-    lanes.lanes = 0;
-  }
-};
-
 static_assert(kLanes == kDiscLanes, "the disc points of a CombineLanes' lanes come from sampleDiscRejectionLanes");
+
+/// Lanes l < lanes of cl receive at the surface points of pixel[l]: their points, normals and
+/// albedos (and in depth[l], when given, their depths). Returns the mask of the lanes whose
+/// pixel has a surface. AVX-512 builds gather the 16 lanes' points at once (pixel[l] for l >=
+/// lanes must then be a pixel of the image; its lane is loaded and not in the mask).
+inline uint32_t loadReceivers(const GBuffer& g, const size_t* pixel, int lanes, CombineLanes& cl,
+                              float* depth = nullptr) {
+#ifdef __AVX512F__
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
+  static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, depth) == 36 && offsetof(SurfacePoint, valid) == 40);
+  if (uint64_t(g.points.size()) * 11 <= uint64_t(INT32_MAX)) {
+    // SurfacePoint: 11 words, `valid` the low byte of word 10.
+    const float* base = &g.points.data()->x.x;
+    const __m512i pix = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel))),
+                                           _mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel + 8)), 1);
+    const __m512i w = _mm512_mullo_epi32(pix, _mm512_set1_epi32(11));
+    auto field = [&](int f) { return _mm512_i32gather_ps(_mm512_add_epi32(w, _mm512_set1_epi32(f)), base, 4); };
+    for (int c = 0; c < 3; ++c) {
+      _mm512_store_ps(cl.x[c], field(c));
+      _mm512_store_ps(cl.n[c], field(3 + c));
+      _mm512_store_ps(cl.albedo[c], field(6 + c));
+    }
+    if (depth) _mm512_store_ps(depth, field(9));
+    const __m512i validWord = _mm512_i32gather_epi32(_mm512_add_epi32(w, _mm512_set1_epi32(10)), base, 4);
+    return uint32_t(__mmask16((1u << lanes) - 1u) & _mm512_test_epi32_mask(validWord, _mm512_set1_epi32(0xff)));
+  }
+#pragma GCC diagnostic pop
+#endif
+  uint32_t valid = 0;
+  for (int l = 0; l < lanes; ++l) {
+    const SurfacePoint& sp = g.points[pixel[l]];
+    cl.setReceiver(l, sp);
+    if (depth) depth[l] = sp.depth;
+    valid |= uint32_t(sp.valid) << l;
+  }
+  return valid;
+}
 
 /// The spatial neighbours of the pixels in a CombineLanes' lanes: pixel (px, py) of lane l, its
 /// depth, and its k points in the unit disc (discOffset() makes them whole-pixel offsets).
@@ -209,56 +211,40 @@ class Restir final : public Estimator {
       }
     }
 
-    // 3. Spatial reuse: read current_, write final_ (biased in lanes, as above).
+    // 3. Spatial reuse: read current_, write final_; biased in lanes, one 4 x 4 block at a
+    //    time (spatialBlock), the others pixel by pixel.
     {
       StageTimer t(times.spatial);
       if (!opt_.spatial || opt_.k == 0) {
         std::swap(final_, current_);  // current_ is rewritten by the next frame's candidates
       } else {
         const uint32_t slot = streamSlot(in.sample, Stream::Spatial);
-        forEachTile(W, H, [&](int x0, int y0, int x1, int y1) {
-          NeighbourLanes& nb = neighbours_.local();
-          CombineLanes& cl = lanes_.local();
-          // For every lane at once: its stream, its k disc points, then its neighbours' keys and
-          // reservoirs, loaded in SIMD lanes.
-          auto prepare = [&](const size_t* pixel) {
-            cl.setStreams(frameKey, pixel, slot);
-            sampleDiscRejectionLanes(cl.key, cl.dim, cl.lanes, opt_.k, nb.dx, nb.dy);
-            gatherNeighbours(g, nb, cl);
-          };
-          LaneQueue queue(cl, opt_.k + 1, set_, final_, prepare);
-          for (int py = y0; py < y1; ++py)
-            for (int px = x0; px < x1; ++px) {
-              size_t p = size_t(py) * W + px;
-              const SurfacePoint& sp = g.points[p];
-              if (!sp.valid) {
-                final_[p] = current_[p];
-                continue;
-              }
-              if (lanes) {
-                const int l = queue.begin(p, sp);
-                cl.setInput(0, l, current_[p], true);
-                nb.px[l] = px, nb.py[l] = py, nb.depth[l] = sp.depth;
-                queue.end();
-                continue;
-              }
-              Sampler rng(frameKey, p, slot);
-              Uninitialized<Vec2, 64> disc;
-              sampleDiscRejection(rng, opt_.k, disc);
-              Uninitialized<ReuseInput, 65> inputs;
-              int count = 0;
-              inputs[count++] = {&current_[p], &sp, relevant_[p]};
-              for (int i = 0; i < opt_.k; ++i) {
-                bool inside;
-                const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
-                                                discOffset(disc[i].y, opt_.radius), W, H, p, inside);
-                inputs[count] = {&current_[q], &g.points[q], relevant_[q]};
-                count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
-              }
-              final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+        if (lanes) {
+          forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) { spatialBlock(g, frameKey, slot, x0, y0, x1, y1); });
+        } else {
+          forEachPixel(W, H, [&](int px, int py) {
+            const size_t p = size_t(py) * W + px;
+            const SurfacePoint& sp = g.points[p];
+            if (!sp.valid) {
+              final_[p] = current_[p];
+              return;
             }
-          queue.flush();
-        });
+            Sampler rng(frameKey, p, slot);
+            Uninitialized<Vec2, 64> disc;
+            sampleDiscRejection(rng, opt_.k, disc);
+            Uninitialized<ReuseInput, 65> inputs;
+            int count = 0;
+            inputs[count++] = {&current_[p], &sp, relevant_[p]};
+            for (int i = 0; i < opt_.k; ++i) {
+              bool inside;
+              const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
+                                              discOffset(disc[i].y, opt_.radius), W, H, p, inside);
+              inputs[count] = {&current_[q], &g.points[q], relevant_[q]};
+              count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
+            }
+            final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+          });
+        }
       }
     }
 
@@ -450,6 +436,44 @@ class Restir final : public Estimator {
     current_[p] = r;
   }
 
+  /// Biased spatial reuse of the pixels of block [x0, x1) x [y0, y1) (at most kLanes), final_
+  /// from current_, in one combineBiasedLanes: lane l is the block's pixel l in row order.
+  /// Each surface pixel combines its reservoir with those of its k disc neighbours that pass
+  /// the tests, as combineReservoirs with the same inputs would; a pixel without a surface
+  /// (its inputs not in use) keeps its reservoir.
+  void spatialBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, int x0, int y0, int x1, int y1) {
+    NeighbourLanes& nb = neighbours_.local();
+    CombineLanes& cl = lanes_.local();
+    const int lanes = (x1 - x0) * (y1 - y0);
+    // Prefetch what the next block (right of this one) reads first: its surface points, and
+    // the neighbours' keys and reservoirs that no block of the block row above read (rows y0 + 5
+    // to y0 + 8 of its new columns, for the default radius of 5).
+    prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
+    if (x1 + 5 < g.width) {
+      const int c0 = x1 + 5, c1 = std::min(x1 + 9, g.width);
+      for (int py = y0 + 5; py < std::min(y0 + 9, g.height); ++py) {
+        prefetchRange(&g.keys[size_t(py) * g.width + c0], size_t(c1 - c0));
+        prefetchRange(&current_[size_t(py) * g.width + c0], size_t(c1 - c0));
+      }
+    }
+    size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (loadReceivers reads them)
+    for (int py = y0, l = 0; py < y1; ++py)
+      for (int px = x0; px < x1; ++px, ++l) nb.px[l] = px, nb.py[l] = py, pixel[l] = size_t(py) * g.width + size_t(px);
+    const uint32_t valid = loadReceivers(g, pixel, lanes, cl, nb.depth);
+    if (valid != 0) {
+      cl.lanes = lanes, cl.slots = opt_.k + 1;
+      for (int l = 0; l < lanes; ++l) cl.setInput(0, l, current_[pixel[l]], (valid >> l) & 1u);
+      cl.setStreams(frameKey, pixel, slot);
+      sampleDiscRejectionLanes(cl.key, cl.dim, lanes, opt_.k, nb.dx, nb.dy);
+      gatherNeighbours(g, nb, valid, cl);
+      Reservoir out[kLanes];
+      combineBiasedLanes(cl, set_, out);
+      for (int l = 0; l < lanes; ++l) final_[pixel[l]] = ((valid >> l) & 1u) ? out[l] : current_[pixel[l]];
+    } else {
+      for (int l = 0; l < lanes; ++l) final_[pixel[l]] = current_[pixel[l]];
+    }
+  }
+
   /// Temporal reuse, in place in current_, for the pixels of tile [x0, x1) x [y0, y1), pixel by
   /// pixel: each combines its initial reservoir with the previous frame's final one at its
   /// reprojected pixel when that pixel is similar (reprojectedHistory), else keeps its initial
@@ -485,16 +509,16 @@ class Restir final : public Estimator {
     return inside & similar(sp.n, prev.keys[pp], expectedDepth, opt_);
   }
 
-  /// temporalLanes' steps 1 and 2 (receivers, tests, inputs) in AVX-512 registers, the 16
-  /// lanes at once with the same operations (reprojectedHistory's; std::min as min(b, a)).
+  /// temporalLanes' steps 1 and 2 (tests, inputs) in AVX-512 registers, the 16 lanes at once
+  /// with the same operations (reprojectedHistory's; std::min as min(b, a)), for the lanes in
+  /// `valid` of receivers that loadReceivers put in cl.
   /// Returns false, having done nothing, in builds without AVX-512 or where an image is too
   /// large for 32-bit gather indices.
-  bool temporalInputsAvx512(const GBuffer& g, const GBuffer& prev, const size_t* pixel, int lanes, const Reservoir* r,
+  bool temporalInputsAvx512(const GBuffer& g, const GBuffer& prev, uint32_t valid, const Reservoir* r,
                             CombineLanes& cl, uint32_t* pass) const {
 #ifdef __AVX512F__
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-    static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, valid) == 40);
     static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
     const int W = g.width, H = g.height;
     if (uint64_t(W) * uint64_t(H) * 11 > uint64_t(INT32_MAX)) return false;
@@ -508,19 +532,9 @@ class Restir final : public Estimator {
     auto field = [](const void* base, __m512i index, int f) {
       return _mm512_i32gather_ps(_mm512_add_epi32(index, _mm512_set1_epi32(f)), base, 4);
     };
-    const __mmask16 inUse = __mmask16((1u << lanes) - 1u);
-    // 1. The receivers (SurfacePoint: 11 words, `valid` the low byte of word 10).
-    const __m512i pix = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel))),
-                                           _mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel + 8)), 1);
-    const __m512i sp = _mm512_mullo_epi32(pix, _mm512_set1_epi32(11));
+    // 1. The receivers' points and normals (loadReceivers stored them).
     __m512 x[3], n[3];
-    for (int c = 0; c < 3; ++c) {
-      x[c] = field(g.points.data(), sp, c), n[c] = field(g.points.data(), sp, 3 + c);
-      _mm512_store_ps(cl.x[c], x[c]), _mm512_store_ps(cl.n[c], n[c]);
-      _mm512_store_ps(cl.albedo[c], field(g.points.data(), sp, 6 + c));
-    }
-    const __m512i validWord = _mm512_i32gather_epi32(_mm512_add_epi32(sp, _mm512_set1_epi32(10)), g.points.data(), 4);
-    const __mmask16 valid = inUse & _mm512_test_epi32_mask(validWord, _mm512_set1_epi32(0xff));
+    for (int c = 0; c < 3; ++c) x[c] = _mm512_load_ps(cl.x[c]), n[c] = _mm512_load_ps(cl.n[c]);
     // projectLane: d = x - origin, z = d . forward, sx, sy, then the pixel position q.
     __m512 o[3], fwd[3], right[3], up[3], d[3];
     set3(cam.origin(), o), set3(cam.forward(), fwd), set3(cam.right(), right), set3(cam.up(), up);
@@ -533,7 +547,7 @@ class Restir final : public Estimator {
     const __m512 vW = _mm512_set1_ps(float(W)), vH = _mm512_set1_ps(float(H));
     const __m512 qx = _mm512_mul_ps(_mm512_mul_ps(_mm512_add_ps(sx, one), half), _mm512_set1_ps(float(cam.width())));
     const __m512 qy = _mm512_mul_ps(_mm512_mul_ps(_mm512_sub_ps(one, sy), half), _mm512_set1_ps(float(cam.height())));
-    const __mmask16 inside = valid & inFront & _mm512_cmp_ps_mask(qx, zero, _CMP_GE_OQ) &
+    const __mmask16 inside = __mmask16(valid) & inFront & _mm512_cmp_ps_mask(qx, zero, _CMP_GE_OQ) &
                              _mm512_cmp_ps_mask(qy, zero, _CMP_GE_OQ) & _mm512_cmp_ps_mask(qx, vW, _CMP_LT_OQ) &
                              _mm512_cmp_ps_mask(qy, vH, _CMP_LT_OQ);
     const __m512i pp = _mm512_maskz_add_epi32(inside, _mm512_mullo_epi32(_mm512_cvttps_epi32(qy), _mm512_set1_epi32(W)),
@@ -563,7 +577,7 @@ class Restir final : public Estimator {
     return true;
 #pragma GCC diagnostic pop
 #else
-    (void)g, (void)prev, (void)pixel, (void)lanes, (void)r, (void)cl, (void)pass;
+    (void)g, (void)prev, (void)valid, (void)r, (void)cl, (void)pass;
     return false;
 #endif
   }
@@ -572,21 +586,19 @@ class Restir final : public Estimator {
   /// block, in place, in one combineBiasedLanes: the lanes whose reprojected pixel passes the
   /// tests (reprojectedHistory's, lane by lane) combine r[l] with its history, as
   /// temporalTile's combineReservoirs would; the others (their inputs not in use) keep r[l].
-  /// Each step is a loop over all kLanes lanes without branches (it vectorises); lanes past
-  /// `lanes` read pixel[l] = 0 and take no input.
+  /// Lanes past `lanes` read pixel[l] = 0 and take no input.
   void temporalLanes(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const size_t* pixel,
                      int lanes, Reservoir* r) {
     CombineLanes& cl = lanes_.local();
     cl.lanes = lanes, cl.slots = 2;
     alignas(64) uint32_t pass[kLanes];
-    if (!temporalInputsAvx512(g, prev, pixel, lanes, r, cl, pass)) {
+    const uint32_t valid = loadReceivers(g, pixel, lanes, cl);
+    if (!temporalInputsAvx512(g, prev, valid, r, cl, pass)) {
       alignas(64) size_t pp[kLanes];
-      // 1. The receivers, their reprojection and the tests.
+      // 1. The reprojection and the tests.
       uint32_t any = 0;
       for (int l = 0; l < kLanes; ++l) {
-        const SurfacePoint& sp = g.points[pixel[l]];
-        for (int c = 0; c < 3; ++c) cl.x[c][l] = sp.x[c], cl.n[c][l] = sp.n[c], cl.albedo[c][l] = sp.albedo[c];
-        pass[l] = uint32_t((l < lanes) & reprojectedHistory(g, prev, sp, pp[l]));
+        pass[l] = ((valid >> l) & 1u) & uint32_t(reprojectedHistory(g, prev, g.points[pixel[l]], pp[l]));
         any |= pass[l];
       }
       if (!any) return;
@@ -620,9 +632,10 @@ class Restir final : public Estimator {
   }
 
   /// Slots 1..k of the lanes of cl: neighbour i of lane l (offsets in nb) with its key test
-  /// (as similar() decides it) and its reservoir from current_. AVX-512 builds gather the
-  /// keys and reservoirs of the 16 lanes at once; the answer is the same either way.
-  void gatherNeighbours(const GBuffer& g, const NeighbourLanes& nb, CombineLanes& cl) const {
+  /// (as similar() decides it) and its reservoir from current_, in use only in the lanes of
+  /// mask `receives`. AVX-512 builds gather the keys and reservoirs of the 16 lanes at once;
+  /// the answer is the same either way.
+  void gatherNeighbours(const GBuffer& g, const NeighbourLanes& nb, uint32_t receives, CombineLanes& cl) const {
     const int W = g.width, H = g.height, lanes = cl.lanes;
 #ifdef __AVX512F__
 #pragma GCC diagnostic push
@@ -638,7 +651,7 @@ class Restir final : public Estimator {
       const __m512 n0 = _mm512_load_ps(cl.n[0]), n1 = _mm512_load_ps(cl.n[1]), n2 = _mm512_load_ps(cl.n[2]);
       const __m512 depth = _mm512_load_ps(nb.depth), maxDiff = _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth);
       const __m512 cosMin = _mm512_set1_ps(opt_.normalCos);
-      const __mmask16 inUse = __mmask16((1u << lanes) - 1u);
+      const __mmask16 inUse = __mmask16(receives & ((1u << lanes) - 1u));
       // discOffset(): int(floor(d * radius + 0.5)), the same operations.
       const __m512 radius = _mm512_set1_ps(opt_.radius), half = _mm512_set1_ps(0.5f);
       auto offset = [&](const float* d) {
@@ -682,7 +695,7 @@ class Restir final : public Estimator {
         const size_t q = neighbourPixel(nb.px[l], nb.py[l], discOffset(nb.dx[i][l], opt_.radius),
                                         discOffset(nb.dy[i][l], opt_.radius), W, H, p, inside);
         const Vec3 n(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
-        cl.setInput(i + 1, l, current_[q], inside & similar(n, g.keys[q], nb.depth[l], opt_));
+        cl.setInput(i + 1, l, current_[q], ((receives >> l) & 1u) & inside & similar(n, g.keys[q], nb.depth[l], opt_));
       }
   }
 
