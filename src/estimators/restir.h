@@ -497,7 +497,7 @@ class Restir final : public Estimator {
   /// Does the surface point sp of the current frame reuse the previous frame's reservoir, and of
   /// which pixel (pp)? It must have a surface, project into the previous image, and pass the
   /// similarity test against the pixel it lands in. Written without branches, for loops over
-  /// SIMD lanes (pp = 0 where it does not).
+  /// SIMD lanes (pp = 0 where sp has no surface or does not land in the image).
   bool reprojectedHistory(const GBuffer& g, const GBuffer& prev, const SurfacePoint& sp, size_t& pp) const {
     float qx, qy;
     bool inFront;
