@@ -351,7 +351,7 @@ class Restir final : public Estimator {
     CandidateLanes& c = candidateLanes_.local();
     typename Source::Scratch& scratch = scratch_.local();
     c.resize(M);
-    size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (setStreams reads them)
+    size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (loadReceivers and setStreams read them)
     int lanes = 0;
     prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
     // The histories temporalLanes reads once the candidates are done, where the camera has
