@@ -10,7 +10,7 @@
 
 #include "core/transpose.h"
 #include "estimators/resampling.h"
-#include "lights/candidate_sources.h"
+#include "lights/bvh_source.h"
 #include "render/parallel.h"
 #include "render_helpers.h"
 #include "scene/mesh_builder.h"
@@ -211,7 +211,7 @@ TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
   EmitterSet set(scene);
   RayTracer tracer(scene);
   const CombineOptions biased;
-  const SupportTest full;
+  const FullSupport full;
   auto lanes = std::make_unique<CombineLanes>();
   int kept = 0;
   for (int t = 0; t < 400; ++t) {
@@ -250,7 +250,7 @@ TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
       ReuseInput inputs[CombineLanes::kSlots];
       int n = 0;
       for (int i = 0; i < lanes->slots; ++i)
-        if (use[size_t(l) * CombineLanes::kSlots + i]) inputs[n++] = {&r[size_t(l) * CombineLanes::kSlots + i], &q[l], 0};
+        if (use[size_t(l) * CombineLanes::kSlots + i]) inputs[n++] = {&r[size_t(l) * CombineLanes::kSlots + i], &q[l]};
       Sampler stream(26, uint32_t(t), uint64_t(l), 0, lanes->dim[l]);
       Reservoir ref = combineReservoirs(q[l], inputs, n, set, tracer, full, biased, stream);
       ASSERT_EQ(ref.y.emitter, out[l].y.emitter) << t << " " << l;

@@ -115,12 +115,18 @@ void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const
 }
 
 namespace {
-/// pHat_j(y) as the MIS weights see it: zero outside the domain's support, times visibility
-/// when requested.
-float domainTarget(const ReuseInput& in, const LightSample& y, const EmitterSet& set, const RayTracer& tracer,
-                   const SupportTest& support, bool visibility) {
+constexpr int kMaxInputs = 65;  // reuse.k <= 64, plus the canonical input
+
+/// Which candidates each domain's candidate pdf reaches: row j, column a is domain j's answer
+/// for candidate a; null where the source has full support (every answer true).
+using SupportRows = const bool (*)[kMaxInputs];
+
+/// pHat_j(y) as the MIS weights see it: zero outside the domain's support (inSupport), times
+/// visibility when requested.
+float domainTarget(const ReuseInput& in, const LightSample& y, bool inSupport, const EmitterSet& set,
+                   const RayTracer& tracer, bool visibility) {
   if (!in.sp->valid || in.r->M <= 0) return 0.0f;
-  if (!support(in.sp->x, in.relevantCount, y.emitter)) return 0.0f;
+  if (!inSupport) return 0.0f;
   float p = targetPdf(*in.sp, set, y);
   if (p > 0 && visibility && !sampleVisible(tracer, *in.sp, set, y)) return 0.0f;
   return p;
@@ -133,18 +139,22 @@ namespace {
 ///   m_i(y_i) = 1/(n-1) a_i / (a_i + c)                     (i > 0)
 ///   m_0(y_0) = 1/(n-1) sum_{i>0} c / (a_i + c)
 /// They sum to one for every y and vanish outside each domain's support: unbiased.
-float pairwiseWeight(int i, const ReuseInput* inputs, int n, const LightSample& y, const EmitterSet& set,
-                     const RayTracer& tracer, const SupportTest& support, bool visibility) {
+/// y is candidate `cand` (of input i).
+float pairwiseWeight(int i, int cand, const ReuseInput* inputs, int n, const LightSample& y, SupportRows support,
+                     const EmitterSet& set, const RayTracer& tracer, bool visibility) {
   if (n == 1) return 1.0f;
+  auto target = [&](int j) {
+    return domainTarget(inputs[j], y, support == nullptr || support[j][cand], set, tracer, visibility);
+  };
   const float k = float(n - 1);
-  const float c = inputs[0].r->M / k * domainTarget(inputs[0], y, set, tracer, support, visibility);
+  const float c = inputs[0].r->M / k * target(0);
   if (i > 0) {
-    float a = inputs[i].r->M * domainTarget(inputs[i], y, set, tracer, support, visibility);
+    float a = inputs[i].r->M * target(i);
     return a + c > 0 ? a / (a + c) / k : 0.0f;
   }
   float m = 0;
   for (int j = 1; j < n; ++j) {
-    float a = inputs[j].r->M * domainTarget(inputs[j], y, set, tracer, support, visibility);
+    float a = inputs[j].r->M * target(j);
     m += a + c > 0 ? c / (a + c) : 0.0f;
   }
   return m / k;
@@ -167,9 +177,9 @@ void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSam
 /// P[j][a] = pHat_j(y_a) is filled one domain at a time, in SIMD lanes over the candidates
 /// inside the domain's support.
 [[gnu::noinline]] void balanceWeights(const ReuseInput* inputs, int n, const LightSample* cand, const int* idx,
-                                      int c, const EmitterSet& set, const RayTracer& tracer,
-                                      const SupportTest& support, bool visibility, float* m) {
-  constexpr int kMax = 65;  // reuse.k <= 64, plus the canonical input
+                                      int c, SupportRows support, const EmitterSet& set, const RayTracer& tracer,
+                                      bool visibility, float* m) {
+  constexpr int kMax = kMaxInputs;
   float P[kMax][kMax];
   Uninitialized<LightSample, kMax> ys;
   int at[kMax];
@@ -180,7 +190,7 @@ void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSam
     if (!in.sp->valid || in.r->M <= 0) continue;
     int cnt = 0;
     for (int a = 0; a < c; ++a)
-      if (support(in.sp->x, in.relevantCount, cand[a].emitter)) ys[cnt] = cand[a], at[cnt++] = a;
+      if (support == nullptr || support[j][a]) ys[cnt] = cand[a], at[cnt++] = a;
     targetPdfMany(*in.sp, set, ys, cnt, p);
     for (int b = 0; b < cnt; ++b) {
       if (p[b] > 0 && visibility && !sampleVisible(tracer, *in.sp, set, ys[b])) p[b] = 0.0f;
@@ -201,7 +211,7 @@ void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSam
 Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int n, const EmitterSet& set,
                             const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
                             Sampler& rng) {
-  constexpr int kMax = 65;
+  constexpr int kMax = kMaxInputs;
   if (n > kMax) throw std::logic_error("combineReservoirs: more than 65 inputs");
   // 1. M = sum M_i, one uniform number per input, and the samples y_i that count, with their
   //    inputs' M_i and W_i.
@@ -223,14 +233,24 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   for (int a = 0; a < c; ++a)
     if (pHatQ[a] > 0) y[kept] = y[a], idx[kept] = idx[a], Mi[kept] = Mi[a], Wi[kept] = Wi[a], pHatQ[kept++] = pHatQ[a];
   c = kept;
-  // 3. MIS weights m_i(y_i).
+  // 3. MIS weights m_i(y_i); the unbiased ones need each domain's support of the candidates
+  //    (asked once per domain, where the source is not full-support).
   float m[kMax];
+  bool reached[kMax][kMax];
+  SupportRows rows = nullptr;
+  if (opt.weights != ReuseWeights::Biased && !support.full() && c > 0) {
+    uint32_t e[kMax];
+    for (int a = 0; a < c; ++a) e[a] = y[a].emitter;
+    for (int j = 0; j < n; ++j)
+      if (inputs[j].sp->valid && inputs[j].r->M > 0) support.reaches(*inputs[j].sp, e, c, reached[j]);
+    rows = reached;
+  }
   if (opt.weights == ReuseWeights::Biased) {
     for (int a = 0; a < c; ++a) m[a] = Mi[a] / Msum;
   } else if (opt.weights == ReuseWeights::Pairwise) {
-    for (int a = 0; a < c; ++a) m[a] = pairwiseWeight(idx[a], inputs, n, y[a], set, tracer, support, opt.visibility);
+    for (int a = 0; a < c; ++a) m[a] = pairwiseWeight(idx[a], a, inputs, n, y[a], rows, set, tracer, opt.visibility);
   } else {
-    balanceWeights(inputs, n, y, idx, c, set, tracer, support, opt.visibility, m);
+    balanceWeights(inputs, n, y, idx, c, rows, set, tracer, opt.visibility, m);
   }
   // 4. Resample: w_i = m_i pHat_q(y_i) W_i.
   float w[kMax], us[kMax];

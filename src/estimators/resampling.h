@@ -131,16 +131,27 @@ enum class ReuseWeights {
 /// One reservoir offered to a combination, with the domain (pixel) it came from.
 struct ReuseInput {
   const Reservoir* r;
-  const SurfacePoint* sp;   // the domain's shading point (for pHat_j and visibility)
-  uint32_t relevantCount;   // the domain's |R(x_j)| (support test of truncated candidate pdfs)
+  const SurfacePoint* sp;  // the domain's shading point (for pHat_j, visibility and support)
 };
 
-/// Does the candidate pdf of a domain at x_j (with |R(x_j)| = relevantCount) reach emitter e?
-/// Full-support sources always answer true.
-struct SupportTest {
-  const std::vector<Box>* boxes = nullptr;  // influence boxes; null: full support
-  bool operator()(Vec3 xj, uint32_t relevantCount, uint32_t e) const {
-    return boxes == nullptr || relevantCount == 0 || (*boxes)[e].contains(xj);
+/// Where the domains' candidate pdfs are positive: unbiased weights take pHat_j(y) = 0 outside
+/// domain j's support. Restir<Source> answers from its source's pmf (SourceSupport, restir.h),
+/// so this code knows nothing of a source's shape.
+class SupportTest {
+ public:
+  virtual ~SupportTest() = default;
+  /// Every domain reaches every emitter (the test is skipped).
+  virtual bool full() const = 0;
+  /// reached[a]: does the candidate pdf of the domain at surface point xj (valid) give
+  /// emitter e[a] a positive pmf? For a < n.
+  virtual void reaches(const SurfacePoint& xj, const uint32_t* e, int n, bool* reached) const = 0;
+};
+
+/// The SupportTest of full-support sources.
+struct FullSupport final : SupportTest {
+  bool full() const override { return true; }
+  void reaches(const SurfacePoint&, const uint32_t*, int n, bool* reached) const override {
+    for (int a = 0; a < n; ++a) reached[a] = true;
   }
 };
 

@@ -18,6 +18,8 @@
 #include <immintrin.h>
 #endif
 
+#include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -27,6 +29,7 @@
 #include "core/sampling.h"
 #include "core/transpose.h"
 #include "estimators/resampling.h"
+#include "lights/candidate_source.h"
 #include "render/frame_loop.h"
 #include "render/parallel.h"
 
@@ -147,14 +150,38 @@ void prefetchNextBlock(int W, int x1, int y0, int y1, const T* array) {
 /// A disc offset in pixels: the nearest whole pixel to d * radius.
 inline int discOffset(float d, float radius) { return int(std::floor(d * radius + 0.5f)); }
 
-template <class Source>
+/// The support of a candidate source for unbiased reuse weights: the domain at x_j reaches
+/// emitter e where pmf(prepare(x_j), e, M) > 0 (prepared with this thread's scratch).
+template <CandidateSource Source>
+class SourceSupport final : public SupportTest {
+ public:
+  SourceSupport(const Source& source, tbb::enumerable_thread_specific<typename Source::Scratch>& scratch, uint32_t M)
+      : source_(source), scratch_(scratch), M_(M), full_(hasFullSupport(source)) {}
+  bool full() const override { return full_; }
+  void reaches(const SurfacePoint& xj, const uint32_t* e, int n, bool* reached) const override {
+    const typename Source::Local l = source_.prepare(xj, scratch_.local());
+    for (int a = 0; a < n; ++a) reached[a] = source_.pmf(l, e[a], M_) > 0;
+  }
+
+ private:
+  const Source& source_;
+  tbb::enumerable_thread_specific<typename Source::Scratch>& scratch_;
+  uint32_t M_;
+  bool full_;
+};
+
+template <CandidateSource Source>
 class Restir final : public Estimator {
  public:
   Restir(const RenderContext& ctx, RestirOptions opt, Source source)
       : set_(ctx.emitters), tracer_(ctx.tracer), opt_(opt), source_(std::move(source)) {}
 
   int maxSamplesPerFrame() const override { return 1; }
-  nlohmann::json stats() const override { return source_.stats(); }
+  nlohmann::json stats() const override {
+    std::vector<const typename Source::Scratch*> scratches;
+    for (const auto& s : scratch_) scratches.push_back(&s);
+    return sourceStats(source_, std::span<const typename Source::Scratch* const>(scratches));
+  }
 
   void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
     if (set_.empty()) return;
@@ -164,12 +191,10 @@ class Restir final : public Estimator {
     // All buffers, the previous frame's too, are sized on the first frame (not on the second,
     // after the swaps below): only the first frame faults in new pages.
     current_.resize(n);
-    relevant_.resize(n);
     final_.resize(n);
     prevFinal_.resize(n);
-    prevRelevant_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
-    const SupportTest support = source_.support();
+    const SourceSupport<Source> support(source_, scratch_, opt_.M);
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
     const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
@@ -194,7 +219,6 @@ class Restir final : public Estimator {
       } else {
         forEachPixel(W, H, [&](int px, int py) { candidatePixel(g, frameKey, slot, size_t(py) * W + px); });
       }
-      source_.recordFrame(relevant_, g.keys);
       uint64_t temporalCycles = 0;
       for (const CandidateLanes& c : candidateLanes_) temporalCycles += c.temporalCycles;
       t.finish(temporalCycles, threadCount(), times.candidates, times.temporal);
@@ -234,12 +258,12 @@ class Restir final : public Estimator {
             sampleDiscRejection(rng, opt_.k, disc);
             Uninitialized<ReuseInput, 65> inputs;
             int count = 0;
-            inputs[count++] = {&current_[p], &sp, relevant_[p]};
+            inputs[count++] = {&current_[p], &sp};
             for (int i = 0; i < opt_.k; ++i) {
               bool inside;
               const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
                                               discOffset(disc[i].y, opt_.radius), W, H, p, inside);
-              inputs[count] = {&current_[q], &g.points[q], relevant_[q]};
+              inputs[count] = {&current_[q], &g.points[q]};
               count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
             }
             final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
@@ -275,7 +299,6 @@ class Restir final : public Estimator {
       });
     }
     std::swap(prevFinal_, final_);
-    std::swap(prevRelevant_, relevant_);
   }
 
  private:
@@ -340,7 +363,7 @@ class Restir final : public Estimator {
     }
   }
 
-  /// Initial reservoirs (current_, relevant_) of the pixels of block [x0, x1) x [y0, y1), at
+  /// Initial reservoirs (current_) of the pixels of block [x0, x1) x [y0, y1), at
   /// most kLanes of them: each draws its candidates, then (one pixel later, so that the drawn
   /// emitters' records arrive meanwhile) weighs them; then all stream them side by side, their
   /// weights and keep numbers transposed to candidate-major rows; then, with
@@ -372,13 +395,12 @@ class Restir final : public Estimator {
         const int l = lanes++;
         const size_t p = pixel[l] = size_t(py) * g.width + px;
         const SurfacePoint& sp = g.points[p];
-        relevant_[p] = 0;
         const size_t row = size_t(l) * M;
         if (!sp.valid) {
           std::fill_n(&c.w[row], M, 0.0f);  // never kept
         } else {
-          auto local = source_.prepare(sp, scratch);
-          relevant_[p] = source_.relevantCount(local);
+          const auto local = source_.prepare(sp, scratch);
+          recordPoint(source_, local, scratch);
           Sampler rng(frameKey, p, slot);
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
@@ -416,10 +438,10 @@ class Restir final : public Estimator {
   void candidatePixel(const GBuffer& g, FrameKey frameKey, uint32_t slot, size_t p) {
     const SurfacePoint& sp = g.points[p];
     Reservoir r;
-    relevant_[p] = 0;
     if (sp.valid) {
-      auto local = source_.prepare(sp, scratch_.local());
-      relevant_[p] = source_.relevantCount(local);
+      typename Source::Scratch& scratch = scratch_.local();
+      const auto local = source_.prepare(sp, scratch);
+      recordPoint(source_, local, scratch);
       Sampler rng(frameKey, p, slot);
       StreamingReservoir s;
       for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
@@ -489,7 +511,7 @@ class Restir final : public Estimator {
         Reservoir history = prevFinal_[pp];
         history.M = std::min(history.M, opt_.cap * current_[p].M);
         Sampler rng(frameKey, p, slot);
-        ReuseInput inputs[2] = {{&current_[p], &sp, relevant_[p]}, {&history, &prev.points[pp], prevRelevant_[pp]}};
+        ReuseInput inputs[2] = {{&current_[p], &sp}, {&history, &prev.points[pp]}};
         current_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
       }
   }
@@ -706,11 +728,18 @@ class Restir final : public Estimator {
   // current_: each pixel's initial reservoir, then (temporal reuse, in place) its temporal one;
   // final_: after spatial reuse; prevFinal_: the previous frame's final_.
   std::vector<Reservoir> current_, final_, prevFinal_;
-  std::vector<uint32_t> relevant_, prevRelevant_;
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
   tbb::enumerable_thread_specific<CandidateLanes> candidateLanes_;
   tbb::enumerable_thread_specific<CombineLanes> lanes_;
   tbb::enumerable_thread_specific<NeighbourLanes> neighbours_;
 };
+
+/// Restir over the source that `MakeSource(emitters, tracer, params)` returns, its keys read
+/// from params: the estimator of one candidate_registry.cpp entry.
+template <auto MakeSource>
+std::unique_ptr<Estimator> restirWith(const RenderContext& ctx, const RestirOptions& opt, Params& params) {
+  using Source = decltype(MakeSource(ctx.emitters, ctx.tracer, params));
+  return std::make_unique<Restir<Source>>(ctx, opt, MakeSource(ctx.emitters, ctx.tracer, params));
+}
 
 }  // namespace restir

@@ -1,4 +1,4 @@
-#include "lights/candidate_sources.h"
+#include "lights/bvh_source.h"
 
 #include <tbb/blocked_range.h>
 
@@ -134,26 +134,31 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
   buildMs_ = boxesMs_ + query_->buildMs();
 }
 
-void BvhSource::recordFrame(const std::vector<uint32_t>& relevant, const std::vector<NeighbourKey>& keys) {
-  uint64_t pixels = 0, sum = 0, empty = 0;
-  uint32_t mx = 0;
-  for (size_t i = 0; i < relevant.size(); ++i) {
-    const uint32_t valid = std::isnan(keys[i].depth) ? 0 : 1, r = relevant[i] * valid;
-    pixels += valid;
-    sum += r;
-    mx = std::max(mx, r);
-    empty += valid & (r == 0 ? 1u : 0u);
+nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const {
+  uint64_t points = 0, sum = 0, mx = 0, empty = 0;
+  for (const Scratch* s : scratches) {
+    points += s->points, sum += s->relevantSum, empty += s->empty;
+    mx = std::max(mx, s->relevantMax);
   }
-  pixels_ += pixels, relevantSum_ += sum, empty_ += empty;
-  relevantMax_ = std::max<uint64_t>(relevantMax_, mx);
-}
-
-nlohmann::json BvhSource::stats() const {
   return {{"bvh_build_ms", buildMs_},
           {"bvh_boxes_ms", boxesMs_},
-          {"relevant_mean", pixels_ ? double(relevantSum_) / double(pixels_) : 0.0},
-          {"relevant_max", relevantMax_},
-          {"relevant_empty_fraction", pixels_ ? double(empty_) / double(pixels_) : 0.0}};
+          {"relevant_mean", points ? double(sum) / double(points) : 0.0},
+          {"relevant_max", mx},
+          {"relevant_empty_fraction", points ? double(empty) / double(points) : 0.0}};
+}
+
+BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& params) {
+  InfluenceOptions io;
+  io.threshold = params.getFloat("bvh.threshold", io.threshold, 1e-12, 1e6);
+  io.clip = params.getBool("bvh.clip", io.clip);
+  io.visibility = params.getString("bvh.boxes", "simple", {"simple", "visibility"}) == "visibility";
+  io.visRays = int(params.getInt("bvh.vis_rays", io.visRays, 1, 1 << 16));
+  const auto mode = params.getString("bvh.mode", "truncated", {"truncated", "defensive"}) == "truncated"
+                        ? BvhSource::Mode::Truncated
+                        : BvhSource::Mode::Defensive;
+  const double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
+  const bool cache = params.getBool("bvh.cache", true);
+  return BvhSource(set, tracer, io, mode, fraction, cache);
 }
 
 }  // namespace restir

@@ -1,59 +1,31 @@
-// Candidate pdfs for RIS and ReSTIR's initial candidates. A source is prepared once per shading
-// point (prepare), then draws candidate i of M: sample() returns the emitter and its pmf, the
-// point on the emitter being uniform by area, so p(y) = pmf / area (area measure).
+// `candidates.source=bvh`, the poster's candidate source (Gardishyan et al.): a BVH over the
+// emitters' influence boxes, candidates uniform among the emitters whose box contains the
+// shading point. Keys (makeBvhSource): bvh.threshold, bvh.mode, bvh.defensive_fraction,
+// bvh.boxes, bvh.vis_rays, bvh.clip, bvh.cache (docs/usage.md).
 #pragma once
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <memory>
-#include <string>
+#include <span>
 #include <vector>
 
 #include "accel/ray_tracer.h"
 #include "core/params.h"
-#include "estimators/resampling.h"
+#include "lights/candidate_source.h"
 #include "lights/emitters.h"
 
 namespace restir {
 
-/// Full support: uniform or power-proportional emitter selection (`candidates.source`).
-class SelectorSource {
- public:
-  struct Local {};
-  SelectorSource(const EmitterSet& set, EmitterSelector::Kind kind) : selector_(set, kind) {}
-  /// The source named by `candidates.source` (uniform | power, default uniform).
-  static SelectorSource fromParams(const EmitterSet& set, Params& p) {
-    return SelectorSource(set, EmitterSelector::parse(p.getString("candidates.source", "uniform", {"uniform", "power"})));
-  }
-  struct Scratch {};
-  Local prepare(const SurfacePoint&, Scratch&) const { return {}; }
-  uint32_t relevantCount(const Local&) const { return 0; }
-  uint32_t sample(const Local&, uint32_t /*i*/, uint32_t /*M*/, float u, float& pmf) const {
-    uint32_t e = selector_.sample(u);
-    pmf = selector_.pmf(e);
-    return e;
-  }
-  /// sample() for candidates i0, i0 + 1, ... with u[0..n).
-  void sampleBlock(const Local&, uint32_t /*i0*/, uint32_t /*M*/, const float* u, int n, uint32_t* emitter,
-                   float* pmf) const {
-    selector_.sampleBlock(u, n, emitter, pmf);
-  }
-  SupportTest support() const { return {}; }
-  nlohmann::json stats() const { return nlohmann::json::object(); }
-  void recordFrame(const std::vector<uint32_t>&, const std::vector<NeighbourKey>&) {}
-
- private:
-  EmitterSelector selector_;
-};
-
-/// Influence boxes of the emitters (RESEARCH.md section 4). For emitter e of luminance L_e and
+/// Influence boxes of the emitters (the poster's volumes of influence). For emitter e of luminance L_e and
 /// area A_e, the radius is r_e = sqrt(L_e A_e / (threshold * Lbar)), Lbar the mean emitter
 /// luminance: the distance where the irradiance bound L_e A_e / d^2 falls to threshold * Lbar.
 /// Boxes scale with the scene, and do not change when all emission is scaled.
 struct InfluenceOptions {
-  double threshold = 1e-2;  // `bvh.threshold` (default from the sweep in the README)
+  double threshold = 1e-2;  // `bvh.threshold` (default from the sweep in docs/results.md)
   bool clip = true;         // `bvh.clip`: cut one-sided emitters' boxes at their plane (axis-aligned normals)
   bool visibility = false;  // `bvh.boxes=visibility`: shrink each box side to the farthest ray hit
   int visRays = 64;         // `bvh.vis_rays`
@@ -91,6 +63,8 @@ class BvhSource {
     std::vector<uint32_t> relevant;
     std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
     uint64_t misses = 0;  // region queries run
+    // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
+    uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
   };
   /// `cache`: use the per-thread region cache (`bvh.cache`); the result does not depend on it.
   BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
@@ -128,7 +102,7 @@ class BvhSource {
     }
     return {scratch.relevant.data(), uint32_t(scratch.relevant.size()), sp.x};
   }
-  uint32_t relevantCount(const Local& l) const { return l.count; }
+  /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
     if (i < uniformCount(M) || l.count == 0) {
       uint32_t e = std::min(uint32_t(u * float(n_)), n_ - 1);
@@ -191,12 +165,16 @@ class BvhSource {
     if (mode_ == Mode::Truncated) return 0;
     return std::clamp(uint32_t(std::lround(fraction_ * M)), 1u, M);
   }
-  SupportTest support() const { return mode_ == Mode::Truncated ? SupportTest{&boxes_} : SupportTest{}; }
+  /// Defensive candidates reach every emitter; truncated ones only R(x) (or all when R(x) is empty).
+  bool fullSupport() const { return mode_ == Mode::Defensive; }
+  /// |R(x)| of one shading point into the scratch's statistics.
+  void recordPoint(const Local& l, Scratch& s) const {
+    ++s.points, s.relevantSum += l.count, s.empty += l.count == 0 ? 1 : 0;
+    s.relevantMax = std::max<uint64_t>(s.relevantMax, l.count);
+  }
+  /// bvh_build_ms, bvh_boxes_ms and the relevant_* statistics of recordPoint.
+  nlohmann::json stats(std::span<const Scratch* const> scratches) const;
   const std::vector<Box>& boxes() const { return boxes_; }
-  nlohmann::json stats() const;
-  /// Accumulates the influence statistics of one frame: the relevant counts of the pixels with
-  /// a surface (those whose G-buffer key has a depth).
-  void recordFrame(const std::vector<uint32_t>& relevant, const std::vector<NeighbourKey>& keys);
 
  private:
   /// c.bounds and c.stride from c.overlapping.
@@ -212,8 +190,10 @@ class BvhSource {
   std::unique_ptr<BoxQuery> query_;
   float cell_ = 0;  // side of the cache's cubes (0: no cache)
   double boxesMs_ = 0, buildMs_ = 0;
-  uint64_t relevantSum_ = 0;
-  uint64_t relevantMax_ = 0, pixels_ = 0, empty_ = 0;
 };
+static_assert(CandidateSource<BvhSource>);
+
+/// The source `candidates.source=bvh` names, from its keys.
+BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& params);
 
 }  // namespace restir

@@ -1,0 +1,79 @@
+// The contract of an initial-candidate source: what RIS and ReSTIR (Restir<Source>) need of the
+// pdf their M candidates come from. docs/extending.md walks through writing one.
+//
+// A candidate is a light sample y = (emitter e, barycentrics); the barycentrics are always
+// uniform by area, so a source only chooses emitters, and the candidate's density in area
+// measure is p(y) = pmf(e) / area(e). Candidate i of M at a shading point x:
+//   1. Local l = prepare(x, scratch)            once per shading point (e.g. a BVH query);
+//   2. sampleBlock(l, i0, M, u, n, e, pmf)       candidates i0 .. i0 + n - 1 from the uniform
+//                                                numbers u[0..n): emitters e[j] and pmf[j];
+//   3. pmf(l, e, M)                              the pmf of any emitter at l, the same value
+//                                                sampleBlock returns for it.
+// A source may draw candidate i from a technique that depends on i (a deterministic mixture);
+// pmf() and the pmf sampleBlock returns are then the mixture's, (1/M) sum_i p_i(e), which is
+// what the resampling weights of Bitterli et al. 2020 need (balance heuristic over the
+// candidates' techniques).
+//
+// Support: emitter e can be a candidate at x exactly where pmf(prepare(x), e, M) > 0. Unbiased
+// reuse weights test a neighbour's support this way (SourceSupport in restir.h), so nothing in
+// the generic code knows what shape a source's support has.
+#pragma once
+#include <concepts>
+#include <cstdint>
+#include <span>
+
+#include <nlohmann/json.hpp>
+
+#include "render/gbuffer.h"
+
+namespace restir {
+
+/// What every candidate source provides. Required:
+/// - `Local`: the per-point state made by prepare (it may point into the Scratch);
+/// - `Scratch`: per-thread working memory, default-constructible (one per worker thread);
+/// - `Local prepare(const SurfacePoint& x, Scratch&) const`, x a valid surface point;
+/// - `void sampleBlock(const Local&, uint32_t i0, uint32_t M, const float* u, int n,
+///   uint32_t* emitter, float* pmf) const`: the emitters and pmfs of candidates i0 .. i0+n-1
+///   of M (n <= 64), a function of (Local, i, M, u[j]) only;
+/// - `float pmf(const Local&, uint32_t e, uint32_t M) const`: the exact pmf of emitter e, the
+///   pmfs of all emitters summing to 1.
+/// Optional (detected, with these defaults):
+/// - `bool fullSupport() const` (default false): pmf > 0 for every point and emitter, so that
+///   unbiased reuse can skip the support test;
+/// - `void recordPoint(const Local&, Scratch&) const`: called once per shading point of the
+///   candidate stage, for statistics (kept in the Scratch);
+/// - `nlohmann::json stats(std::span<const Scratch* const>) const` (default: none): entries
+///   for the run JSON, from every thread's Scratch.
+template <class S>
+concept CandidateSource =
+    std::move_constructible<S> && std::default_initializable<typename S::Scratch> &&
+    requires(const S& s, const SurfacePoint& x, typename S::Scratch& scratch, const typename S::Local& l, uint32_t i0,
+             uint32_t M, const float* u, int n, uint32_t* emitter, float* pmf) {
+      { s.prepare(x, scratch) } -> std::same_as<typename S::Local>;
+      s.sampleBlock(l, i0, M, u, n, emitter, pmf);
+      { s.pmf(l, i0, M) } -> std::same_as<float>;
+    };
+
+/// The optional members, with their defaults.
+template <CandidateSource S>
+bool hasFullSupport(const S& s) {
+  if constexpr (requires { { s.fullSupport() } -> std::same_as<bool>; })
+    return s.fullSupport();
+  else
+    return false;
+}
+
+template <CandidateSource S>
+void recordPoint(const S& s, const typename S::Local& l, typename S::Scratch& scratch) {
+  if constexpr (requires { s.recordPoint(l, scratch); }) s.recordPoint(l, scratch);
+}
+
+template <CandidateSource S>
+nlohmann::json sourceStats(const S& s, std::span<const typename S::Scratch* const> scratches) {
+  if constexpr (requires { { s.stats(scratches) } -> std::convertible_to<nlohmann::json>; })
+    return s.stats(scratches);
+  else
+    return nlohmann::json::object();
+}
+
+}  // namespace restir
