@@ -220,3 +220,24 @@ TEST(Cli, BenchCountsOnlyTheFramesWork) {
   EXPECT_EQ(j["limit_frames_ms"].size(), 3u);  // two after the frames, one more of their mean work
   fs::remove_all(d);
 }
+
+// --dry-run checks the command line, the scene and the keys of every subcommand, and writes
+// nothing; a bad key still fails as it would in a real run.
+TEST(Cli, DryRunChecksAndWritesNothing) {
+  fs::path d = tempDir("dry");
+  const std::string out = (d / "x.exr").string();
+  for (const std::string& args :
+       {"render city --method restir-bvh --frames 20 --set bvh.mode=defensive --reference " + (d / "ref.exr").string() +
+            " --out " + out,
+        "render mess --method ris --set candidates.source=bvh --out " + out, "reference cornell --rel-err 0.01 --out " + out,
+        "bench city --method restir --width 1920 --height 1080 --out " + (d / "b.json").string(),
+        "export city --out " + (d / "export").string()}) {
+    Result r = run(args + " --dry-run");
+    EXPECT_EQ(r.code, 0) << args << "\n" << r.output;
+    EXPECT_NE(r.output.find("dry run:"), std::string::npos) << args << "\n" << r.output;
+  }
+  EXPECT_TRUE(fs::is_empty(d)) << "a dry run wrote a file";
+  expectBadInput("render city --method restir --set bvh.mode=defensive --dry-run", "bvh.mode");
+  expectBadInput("render city --method restir --set candidates.source=tree --dry-run", "expected one of uniform|power|bvh");
+  fs::remove_all(d);
+}

@@ -10,27 +10,18 @@
 
 #include "core/transpose.h"
 #include "estimators/resampling.h"
+#include "estimators/restir.h"
 #include "lights/bvh_source.h"
 #include "render/parallel.h"
 #include "render_helpers.h"
 #include "scene/mesh_builder.h"
 #include "stats.h"
+#include "unbiased_harness.h"
 
 using namespace restir;
 using namespace restir::test;
 
 namespace {
-constexpr double kAlpha = 1e-3;
-
-Scene loadBuiltin(const std::string& name, std::vector<std::pair<std::string, std::string>> keys, int w, int h) {
-  Params p;
-  for (auto& [k, v] : keys) p.set(k, v);
-  Scene s = loadScene(name, p);
-  s.camera.width = w;
-  s.camera.height = h;
-  return s;
-}
-
 /// Emitters scattered in a 10 m cube, facing random axis directions.
 Scene scatteredEmitters(int n, uint64_t seed) {
   Scene s;
@@ -435,6 +426,46 @@ TEST(Candidates, BvhBlockEqualsOneAtATime) {
   }
 }
 
+// Unbiased reuse asks a domain's support through SourceSupport: for the truncated BVH source it
+// must be "R(x_j) holds e, or R(x_j) is empty" (the influence boxes), for the defensive one
+// every emitter.
+TEST(Candidates, SourceSupportIsWherePmfIsPositive) {
+  BvhScene b(400, 9);
+  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive}) {
+    BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
+    tbb::enumerable_thread_specific<BvhSource::Scratch> scratch;
+    const SourceSupport<BvhSource> support(src, scratch, 32);
+    EXPECT_EQ(support.full(), mode == BvhSource::Mode::Defensive);
+    std::vector<uint32_t> all(b.set.size());
+    for (uint32_t e = 0; e < all.size(); ++e) all[e] = e;
+    int outside = 0, emptyPoints = 0;
+    for (int k = 0; k < 200; ++k) {
+      Sampler rng(41, 0, uint64_t(k), 0);
+      SurfacePoint sp;
+      sp.valid = true, sp.n = Vec3(0, 1, 0);
+      sp.x = Vec3(-2 + 14 * rng.next(), -2 + 14 * rng.next(), -2 + 14 * rng.next());
+      std::vector<uint32_t> inBox;
+      for (uint32_t e = 0; e < all.size(); ++e)
+        if (src.boxes()[e].contains(sp.x)) inBox.push_back(e);
+      emptyPoints += inBox.empty() ? 1 : 0;
+      std::unique_ptr<bool[]> reached(new bool[all.size()]);
+      for (size_t a0 = 0; a0 < all.size(); a0 += 65) {
+        const int n = int(std::min<size_t>(65, all.size() - a0));
+        support.reaches(sp, &all[a0], n, &reached[a0]);
+      }
+      for (uint32_t e = 0; e < all.size(); ++e) {
+        const bool expect = mode == BvhSource::Mode::Defensive || inBox.empty() || src.boxes()[e].contains(sp.x);
+        ASSERT_EQ(reached[e], expect) << "point " << k << " emitter " << e;
+        outside += expect ? 0 : 1;
+      }
+    }
+    if (mode == BvhSource::Mode::Truncated) {
+      EXPECT_GT(outside, 0) << "some emitters should be outside the support";
+      EXPECT_GT(emptyPoints, 0) << "some points should see no box";
+    }
+  }
+}
+
 TEST(Influence, BoxesScaleWithSceneNotWithEmission) {
   Scene s = scatteredEmitters(50, 4);
   Scene scaled = s, brighter = s;
@@ -455,95 +486,6 @@ TEST(Influence, BoxesScaleWithSceneNotWithEmission) {
 }
 
 namespace {
-struct UnbiasedCase {
-  std::string method;
-  std::vector<std::string> sets;
-  bool claimedUnbiased;
-};
-
-/// Runs `runs` independent renders (seeds 1..runs) of `frames` frames each and tests the
-/// per-pixel mean against a reference of the same camera. Returns the relative bias of the
-/// image mean.
-double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames, uint32_t refSpp,
-                            float orbit = 0) {
-  RayTracer tracer(scene);
-  EmitterSet emitters(scene);
-  Scene last = scene;
-  last.camera = orbitCamera(scene.camera, orbit, frames - 1);
-  RenderSpec refSpec;
-  refSpec.spp = refSpp;
-  refSpec.seed = 1000003;
-  // Pixel centres: the light-transport estimators are compared, not the pixel-filter noise of
-  // tiny directly seen emitters (rare, heavy-tailed events a t-test cannot handle).
-  refSpec.jitter = false;
-  Rendered ref = renderWith(last, tracer, emitters, "reference", refSpec);
-  const size_t n = ref.mean.pixels.size();
-  std::vector<double> sum(3 * n, 0), sumSq(3 * n, 0), nonZero(3 * n, 0);
-  for (int r = 0; r < runs; ++r) {
-    RenderSpec spec;
-    spec.frames = frames;
-    spec.seed = uint64_t(r + 1);
-    spec.sets = c.sets;
-    spec.orbitDegPerFrame = orbit;
-    spec.lastFrameOnly = orbit != 0;
-    spec.jitter = false;
-    Rendered img = renderWith(scene, tracer, emitters, c.method, spec);
-    for (size_t i = 0; i < n; ++i)
-      for (int ch = 0; ch < 3; ++ch) {
-        double v = img.mean.pixels[i][ch];
-        EXPECT_TRUE(std::isfinite(v));
-        sum[3 * i + ch] += v;
-        sumSq[3 * i + ch] += v * v;
-        nonZero[3 * i + ch] += v != 0 ? 1 : 0;
-      }
-  }
-  const int m = int(3 * n);
-  const double tMax = tThreshold(kAlpha, m, runs - 1);
-  double sumMean = 0, sumRef = 0, varSum = 0, maxT = 0;
-  int failures = 0, sparse = 0;
-  for (size_t k = 0; k < 3 * n; ++k) {
-    double mean = sum[k] / runs;
-    double refV = ref.mean.pixels[k / 3][int(k % 3)], refVar = ref.varianceOfMean.pixels[k / 3][int(k % 3)];
-    // The runs' sample variance misses rare events (a sliver of light past an occluder, seen in
-    // under 1% of samples) when none occurred in these runs; floor it with the reference
-    // estimator's per-sample variance at the same number of samples, which has seen them.
-    double var = std::max(std::max(0.0, (sumSq[k] - runs * mean * mean) / (runs - 1)) / runs,
-                          refVar * double(refSpp) / (double(runs) * frames));
-    sumMean += mean;
-    sumRef += refV;
-    varSum += var + refVar;
-    if (var + refVar <= 0) {
-      if (c.claimedUnbiased) {
-        EXPECT_NEAR(mean, refV, 1e-6 * (1 + std::fabs(refV))) << c.method << " pixel " << k / 3;
-      }
-      continue;
-    }
-    // A pixel lit by a rare event (e.g. a sliver of light seen past an occluder) gives a
-    // run distribution far from normal: with fewer than 10 non-zero runs the t-test does not
-    // apply. Such pixels still count in the image-mean test below.
-    if (nonZero[k] < 10) {
-      ++sparse;
-      continue;
-    }
-    double t = (mean - refV) / std::sqrt(var + refVar);
-    if (std::fabs(t) > tMax && c.claimedUnbiased)
-      ADD_FAILURE() << c.method << " pixel " << k / 3 << " channel " << k % 3 << ": mean " << mean << " +- "
-                    << std::sqrt(var) << ", reference " << refV << " +- " << std::sqrt(refVar) << " (t = " << t << ")";
-    maxT = std::max(maxT, std::fabs(t));
-    failures += std::fabs(t) > tMax ? 1 : 0;
-  }
-  double relBias = (sumMean - sumRef) / sumRef;
-  double tImage = (sumMean - sumRef) / std::sqrt(varSum);
-  std::string label = c.method;
-  for (const auto& s : c.sets) label += " " + s;
-  std::printf("[bias] %-8s %-70s relative bias %+.4f%%  image t %+.2f  max |t| %.2f (threshold %.2f, %d sparse)\n",
-              scene.name.c_str(), label.c_str(), 100 * relBias, tImage, maxT, tMax, sparse);
-  if (c.claimedUnbiased) {
-    EXPECT_EQ(failures, 0) << label << ": " << failures << " pixel channels beyond |t| " << tMax << " (max " << maxT << ")";
-    EXPECT_LT(std::fabs(tImage), tThreshold(kAlpha, 1, runs - 1)) << label << ": image mean bias " << relBias;
-  }
-  return relBias;
-}
 
 const std::vector<UnbiasedCase>& cases() {
   static const std::vector<UnbiasedCase> c = {

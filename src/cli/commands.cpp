@@ -14,10 +14,10 @@ namespace restir {
 
 namespace {
 /// Memory a frame loop holds per pixel, about: two G-buffers (points, keys, emitted radiance),
-/// the frame's estimate, the film's sums, and 68 bytes for an estimator's buffers (ReSTIR's
-/// three reservoir buffers and two relevant counts).
+/// the frame's estimate, the film's sums, and 60 bytes for an estimator's buffers (ReSTIR's
+/// three reservoir buffers).
 constexpr size_t kFrameBytesPerPixel =
-    2 * (sizeof(SurfacePoint) + sizeof(NeighbourKey) + sizeof(Vec3)) + sizeof(Vec3) + 6 * sizeof(double) + 68;
+    2 * (sizeof(SurfacePoint) + sizeof(NeighbourKey) + sizeof(Vec3)) + sizeof(Vec3) + 6 * sizeof(double) + 60;
 
 double msNow(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -48,6 +48,12 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
   if (opt.spp > estimator->maxSamplesPerFrame())
     throw InputError("--spp " + std::to_string(opt.spp) + ": method " + opt.method + " renders " +
                      std::to_string(estimator->maxSamplesPerFrame()) + " sample per pixel per frame; use --frames");
+  if (common.dryRun) {
+    // The reference image is not read: an earlier command of a script may be what writes it.
+    session.checkMemory(kFrameBytesPerPixel);
+    return dryRunDone(session, "render " + std::to_string(opt.frames) + " frame(s) with " + opt.method +
+                                   ", writing " + session.stem() + ".exr/.png/.json");
+  }
   Image reference;
   if (!opt.reference.empty()) {
     reference = readExr(opt.reference);
@@ -108,6 +114,7 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   auto estimator = makeReference(ctx, session.params());
   session.checkParams();
   session.checkMemory(kFrameBytesPerPixel);
+  if (common.dryRun) return dryRunDone(session, "reference of up to " + std::to_string(maxSpp) + " spp, writing " + session.stem() + ".exr");
   Film film(session.width(), session.height());
   auto t0 = std::chrono::steady_clock::now();
   double relErr = 0;
@@ -169,6 +176,7 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   auto estimator = makeEstimator(opt.method, ctx, session.params());
   session.checkParams();
   session.checkMemory(kFrameBytesPerPixel + LimitRun::kBytesPerPixel);
+  if (common.dryRun) return dryRunDone(session, "bench of " + opt.method + ", writing " + out);
   Film film(session.width(), session.height());
   std::vector<double> ms, limit;
   std::vector<StageTimes> stages;
@@ -256,6 +264,7 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
 int runExport(const CommonOptions& common, const std::string& dir, const std::vector<std::string>& argv) {
   Session session(common, argv);
   session.checkParams();
+  if (common.dryRun) return dryRunDone(session, "export to " + dir);
   Scene s = session.scene();
   s.camera = session.cameraAt(0);
   exportScene(s, dir);

@@ -23,6 +23,9 @@ void addCommon(CLI::App* app, CommonOptions& c, bool needOut) {
     app->add_option("--exposure", c.exposure, "exposure of the PNG preview in stops")->default_val(0.0f);
   }
   app->add_flag("--quiet", c.quiet, "no progress bar");
+  app->add_flag("--dry-run", c.dryRun,
+                "check the command line, the scene and every --set key against the method, say what would run, "
+                "and write nothing (a --reference image is not read)");
 }
 }  // namespace
 

@@ -125,6 +125,13 @@ size_t countNonFinite(const Image& img) {
   return n;
 }
 
+int dryRunDone(const Session& s, const std::string& what) {
+  std::printf("dry run: %s on %s (%dx%d, %zu triangles, %zu emitters); the command line, scene and keys are valid\n",
+              what.c_str(), s.scene().name.c_str(), s.width(), s.height(), s.scene().triangles.size(),
+              s.emitters().size());
+  return 0;
+}
+
 void progress(const std::string& what, uint64_t done, uint64_t total, bool quiet) {
   if (quiet || !isatty(STDERR_FILENO)) return;
   int width = 30, filled = total ? int(width * done / total) : width;

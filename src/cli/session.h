@@ -25,6 +25,7 @@ struct CommonOptions {
   std::string out;            // OUT.exr
   float exposure = 0;
   bool quiet = false;
+  bool dryRun = false;        // --dry-run: check everything, run and write nothing
 };
 
 class Session {
@@ -73,6 +74,9 @@ void writeImages(const std::string& stem, const Image& img, float exposure);
 
 /// Counts non-finite values in an image.
 size_t countNonFinite(const Image& img);
+
+/// The end of a --dry-run: prints what the command would do (to stdout) and returns 0.
+int dryRunDone(const Session& session, const std::string& what);
 
 /// Prints a one-line progress bar to stderr (only when stderr is a terminal, unless forced).
 void progress(const std::string& what, uint64_t done, uint64_t total, bool quiet);

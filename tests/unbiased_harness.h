@@ -1,0 +1,157 @@
+// The unbiasedness harness every estimator claimed unbiased goes through: many independent
+// seeded renders against a converged reference of the same camera, per-pixel t-tests with a
+// family-wise level (Sidak), and a t-test of the image mean; biased configurations have their
+// bias measured and printed. Also the chi-square check of a candidate source's pmf.
+#pragma once
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "core/rng.h"
+#include "lights/candidate_source.h"
+#include "render_helpers.h"
+#include "scene/scene.h"
+#include "stats.h"
+
+namespace restir::test {
+
+/// Family-wise significance level of the statistical tests.
+constexpr double kAlpha = 1e-3;
+
+/// A built-in scene with its `scene.*` keys, at w x h pixels.
+inline Scene loadBuiltin(const std::string& name, std::vector<std::pair<std::string, std::string>> keys, int w, int h) {
+  Params p;
+  for (auto& [k, v] : keys) p.set(k, v);
+  Scene s = loadScene(name, p);
+  s.camera.width = w;
+  s.camera.height = h;
+  return s;
+}
+
+struct UnbiasedCase {
+  std::string method;
+  std::vector<std::string> sets;
+  bool claimedUnbiased;
+};
+
+/// Runs `runs` independent renders (seeds 1..runs) of `frames` frames each and tests the
+/// per-pixel mean against a reference of the same camera. Returns the relative bias of the
+/// image mean.
+inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames, uint32_t refSpp,
+                            float orbit = 0) {
+  RayTracer tracer(scene);
+  EmitterSet emitters(scene);
+  Scene last = scene;
+  last.camera = orbitCamera(scene.camera, orbit, frames - 1);
+  RenderSpec refSpec;
+  refSpec.spp = refSpp;
+  refSpec.seed = 1000003;
+  // Pixel centres: the light-transport estimators are compared, not the pixel-filter noise of
+  // tiny directly seen emitters (rare, heavy-tailed events a t-test cannot handle).
+  refSpec.jitter = false;
+  Rendered ref = renderWith(last, tracer, emitters, "reference", refSpec);
+  const size_t n = ref.mean.pixels.size();
+  std::vector<double> sum(3 * n, 0), sumSq(3 * n, 0), nonZero(3 * n, 0);
+  for (int r = 0; r < runs; ++r) {
+    RenderSpec spec;
+    spec.frames = frames;
+    spec.seed = uint64_t(r + 1);
+    spec.sets = c.sets;
+    spec.orbitDegPerFrame = orbit;
+    spec.lastFrameOnly = orbit != 0;
+    spec.jitter = false;
+    Rendered img = renderWith(scene, tracer, emitters, c.method, spec);
+    for (size_t i = 0; i < n; ++i)
+      for (int ch = 0; ch < 3; ++ch) {
+        double v = img.mean.pixels[i][ch];
+        EXPECT_TRUE(std::isfinite(v));
+        sum[3 * i + ch] += v;
+        sumSq[3 * i + ch] += v * v;
+        nonZero[3 * i + ch] += v != 0 ? 1 : 0;
+      }
+  }
+  const int m = int(3 * n);
+  const double tMax = tThreshold(kAlpha, m, runs - 1);
+  double sumMean = 0, sumRef = 0, varSum = 0, maxT = 0;
+  int failures = 0, sparse = 0;
+  for (size_t k = 0; k < 3 * n; ++k) {
+    double mean = sum[k] / runs;
+    double refV = ref.mean.pixels[k / 3][int(k % 3)], refVar = ref.varianceOfMean.pixels[k / 3][int(k % 3)];
+    // The runs' sample variance misses rare events (a sliver of light past an occluder, seen in
+    // under 1% of samples) when none occurred in these runs; floor it with the reference
+    // estimator's per-sample variance at the same number of samples, which has seen them.
+    double var = std::max(std::max(0.0, (sumSq[k] - runs * mean * mean) / (runs - 1)) / runs,
+                          refVar * double(refSpp) / (double(runs) * frames));
+    sumMean += mean;
+    sumRef += refV;
+    varSum += var + refVar;
+    if (var + refVar <= 0) {
+      if (c.claimedUnbiased) {
+        EXPECT_NEAR(mean, refV, 1e-6 * (1 + std::fabs(refV))) << c.method << " pixel " << k / 3;
+      }
+      continue;
+    }
+    // A pixel lit by a rare event (e.g. a sliver of light seen past an occluder) gives a
+    // run distribution far from normal: with fewer than 10 non-zero runs the t-test does not
+    // apply. Such pixels still count in the image-mean test below.
+    if (nonZero[k] < 10) {
+      ++sparse;
+      continue;
+    }
+    double t = (mean - refV) / std::sqrt(var + refVar);
+    if (std::fabs(t) > tMax && c.claimedUnbiased)
+      ADD_FAILURE() << c.method << " pixel " << k / 3 << " channel " << k % 3 << ": mean " << mean << " +- "
+                    << std::sqrt(var) << ", reference " << refV << " +- " << std::sqrt(refVar) << " (t = " << t << ")";
+    maxT = std::max(maxT, std::fabs(t));
+    failures += std::fabs(t) > tMax ? 1 : 0;
+  }
+  double relBias = (sumMean - sumRef) / sumRef;
+  double tImage = (sumMean - sumRef) / std::sqrt(varSum);
+  std::string label = c.method;
+  for (const auto& s : c.sets) label += " " + s;
+  std::printf("[bias] %-8s %-70s relative bias %+.4f%%  image t %+.2f  max |t| %.2f (threshold %.2f, %d sparse)\n",
+              scene.name.c_str(), label.c_str(), 100 * relBias, tImage, maxT, tMax, sparse);
+  if (c.claimedUnbiased) {
+    EXPECT_EQ(failures, 0) << label << ": " << failures << " pixel channels beyond |t| " << tMax << " (max " << maxT << ")";
+    EXPECT_LT(std::fabs(tImage), tThreshold(kAlpha, 1, runs - 1)) << label << ": image mean bias " << relBias;
+  }
+  return relBias;
+}
+
+/// The contract's promises of a candidate source at shading point x, with M candidates:
+/// pmf() sums to 1 over the emitters, sampleBlock returns pmf()'s value for what it draws,
+/// and the frequencies of `draws` candidates match pmf() (chi-square at level `level`).
+template <CandidateSource S>
+void checkSourcePmf(const S& source, size_t emitters, const SurfacePoint& x, uint32_t M, int draws, double level,
+                    uint64_t seed) {
+  typename S::Scratch scratch;
+  const typename S::Local l = source.prepare(x, scratch);
+  std::vector<double> prob(emitters), obs(emitters, 0.0);
+  double total = 0;
+  for (uint32_t e = 0; e < emitters; ++e) total += prob[e] = source.pmf(l, e, M);
+  ASSERT_NEAR(total, 1.0, 1e-4) << "the pmf must sum to one";
+  std::vector<float> u(M);
+  std::vector<uint32_t> e(M);
+  std::vector<float> pmf(M);
+  int n = 0;
+  for (uint64_t t = 0; n < draws; ++t) {
+    Sampler rng(seed, 0, t, 0);
+    for (float& v : u) v = rng.next();
+    for (uint32_t i0 = 0; i0 < M; i0 += 64) {
+      const int nb = int(std::min<uint32_t>(64, M - i0));
+      source.sampleBlock(l, i0, M, &u[i0], nb, &e[i0], &pmf[i0]);
+    }
+    for (uint32_t i = 0; i < M; ++i) {
+      ASSERT_LT(e[i], emitters);
+      ASSERT_FLOAT_EQ(pmf[i], float(prob[e[i]])) << "sampleBlock's pmf differs from pmf()";
+      obs[e[i]] += 1;
+    }
+    n += int(M);
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, n), level) << "frequencies do not match the pmf";
+}
+
+}  // namespace restir::test
