@@ -5,8 +5,9 @@ continuations joined, comments after `#` dropped; in console blocks only the `$ 
 each command is checked by what it runs:
 
 * `build/restir ...` / `restir ...`: run with `--dry-run` appended, in a scratch folder that
-  links the repository's files, in document order (so `mkdir -p out` before them counts); it
-  must exit 0, print what it would do, and write no file. `--help` / `--version` lines run as
+  links the repository's files, in document order (so `mkdir -p out` before them counts); the
+  folder of a render/reference/bench `--out` must exist by then, and the command must exit 0,
+  print what it would do, and write no file. `--help` / `--version` lines run as
   they are.
 * `build/restir_tests ...`: must list at least one test for its `--gtest_filter`.
 * `restir-study ...`: parsed with the study's own parser (`cli.build_parser()`), then its
@@ -232,7 +233,8 @@ def check_study(cmd: Command) -> str | None:
     except SystemExit as e:
         if e.code == 0:
             return None  # --help
-        return f"{cmd.where()}\n  restir-study does not parse it: {err.getvalue().strip()}"
+        last = (err.getvalue().strip().splitlines() or ["(no message)"])[-1]
+        return f"{cmd.where()}\n  restir-study does not parse it: {last}"
     try:
         scenes = cli._csv(args.scenes)
         presets.get_preset(args.preset, scenes or None)
@@ -341,6 +343,22 @@ def _mkdir(cmd: Command, scratch: Path) -> None:
         target.mkdir(parents=True, exist_ok=True)
 
 
+def _missing_out_folder(args: list, scratch: Path) -> str | None:
+    """The folder of a render/reference/bench `--out` file when it does not exist (export makes its own)."""
+    if not args or args[0] not in ("render", "reference", "bench"):
+        return None
+    out = None
+    for k, a in enumerate(args):
+        if a == "--out" and k + 1 < len(args):
+            out = args[k + 1]
+        elif a.startswith("--out="):
+            out = a.split("=", 1)[1]
+    if out is None:
+        return None
+    folder = Path(out).parent
+    return None if (scratch / folder).is_dir() else str(folder)
+
+
 @pytest.mark.parametrize("doc", documents(), ids=doc_id)
 def test_restir_commands_dry_run(doc, tmp_path):
     """Every `restir` line with --dry-run appended exits 0 and writes nothing."""
@@ -370,6 +388,11 @@ def test_restir_commands_dry_run(doc, tmp_path):
             continue
         args = cmd.argv[1:]
         informational = any(a in ("--help", "-h", "--version") for a in args)
+        missing = None if informational else _missing_out_folder(args, scratch)
+        if missing:
+            failures.append(f"{cmd.where()}\n  the output folder {missing} does not exist at this point of the "
+                            f"document (add `mkdir -p {missing}` before it)")
+            continue
         argv = [str(binary), *args] + ([] if informational else ["--dry-run"])
         before = _real_files(scratch)
         try:
