@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's performance figures: `restir bench` on city at 1920x1080 for every method and
+# docs/performance.md's figures: `restir bench` on city at 1920x1080 for every method and
 # variant (M = 32, k = 8, radius 5), then the fairground scaling table (1k to 1M emitters).
 # Writes results/bench/*.json and prints markdown tables (scripts/bench_table.py).
 # Environment: RESTIR_BENCH_WIDTH/HEIGHT (1920x1080), RESTIR_BENCH_FRAMES (5 timed frames),

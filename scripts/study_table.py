@@ -1,4 +1,4 @@
-"""Markdown tables from a study's summary.json (the README's results section is printed by this).
+"""Markdown tables from a study's summary.json (docs/results.md's tables are printed by this).
 
 usage: python scripts/study_table.py results/quick/summary.json
 Per scene and method: RMSE of the accumulated image at frame 1 and at the last frame, the median

@@ -238,6 +238,9 @@ TEST(Cli, DryRunChecksAndWritesNothing) {
   }
   EXPECT_TRUE(fs::is_empty(d)) << "a dry run wrote a file";
   expectBadInput("render city --method restir --set bvh.mode=defensive --dry-run", "bvh.mode");
+  Result r = run("bench cornell --out " + (d / "no_such_dir" / "b.json").string());
+  EXPECT_EQ(r.code, 2) << r.output;
+  EXPECT_NE(r.output.find("does not exist"), std::string::npos) << r.output;
   expectBadInput("render city --method restir --set candidates.source=tree --dry-run", "expected one of uniform|power|bvh");
   fs::remove_all(d);
 }

@@ -12,7 +12,7 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
   reference dominates the poster run; its noise floor is drawn in the RMSE figures).
 * ``quick``: 480x270, the same methods, scenes and frames; the bias is measured on the main
   runs (20 frames: no extra bias runs, to stay within 10 minutes on 2 cores);
-  reference `--rel-err 0.01` capped at 256 spp (see the README of the study / the report).
+  reference `--rel-err 0.01` capped at 256 spp (docs/usage.md, and the report).
 * ``tiny``: 64x36, 3 frames, bias runs of 6 frames, 32 spp reference: for the tests only.
 """
 

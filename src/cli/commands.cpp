@@ -169,6 +169,9 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   if (opt.frames < 1 || opt.frames > 100000) throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 100000");
   if (opt.warmup < 0 || opt.warmup > 100000) throw InputError("--warmup " + std::to_string(opt.warmup) + ": expected 0 to 100000");
   if (std::filesystem::path(out).extension() != ".json") throw InputError("--out " + out + ": expected a path ending in .json");
+  const std::filesystem::path outDir = std::filesystem::path(out).parent_path();
+  if (!outDir.empty() && !std::filesystem::is_directory(outDir))
+    throw InputError("--out " + out + ": directory " + outDir.string() + " does not exist");
   CommonOptions c = common;
   c.out.clear();
   Session session(c, argv);

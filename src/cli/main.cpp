@@ -1,4 +1,4 @@
-// `restir`: render, reference, export (see `restir --help` and the README).
+// `restir`: render, reference, bench, export (see `restir --help` and docs/usage.md).
 #include <CLI/CLI.hpp>
 
 #include <cstdio>

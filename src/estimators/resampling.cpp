@@ -12,18 +12,18 @@
 namespace restir {
 
 namespace {
-/// Loads the emitter records of idx(0), ..., idx(n - 1) (n > 0) into structure-of-arrays lanes:
+/// Loads the emitter records of idx(0), ..., idx(n - 1) (n > 0) into structure-of-arrays columns:
 /// field f of record j at soa[f * stride + j] (the record's order: p0, e1, e2, n, Le, signed
-/// area). Returns the lanes filled, >= n: AVX-512 builds with kRegisterTranspose fill a
-/// multiple of 16 (stride too must be one), the lanes past n repeating record n - 1.
+/// area). Returns the columns filled, >= n: AVX-512 builds with kRegisterTranspose fill a
+/// multiple of 16 (stride too must be one), the columns past n repeating record n - 1.
 template <bool kRegisterTranspose, class Index>
-[[gnu::always_inline]] inline int loadEmitterLanes(const EmitterSet& set, Index idx, int n, float* soa, int stride) {
+[[gnu::always_inline]] inline int loadEmitterColumns(const EmitterSet& set, Index idx, int n, float* soa, int stride) {
 #ifdef __AVX512F__
   if constexpr (kRegisterTranspose) {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-    const int lanes = (n + 15) / 16 * 16;
-    for (int j0 = 0; j0 < lanes; j0 += 16) {
+    const int columns = (n + 15) / 16 * 16;
+    for (int j0 = 0; j0 < columns; j0 += 16) {
       // 16 records, 16 x 16 floats, transposed in registers.
       __m512 r[16], c[16];
       for (int i = 0; i < 16; ++i)
@@ -31,7 +31,7 @@ template <bool kRegisterTranspose, class Index>
       transpose16x16(r, c);
       for (int f = 0; f < 16; ++f) _mm512_store_ps(&soa[f * stride + j0], c[f]);
     }
-    return lanes;
+    return columns;
 #pragma GCC diagnostic pop
   }
 #endif
@@ -45,10 +45,10 @@ template <bool kRegisterTranspose, class Index>
   return n;
 }
 
-/// pHat_x(y) of lane j of loadEmitterLanes' output at barycentrics (bx, by) for a receiver at x
+/// pHat_x(y) of column j of loadEmitterColumns' output at barycentrics (bx, by) for a receiver at x
 /// with normal nx and albedo a: unshadowedContribution and luminance, operation for operation,
-/// without branches (so that loops over lanes vectorise and equal targetPdf bit for bit).
-[[gnu::always_inline]] inline float targetLane(Vec3 x, Vec3 nx, Vec3 a, const float* soa, int stride, int j, float bx,
+/// without branches (so that loops over the columns vectorise and equal targetPdf bit for bit).
+[[gnu::always_inline]] inline float targetColumn(Vec3 x, Vec3 nx, Vec3 a, const float* soa, int stride, int j, float bx,
                                               float by) {
   auto f = [&](int field) { return soa[field * stride + j]; };
   float dx = ((f(0) + f(3) * bx) + f(6) * by) - x.x;
@@ -78,11 +78,11 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uin
   }
   localCounters().targetEvals += uint64_t(n);
   alignas(64) float soa[16 * kTargetBatch], bx[kTargetBatch], by[kTargetBatch], out[kTargetBatch];
-  const int lanes = loadEmitterLanes<kRegisterTranspose>(set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
+  const int columns = loadEmitterColumns<kRegisterTranspose>(set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
   for (int j = 0; j < n; ++j) bx[j] = bxIn[j], by[j] = byIn[j];
-  for (int j = n; j < lanes; ++j) bx[j] = by[j] = 0.0f;
+  for (int j = n; j < columns; ++j) bx[j] = by[j] = 0.0f;
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
-  for (int j = 0; j < lanes; ++j) out[j] = targetLane(x, nx, a, soa, kTargetBatch, j, bx[j], by[j]);
+  for (int j = 0; j < columns; ++j) out[j] = targetColumn(x, nx, a, soa, kTargetBatch, j, bx[j], by[j]);
   for (int j = 0; j < n; ++j) pHat[j] = out[j];
   if (area)
     for (int j = 0; j < n; ++j) area[j] = std::fabs(soa[15 * kTargetBatch + j]);
@@ -163,7 +163,7 @@ float pairwiseWeight(int i, int cand, const ReuseInput* inputs, int n, const Lig
 
 namespace {
 /// targetPdfBatch over any n, in chunks of kTargetBatch; one by one below a few samples, where
-/// the transpose costs more than the lanes save (the values are the same either way).
+/// the transpose costs more than the vectorised loop saves (the values are the same either way).
 void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat) {
   if (n <= 3) {
     for (int j = 0; j < n; ++j) pHat[j] = targetPdf(sp, set, y[j]);
@@ -174,7 +174,7 @@ void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSam
 
 /// Generalized balance heuristic weights m_i(y_i) = M_i pHat_i(y_i) / sum_j M_j pHat_j(y_i) for
 /// the candidates cand[0..c) (input indices idx[]), with pHat_j the domain targets: the matrix
-/// P[j][a] = pHat_j(y_a) is filled one domain at a time, in SIMD lanes over the candidates
+/// P[j][a] = pHat_j(y_a) is filled one domain at a time, vectorised over the candidates
 /// inside the domain's support.
 [[gnu::noinline]] void balanceWeights(const ReuseInput* inputs, int n, const LightSample* cand, const int* idx,
                                       int c, SupportRows support, const EmitterSet& set, const RayTracer& tracer,
@@ -298,9 +298,9 @@ void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir
     }
     evals += anyValid;
     if (anyValid > 0) {
-      loadEmitterLanes<true>(set, [&](int l) { return e[l]; }, L, soa, L);
+      loadEmitterColumns<true>(set, [&](int l) { return e[l]; }, L, soa, L);
       for (int l = 0; l < L; ++l)
-        pHat[l] = targetLane(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
+        pHat[l] = targetColumn(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
                              Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
     } else {
       for (int l = 0; l < L; ++l) pHat[l] = 0.0f;

@@ -40,7 +40,7 @@ constexpr int kTargetBatch = 64;
 
 /// pHat_x(y_j) for n <= kTargetBatch light samples at one shading point, with the emitters'
 /// areas (area[j], may be null). The same floating-point operations as targetPdf, run across
-/// the samples in SIMD lanes, so every value equals targetPdf's bit for bit.
+/// the samples in one vectorised loop, so every value equals targetPdf's bit for bit.
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                     float* area = nullptr);
 /// targetPdfBatch on samples in structure-of-arrays form: y_j = (emitter[j], (bx[j], by[j])).
@@ -92,7 +92,9 @@ struct StreamingReservoir {
   float contributionWeight() const { return (y.valid() && pHatY > 0) ? wSum / pHatY : 0.0f; }
 };
 
-/// Pixels whose reservoirs run side by side in SIMD lanes (StreamingLanes, CombineLanes).
+/// Pixels whose reservoirs run side by side (StreamingLanes, CombineLanes). In this code a
+/// "lane" is always one of these kLanes pixels: lane l of a 4 x 4 block is its pixel l in row
+/// order, and each structure-of-arrays field holds one value per lane.
 constexpr int kLanes = 16;
 
 /// kLanes weighted reservoirs side by side, one per lane (pixel), for candidate loops that
@@ -182,7 +184,7 @@ struct CombineLanes {
     alignas(64) float M[kLanes];
     alignas(64) uint32_t use[kLanes];  // 0 or 1
   };
-  int lanes = 0;  // lanes in use: 0..lanes-1
+  int lanes = 0;  // lanes (pixels) in use: 0..lanes-1
   int slots = 0;  // slots filled for every lane in use
   alignas(64) float x[3][kLanes], n[3][kLanes], albedo[3][kLanes];
   alignas(64) uint64_t key[kLanes];
@@ -213,7 +215,7 @@ struct CombineLanes {
 
 /// combineReservoirs with ReuseWeights::Biased (m_i = M_i / sum_j M_j) for the lanes of `in`,
 /// out[l] for lane l: the same floating-point operations in the same order for every pixel,
-/// run across the pixels in SIMD lanes, so each result equals combineReservoirs' bit for bit.
+/// run across the pixels side by side, so each result equals combineReservoirs' bit for bit.
 void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out);
 
 /// Is x visible from emitter point y of sample s?

@@ -8,8 +8,8 @@
 //   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
 // With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
 // selects 1/M, generalized balance heuristic or pairwise MIS weights (resampling.h). The
-// candidates' reservoirs and the biased combinations run 16 pixels at a time in SIMD lanes
-// (`reuse.lanes`, the same image); biased temporal reuse in lanes then runs inside the
+// candidates' reservoirs and the biased combinations run the 16 pixels of a 4 x 4 block side
+// by side, one lane each (`reuse.lanes`, the same image); biased temporal reuse in lanes then runs inside the
 // candidate pass, on each 4 x 4 block as its reservoirs are made (the stage split still
 // reports its time as `temporal`).
 #pragma once
@@ -78,6 +78,19 @@ inline bool similar(Vec3 nA, const NeighbourKey& b, float depthA, const RestirOp
   const bool normal = dot(nA, b.n) >= o.normalCos, depth = std::fabs(depthA - b.depth) <= o.depthRel * depthA;
   return normal & depth;  // both evaluated: no branch on the first
 }
+
+#ifdef __AVX512F__
+/// similar() in 16 lanes, with the same operations: receivers with normals n and depths
+/// `depth` (as the neighbours' camera sees them) against the neighbours' keys (normals kn,
+/// depths kDepth).
+inline __mmask16 similarLanes(const __m512* n, __m512 depth, const __m512* kn, __m512 kDepth, const RestirOptions& o) {
+  const __m512 cosN =
+      _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(n[0], kn[0]), _mm512_mul_ps(n[1], kn[1])), _mm512_mul_ps(n[2], kn[2]));
+  const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, kDepth));
+  return _mm512_cmp_ps_mask(cosN, _mm512_set1_ps(o.normalCos), _CMP_GE_OQ) &
+         _mm512_cmp_ps_mask(diff, _mm512_mul_ps(_mm512_set1_ps(o.depthRel), depth), _CMP_LE_OQ);
+}
+#endif
 
 static_assert(kLanes == kDiscLanes, "the disc points of a CombineLanes' lanes come from sampleDiscRejectionLanes");
 
@@ -349,7 +362,7 @@ class Restir final : public Estimator {
     }
   }
 
-  /// pHat (in SIMD lanes) and the resampling weights w_i = pHat / (M p), p = pmf / area, of n
+  /// pHat (vectorised over the candidates) and the resampling weights w_i = pHat / (M p), p = pmf / area, of n
   /// drawn candidates of the pixel at sp.
   void weighCandidates(const SurfacePoint& sp, const uint32_t* e, const float* pmf, const float* bx, const float* by,
                        int n, float* pHat, float* w) const {
@@ -578,9 +591,7 @@ class Restir final : public Estimator {
     const __m512i k4 = _mm512_slli_epi32(pp, 2);
     const __m512 kn[3] = {field(prev.keys.data(), k4, 0), field(prev.keys.data(), k4, 1), field(prev.keys.data(), k4, 2)};
     const __m512 depth = _mm512_sqrt_ps(dot3(d, d));
-    const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, field(prev.keys.data(), k4, 3)));
-    const __mmask16 use = inside & _mm512_cmp_ps_mask(dot3(n, kn), _mm512_set1_ps(opt_.normalCos), _CMP_GE_OQ) &
-                          _mm512_cmp_ps_mask(diff, _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth), _CMP_LE_OQ);
+    const __mmask16 use = inside & similarLanes(n, depth, kn, field(prev.keys.data(), k4, 3), opt_);
     _mm512_store_si512(pass, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
     if (use == 0) return true;
     // 2. The inputs: r[l] (slot 0) and the history prevFinal_[pp] (slot 1), M capped.
@@ -670,9 +681,8 @@ class Restir final : public Estimator {
       const __m512i vW = _mm512_set1_epi32(W), vH = _mm512_set1_epi32(H), zero = _mm512_setzero_si512();
       const __m512i px = _mm512_load_si512(nb.px), py = _mm512_load_si512(nb.py);
       const __m512i centre = _mm512_add_epi32(_mm512_mullo_epi32(py, vW), px);
-      const __m512 n0 = _mm512_load_ps(cl.n[0]), n1 = _mm512_load_ps(cl.n[1]), n2 = _mm512_load_ps(cl.n[2]);
-      const __m512 depth = _mm512_load_ps(nb.depth), maxDiff = _mm512_mul_ps(_mm512_set1_ps(opt_.depthRel), depth);
-      const __m512 cosMin = _mm512_set1_ps(opt_.normalCos);
+      const __m512 n[3] = {_mm512_load_ps(cl.n[0]), _mm512_load_ps(cl.n[1]), _mm512_load_ps(cl.n[2])};
+      const __m512 depth = _mm512_load_ps(nb.depth);
       const __mmask16 inUse = __mmask16(receives & ((1u << lanes) - 1u));
       // discOffset(): int(floor(d * radius + 0.5)), the same operations.
       const __m512 radius = _mm512_set1_ps(opt_.radius), half = _mm512_set1_ps(0.5f);
@@ -691,14 +701,9 @@ class Restir final : public Estimator {
         const __m512i q = _mm512_maskz_mov_epi32(
             inUse, _mm512_mask_blend_epi32(inside, centre, _mm512_add_epi32(_mm512_mullo_epi32(ny, vW), nx)));
         const __m512i k4 = _mm512_slli_epi32(q, 2), r5 = _mm512_add_epi32(k4, q);
-        const __m512 kx = _mm512_i32gather_ps(k4, keys, 4);
-        const __m512 ky = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(1)), keys, 4);
-        const __m512 kz = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(2)), keys, 4);
-        const __m512 kd = _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(3)), keys, 4);
-        // similar(): (n . n_q >= cos) & (|depth - depth_q| <= rel * depth), the same operations.
-        const __m512 cosN = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(n0, kx), _mm512_mul_ps(n1, ky)), _mm512_mul_ps(n2, kz));
-        const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, kd));
-        const __mmask16 use = inside & _mm512_cmp_ps_mask(cosN, cosMin, _CMP_GE_OQ) & _mm512_cmp_ps_mask(diff, maxDiff, _CMP_LE_OQ);
+        auto key = [&](int f) { return _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(f)), keys, 4); };
+        const __m512 kn[3] = {key(0), key(1), key(2)};
+        const __mmask16 use = inside & similarLanes(n, depth, kn, key(3), opt_);
         _mm512_store_si512(slot.emitter, _mm512_i32gather_epi32(r5, res, 4));
         _mm512_store_si512(slot.bx, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(1)), res, 4));
         _mm512_store_si512(slot.by, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(2)), res, 4));

@@ -24,7 +24,6 @@ EmitterSet::EmitterSet(const Scene& s) {
     e.n = c / (2.0f * area);
     e.Le = m.emission;
     e.setArea(area, m.twoSided);
-    triangleOf.push_back(uint32_t(i));
     ofTriangle[i] = int32_t(emitters.size());
     emitters.push_back(e);
   }

@@ -34,7 +34,6 @@ static_assert(sizeof(Emitter) == 64);
 struct EmitterSet {
   std::vector<Emitter> emitters;
   std::vector<int32_t> ofTriangle;  // triangle index -> emitter index, or -1
-  std::vector<uint32_t> triangleOf; // emitter index -> triangle index
   size_t skippedZeroArea = 0;
   explicit EmitterSet(const Scene& scene);
   EmitterSet() = default;
@@ -67,7 +66,6 @@ class EmitterSelector {
       pmf[j] = p;
     }
   }
-  Kind kind() const { return kind_; }
   static Kind parse(const std::string& name);  // "uniform" | "power"; throws InputError
 
  private:

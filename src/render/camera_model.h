@@ -17,7 +17,7 @@ class CameraModel {
     projectLane(p, px, py, inFront);
     return inFront;
   }
-  /// project() without its branch, for loops over SIMD lanes: the same operations, with
+  /// project() without its branch, for loops over lanes (pixels side by side): the same operations, with
   /// inFront = false (and positions not to be used) where p is behind the camera.
   void projectLane(Vec3 p, float& px, float& py, bool& inFront) const {
     const Vec3 d = p - pos_;

@@ -43,7 +43,6 @@ struct GBuffer {
     keys.resize(points.size());
     emitted.resize(points.size());
   }
-  const SurfacePoint& at(int x, int y) const { return points[size_t(y) * size_t(width) + size_t(x)]; }
 };
 
 /// Traces one camera ray per pixel, jittered uniformly in the pixel from (seed, frame, pixel,
@@ -71,8 +70,9 @@ inline Vec3 unshadowedContribution(const SurfacePoint& sp, const Emitter& e, Vec
   return sp.albedo * e.Le * (kInvPi * cosX * cosY / dist2);
 }
 
-/// Seed-independent stream tags: each stage draws from its own sample slot.
-enum class Stream : uint32_t { Primary = 0, Light = 1, Bsdf = 2, Candidates = 3, Temporal = 4, Spatial = 5, Shade = 6 };
+/// Seed-independent stream tags: each stage draws from its own sample slot (the values are
+/// fixed: images are a function of them).
+enum class Stream : uint32_t { Primary = 0, Light = 1, Candidates = 3, Temporal = 4, Spatial = 5 };
 inline uint32_t streamSlot(uint32_t sample, Stream s) { return sample * 16u + uint32_t(s); }
 
 }  // namespace restir

@@ -83,7 +83,7 @@ Scene loadSceneJson(const std::string& path, Params& sceneParams);
 bool makeBuiltinScene(const std::string& name, Params& sceneParams, Scene& out);
 std::vector<std::string> builtinSceneNames();
 
-/// Writes DIR/scene.obj, DIR/scene.mtl, DIR/camera.json and DIR/scene.json (see README).
+/// Writes DIR/scene.obj, DIR/scene.mtl, DIR/camera.json and DIR/scene.json (docs/usage.md).
 void exportScene(const Scene& scene, const std::string& dir);
 
 }  // namespace restir
