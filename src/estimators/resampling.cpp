@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "core/transpose.h"
+#include "estimators/reuse_weights.h"
 
 #ifdef __AVX512F__
 #include <immintrin.h>
@@ -115,56 +116,9 @@ void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const
 }
 
 namespace {
-constexpr int kMaxInputs = 65;  // reuse.k <= 64, plus the canonical input
-
-/// Which candidates each domain's candidate pdf reaches: row j, column a is domain j's answer
-/// for candidate a; null where the source has full support (every answer true).
-using SupportRows = const bool (*)[kMaxInputs];
-
-/// pHat_j(y) as the MIS weights see it: zero outside the domain's support (inSupport), times
-/// visibility when requested.
-float domainTarget(const ReuseInput& in, const LightSample& y, bool inSupport, const EmitterSet& set,
-                   const RayTracer& tracer, bool visibility) {
-  if (!in.sp->valid || in.r->M <= 0) return 0.0f;
-  if (!inSupport) return 0.0f;
-  float p = targetPdf(*in.sp, set, y);
-  if (p > 0 && visibility && !sampleVisible(tracer, *in.sp, set, y)) return 0.0f;
-  return p;
-}
-}  // namespace
-
-namespace {
-/// Pairwise MIS weights for n - 1 non-canonical inputs against the canonical inputs[0], with
-/// a_i(y) = M_i pHat_i(y) and c(y) = (M_0 / (n-1)) pHat_0(y):
-///   m_i(y_i) = 1/(n-1) a_i / (a_i + c)                     (i > 0)
-///   m_0(y_0) = 1/(n-1) sum_{i>0} c / (a_i + c)
-/// They sum to one for every y and vanish outside each domain's support: unbiased.
-/// y is candidate `cand` (of input i).
-float pairwiseWeight(int i, int cand, const ReuseInput* inputs, int n, const LightSample& y, SupportRows support,
-                     const EmitterSet& set, const RayTracer& tracer, bool visibility) {
-  if (n == 1) return 1.0f;
-  auto target = [&](int j) {
-    return domainTarget(inputs[j], y, support == nullptr || support[j][cand], set, tracer, visibility);
-  };
-  const float k = float(n - 1);
-  const float c = inputs[0].r->M / k * target(0);
-  if (i > 0) {
-    float a = inputs[i].r->M * target(i);
-    return a + c > 0 ? a / (a + c) / k : 0.0f;
-  }
-  float m = 0;
-  for (int j = 1; j < n; ++j) {
-    float a = inputs[j].r->M * target(j);
-    m += a + c > 0 ? c / (a + c) : 0.0f;
-  }
-  return m / k;
-}
-}  // namespace
-
-namespace {
 /// targetPdfBatch over any n, in chunks of kTargetBatch; one by one below a few samples, where
 /// the transpose costs more than the vectorised loop saves (the values are the same either way).
-void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat) {
+[[gnu::always_inline]] inline void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat) {
   if (n <= 3) {
     for (int j = 0; j < n; ++j) pHat[j] = targetPdf(sp, set, y[j]);
     return;
@@ -172,46 +126,37 @@ void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSam
   for (int c = 0; c < n; c += kTargetBatch) targetPdfBatch(sp, set, y + c, std::min(kTargetBatch, n - c), pHat + c);
 }
 
-/// Generalized balance heuristic weights m_i(y_i) = M_i pHat_i(y_i) / sum_j M_j pHat_j(y_i) for
-/// the candidates cand[0..c) (input indices idx[]), with pHat_j the domain targets: the matrix
-/// P[j][a] = pHat_j(y_a) is filled one domain at a time, vectorised over the candidates
-/// inside the domain's support.
-[[gnu::noinline]] void balanceWeights(const ReuseInput* inputs, int n, const LightSample* cand, const int* idx,
-                                      int c, SupportRows support, const EmitterSet& set, const RayTracer& tracer,
-                                      bool visibility, float* m) {
-  constexpr int kMax = kMaxInputs;
-  float P[kMax][kMax];
-  Uninitialized<LightSample, kMax> ys;
-  int at[kMax];
-  float p[kMax];
-  for (int j = 0; j < n; ++j) {
-    for (int a = 0; a < c; ++a) P[j][a] = 0.0f;
-    const ReuseInput& in = inputs[j];
-    if (!in.sp->valid || in.r->M <= 0) continue;
-    int cnt = 0;
-    for (int a = 0; a < c; ++a)
-      if (support == nullptr || support[j][a]) ys[cnt] = cand[a], at[cnt++] = a;
-    targetPdfMany(*in.sp, set, ys, cnt, p);
-    for (int b = 0; b < cnt; ++b) {
-      if (p[b] > 0 && visibility && !sampleVisible(tracer, *in.sp, set, ys[b])) p[b] = 0.0f;
-      P[j][at[b]] = p[b];
-    }
-  }
-  for (int a = 0; a < c; ++a) {
-    float own = 0, denom = 0;
-    for (int j = 0; j < n; ++j) {
-      denom += inputs[j].r->M * P[j][a];
-      if (j == idx[a]) own = inputs[j].r->M * P[j][a];
-    }
-    m[a] = denom > 0 ? own / denom : 0.0f;
+}  // namespace
+
+void WeightContext::fillSupportRow(int j) const {
+  uint32_t e[kMaxInputs];
+  for (int b = 0; b < c; ++b) e[b] = y[b].emitter;
+  support_.reaches(*inputs[j].sp, e, c, reached_[j]);
+  rowReady_[j] = true;
+}
+
+void WeightContext::targets(int j, float* p) const {
+  for (int a = 0; a < c; ++a) p[a] = 0.0f;
+  const ReuseInput& in = inputs[j];
+  if (!in.sp->valid || in.r->M <= 0) return;
+  Uninitialized<LightSample, kMaxInputs> ys;
+  int at[kMaxInputs], count = 0;
+  float q[kMaxInputs];
+  for (int a = 0; a < c; ++a)
+    if (inSupport(j, a)) ys[count] = y[a], at[count++] = a;
+  targetPdfMany(*in.sp, set_, ys, count, q);
+  for (int b = 0; b < count; ++b) {
+    if (q[b] > 0 && visibility_ && !sampleVisible(tracer_, *in.sp, set_, ys[b])) q[b] = 0.0f;
+    p[at[b]] = q[b];
   }
 }
-}  // namespace
+
+const ReuseWeight* defaultReuseWeight() { return &reuseWeights().front(); }
 
 Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int n, const EmitterSet& set,
                             const RayTracer& tracer, const SupportTest& support, const CombineOptions& opt,
                             Sampler& rng) {
-  constexpr int kMax = kMaxInputs;
+  constexpr int kMax = WeightContext::kMaxInputs;
   if (n > kMax) throw std::logic_error("combineReservoirs: more than 65 inputs");
   // 1. M = sum M_i, one uniform number per input, and the samples y_i that count, with their
   //    inputs' M_i and W_i.
@@ -233,25 +178,9 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   for (int a = 0; a < c; ++a)
     if (pHatQ[a] > 0) y[kept] = y[a], idx[kept] = idx[a], Mi[kept] = Mi[a], Wi[kept] = Wi[a], pHatQ[kept++] = pHatQ[a];
   c = kept;
-  // 3. MIS weights m_i(y_i); the unbiased ones need each domain's support of the candidates
-  //    (asked once per domain, where the source is not full-support).
+  // 3. MIS weights m_i(y_i) (reuse_*.cpp).
   float m[kMax];
-  bool reached[kMax][kMax];
-  SupportRows rows = nullptr;
-  if (opt.weights != ReuseWeights::Biased && !support.full() && c > 0) {
-    uint32_t e[kMax];
-    for (int a = 0; a < c; ++a) e[a] = y[a].emitter;
-    for (int j = 0; j < n; ++j)
-      if (inputs[j].sp->valid && inputs[j].r->M > 0) support.reaches(*inputs[j].sp, e, c, reached[j]);
-    rows = reached;
-  }
-  if (opt.weights == ReuseWeights::Biased) {
-    for (int a = 0; a < c; ++a) m[a] = Mi[a] / Msum;
-  } else if (opt.weights == ReuseWeights::Pairwise) {
-    for (int a = 0; a < c; ++a) m[a] = pairwiseWeight(idx[a], a, inputs, n, y[a], rows, set, tracer, opt.visibility);
-  } else {
-    balanceWeights(inputs, n, y, idx, c, rows, set, tracer, opt.visibility, m);
-  }
+  opt.weights->weights(WeightContext(inputs, n, y, idx, c, Msum, set, tracer, support, opt.visibility), m);
   // 4. Resample: w_i = m_i pHat_q(y_i) W_i.
   float w[kMax], us[kMax];
   for (int a = 0; a < c; ++a) w[a] = m[a] * pHatQ[a] * Wi[a];

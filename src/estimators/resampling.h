@@ -123,13 +123,6 @@ struct StreamingLanes {
   }
 };
 
-/// Weighting of reservoirs when they are combined (Bitterli et al. 2020; Lin et al. 2022).
-enum class ReuseWeights {
-  Biased,    // m_i = M_i / sum_j M_j
-  Unbiased,  // generalized balance heuristic m_i = M_i pHat_i / sum_j M_j pHat_j, support-checked: O(n^2)
-  Pairwise,  // pairwise MIS against the canonical reservoir (Bitterli 2022, RTXDI): O(n), unbiased
-};
-
 /// One reservoir offered to a combination, with the domain (pixel) it came from.
 struct ReuseInput {
   const Reservoir* r;
@@ -157,9 +150,13 @@ struct FullSupport final : SupportTest {
   }
 };
 
+struct ReuseWeight;  // reuse_weights.h
+/// The default weight (`reuse.weights=biased`).
+const ReuseWeight* defaultReuseWeight();
+
 struct CombineOptions {
-  ReuseWeights weights = ReuseWeights::Biased;
-  bool visibility = false;  // unbiased: pHat_j includes V(x_j, y)
+  const ReuseWeight* weights = defaultReuseWeight();  // `reuse.weights`
+  bool visibility = false;                             // unbiased weights: pHat_j includes V(x_j, y)
 };
 
 /// Combines inputs[0..n) (inputs[0] is the canonical reservoir of the receiving pixel q) into
@@ -213,7 +210,7 @@ struct CombineLanes {
   }
 };
 
-/// combineReservoirs with ReuseWeights::Biased (m_i = M_i / sum_j M_j) for the lanes of `in`,
+/// combineReservoirs with the biased weights (m_i = M_i / sum_j M_j) for the lanes of `in`,
 /// out[l] for lane l: the same floating-point operations in the same order for every pixel,
 /// run across the pixels side by side, so each result equals combineReservoirs' bit for bit.
 void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out);

@@ -7,7 +7,7 @@
 //      reading one buffer and writing another; the centre reservoir is always included.
 //   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
 // With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
-// selects 1/M, generalized balance heuristic or pairwise MIS weights (resampling.h). The
+// selects 1/M, generalized balance heuristic or pairwise MIS weights (reuse_weights.h). The
 // candidates' reservoirs and the biased combinations run the 16 pixels of a 4 x 4 block side
 // by side, one lane each (`reuse.lanes`, the same image); biased temporal reuse in lanes then runs inside the
 // candidate pass, on each 4 x 4 block as its reservoirs are made (the stage split still
@@ -29,6 +29,7 @@
 #include "core/sampling.h"
 #include "core/transpose.h"
 #include "estimators/resampling.h"
+#include "estimators/reuse_weights.h"
 #include "lights/candidate_source.h"
 #include "render/frame_loop.h"
 #include "render/parallel.h"
@@ -62,8 +63,9 @@ struct RestirOptions {
     o.cap = float(p.getFloat("reuse.cap", 20.0, 0.0, 1e6));
     o.normalCos = float(std::cos(p.getFloat("reuse.normal_deg", 25.0, 0.0, 180.0) * kPi / 180.0));
     o.depthRel = float(p.getFloat("reuse.depth", 0.1, 0.0, 1e6));
-    std::string w = p.getString("reuse.weights", "biased", {"biased", "unbiased", "pairwise"});
-    o.combine.weights = w == "biased" ? ReuseWeights::Biased : (w == "unbiased" ? ReuseWeights::Unbiased : ReuseWeights::Pairwise);
+    std::vector<std::string> weights;
+    for (const ReuseWeight& w : reuseWeights()) weights.push_back(w.name);
+    o.combine.weights = &reuseWeight(p.getString("reuse.weights", weights.front(), weights));
     o.combine.visibility = p.getBool("reuse.visibility", false);
     o.lanes = p.getBool("reuse.lanes", true);
     return o;
@@ -211,7 +213,7 @@ class Restir final : public Estimator {
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
     const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
-    const bool lanes = opt_.lanes && opt_.combine.weights == ReuseWeights::Biased;
+    const bool lanes = opt_.lanes && opt_.combine.weights->lanes;
     const uint32_t temporalSlot = streamSlot(in.sample, Stream::Temporal);
 
     // 1. Initial candidates (RIS), with the source's per-pixel preparation (e.g. BVH query).

@@ -1,0 +1,25 @@
+// `reuse.weights=unbiased`: the generalized balance heuristic (Lin et al. 2022, eq. 36):
+//   m_i(y_i) = M_i pHat_i(y_i) / sum_j M_j pHat_j(y_i),
+// pHat_j zero outside domain j's support. Sums to one over the domains that can produce y:
+// unbiased. Every candidate is evaluated at every domain: O(n^2) target evaluations.
+#include "estimators/reuse_weights.h"
+
+namespace restir {
+
+void balanceWeights(const WeightContext& ctx, float* m) {
+  constexpr int kMax = WeightContext::kMaxInputs;
+  // 1. P[j][a] = pHat_j(y_a), one domain at a time, in batches over the candidates.
+  float P[kMax][kMax];
+  for (int j = 0; j < ctx.n; ++j) ctx.targets(j, P[j]);
+  // 2. m_a = M_i P[i][a] / sum_j M_j P[j][a], i the input candidate a came from.
+  for (int a = 0; a < ctx.c; ++a) {
+    float own = 0, denom = 0;
+    for (int j = 0; j < ctx.n; ++j) {
+      denom += ctx.inputs[j].r->M * P[j][a];
+      if (j == ctx.idx[a]) own = ctx.inputs[j].r->M * P[j][a];
+    }
+    m[a] = denom > 0 ? own / denom : 0.0f;
+  }
+}
+
+}  // namespace restir

@@ -1,0 +1,30 @@
+#include "estimators/reuse_weights.h"
+
+#include "core/error.h"
+
+namespace restir {
+
+// One file each.
+void biasedWeights(const WeightContext& ctx, float* m);    // reuse_biased.cpp
+void balanceWeights(const WeightContext& ctx, float* m);   // reuse_balance.cpp
+void pairwiseWeights(const WeightContext& ctx, float* m);  // reuse_pairwise.cpp
+
+const std::vector<ReuseWeight>& reuseWeights() {
+  static const std::vector<ReuseWeight> all = {
+      {"biased", "m_i = M_i / sum_j M_j (Bitterli et al. 2020, Alg. 4): fast, biased", biasedWeights, true},
+      {"unbiased", "generalized balance heuristic over the domains' targets (Lin et al. 2022): O(n^2)", balanceWeights},
+      {"pairwise", "pairwise MIS against the canonical reservoir (Bitterli 2022): O(n), unbiased", pairwiseWeights},
+  };
+  return all;
+}
+
+const ReuseWeight& reuseWeight(const std::string& name) {
+  std::string list;
+  for (const ReuseWeight& w : reuseWeights()) {
+    if (w.name == name) return w;
+    list += (list.empty() ? "" : "|") + w.name;
+  }
+  throw InputError("--set reuse.weights=" + name + ": expected one of " + list);
+}
+
+}  // namespace restir

@@ -1,0 +1,75 @@
+// Reuse (MIS) weights m_i of a reservoir combination (combineReservoirs), one file each, and
+// their registry: `reuse.weights=NAME` (docs/extending.md: a new weight is one file and one
+// line in reuse_weights.cpp).
+#pragma once
+#include <string>
+#include <vector>
+
+#include "estimators/resampling.h"
+
+namespace restir {
+
+/// One combination as its weights see it: the domains inputs[0..n) (inputs[0] the receiver's
+/// canonical reservoir) and the candidates y[0..c), candidate a from input idx[a], with
+/// Msum = sum_j M_j over every input. Built by combineReservoirs.
+class WeightContext {
+ public:
+  static constexpr int kMaxInputs = 65;  // reuse.k <= 64, plus the canonical input
+  WeightContext(const ReuseInput* inputs, int n, const LightSample* y, const int* idx, int c, float Msum,
+                const EmitterSet& set, const RayTracer& tracer, const SupportTest& support, bool visibility)
+      : inputs(inputs), n(n), y(y), idx(idx), c(c), Msum(Msum), set_(set), tracer_(tracer), support_(support),
+        full_(support.full()), visibility_(visibility) {}
+
+  const ReuseInput* inputs;
+  int n;
+  const LightSample* y;
+  const int* idx;
+  int c;
+  float Msum;
+
+  /// pHat_j(y_a) as unbiased weights need it: 0 where domain j has no surface or M_j <= 0, or
+  /// where its candidate pdf cannot produce y_a (SupportTest); times V(x_j, y_a) with
+  /// `reuse.visibility`.
+  float target(int j, int a) const {
+    const ReuseInput& in = inputs[j];
+    if (!in.sp->valid || in.r->M <= 0) return 0.0f;
+    if (!inSupport(j, a)) return 0.0f;
+    const float p = targetPdf(*in.sp, set_, y[a]);
+    if (p > 0 && visibility_ && !sampleVisible(tracer_, *in.sp, set_, y[a])) return 0.0f;
+    return p;
+  }
+  /// target(j, a) for every candidate a < c into p[a]: the same values, evaluated in batches.
+  void targets(int j, float* p) const;
+
+ private:
+  /// Whether domain j's support holds candidate a (asked of the SupportTest once per domain).
+  bool inSupport(int j, int a) const {
+    if (full_) return true;
+    if (!rowReady_[j]) fillSupportRow(j);
+    return reached_[j][a];
+  }
+  void fillSupportRow(int j) const;
+  const EmitterSet& set_;
+  const RayTracer& tracer_;
+  const SupportTest& support_;
+  bool full_, visibility_;
+  mutable bool rowReady_[kMaxInputs] = {};
+  mutable bool reached_[kMaxInputs][kMaxInputs];
+};
+
+struct ReuseWeight {
+  std::string name;     // the value of `reuse.weights`
+  std::string summary;  // one line, for docs
+  /// m[a], the weight of candidate a < ctx.c for the input it came from.
+  void (*weights)(const WeightContext& ctx, float* m);
+  /// combineBiasedLanes computes the same combinations (the biased weight only): ReSTIR then
+  /// runs them 16 pixels side by side.
+  bool lanes = false;
+};
+
+/// Every registered weight; the first one is the default.
+const std::vector<ReuseWeight>& reuseWeights();
+/// The weight named `name`; InputError naming the choices for an unknown one.
+const ReuseWeight& reuseWeight(const std::string& name);
+
+}  // namespace restir
