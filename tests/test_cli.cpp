@@ -115,7 +115,7 @@ TEST(Cli, BadInputMessages) {
   expectBadInput("render cornell --set bogus.key=1", "bogus.key=1: unknown key");
   expectBadInput("render cornell --set scene.bogus=1", "bogus=1: unknown key");
   expectBadInput("render cornell --set reuse.k=3", "reuse.k=3: unknown key");  // not a key of `power`
-  expectBadInput("render cornell --method restir --set reuse.weights=maybe", "expected one of biased|unbiased|pairwise");
+  expectBadInput("render cornell --method restir --set reuse.weights=maybe", "expected one of biased|unbiased|pairwise|support");
   expectBadInput("render cornell --method restir --set candidates.count=abc", "not an integer");
   expectBadInput("render cornell --set noequals", "expected key=value");
   expectBadInput("render cornell --width 0", "resolution 0x256 out of range");

@@ -494,6 +494,7 @@ const std::vector<UnbiasedCase>& cases() {
       {"restir", {"reuse.weights=unbiased"}, true},
       {"restir", {"reuse.weights=unbiased", "reuse.visibility=true"}, true},
       {"restir", {"reuse.weights=pairwise"}, true},
+      {"restir", {"reuse.weights=support"}, true},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=pairwise", "bvh.threshold=0.01"}, true},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"}, true},
       {"restir", {}, false},
@@ -516,6 +517,18 @@ TEST(Unbiased, SmallMess) {
 TEST(Unbiased, SmallCity) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 24, 14);
   for (const auto& c : cases()) testAgainstReference(s, c, 96, 3, 8192);
+}
+
+// The support weights (1/Z) give a neighbour's sample the weight M_j / Z however small its
+// target there, so where neighbours' candidate pdfs differ much (the BVH source's, on city) a
+// rare run carries a firefly: at 96 runs the image-mean t of restir-bvh + support on city was
+// -5.4 without one, +1.7 at 384 runs with one. They are unbiased by construction; the test
+// runs 384 seeds so that the runs' variance sees the tail.
+TEST(Unbiased, SupportWeightsWithConcentratedCandidates) {
+  const UnbiasedCase c{"restir-bvh", {"bvh.mode=defensive", "reuse.weights=support", "bvh.threshold=0.01"}, true};
+  testAgainstReference(loadBuiltin("cornell", {}, 16, 16), c, 384, 3, 8192);
+  testAgainstReference(loadBuiltin("mess", {{"emitters", "300"}}, 24, 14), c, 384, 3, 8192);
+  testAgainstReference(loadBuiltin("city", {{"emitters", "1500"}}, 24, 14), c, 384, 3, 8192);
 }
 
 TEST(Unbiased, MovingCameraReprojection) {

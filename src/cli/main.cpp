@@ -7,12 +7,15 @@
 #include "core/error.h"
 #include "estimators/estimators.h"
 #include "render/parallel.h"
+#include "scene/builtin.h"
 
 using namespace restir;
 
 namespace {
 void addCommon(CLI::App* app, CommonOptions& c, bool needOut) {
-  app->add_option("scene", c.scene, "built-in scene name (cornell, city, mess, monkey, atrium, fairground) or a .obj/.gltf/.glb/.json file")->required();
+  std::string scenes;
+  for (const auto& n : builtinSceneNames()) scenes += (scenes.empty() ? "" : ", ") + n;
+  app->add_option("scene", c.scene, "built-in scene name (" + scenes + ") or a .obj/.gltf/.glb/.json file")->required();
   app->add_option("--width", c.width, "image width in pixels (default: the scene camera's)");
   app->add_option("--height", c.height, "image height in pixels (default: the scene camera's)");
   app->add_option("--seed", c.seed, "random seed; images are a function of (seed, frame, pixel, sample)")->default_val(1);

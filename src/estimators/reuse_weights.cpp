@@ -8,12 +8,15 @@ namespace restir {
 void biasedWeights(const WeightContext& ctx, float* m);    // reuse_biased.cpp
 void balanceWeights(const WeightContext& ctx, float* m);   // reuse_balance.cpp
 void pairwiseWeights(const WeightContext& ctx, float* m);  // reuse_pairwise.cpp
+void supportWeights(const WeightContext& ctx, float* m);   // reuse_support.cpp
 
 const std::vector<ReuseWeight>& reuseWeights() {
   static const std::vector<ReuseWeight> all = {
       {"biased", "m_i = M_i / sum_j M_j (Bitterli et al. 2020, Alg. 4): fast, biased", biasedWeights, true},
       {"unbiased", "generalized balance heuristic over the domains' targets (Lin et al. 2022): O(n^2)", balanceWeights},
       {"pairwise", "pairwise MIS against the canonical reservoir (Bitterli 2022): O(n), unbiased", pairwiseWeights},
+      {"support", "m_i = M_i / sum of M_j over the domains that can produce y_i (Bitterli et al. 2020, Alg. 6)",
+       supportWeights},
   };
   return all;
 }
