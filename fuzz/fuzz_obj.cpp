@@ -17,8 +17,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       break;
     }
   std::string path = fuzz::writeFile("fuzz_input.obj", data, objSize);
-  if (objSize < size) fuzz::writeFile("fuzz_input.mtl", data + objSize + markerLen, size - objSize - markerLen);
-  else fuzz::removeFile("fuzz_input.mtl");
+  if (objSize < size)
+    fuzz::writeFile("fuzz_input.mtl", data + objSize + markerLen, size - objSize - markerLen);
+  else
+    fuzz::removeFile("fuzz_input.mtl");
   fuzz::expectSceneOrInputError("loadObj", [&] {
     Scene s = loadObj(path);
     s.validate();

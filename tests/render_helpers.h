@@ -34,20 +34,22 @@ inline Rendered renderWith(const Scene& scene, const RayTracer& tracer, const Em
   RenderContext ctx{scene, tracer, emitters, spec.seed, spec.jitter};
   Params params;
   for (const auto& s : spec.sets) params.setFromString(s);
-  std::unique_ptr<Estimator> est = method == "reference" ? makeReference(ctx, params) : makeEstimator(method, ctx, params);
+  std::unique_ptr<Estimator> est =
+      method == "reference" ? makeReference(ctx, params) : makeEstimator(method, ctx, params);
   params.checkAllUsed();
   Film film(scene.camera.width, scene.camera.height);
-  runFrames(ctx, *est, spec.frames, spec.spp,
-            [&](uint32_t f) { return orbitCamera(scene.camera, spec.orbitDegPerFrame, f); }, film,
-            [&](const FrameReport& r) {
-              if (spec.lastFrameOnly && r.frame + 1 < spec.frames) film.clear();
-              return true;
-            });
+  runFrames(
+      ctx, *est, spec.frames, spec.spp, [&](uint32_t f) { return orbitCamera(scene.camera, spec.orbitDegPerFrame, f); },
+      film,
+      [&](const FrameReport& r) {
+        if (spec.lastFrameOnly && r.frame + 1 < spec.frames) film.clear();
+        return true;
+      });
   return {film.mean(), film.varianceOfMean()};
 }
 
-inline Rendered renderWith(const Scene& scene, const std::string& method, uint32_t frames, uint32_t spp,
-                           uint64_t seed, std::vector<std::string> sets = {}) {
+inline Rendered renderWith(const Scene& scene, const std::string& method, uint32_t frames, uint32_t spp, uint64_t seed,
+                           std::vector<std::string> sets = {}) {
   RayTracer tracer(scene);
   EmitterSet emitters(scene);
   RenderSpec spec;

@@ -21,8 +21,8 @@ Scene planeUnderEmitter() {
   Scene s;
   uint32_t floor = addMaterial(s, "floor", kAlbedo);
   uint32_t light = addMaterial(s, "light", Vec3(0.0f), kLe);
-  addQuad(s, {-50, -50, 0}, {50, -50, 0}, {50, 50, 0}, {-50, 50, 0}, floor);         // normal +z
-  addQuad(s, kEmitter[0], kEmitter[1], kEmitter[2], kEmitter[3], light);              // normal -z
+  addQuad(s, {-50, -50, 0}, {50, -50, 0}, {50, 50, 0}, {-50, 50, 0}, floor);  // normal +z
+  addQuad(s, kEmitter[0], kEmitter[1], kEmitter[2], kEmitter[3], light);      // normal -z
   s.camera.position = {0, -2.5f, 0.6f};
   s.camera.target = {0, 0.5f, -0.6f};  // the emitter and the plane's edges stay out of view
   s.camera.up = {0, 0, 1};
@@ -38,8 +38,13 @@ double irradianceFactor(Vec3 xf, Vec3 nf) {
   using D3 = std::array<double, 3>;
   auto sub = [](Vec3 a, Vec3 b) { return D3{double(a.x) - b.x, double(a.y) - b.y, double(a.z) - b.z}; };
   auto dot3 = [](D3 a, D3 b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; };
-  auto unit = [&](D3 a) { double l = std::sqrt(dot3(a, a)); return D3{a[0] / l, a[1] / l, a[2] / l}; };
-  auto cross3 = [](D3 a, D3 b) { return D3{a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]}; };
+  auto unit = [&](D3 a) {
+    double l = std::sqrt(dot3(a, a));
+    return D3{a[0] / l, a[1] / l, a[2] / l};
+  };
+  auto cross3 = [](D3 a, D3 b) {
+    return D3{a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+  };
   D3 n{nf.x, nf.y, nf.z};
   double sum = 0;
   for (int i = 0; i < 4; ++i) {
@@ -72,7 +77,8 @@ Image analyticImage(const Scene& s) {
             if (std::fabs(x.x) <= 50 && std::fabs(x.y) <= 50) reflected += irradianceFactor(x, {0, 0, 1}) / M_PI;
           }
         }
-      img.pixels[size_t(py) * img.width + px] = kAlbedo * kLe * float(reflected / (Q * Q)) + kLe * float(emitted / (Q * Q));
+      img.pixels[size_t(py) * img.width + px] =
+          kAlbedo * kLe * float(reflected / (Q * Q)) + kLe * float(emitted / (Q * Q));
     }
   return img;
 }
@@ -96,7 +102,8 @@ void expectMatchesAnalytic(const std::string& method, uint32_t spp) {
       EXPECT_LT(std::fabs(z), zMax) << method << " pixel " << i << " channel " << c << ": " << v << " vs " << e;
     }
   // The image mean, a single test with a much smaller error.
-  EXPECT_LT(std::fabs(sumR - sumE) / std::sqrt(sumVar), zThreshold(1e-3, 1)) << method << ": " << sumR << " vs " << sumE;
+  EXPECT_LT(std::fabs(sumR - sumE) / std::sqrt(sumVar), zThreshold(1e-3, 1))
+      << method << ": " << sumR << " vs " << sumE;
   EXPECT_GT(sumE, 0);
 }
 }  // namespace

@@ -53,7 +53,8 @@ void expectBadInput(const std::string& args, const std::string& expect) {
 
 TEST(Cli, RenderWritesExrPngJsonWithKeys) {
   fs::path d = tempDir("render");
-  Result r = run("render cornell --method power --spp 4 --width 32 --height 32 --seed 3 --quiet --out " + (d / "c.exr").string());
+  Result r = run("render cornell --method power --spp 4 --width 32 --height 32 --seed 3 --quiet --out " +
+                 (d / "c.exr").string());
   ASSERT_EQ(r.code, 0) << r.output;
   ASSERT_TRUE(fs::exists(d / "c.exr"));
   ASSERT_TRUE(fs::exists(d / "c.png"));
@@ -88,7 +89,8 @@ TEST(Cli, SameImageWithOneThreadAndAll) {
 
 TEST(Cli, ReferenceWritesMeanVarianceAndSummary) {
   fs::path d = tempDir("reference");
-  Result r = run("reference cornell --width 16 --height 16 --rel-err 0.2 --batch 4 --quiet --out " + (d / "r.exr").string());
+  Result r =
+      run("reference cornell --width 16 --height 16 --rel-err 0.2 --batch 4 --quiet --out " + (d / "r.exr").string());
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_TRUE(fs::exists(d / "r.exr") && fs::exists(d / "r.var.exr") && fs::exists(d / "r.png"));
   std::ifstream f(d / "r.json");
@@ -101,7 +103,8 @@ TEST(Cli, ReferenceWritesMeanVarianceAndSummary) {
 TEST(Cli, ExportRoundTripRendersTheSameImage) {
   fs::path d = tempDir("export");
   ASSERT_EQ(run("export cornell --out " + (d / "x").string()).code, 0);
-  for (const char* f : {"scene.obj", "scene.mtl", "camera.json", "scene.json"}) EXPECT_TRUE(fs::exists(d / "x" / f)) << f;
+  for (const char* f : {"scene.obj", "scene.mtl", "camera.json", "scene.json"})
+    EXPECT_TRUE(fs::exists(d / "x" / f)) << f;
   std::string args = " --method power --spp 2 --width 24 --height 24 --quiet --out ";
   ASSERT_EQ(run("render cornell" + args + (d / "a.exr").string()).code, 0);
   ASSERT_EQ(run("render " + (d / "x" / "scene.json").string() + args + (d / "b.exr").string()).code, 0);
@@ -115,7 +118,8 @@ TEST(Cli, BadInputMessages) {
   expectBadInput("render cornell --set bogus.key=1", "bogus.key=1: unknown key");
   expectBadInput("render cornell --set scene.bogus=1", "bogus=1: unknown key");
   expectBadInput("render cornell --set reuse.k=3", "reuse.k=3: unknown key");  // not a key of `power`
-  expectBadInput("render cornell --method restir --set reuse.weights=maybe", "expected one of biased|unbiased|pairwise|support");
+  expectBadInput("render cornell --method restir --set reuse.weights=maybe",
+                 "expected one of biased|unbiased|pairwise|support");
   expectBadInput("render cornell --method restir --set candidates.count=abc", "not an integer");
   expectBadInput("render cornell --set noequals", "expected key=value");
   expectBadInput("render cornell --width 0", "resolution 0x256 out of range");
@@ -127,7 +131,8 @@ TEST(Cli, BadInputMessages) {
   expectBadInput("render cornell --save-frames 1,x", "--save-frames");
   expectBadInput("render cornell --frames 2 --save-frames 3", "--save-frames 3");
   expectBadInput("render /nonexistent/scene.obj", "/nonexistent/scene.obj: no such file");
-  expectBadInput("render " + data("loaders/tri.gltf") + " --reference /nonexistent.exr", "/nonexistent.exr: no such file");
+  expectBadInput("render " + data("loaders/tri.gltf") + " --reference /nonexistent.exr",
+                 "/nonexistent.exr: no such file");
   expectBadInput("reference cornell --rel-err 2", "--rel-err");
   expectBadInput("render cornell --width 100 --reference " + data("../../tests/data/nonexistent.exr"), "no such file");
   // Bad scene files name the file (the loader tests check lines and keys in detail).
@@ -147,7 +152,8 @@ TEST(Cli, OutputPathMustBeExr) {
 TEST(Cli, SceneWithoutEmittersRendersBlackWithWarning) {
   fs::path d = tempDir("dark");
   std::ofstream(d / "dark.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
-  Result r = run("render " + (d / "dark.obj").string() + " --width 8 --height 8 --quiet --out " + (d / "o.exr").string());
+  Result r =
+      run("render " + (d / "dark.obj").string() + " --width 8 --height 8 --quiet --out " + (d / "o.exr").string());
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("no emitters"), std::string::npos) << r.output;
   restir::Image img = restir::readExr((d / "o.exr").string());
@@ -166,8 +172,8 @@ nlohmann::json benchJson(const std::string& args, const fs::path& d) {
 
 TEST(Cli, BenchWritesTimingsAndLimitRun) {
   fs::path d = tempDir("bench");
-  nlohmann::json j =
-      benchJson("cornell --method restir-bvh --set bvh.boxes=visibility --width 32 --height 32 --warmup 1 --frames 3", d);
+  nlohmann::json j = benchJson(
+      "cornell --method restir-bvh --set bvh.boxes=visibility --width 32 --height 32 --warmup 1 --frames 3", d);
   ASSERT_FALSE(j.is_null());
   for (const char* k : {"median_ms", "limit_ms", "overhead_ratio", "frame_ms", "stages_median_ms", "per_frame",
                         "primary_rays_per_s", "shadow_rays_per_s", "bvh_build_ms", "relevant_mean"})
@@ -193,7 +199,8 @@ TEST(Cli, BenchLimitRunDoesTheFramesWork) {
   // timed limit run does its frame's counts, or one fewer where the shares' rounding takes one
   // away; the means over three frames then differ by at most one.
   fs::path d = tempDir("benchlimit");
-  nlohmann::json j = benchJson("city --method restir --width 96 --height 54 --warmup 1 --frames 3 --set film.jitter=false", d);
+  nlohmann::json j =
+      benchJson("city --method restir --width 96 --height 54 --warmup 1 --frames 3 --set film.jitter=false", d);
   ASSERT_FALSE(j.is_null());
   ASSERT_TRUE(j.contains("limit_work"));
   EXPECT_LT(j["per_frame"]["shadow_rays"].get<uint64_t>(), 96u * 54u);  // sky pixels shade nothing
@@ -210,7 +217,8 @@ TEST(Cli, BenchCountsOnlyTheFramesWork) {
   // surface pixel: the per-frame counts are exactly that, although a limit run of the same
   // work follows every timed frame.
   fs::path d = tempDir("benchcount");
-  nlohmann::json j = benchJson("cornell --method ris --width 32 --height 32 --warmup 1 --frames 2 --set film.jitter=false", d);
+  nlohmann::json j =
+      benchJson("cornell --method ris --width 32 --height 32 --warmup 1 --frames 2 --set film.jitter=false", d);
   ASSERT_FALSE(j.is_null());
   EXPECT_EQ(j["per_frame"]["closest_rays"].get<uint64_t>(), 32u * 32u);
   const uint64_t evals = j["per_frame"]["target_evals"].get<uint64_t>();
@@ -229,7 +237,8 @@ TEST(Cli, DryRunChecksAndWritesNothing) {
   for (const std::string& args :
        {"render city --method restir-bvh --frames 20 --set bvh.mode=defensive --reference " + (d / "ref.exr").string() +
             " --out " + out,
-        "render mess --method ris --set candidates.source=bvh --out " + out, "reference cornell --rel-err 0.01 --out " + out,
+        "render mess --method ris --set candidates.source=bvh --out " + out,
+        "reference cornell --rel-err 0.01 --out " + out,
         "bench city --method restir --width 1920 --height 1080 --out " + (d / "b.json").string(),
         "export city --out " + (d / "export").string()}) {
     Result r = run(args + " --dry-run");
@@ -241,6 +250,7 @@ TEST(Cli, DryRunChecksAndWritesNothing) {
   Result r = run("bench cornell --out " + (d / "no_such_dir" / "b.json").string());
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("does not exist"), std::string::npos) << r.output;
-  expectBadInput("render city --method restir --set candidates.source=tree --dry-run", "expected one of uniform|power|bvh");
+  expectBadInput("render city --method restir --set candidates.source=tree --dry-run",
+                 "expected one of uniform|power|bvh");
   fs::remove_all(d);
 }

@@ -105,11 +105,10 @@ TEST(Extending, NearSourceIsUnbiasedInRisAndRestir) {
   for (const char* name : {"cornell", "mess"}) {
     Scene s = std::string(name) == "mess" ? loadBuiltin("mess", {{"emitters", "300"}}, 24, 14)
                                           : loadBuiltin("cornell", {}, 16, 16);
-    for (const UnbiasedCase& c : {UnbiasedCase{"ris", {"candidates.source=near", "near.distance=2"}, true},
-                                  UnbiasedCase{"restir", {"candidates.source=near", "near.distance=2",
-                                                          "reuse.weights=unbiased"}, true},
-                                  UnbiasedCase{"restir", {"candidates.source=near", "near.distance=2",
-                                                          "reuse.weights=pairwise"}, true}})
+    for (const UnbiasedCase& c :
+         {UnbiasedCase{"ris", {"candidates.source=near", "near.distance=2"}, true},
+          UnbiasedCase{"restir", {"candidates.source=near", "near.distance=2", "reuse.weights=unbiased"}, true},
+          UnbiasedCase{"restir", {"candidates.source=near", "near.distance=2", "reuse.weights=pairwise"}, true}})
       testAgainstReference(s, c, 96, 3, 8192);
   }
 }

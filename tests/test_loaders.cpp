@@ -145,7 +145,7 @@ TEST(LoaderObj, NoMaterialGetsDefaultGreyAndNegativeIndices) {
   expectEq(s.materials[0].albedo, Vec3(0.8f));
   EXPECT_TRUE(s.uvs.empty());
   EXPECT_EQ(s.triangles[0].v[0], s.triangles[1].v[0]);  // -3 == 1
-  EXPECT_TRUE(s.hasCamera);  // framed by loadScene
+  EXPECT_TRUE(s.hasCamera);                             // framed by loadScene
 }
 
 TEST(LoaderObj, TextureWithoutKdIsWhiteTimesTexture) {
@@ -286,7 +286,12 @@ TEST(Export, CornellRoundTrip) {
   // Exported again, the files are identical (the export is a fixed point).
   fs::path dir2 = tempDir("export_cornell2");
   exportScene(b, dir2.string());
-  auto slurp = [](const fs::path& f) { std::ifstream in(f); std::stringstream ss; ss << in.rdbuf(); return ss.str(); };
+  auto slurp = [](const fs::path& f) {
+    std::ifstream in(f);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
   EXPECT_EQ(slurp(dir / "scene.obj").substr(slurp(dir / "scene.obj").find('\n')),
             slurp(dir2 / "scene.obj").substr(slurp(dir2 / "scene.obj").find('\n')));
   EXPECT_EQ(slurp(dir / "camera.json"), slurp(dir2 / "camera.json"));
@@ -346,7 +351,8 @@ TEST_P(BadInput, ThrowsInputErrorNamingFileAndPlace) {
     std::string msg = e.what();
     EXPECT_NE(msg.find(fs::path(c.file).filename().string()), std::string::npos) << msg;
     if (std::getenv("RESTIR_PRINT_ERRORS")) std::printf("%s\n---\n", msg.c_str());
-    for (const std::string& sub : c.contains) EXPECT_NE(msg.find(sub), std::string::npos) << "'" << sub << "' not in: " << msg;
+    for (const std::string& sub : c.contains)
+      EXPECT_NE(msg.find(sub), std::string::npos) << "'" << sub << "' not in: " << msg;
   } catch (const std::exception& e) {
     FAIL() << c.file << ": threw a non-InputError: " << e.what();
   }
@@ -355,30 +361,23 @@ TEST_P(BadInput, ThrowsInputErrorNamingFileAndPlace) {
 INSTANTIATE_TEST_SUITE_P(
     Corpus, BadInput,
     ::testing::Values(
-        BadCase{"obj_truncated.obj", {":4:", "corners"}},
-        BadCase{"obj_garbled.obj", {":2:", "'zz' is not a number"}},
-        BadCase{"obj_nan.obj", {":3:", "not finite"}},
-        BadCase{"obj_inf.obj", {":3:", "not finite"}},
+        BadCase{"obj_truncated.obj", {":4:", "corners"}}, BadCase{"obj_garbled.obj", {":2:", "'zz' is not a number"}},
+        BadCase{"obj_nan.obj", {":3:", "not finite"}}, BadCase{"obj_inf.obj", {":3:", "not finite"}},
         BadCase{"obj_index_range.obj", {":5:", "vertex 9"}},
-        BadCase{"obj_uv_range.obj", {":5:", "texture coordinate 2"}},
-        BadCase{"obj_zero_index.obj", {":4:", "index 0"}},
-        BadCase{"obj_missing_mtl.obj", {":1:", "not_there.mtl"}},
-        BadCase{"obj_unknown_material.obj", {":5:", "ghost"}},
+        BadCase{"obj_uv_range.obj", {":5:", "texture coordinate 2"}}, BadCase{"obj_zero_index.obj", {":4:", "index 0"}},
+        BadCase{"obj_missing_mtl.obj", {":1:", "not_there.mtl"}}, BadCase{"obj_unknown_material.obj", {":5:", "ghost"}},
         BadCase{"obj_mtl_garbled.obj", {"mtl_garbled.mtl:3:", "abc"}},
         BadCase{"obj_mtl_truncated.obj", {"mtl_truncated.mtl:3:", "Ke"}},
         BadCase{"obj_negative_emission.obj", {"mtl_negative.mtl:3:", "negative"}},
         BadCase{"obj_missing_texture.obj", {"mtl_missing_texture.mtl:3:", "no_such_texture.png"}},
         BadCase{"obj_bad_texture.obj", {"mtl_bad_texture.mtl:2:", "not_an_image.png"}},
-        BadCase{"obj_binary.obj", {":3:", "garbled"}},
-        BadCase{"obj_empty.obj", {"no faces"}},
-        BadCase{"gltf_truncated.gltf", {}},
-        BadCase{"gltf_garbled.gltf", {}},
+        BadCase{"obj_binary.obj", {":3:", "garbled"}}, BadCase{"obj_empty.obj", {"no faces"}},
+        BadCase{"gltf_truncated.gltf", {}}, BadCase{"gltf_garbled.gltf", {}},
         BadCase{"gltf_accessor_range.gltf", {"mesh 0", "accessor 2"}},
         BadCase{"gltf_index_range.gltf", {"mesh 0 ('broken')", "accessor 1", "= 7"}},
         BadCase{"gltf_nan.gltf", {"nan_mesh", "not finite"}},
         BadCase{"gltf_negative_emission.gltf", {"material 1 ('lamp')", "negative emission"}},
-        BadCase{"gltf_missing_texture.gltf", {"no_such_texture.png"}},
-        BadCase{"glb_truncated.glb", {}},
+        BadCase{"gltf_missing_texture.gltf", {"no_such_texture.png"}}, BadCase{"glb_truncated.glb", {}},
         BadCase{"glb_garbled.glb", {}},
         BadCase{"fuzz_glb_image_view_range.glb", {"image 0", "buffer view 4", "runs past its buffer of 174 bytes"}},
         BadCase{"json_truncated.json", {":4:1:", "syntax error"}},
@@ -397,7 +396,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"json_unknown_builtin.json", {"meshes[0].builtin", "no_such_scene", "cornell"}}),
     [](const ::testing::TestParamInfo<BadCase>& info) {
       std::string n = info.param.file;
-      for (char& c : n) if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+      for (char& c : n)
+        if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
       return n;
     });
 

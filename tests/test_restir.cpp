@@ -177,7 +177,8 @@ TEST(Target, BatchEqualsScalarBitForBit) {
     sp.albedo = Vec3(rng.next(), rng.next(), rng.next());
     const int n = 1 + int(rng.nextIndex(kTargetBatch));
     LightSample y[kTargetBatch];
-    for (int j = 0; j < n; ++j) y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+    for (int j = 0; j < n; ++j)
+      y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
     if (t % 29 == 0) sp.x = set.emitters[y[0].emitter].point(y[0].b);  // distance zero
     float pHat[kTargetBatch], area[kTargetBatch], pHat2[kTargetBatch], area2[kTargetBatch];
     targetPdfBatch(sp, set, y, n, pHat, area);
@@ -221,7 +222,8 @@ TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
       lanes->setReceiver(l, q[l], stream);
       for (int i = 0; i < lanes->slots; ++i) {
         Reservoir& x = r[size_t(l) * CombineLanes::kSlots + i];
-        if (rng.next() > 0.1f) x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+        if (rng.next() > 0.1f)
+          x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
         const float kind = rng.next();
         x.W = kind < 0.1f ? 0.0f : (kind < 0.12f ? std::nanf("") : 5 * rng.next());
         x.M = rng.next() < 0.05f ? 0.0f : float(1 + rng.nextIndex(40));
@@ -246,7 +248,8 @@ TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
       Reservoir ref = combineReservoirs(q[l], inputs, n, set, tracer, full, biased, stream);
       ASSERT_EQ(ref.y.emitter, out[l].y.emitter) << t << " " << l;
       ASSERT_EQ(std::memcmp(&ref.y.b, &out[l].y.b, sizeof(Vec2)), 0) << t << " " << l;
-      ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0) << t << " " << l << ": " << ref.W << " vs " << out[l].W;
+      ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0)
+          << t << " " << l << ": " << ref.W << " vs " << out[l].W;
       ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
       kept += ref.y.valid();
     }
@@ -332,8 +335,10 @@ TEST(LightBvh, CachedRelevantSetsEqualUncached) {
   Vec3 start = sp.x, walk = sp.x;
   for (int k = 0; k < 20000; ++k) {
     Sampler r(77, 0, uint64_t(k), 0);
-    if (k % 200 == 0) start = walk = Vec3(10 * r.next(), 10 * r.next(), 10 * r.next());
-    else walk = walk + Vec3(r.next() - 0.5f, r.next() - 0.5f, r.next() - 0.5f) * 0.02f;
+    if (k % 200 == 0)
+      start = walk = Vec3(10 * r.next(), 10 * r.next(), 10 * r.next());
+    else
+      walk = walk + Vec3(r.next() - 0.5f, r.next() - 0.5f, r.next() - 0.5f) * 0.02f;
     sp.x = k % 10 == 5 ? start : walk;
     const uint64_t before = a.misses;
     auto la = cached.prepare(sp, a);
@@ -341,7 +346,8 @@ TEST(LightBvh, CachedRelevantSetsEqualUncached) {
     hits += a.misses == before ? 1 : 0;
     nonEmpty += la.count > 0 ? 1 : 0;
     ASSERT_EQ(std::vector<uint32_t>(la.relevant, la.relevant + la.count),
-              std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count)) << "point " << k;
+              std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count))
+        << "point " << k;
   }
   EXPECT_GT(hits, 10000u) << "the path should mostly stay inside cached cubes";
   EXPECT_GT(nonEmpty, 10000u) << "most points should have relevant emitters";
@@ -407,7 +413,7 @@ TEST(Candidates, BvhBlockEqualsOneAtATime) {
         std::vector<float> u(M);
         for (float& v : u) v = rng.next();
         u[0] = 0.0f, u[M - 1] = 0x1.fffffep-1f;  // the ends of [0, 1)
-        for (uint32_t block : {7u, 32u}) {  // tails, and full 16-wide steps
+        for (uint32_t block : {7u, 32u}) {       // tails, and full 16-wide steps
           for (uint32_t i0 = 0; i0 < M; i0 += block) {
             const int n = int(std::min(M - i0, block));
             uint32_t e[32];
@@ -415,7 +421,8 @@ TEST(Candidates, BvhBlockEqualsOneAtATime) {
             src.sampleBlock(local, i0, M, &u[i0], n, e, pmf);
             for (int j = 0; j < n; ++j) {
               float p;
-              ASSERT_EQ(e[j], src.sample(local, i0 + uint32_t(j), M, u[i0 + uint32_t(j)], p)) << "M " << M << " i " << i0 + j;
+              ASSERT_EQ(e[j], src.sample(local, i0 + uint32_t(j), M, u[i0 + uint32_t(j)], p))
+                  << "M " << M << " i " << i0 + j;
               ASSERT_EQ(pmf[j], p);
             }
           }
@@ -644,6 +651,7 @@ TEST(Restir, SameImageWithOneThreadAndAll) {
     Rendered all = renderWith(s, tracer, emitters, c.method, spec);
     ASSERT_EQ(one.mean.pixels.size(), all.mean.pixels.size());
     for (size_t i = 0; i < one.mean.pixels.size(); ++i)
-      for (int ch = 0; ch < 3; ++ch) ASSERT_EQ(one.mean.pixels[i][ch], all.mean.pixels[i][ch]) << c.method << " pixel " << i;
+      for (int ch = 0; ch < 3; ++ch)
+        ASSERT_EQ(one.mean.pixels[i][ch], all.mean.pixels[i][ch]) << c.method << " pixel " << i;
   }
 }

@@ -223,7 +223,8 @@ TEST(Rng, DiscLanesEqualSampleDiscRejection) {
       uint64_t key[kDiscLanes];
       uint32_t dim[kDiscLanes], dim0[kDiscLanes];
       for (int l = 0; l < kDiscLanes; ++l)
-        key[l] = Sampler::keyOf(FrameKey(5, uint32_t(k)), uint64_t(lanes * 100 + l), 3), dim[l] = dim0[l] = pick.nextIndex(40);
+        key[l] = Sampler::keyOf(FrameKey(5, uint32_t(k)), uint64_t(lanes * 100 + l), 3),
+        dim[l] = dim0[l] = pick.nextIndex(40);
       float dx[64][kDiscLanes], dy[64][kDiscLanes];
       for (int i = 0; i < 64; ++i)
         for (int l = 0; l < kDiscLanes; ++l) dx[i][l] = dy[i][l] = -7.0f;

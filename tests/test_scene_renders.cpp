@@ -21,8 +21,12 @@ struct Case {
 }  // namespace
 
 TEST(SceneRenders, CamerasSeeLitGeometry) {
-  const std::vector<Case> cases = {{"city", "", 24000},        {"mess", "", 6000},       {"monkey", "", 6},
-                                   {"atrium", "", 12},         {"fairground", "", 10000}, {"cornell", "", 2},
+  const std::vector<Case> cases = {{"city", "", 24000},
+                                   {"mess", "", 6000},
+                                   {"monkey", "", 6},
+                                   {"atrium", "", 12},
+                                   {"fairground", "", 10000},
+                                   {"cornell", "", 2},
                                    {"mess", "--set scene.emitters=777", 777}};
   fs::path d = fs::temp_directory_path() / ("restir_scene_renders_" + std::to_string(::getpid()));
   fs::create_directories(d);

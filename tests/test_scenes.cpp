@@ -12,12 +12,12 @@
 #include <string>
 
 #include "accel/ray_tracer.h"
+#include "core/error.h"
 #include "core/rng.h"
 #include "core/sampling.h"
 #include "lights/emitters.h"
-#include "render/gbuffer.h"
-#include "core/error.h"
 #include "render/camera_model.h"
+#include "render/gbuffer.h"
 #include "scene/scene.h"
 
 namespace restir {
@@ -282,7 +282,8 @@ TEST(RayTracer, PacketGBufferEqualsSingleRayGBuffer) {
         Vec3 dir = g.camera.direction(float(x) + jx, float(y) + jy);
         Hit h = tracer.intersect(g.camera.origin(), dir);
         Vec3 refLe(0.0f);
-        SurfacePoint ref = h.valid() ? surfaceAt(s, h.prim, h.u, h.v, g.camera.origin(), dir, h.t, &refLe) : SurfacePoint{};
+        SurfacePoint ref =
+            h.valid() ? surfaceAt(s, h.prim, h.u, h.v, g.camera.origin(), dir, h.t, &refLe) : SurfacePoint{};
         const SurfacePoint& sp = g.points[k];
         ASSERT_EQ(sp.valid, ref.valid) << name << " " << x << "," << y;
         if (!ref.valid) continue;

@@ -104,18 +104,23 @@ TEST(Soak, RestirBvhLongRun) {
     const uint32_t warmup = std::min<uint32_t>(100, frames / 2);
     size_t rssWarm = 0, rssPeak = 0;
     uint32_t firstBadFrame = UINT32_MAX;
-    runFrames(ctx, *est, frames, 1, [&](uint32_t f) { return orbitCamera(s.camera, 0.5f, f); }, film,
-              [&](const FrameReport& r) {
-                if (r.frame + 1 == warmup) rssWarm = residentBytes();
-                if (r.frame + 1 >= warmup) rssPeak = std::max(rssPeak, residentBytes());
-                if (firstBadFrame == UINT32_MAX && r.frame % 50 == 0) {
-                  for (const Vec3& p : r.film.mean().pixels)
-                    if (!isFinite(p)) { firstBadFrame = r.frame; break; }
-                }
-                return true;
-              });
+    runFrames(
+        ctx, *est, frames, 1, [&](uint32_t f) { return orbitCamera(s.camera, 0.5f, f); }, film,
+        [&](const FrameReport& r) {
+          if (r.frame + 1 == warmup) rssWarm = residentBytes();
+          if (r.frame + 1 >= warmup) rssPeak = std::max(rssPeak, residentBytes());
+          if (firstBadFrame == UINT32_MAX && r.frame % 50 == 0) {
+            for (const Vec3& p : r.film.mean().pixels)
+              if (!isFinite(p)) {
+                firstBadFrame = r.frame;
+                break;
+              }
+          }
+          return true;
+        });
     EXPECT_EQ(firstBadFrame, UINT32_MAX) << "non-finite accumulation at frame " << firstBadFrame;
-    for (const Vec3& p : film.mean().pixels) ASSERT_TRUE(isFinite(p)) << "non-finite pixel after " << frames << " frames";
+    for (const Vec3& p : film.mean().pixels)
+      ASSERT_TRUE(isFinite(p)) << "non-finite pixel after " << frames << " frames";
     size_t rssEnd = residentBytes();
     std::printf("[soak] %u moving frames: RSS after %u frames %.1f MiB, peak %.1f MiB, end %.1f MiB\n", frames, warmup,
                 rssWarm / 1048576.0, rssPeak / 1048576.0, rssEnd / 1048576.0);
@@ -141,14 +146,17 @@ TEST(Soak, RestirBvhLongRun) {
     // here, from frame 50 on), which would hide a convergence failure.
     RenderContext ctx{s, tracer, emitters, 11, false};
     Params params;
-    for (const char* kv : {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"}) params.setFromString(kv);
+    for (const char* kv : {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"})
+      params.setFromString(kv);
     std::unique_ptr<Estimator> est = makeEstimator("restir-bvh", ctx, params);
     Film film(s.camera.width, s.camera.height);
     Image atEarly;
-    runFrames(ctx, *est, frames, 1, [&](uint32_t) { return s.camera; }, film, [&](const FrameReport& r) {
-      if (r.frame + 1 == early) atEarly = r.film.mean();
-      return true;
-    });
+    runFrames(
+        ctx, *est, frames, 1, [&](uint32_t) { return s.camera; }, film,
+        [&](const FrameReport& r) {
+          if (r.frame + 1 == early) atEarly = r.film.mean();
+          return true;
+        });
     Image atEnd = film.mean();
     for (const Vec3& p : atEnd.pixels) ASSERT_TRUE(isFinite(p));
     double eEarly = rmse(atEarly, ref), eEnd = rmse(atEnd, ref);
@@ -188,8 +196,8 @@ pid_t spawnRestir(const std::vector<std::string>& args) {
 
 void interruptAndCheck(int sig) {
   fs::path d = tempDir(sig == SIGINT ? "sigint" : "sigkill");
-  pid_t pid = spawnRestir({"render", "city", "--frames", "1000", "--width", "320", "--height", "180", "--quiet", "--out",
-                           (d / "X.exr").string()});
+  pid_t pid = spawnRestir({"render", "city", "--frames", "1000", "--width", "320", "--height", "180", "--quiet",
+                           "--out", (d / "X.exr").string()});
   ASSERT_GT(pid, 0) << "cannot start " << RESTIR_BINARY;
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   int status = 0;
@@ -254,7 +262,8 @@ TEST(Soak, FuzzFindingsAreInputErrors) {
       Scene sc = loadScene(e.path().string(), params);
       ADD_FAILURE() << name << ": loaded without an error";
     } catch (const InputError& err) {
-      EXPECT_NE(std::string(err.what()).find(name), std::string::npos) << name << ": message does not name the file: " << err.what();
+      EXPECT_NE(std::string(err.what()).find(name), std::string::npos)
+          << name << ": message does not name the file: " << err.what();
     } catch (const std::exception& err) {
       ADD_FAILURE() << name << ": " << typeid(err).name() << " instead of InputError: " << err.what();
     }

@@ -40,8 +40,8 @@ struct UnbiasedCase {
 /// Runs `runs` independent renders (seeds 1..runs) of `frames` frames each and tests the
 /// per-pixel mean against a reference of the same camera. Returns the relative bias of the
 /// image mean.
-inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames, uint32_t refSpp,
-                            float orbit = 0) {
+inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames,
+                                   uint32_t refSpp, float orbit = 0) {
   RayTracer tracer(scene);
   EmitterSet emitters(scene);
   Scene last = scene;
@@ -115,7 +115,8 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
   std::printf("[bias] %-8s %-70s relative bias %+.4f%%  image t %+.2f  max |t| %.2f (threshold %.2f, %d sparse)\n",
               scene.name.c_str(), label.c_str(), 100 * relBias, tImage, maxT, tMax, sparse);
   if (c.claimedUnbiased) {
-    EXPECT_EQ(failures, 0) << label << ": " << failures << " pixel channels beyond |t| " << tMax << " (max " << maxT << ")";
+    EXPECT_EQ(failures, 0) << label << ": " << failures << " pixel channels beyond |t| " << tMax << " (max " << maxT
+                           << ")";
     EXPECT_LT(std::fabs(tImage), tThreshold(kAlpha, 1, runs - 1)) << label << ": image mean bias " << relBias;
   }
   return relBias;

@@ -61,7 +61,8 @@ RayTracer::RayTracer(const Scene& s) : impl_(std::make_unique<Impl>()) {
   }
   rtcCommitScene(impl_->scene);
   Box b = s.bounds();
-  float extent = b.empty() ? 1.0f : std::max(maxComponent(vmax(vmax(b.hi, -b.hi), vmax(b.lo, -b.lo))), length(b.diagonal()));
+  float extent =
+      b.empty() ? 1.0f : std::max(maxComponent(vmax(vmax(b.hi, -b.hi), vmax(b.lo, -b.lo))), length(b.diagonal()));
   eps_ = std::max(1e-7f, 2e-6f * extent);
   buildMs_ = msSince(t0);
 }
@@ -74,8 +75,12 @@ Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRayHit rh;
-  rh.ray.org_x = o.x; rh.ray.org_y = o.y; rh.ray.org_z = o.z;
-  rh.ray.dir_x = d.x; rh.ray.dir_y = d.y; rh.ray.dir_z = d.z;
+  rh.ray.org_x = o.x;
+  rh.ray.org_y = o.y;
+  rh.ray.org_z = o.z;
+  rh.ray.dir_x = d.x;
+  rh.ray.dir_y = d.y;
+  rh.ray.dir_z = d.z;
   rh.ray.tnear = tmin;
   rh.ray.tfar = tmax;
   rh.ray.time = 0;
@@ -140,8 +145,12 @@ bool RayTracer::occluded(Vec3 o, Vec3 d, float tmin, float tmax) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRay r;
-  r.org_x = o.x; r.org_y = o.y; r.org_z = o.z;
-  r.dir_x = d.x; r.dir_y = d.y; r.dir_z = d.z;
+  r.org_x = o.x;
+  r.org_y = o.y;
+  r.org_z = o.z;
+  r.dir_x = d.x;
+  r.dir_y = d.y;
+  r.dir_z = d.z;
   r.tnear = tmin;
   r.tfar = tmax;
   r.time = 0;
@@ -212,8 +221,12 @@ struct RegionQueryState {
 void boxBounds(const RTCBoundsFunctionArguments* args) {
   const auto* boxes = static_cast<const std::vector<Box>*>(args->geometryUserPtr);
   const Box& b = (*boxes)[args->primID];
-  args->bounds_o->lower_x = b.lo.x; args->bounds_o->lower_y = b.lo.y; args->bounds_o->lower_z = b.lo.z;
-  args->bounds_o->upper_x = b.hi.x; args->bounds_o->upper_y = b.hi.y; args->bounds_o->upper_z = b.hi.z;
+  args->bounds_o->lower_x = b.lo.x;
+  args->bounds_o->lower_y = b.lo.y;
+  args->bounds_o->lower_z = b.lo.z;
+  args->bounds_o->upper_x = b.hi.x;
+  args->bounds_o->upper_y = b.hi.y;
+  args->bounds_o->upper_z = b.hi.z;
 }
 
 bool boxPointQuery(RTCPointQueryFunctionArguments* args) {
@@ -258,7 +271,9 @@ BoxQuery::~BoxQuery() {
 void BoxQuery::query(Vec3 p, std::vector<uint32_t>& out) const {
   if (impl_->storage.empty()) return;
   RTCPointQuery q;
-  q.x = p.x; q.y = p.y; q.z = p.z;
+  q.x = p.x;
+  q.y = p.y;
+  q.z = p.z;
   q.radius = 0.0f;
   q.time = 0.0f;
   RTCPointQueryContext ctx;
@@ -271,7 +286,9 @@ void BoxQuery::queryRegion(const Box& region, std::vector<uint32_t>& out) const 
   if (impl_->storage.empty() || region.empty()) return;
   const Vec3 c = region.center();
   RTCPointQuery q;
-  q.x = c.x; q.y = c.y; q.z = c.z;
+  q.x = c.x;
+  q.y = c.y;
+  q.z = c.z;
   // Larger than the half-diagonal by a relative and an absolute (coordinate-scale) margin, so
   // that rounding of the centre and in Embree's culling never drops a box touching a corner;
   // the callback's exact test removes the extra boxes.

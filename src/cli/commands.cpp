@@ -4,9 +4,9 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "core/counters.h"
 #include "core/error.h"
 #include "estimators/estimators.h"
-#include "core/counters.h"
 #include "render/limit_run.h"
 #include "render/parallel.h"
 
@@ -37,10 +37,13 @@ double relativeStandardError(const Film& film) {
 }  // namespace
 
 int runRender(const CommonOptions& common, const RenderOptions& opt, const std::vector<std::string>& argv) {
-  if (opt.spp < 1 || opt.spp > (1 << 20)) throw InputError("--spp " + std::to_string(opt.spp) + ": expected 1 to 1048576");
-  if (opt.frames < 1 || opt.frames > 1000000) throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 1000000");
+  if (opt.spp < 1 || opt.spp > (1 << 20))
+    throw InputError("--spp " + std::to_string(opt.spp) + ": expected 1 to 1048576");
+  if (opt.frames < 1 || opt.frames > 1000000)
+    throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 1000000");
   for (int f : opt.saveFrames)
-    if (f < 1 || f > opt.frames) throw InputError("--save-frames " + std::to_string(f) + ": not in 1.." + std::to_string(opt.frames));
+    if (f < 1 || f > opt.frames)
+      throw InputError("--save-frames " + std::to_string(f) + ": not in 1.." + std::to_string(opt.frames));
   Session session(common, argv);
   RenderContext ctx = session.context();
   auto estimator = makeEstimator(opt.method, ctx, session.params());
@@ -51,8 +54,8 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
   if (common.dryRun) {
     // The reference image is not read: an earlier command of a script may be what writes it.
     session.checkMemory(kFrameBytesPerPixel);
-    return dryRunDone(session, "render " + std::to_string(opt.frames) + " frame(s) with " + opt.method +
-                                   ", writing " + session.stem() + ".exr/.png/.json");
+    return dryRunDone(session, "render " + std::to_string(opt.frames) + " frame(s) with " + opt.method + ", writing " +
+                                   session.stem() + ".exr/.png/.json");
   }
   Image reference;
   if (!opt.reference.empty()) {
@@ -67,23 +70,24 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
   Film film(session.width(), session.height());
   nlohmann::json frames = nlohmann::json::array();
   auto t0 = std::chrono::steady_clock::now();
-  runFrames(ctx, *estimator, uint32_t(opt.frames), uint32_t(opt.spp),
-            [&](uint32_t f) { return session.cameraAt(f); }, film, [&](const FrameReport& r) {
-              nlohmann::json fr = {{"frame", r.frame + 1}, {"ms", r.ms}, {"stages", r.stages.toJson()}};
-              bool save = std::find(opt.saveFrames.begin(), opt.saveFrames.end(), int(r.frame + 1)) != opt.saveFrames.end();
-              if (!reference.pixels.empty() || save) {
-                Image acc = r.film.mean();
-                if (!reference.pixels.empty()) fr["rmse"] = rmse(acc, reference);
-                if (save) {
-                  char suffix[32];
-                  std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
-                  writeImages(session.stem() + suffix, acc, common.exposure);
-                }
-              }
-              frames.push_back(fr);
-              progress("render " + opt.method, r.frame + 1, uint64_t(opt.frames), common.quiet);
-              return true;
-            });
+  runFrames(
+      ctx, *estimator, uint32_t(opt.frames), uint32_t(opt.spp), [&](uint32_t f) { return session.cameraAt(f); }, film,
+      [&](const FrameReport& r) {
+        nlohmann::json fr = {{"frame", r.frame + 1}, {"ms", r.ms}, {"stages", r.stages.toJson()}};
+        bool save = std::find(opt.saveFrames.begin(), opt.saveFrames.end(), int(r.frame + 1)) != opt.saveFrames.end();
+        if (!reference.pixels.empty() || save) {
+          Image acc = r.film.mean();
+          if (!reference.pixels.empty()) fr["rmse"] = rmse(acc, reference);
+          if (save) {
+            char suffix[32];
+            std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
+            writeImages(session.stem() + suffix, acc, common.exposure);
+          }
+        }
+        frames.push_back(fr);
+        progress("render " + opt.method, r.frame + 1, uint64_t(opt.frames), common.quiet);
+        return true;
+      });
   double renderMs = msNow(t0);
   Image result = film.mean();
   nlohmann::json j = session.baseJson(opt.method);
@@ -100,38 +104,44 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
   for (const auto& [k, v] : stats.items()) j[k] = v;
   writeImages(session.stem(), result, common.exposure);
   writeTextAtomic(session.stem() + ".json", j.dump(2) + "\n");
-  if (j["nan_count"].get<size_t>() > 0) std::fprintf(stderr, "warning: %zu non-finite pixels in the image\n", j["nan_count"].get<size_t>());
+  if (j["nan_count"].get<size_t>() > 0)
+    std::fprintf(stderr, "warning: %zu non-finite pixels in the image\n", j["nan_count"].get<size_t>());
   return 0;
 }
 
 int runReference(const CommonOptions& common, const ReferenceOptions& opt, const std::vector<std::string>& argv) {
-  if (opt.relErr < 0 || opt.relErr >= 1) throw InputError("--rel-err " + std::to_string(opt.relErr) + ": expected 0 < E < 1");
+  if (opt.relErr < 0 || opt.relErr >= 1)
+    throw InputError("--rel-err " + std::to_string(opt.relErr) + ": expected 0 < E < 1");
   int maxSpp = opt.spp > 0 ? opt.spp : (opt.relErr > 0 ? 65536 : 1024);
-  if (maxSpp < 1 || maxSpp > (1 << 24)) throw InputError("--spp " + std::to_string(maxSpp) + ": expected 1 to 16777216");
+  if (maxSpp < 1 || maxSpp > (1 << 24))
+    throw InputError("--spp " + std::to_string(maxSpp) + ": expected 1 to 16777216");
   if (opt.batch < 1) throw InputError("--batch must be at least 1");
   Session session(common, argv);
   RenderContext ctx = session.context();
   auto estimator = makeReference(ctx, session.params());
   session.checkParams();
   session.checkMemory(kFrameBytesPerPixel);
-  if (common.dryRun) return dryRunDone(session, "reference of up to " + std::to_string(maxSpp) + " spp, writing " + session.stem() + ".exr");
+  if (common.dryRun)
+    return dryRunDone(session,
+                      "reference of up to " + std::to_string(maxSpp) + " spp, writing " + session.stem() + ".exr");
   Film film(session.width(), session.height());
   auto t0 = std::chrono::steady_clock::now();
   double relErr = 0;
   // Each "frame" of the loop is one independent sample per pixel (static camera).
-  runFrames(ctx, *estimator, uint32_t(maxSpp), 1, [&](uint32_t) { return session.cameraAt(0); }, film,
-            [&](const FrameReport& r) {
-              uint64_t n = r.frame + 1;
-              progress("reference", n, uint64_t(maxSpp), common.quiet);
-              if (opt.relErr > 0 && n >= 2 && n % uint64_t(opt.batch) == 0) {
-                relErr = relativeStandardError(r.film);
-                if (relErr <= opt.relErr) {
-                  progress("reference", uint64_t(maxSpp), uint64_t(maxSpp), common.quiet);
-                  return false;
-                }
-              }
-              return true;
-            });
+  runFrames(
+      ctx, *estimator, uint32_t(maxSpp), 1, [&](uint32_t) { return session.cameraAt(0); }, film,
+      [&](const FrameReport& r) {
+        uint64_t n = r.frame + 1;
+        progress("reference", n, uint64_t(maxSpp), common.quiet);
+        if (opt.relErr > 0 && n >= 2 && n % uint64_t(opt.batch) == 0) {
+          relErr = relativeStandardError(r.film);
+          if (relErr <= opt.relErr) {
+            progress("reference", uint64_t(maxSpp), uint64_t(maxSpp), common.quiet);
+            return false;
+          }
+        }
+        return true;
+      });
   double renderMs = msNow(t0);
   relErr = relativeStandardError(film);
   Image mean = film.mean(), var = film.varianceOfMean();
@@ -159,16 +169,22 @@ double percentile(std::vector<double> v, double q) {
   return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
 }
 nlohmann::json summary(const std::vector<double>& v) {
-  return {{"median", percentile(v, 0.5)}, {"min", percentile(v, 0)}, {"max", percentile(v, 1)},
-          {"p25", percentile(v, 0.25)}, {"p75", percentile(v, 0.75)}};
+  return {{"median", percentile(v, 0.5)},
+          {"min", percentile(v, 0)},
+          {"max", percentile(v, 1)},
+          {"p25", percentile(v, 0.25)},
+          {"p75", percentile(v, 0.75)}};
 }
 }  // namespace
 
 int runBench(const CommonOptions& common, const BenchOptions& opt, const std::string& out,
              const std::vector<std::string>& argv) {
-  if (opt.frames < 1 || opt.frames > 100000) throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 100000");
-  if (opt.warmup < 0 || opt.warmup > 100000) throw InputError("--warmup " + std::to_string(opt.warmup) + ": expected 0 to 100000");
-  if (std::filesystem::path(out).extension() != ".json") throw InputError("--out " + out + ": expected a path ending in .json");
+  if (opt.frames < 1 || opt.frames > 100000)
+    throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 100000");
+  if (opt.warmup < 0 || opt.warmup > 100000)
+    throw InputError("--warmup " + std::to_string(opt.warmup) + ": expected 0 to 100000");
+  if (std::filesystem::path(out).extension() != ".json")
+    throw InputError("--out " + out + ": expected a path ending in .json");
   const std::filesystem::path outDir = std::filesystem::path(out).parent_path();
   if (!outDir.empty() && !std::filesystem::is_directory(outDir))
     throw InputError("--out " + out + ": directory " + outDir.string() + " does not exist");
@@ -204,19 +220,21 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   };
   WorkCounters frameStart = totalCounters(), timedWork;
   const uint32_t total = uint32_t(opt.warmup + opt.frames);
-  runFrames(ctx, *estimator, total, 1, [&](uint32_t f) { return session.cameraAt(f); }, film, [&](const FrameReport& r) {
-    if (int(r.frame) >= opt.warmup) {
-      WorkCounters work = totalCounters();
-      work -= frameStart;
-      ms.push_back(r.ms);
-      stages.push_back(r.stages);
-      timedWork += work;
-      limit.push_back(limitRun(work));
-    }
-    progress("bench " + opt.method, r.frame + 1, total, common.quiet);
-    frameStart = totalCounters();
-    return true;
-  });
+  runFrames(
+      ctx, *estimator, total, 1, [&](uint32_t f) { return session.cameraAt(f); }, film,
+      [&](const FrameReport& r) {
+        if (int(r.frame) >= opt.warmup) {
+          WorkCounters work = totalCounters();
+          work -= frameStart;
+          ms.push_back(r.ms);
+          stages.push_back(r.stages);
+          timedWork += work;
+          limit.push_back(limitRun(work));
+        }
+        progress("bench " + opt.method, r.frame + 1, total, common.quiet);
+        frameStart = totalCounters();
+        return true;
+      });
   WorkCounters perFrame;
   perFrame.closestRays = timedWork.closestRays / uint64_t(opt.frames);
   perFrame.shadowRays = timedWork.shadowRays / uint64_t(opt.frames);
@@ -240,10 +258,13 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   j["frames_ms"] = ms;
   j["frame_ms"] = summary(ms);
   j["median_ms"] = median;
-  j["stages_median_ms"] = {{"primary", percentile(primary, 0.5)}, {"candidates", percentile(candidates, 0.5)},
-                           {"temporal", percentile(temporal, 0.5)}, {"spatial", percentile(spatial, 0.5)},
+  j["stages_median_ms"] = {{"primary", percentile(primary, 0.5)},
+                           {"candidates", percentile(candidates, 0.5)},
+                           {"temporal", percentile(temporal, 0.5)},
+                           {"spatial", percentile(spatial, 0.5)},
                            {"shading", percentile(shading, 0.5)}};
-  j["per_frame"] = {{"closest_rays", perFrame.closestRays}, {"shadow_rays", perFrame.shadowRays},
+  j["per_frame"] = {{"closest_rays", perFrame.closestRays},
+                    {"shadow_rays", perFrame.shadowRays},
                     {"target_evals", perFrame.targetEvals}};
   j["primary_rays_per_s"] = pixels / (percentile(primary, 0.5) / 1000.0);
   j["shadow_rays_per_s"] = double(perFrame.shadowRays) / (median / 1000.0);

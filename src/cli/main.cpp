@@ -18,9 +18,12 @@ void addCommon(CLI::App* app, CommonOptions& c, bool needOut) {
   app->add_option("scene", c.scene, "built-in scene name (" + scenes + ") or a .obj/.gltf/.glb/.json file")->required();
   app->add_option("--width", c.width, "image width in pixels (default: the scene camera's)");
   app->add_option("--height", c.height, "image height in pixels (default: the scene camera's)");
-  app->add_option("--seed", c.seed, "random seed; images are a function of (seed, frame, pixel, sample)")->default_val(1);
-  app->add_option("--threads", c.threads, "worker threads (0 = all cores); the image does not depend on it")->default_val(0);
-  app->add_option("--set", c.sets, "KEY=VALUE option, repeatable: scene.* keys go to the scene generator, others to the method");
+  app->add_option("--seed", c.seed, "random seed; images are a function of (seed, frame, pixel, sample)")
+      ->default_val(1);
+  app->add_option("--threads", c.threads, "worker threads (0 = all cores); the image does not depend on it")
+      ->default_val(0);
+  app->add_option("--set", c.sets,
+                  "KEY=VALUE option, repeatable: scene.* keys go to the scene generator, others to the method");
   if (needOut) {
     app->add_option("--out", c.out, "output OUT.exr; OUT.png and OUT.json are written beside it")->required();
     app->add_option("--exposure", c.exposure, "exposure of the PNG preview in stops")->default_val(0.0f);
@@ -49,10 +52,12 @@ int main(int argc, char** argv) {
   r->add_option("--spp", render.spp, "samples per pixel per frame")->default_val(1);
   r->add_option("--frames", render.frames, "frames; the image written is the mean of all frames")->default_val(1);
   r->add_option("--reference", render.reference, "REF.exr: record the RMSE of the accumulated image per frame");
-  r->add_option("--save-frames", saveFrames, "comma-separated 1-based frames whose accumulated image is also written (OUT_f0001.exr)");
+  r->add_option("--save-frames", saveFrames,
+                "comma-separated 1-based frames whose accumulated image is also written (OUT_f0001.exr)");
 
   ReferenceOptions reference;
-  auto* ref = app.add_subcommand("reference", "unbiased MIS reference (power emitter + cosine BRDF sampling), progressive");
+  auto* ref =
+      app.add_subcommand("reference", "unbiased MIS reference (power emitter + cosine BRDF sampling), progressive");
   addCommon(ref, common, true);
   ref->add_option("--spp", reference.spp, "maximum samples per pixel (default 1024, or 65536 with --rel-err)");
   ref->add_option("--rel-err", reference.relErr, "stop once the image's relative standard error is below E");
@@ -60,7 +65,8 @@ int main(int argc, char** argv) {
 
   BenchOptions bench;
   std::string benchOut;
-  auto* be = app.add_subcommand("bench", "benchmark a method: warm-up frames, timed frames, stage split, rays/s, limit run");
+  auto* be =
+      app.add_subcommand("bench", "benchmark a method: warm-up frames, timed frames, stage split, rays/s, limit run");
   addCommon(be, common, false);
   be->add_option("--method", bench.method, "method to time: " + methods)->default_val("restir");
   be->add_option("--warmup", bench.warmup, "untimed frames before timing")->default_val(3);
@@ -86,8 +92,13 @@ int main(int argc, char** argv) {
         std::string item = saveFrames.substr(pos, comma == std::string::npos ? std::string::npos : comma - pos);
         size_t used = 0;
         int v = 0;
-        try { v = std::stoi(item, &used); } catch (const std::exception&) { used = 0; }
-        if (used == 0 || used != item.size()) throw InputError("--save-frames '" + saveFrames + "': expected numbers like 1,20");
+        try {
+          v = std::stoi(item, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used == 0 || used != item.size())
+          throw InputError("--save-frames '" + saveFrames + "': expected numbers like 1,20");
         render.saveFrames.push_back(v);
         if (comma == std::string::npos) break;
         pos = comma + 1;

@@ -31,7 +31,8 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv)
     std::filesystem::path p(opt.out);
     if (p.extension() != ".exr") throw InputError("--out " + opt.out + ": expected a path ending in .exr");
     std::filesystem::path dir = p.parent_path().empty() ? std::filesystem::path(".") : p.parent_path();
-    if (!std::filesystem::is_directory(dir)) throw InputError("--out " + opt.out + ": directory " + dir.string() + " does not exist");
+    if (!std::filesystem::is_directory(dir))
+      throw InputError("--out " + opt.out + ": directory " + dir.string() + " does not exist");
     stem_ = (p.parent_path() / p.stem()).string();
   }
   for (const std::string& s : opt.sets) {

@@ -20,12 +20,12 @@ struct CommonOptions {
   std::string scene;
   int width = -1, height = -1;  // -1: the scene camera's
   uint64_t seed = 1;
-  int threads = 0;            // 0: all
+  int threads = 0;  // 0: all
   std::vector<std::string> sets;
-  std::string out;            // OUT.exr
+  std::string out;  // OUT.exr
   float exposure = 0;
   bool quiet = false;
-  bool dryRun = false;        // --dry-run: check everything, run and write nothing
+  bool dryRun = false;  // --dry-run: check everything, run and write nothing
 };
 
 class Session {

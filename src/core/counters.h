@@ -6,9 +6,9 @@
 namespace restir {
 
 struct WorkCounters {
-  uint64_t closestRays = 0;   // intersect(): primary and BRDF rays, visibility-aware box rays
-  uint64_t shadowRays = 0;    // occluded()
-  uint64_t targetEvals = 0;   // pHat evaluations
+  uint64_t closestRays = 0;  // intersect(): primary and BRDF rays, visibility-aware box rays
+  uint64_t shadowRays = 0;   // occluded()
+  uint64_t targetEvals = 0;  // pHat evaluations
   WorkCounters& operator+=(const WorkCounters& o) {
     closestRays += o.closestRays;
     shadowRays += o.shadowRays;

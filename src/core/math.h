@@ -34,9 +34,7 @@ inline Vec3 operator/(Vec3 a, float s) { return a * (1.0f / s); }
 inline Vec3& operator+=(Vec3& a, Vec3 b) { return a = a + b; }
 inline Vec3& operator*=(Vec3& a, float s) { return a = a * s; }
 inline float dot(Vec3 a, Vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-inline Vec3 cross(Vec3 a, Vec3 b) {
-  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
-}
+inline Vec3 cross(Vec3 a, Vec3 b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
 inline float length(Vec3 a) { return std::sqrt(dot(a, a)); }
 inline Vec3 normalize(Vec3 a) { return a / length(a); }
 inline Vec3 vmin(Vec3 a, Vec3 b) { return {std::min(a.x, b.x), std::min(a.y, b.y), std::min(a.z, b.z)}; }
@@ -50,8 +48,14 @@ inline float luminance(Vec3 c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f 
 struct Box {
   Vec3 lo{kInf, kInf, kInf};
   Vec3 hi{-kInf, -kInf, -kInf};
-  void extend(Vec3 p) { lo = vmin(lo, p); hi = vmax(hi, p); }
-  void extend(const Box& b) { lo = vmin(lo, b.lo); hi = vmax(hi, b.hi); }
+  void extend(Vec3 p) {
+    lo = vmin(lo, p);
+    hi = vmax(hi, p);
+  }
+  void extend(const Box& b) {
+    lo = vmin(lo, b.lo);
+    hi = vmax(hi, b.hi);
+  }
   bool empty() const { return lo.x > hi.x || lo.y > hi.y || lo.z > hi.z; }
   bool contains(Vec3 p) const {
     return p.x >= lo.x && p.x <= hi.x && p.y >= lo.y && p.y <= hi.y && p.z >= lo.z && p.z <= hi.z;
@@ -99,8 +103,7 @@ struct Affine {
             m[2][0] * p.x + m[2][1] * p.y + m[2][2] * p.z + m[2][3]};
   }
   Vec3 vector(Vec3 v) const {
-    return {m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
-            m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+    return {m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z, m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
             m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z};
   }
   /// this * o (apply o first).
@@ -115,20 +118,37 @@ struct Affine {
     return r;
   }
   float determinant() const {
-    return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
-           m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+    return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
            m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
   }
-  static Affine translate(Vec3 t) { Affine a; a.m[0][3] = t.x; a.m[1][3] = t.y; a.m[2][3] = t.z; return a; }
-  static Affine scale(Vec3 s) { Affine a; a.m[0][0] = s.x; a.m[1][1] = s.y; a.m[2][2] = s.z; return a; }
+  static Affine translate(Vec3 t) {
+    Affine a;
+    a.m[0][3] = t.x;
+    a.m[1][3] = t.y;
+    a.m[2][3] = t.z;
+    return a;
+  }
+  static Affine scale(Vec3 s) {
+    Affine a;
+    a.m[0][0] = s.x;
+    a.m[1][1] = s.y;
+    a.m[2][2] = s.z;
+    return a;
+  }
   /// Rotation by `deg` degrees about a unit axis (right-handed).
   static Affine rotate(Vec3 axis, float deg) {
     float r = deg * kPi / 180.0f, c = std::cos(r), s = std::sin(r), t = 1 - c;
     Vec3 u = normalize(axis);
     Affine a;
-    a.m[0][0] = t * u.x * u.x + c;       a.m[0][1] = t * u.x * u.y - s * u.z; a.m[0][2] = t * u.x * u.z + s * u.y;
-    a.m[1][0] = t * u.x * u.y + s * u.z; a.m[1][1] = t * u.y * u.y + c;       a.m[1][2] = t * u.y * u.z - s * u.x;
-    a.m[2][0] = t * u.x * u.z - s * u.y; a.m[2][1] = t * u.y * u.z + s * u.x; a.m[2][2] = t * u.z * u.z + c;
+    a.m[0][0] = t * u.x * u.x + c;
+    a.m[0][1] = t * u.x * u.y - s * u.z;
+    a.m[0][2] = t * u.x * u.z + s * u.y;
+    a.m[1][0] = t * u.x * u.y + s * u.z;
+    a.m[1][1] = t * u.y * u.y + c;
+    a.m[1][2] = t * u.y * u.z - s * u.x;
+    a.m[2][0] = t * u.x * u.z - s * u.y;
+    a.m[2][1] = t * u.y * u.z + s * u.x;
+    a.m[2][2] = t * u.z * u.z + c;
     return a;
   }
 };

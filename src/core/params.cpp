@@ -9,8 +9,7 @@ namespace restir {
 
 void Params::setFromString(const std::string& s) {
   auto eq = s.find('=');
-  if (eq == std::string::npos || eq == 0)
-    throw InputError("--set '" + s + "': expected key=value");
+  if (eq == std::string::npos || eq == 0) throw InputError("--set '" + s + "': expected key=value");
   std::string key = s.substr(0, eq);
   if (given_.count(key)) throw InputError("--set key '" + key + "' given twice");
   given_[key] = s.substr(eq + 1);
@@ -30,12 +29,11 @@ double Params::getFloat(const std::string& key, double def, double lo, double hi
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used != s->size() || !std::isfinite(v))
-      throw InputError("--set " + key + "=" + *s + ": not a finite number");
+    if (used != s->size() || !std::isfinite(v)) throw InputError("--set " + key + "=" + *s + ": not a finite number");
   }
   if (v < lo || v > hi)
-    throw InputError("--set " + key + "=" + std::to_string(v) + ": out of range [" +
-                     std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    throw InputError("--set " + key + "=" + std::to_string(v) + ": out of range [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "]");
   used_[key] = v;
   return v;
 }
@@ -52,8 +50,8 @@ int64_t Params::getInt(const std::string& key, int64_t def, int64_t lo, int64_t 
     if (used != s->size()) throw InputError("--set " + key + "=" + *s + ": not an integer");
   }
   if (v < lo || v > hi)
-    throw InputError("--set " + key + "=" + std::to_string(v) + ": out of range [" +
-                     std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    throw InputError("--set " + key + "=" + std::to_string(v) + ": out of range [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "]");
   used_[key] = v;
   return v;
 }
@@ -61,16 +59,18 @@ int64_t Params::getInt(const std::string& key, int64_t def, int64_t lo, int64_t 
 bool Params::getBool(const std::string& key, bool def) {
   bool v = def;
   if (const std::string* s = find(key)) {
-    if (*s == "true" || *s == "1" || *s == "on") v = true;
-    else if (*s == "false" || *s == "0" || *s == "off") v = false;
-    else throw InputError("--set " + key + "=" + *s + ": expected true or false");
+    if (*s == "true" || *s == "1" || *s == "on")
+      v = true;
+    else if (*s == "false" || *s == "0" || *s == "off")
+      v = false;
+    else
+      throw InputError("--set " + key + "=" + *s + ": expected true or false");
   }
   used_[key] = v;
   return v;
 }
 
-std::string Params::getString(const std::string& key, const std::string& def,
-                              const std::vector<std::string>& choices) {
+std::string Params::getString(const std::string& key, const std::string& def, const std::vector<std::string>& choices) {
   std::string v = def;
   if (const std::string* s = find(key)) v = *s;
   if (!choices.empty()) {

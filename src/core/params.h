@@ -21,8 +21,7 @@ class Params {
   int64_t getInt(const std::string& key, int64_t def, int64_t lo = INT64_MIN, int64_t hi = INT64_MAX);
   bool getBool(const std::string& key, bool def);
   /// A string restricted to `choices` (when not empty).
-  std::string getString(const std::string& key, const std::string& def,
-                        const std::vector<std::string>& choices = {});
+  std::string getString(const std::string& key, const std::string& def, const std::vector<std::string>& choices = {});
 
   /// Throws InputError naming the first given key that no code read.
   void checkAllUsed() const;

@@ -15,8 +15,10 @@ namespace {
 /// mix64 of 8 words.
 __m512i mix64x8(__m512i z) {
   z = _mm512_add_epi64(z, _mm512_set1_epi64(int64_t(0x9e3779b97f4a7c15ull)));
-  z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64(z, 30)), _mm512_set1_epi64(int64_t(0xbf58476d1ce4e5b9ull)));
-  z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64(z, 27)), _mm512_set1_epi64(int64_t(0x94d049bb133111ebull)));
+  z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64(z, 30)),
+                         _mm512_set1_epi64(int64_t(0xbf58476d1ce4e5b9ull)));
+  z = _mm512_mullo_epi64(_mm512_xor_si512(z, _mm512_srli_epi64(z, 27)),
+                         _mm512_set1_epi64(int64_t(0x94d049bb133111ebull)));
   return _mm512_xor_si512(z, _mm512_srli_epi64(z, 31));
 }
 /// The low 32 bits of two times 8 words, in 16 lanes.
@@ -50,12 +52,13 @@ void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int
     const __m512i hHi = mix64x8(_mm512_xor_si512(keyHi, _mm512_mullo_epi64(dHi, step)));
     // first(h) and second(h): 24-bit integers, converted exactly.
     const __m512i a = low32(_mm512_srli_epi64(hLo, 40), _mm512_srli_epi64(hHi, 40));
-    const __m512i b = low32(_mm512_and_si512(_mm512_srli_epi64(hLo, 8), mask24), _mm512_and_si512(_mm512_srli_epi64(hHi, 8), mask24));
+    const __m512i b =
+        low32(_mm512_and_si512(_mm512_srli_epi64(hLo, 8), mask24), _mm512_and_si512(_mm512_srli_epi64(hHi, 8), mask24));
     const __m512 x = _mm512_sub_ps(_mm512_mul_ps(two, _mm512_mul_ps(_mm512_cvtepi32_ps(a), scale)), one);
     const __m512 y = _mm512_sub_ps(_mm512_mul_ps(two, _mm512_mul_ps(_mm512_cvtepi32_ps(b), scale)), one);
     const __m512 r2 = _mm512_add_ps(_mm512_mul_ps(x, x), _mm512_mul_ps(y, y));
     const __mmask16 take = need & _mm512_cmp_ps_mask(r2, one, _CMP_NGT_UQ);  // !(r2 > 1)
-    const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(got, 4), lane);      // row got, column l
+    const __m512i at = _mm512_add_epi32(_mm512_slli_epi32(got, 4), lane);    // row got, column l
     _mm512_mask_i32scatter_ps(&dx[0][0], take, at, x, 4);
     _mm512_mask_i32scatter_ps(&dy[0][0], take, at, y, 4);
     got = _mm512_mask_add_epi32(got, take, got, inc);

@@ -15,7 +15,8 @@ namespace restir {
 /// out[j] = column j of the 16 x 16 matrix whose row i is in[i] (in registers).
 [[gnu::always_inline]] inline void transpose16x16(const __m512 in[16], __m512 out[16]) {
   __m512 r[16], t[16];
-  for (int i = 0; i < 16; i += 2) t[i] = _mm512_unpacklo_ps(in[i], in[i + 1]), t[i + 1] = _mm512_unpackhi_ps(in[i], in[i + 1]);
+  for (int i = 0; i < 16; i += 2)
+    t[i] = _mm512_unpacklo_ps(in[i], in[i + 1]), t[i + 1] = _mm512_unpackhi_ps(in[i], in[i + 1]);
   for (int i = 0; i < 16; i += 4)
     for (int k = 0; k < 2; ++k) {
       __m512d lo = _mm512_castps_pd(t[i + k]), hi = _mm512_castps_pd(t[i + k + 2]);

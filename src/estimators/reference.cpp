@@ -76,8 +76,6 @@ class Reference final : public Estimator {
 };
 }  // namespace
 
-std::unique_ptr<Estimator> makeReference(const RenderContext& ctx, Params&) {
-  return std::make_unique<Reference>(ctx);
-}
+std::unique_ptr<Estimator> makeReference(const RenderContext& ctx, Params&) { return std::make_unique<Reference>(ctx); }
 
 }  // namespace restir

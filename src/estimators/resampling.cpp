@@ -50,7 +50,7 @@ template <bool kRegisterTranspose, class Index>
 /// with normal nx and albedo a: unshadowedContribution and luminance, operation for operation,
 /// without branches (so that loops over the columns vectorise and equal targetPdf bit for bit).
 [[gnu::always_inline]] inline float targetColumn(Vec3 x, Vec3 nx, Vec3 a, const float* soa, int stride, int j, float bx,
-                                              float by) {
+                                                 float by) {
   auto f = [&](int field) { return soa[field * stride + j]; };
   float dx = ((f(0) + f(3) * bx) + f(6) * by) - x.x;
   float dy = ((f(1) + f(4) * bx) + f(7) * by) - x.y;
@@ -79,7 +79,8 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uin
   }
   localCounters().targetEvals += uint64_t(n);
   alignas(64) float soa[16 * kTargetBatch], bx[kTargetBatch], by[kTargetBatch], out[kTargetBatch];
-  const int columns = loadEmitterColumns<kRegisterTranspose>(set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
+  const int columns = loadEmitterColumns<kRegisterTranspose>(
+      set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
   for (int j = 0; j < n; ++j) bx[j] = bxIn[j], by[j] = byIn[j];
   for (int j = n; j < columns; ++j) bx[j] = by[j] = 0.0f;
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
@@ -118,7 +119,8 @@ void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const
 namespace {
 /// targetPdfBatch over any n, in chunks of kTargetBatch; one by one below a few samples, where
 /// the transpose costs more than the vectorised loop saves (the values are the same either way).
-[[gnu::always_inline]] inline void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat) {
+[[gnu::always_inline]] inline void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y,
+                                                 int n, float* pHat) {
   if (n <= 3) {
     for (int j = 0; j < n; ++j) pHat[j] = targetPdf(sp, set, y[j]);
     return;
@@ -186,7 +188,8 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   for (int a = 0; a < c; ++a) w[a] = m[a] * pHatQ[a] * Wi[a];
   for (int a = 0; a < c; ++a) us[a] = u[idx[a]];
   StreamingReservoir s;
-  for (int a = 0; a < c; a += kTargetBatch) s.updateBlock(y + a, w + a, pHatQ + a, us + a, std::min(kTargetBatch, c - a));
+  for (int a = 0; a < c; a += kTargetBatch)
+    s.updateBlock(y + a, w + a, pHatQ + a, us + a, std::min(kTargetBatch, c - a));
   Reservoir out;
   out.y = s.y;
   out.W = s.contributionWeight();
@@ -227,10 +230,11 @@ void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir
     }
     evals += anyValid;
     if (anyValid > 0) {
-      loadEmitterColumns<true>(set, [&](int l) { return e[l]; }, L, soa, L);
+      loadEmitterColumns<true>(
+          set, [&](int l) { return e[l]; }, L, soa, L);
       for (int l = 0; l < L; ++l)
         pHat[l] = targetColumn(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
-                             Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
+                               Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
     } else {
       for (int l = 0; l < L; ++l) pHat[l] = 0.0f;
     }

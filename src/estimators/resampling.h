@@ -156,7 +156,7 @@ const ReuseWeight* defaultReuseWeight();
 
 struct CombineOptions {
   const ReuseWeight* weights = defaultReuseWeight();  // `reuse.weights`
-  bool visibility = false;                             // unbiased weights: pHat_j includes V(x_j, y)
+  bool visibility = false;                            // unbiased weights: pHat_j includes V(x_j, y)
 };
 
 /// Combines inputs[0..n) (inputs[0] is the canonical reservoir of the receiving pixel q) into
@@ -216,7 +216,8 @@ struct CombineLanes {
 void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out);
 
 /// Is x visible from emitter point y of sample s?
-inline bool sampleVisible(const RayTracer& tracer, const SurfacePoint& sp, const EmitterSet& set, const LightSample& s) {
+inline bool sampleVisible(const RayTracer& tracer, const SurfacePoint& sp, const EmitterSet& set,
+                          const LightSample& s) {
   const Emitter& e = set.emitters[s.emitter];
   return tracer.visible(sp.x, sp.n, e.point(s.b), e.n);
 }

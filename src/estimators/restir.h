@@ -37,16 +37,16 @@
 namespace restir {
 
 struct RestirOptions {
-  uint32_t M = 32;             // `candidates.count`
-  bool temporal = true;        // `reuse.temporal`
-  bool spatial = true;         // `reuse.spatial`
-  int k = 8;                   // `reuse.k`
-  float radius = 5;            // `reuse.radius` (pixels)
-  float cap = 20;              // `reuse.cap`: previous M <= cap * M
-  float normalCos = 0.9063f;   // cos of `reuse.normal_deg` (25 degrees, Bitterli et al.)
-  float depthRel = 0.1f;       // `reuse.depth`: relative depth difference
-  CombineOptions combine;      // `reuse.weights`, `reuse.visibility`
-  bool lanes = true;           // `reuse.lanes`: candidate reservoirs and biased combinations 16 pixels at a time (same image)
+  uint32_t M = 32;            // `candidates.count`
+  bool temporal = true;       // `reuse.temporal`
+  bool spatial = true;        // `reuse.spatial`
+  int k = 8;                  // `reuse.k`
+  float radius = 5;           // `reuse.radius` (pixels)
+  float cap = 20;             // `reuse.cap`: previous M <= cap * M
+  float normalCos = 0.9063f;  // cos of `reuse.normal_deg` (25 degrees, Bitterli et al.)
+  float depthRel = 0.1f;      // `reuse.depth`: relative depth difference
+  CombineOptions combine;     // `reuse.weights`, `reuse.visibility`
+  bool lanes = true;          // `reuse.lanes`: 4 x 4 blocks side by side, one lane a pixel (same image)
 
   /// Reads the keys; `withReuse` false (RIS) reads only candidates.count.
   static RestirOptions read(Params& p, bool withReuse) {
@@ -105,7 +105,8 @@ inline uint32_t loadReceivers(const GBuffer& g, const size_t* pixel, int lanes, 
 #ifdef __AVX512F__
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-  static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, depth) == 36 && offsetof(SurfacePoint, valid) == 40);
+  static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, depth) == 36 &&
+                offsetof(SurfacePoint, valid) == 40);
   if (uint64_t(g.points.size()) * 11 <= uint64_t(INT32_MAX)) {
     // SurfacePoint: 11 words, `valid` the low byte of word 10.
     const float* base = &g.points.data()->x.x;
@@ -228,9 +229,8 @@ class Restir final : public Estimator {
       const uint32_t slot = streamSlot(in.sample, Stream::Candidates);
       if (opt_.lanes) {
         const TemporalStep step{fusedTemporal ? in.previous : nullptr, temporalSlot};
-        forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) {
-          candidateBlock(g, frameKey, slot, step, x0, y0, x1, y1);
-        });
+        forEachBlock(W, H,
+                     [&](int x0, int y0, int x1, int y1) { candidateBlock(g, frameKey, slot, step, x0, y0, x1, y1); });
       } else {
         forEachPixel(W, H, [&](int px, int py) { candidatePixel(g, frameKey, slot, size_t(py) * W + px); });
       }
@@ -347,8 +347,8 @@ class Restir final : public Estimator {
   /// (their records prefetched, for weighCandidates), their pmf, barycentrics (bx, by), and the
   /// uniform numbers uR of their keep tests. Candidate i uses dimensions 2i (emitter, triangle
   /// u1) and 2i + 1 (triangle u2, reservoir).
-  void drawCandidates(const typename Source::Local& local, Sampler& rng, uint32_t i0, int nb, uint32_t* e,
-                      float* pmf, float* bx, float* by, float* uR) const {
+  void drawCandidates(const typename Source::Local& local, Sampler& rng, uint32_t i0, int nb, uint32_t* e, float* pmf,
+                      float* bx, float* by, float* uR) const {
     uint64_t h[2 * kBlock];
     float uE[kBlock], u1[kBlock], u2[kBlock];
     rng.nextHashes(h, 2 * nb);
@@ -373,8 +373,7 @@ class Restir final : public Estimator {
       const int nb = std::min(kTargetBatch, n - i0);
       float area[kTargetBatch];
       targetPdfBatch(sp, set_, e + i0, bx + i0, by + i0, nb, pHat + i0, area);
-      for (int j = 0; j < nb; ++j)
-        w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
+      for (int j = 0; j < nb; ++j) w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
     }
   }
 
@@ -403,7 +402,8 @@ class Restir final : public Estimator {
     auto weigh = [&](int l) {
       const SurfacePoint& sp = g.points[pixel[l]];
       const size_t row = size_t(l) * M;
-      if (sp.valid) weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
+      if (sp.valid)
+        weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
     };
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
@@ -551,8 +551,8 @@ class Restir final : public Estimator {
   /// `valid` of receivers that loadReceivers put in cl.
   /// Returns false, having done nothing, in builds without AVX-512 or where an image is too
   /// large for 32-bit gather indices.
-  bool temporalInputsAvx512(const GBuffer& g, const GBuffer& prev, uint32_t valid, const Reservoir* r,
-                            CombineLanes& cl, uint32_t* pass) const {
+  bool temporalInputsAvx512(const GBuffer& g, const GBuffer& prev, uint32_t valid, const Reservoir* r, CombineLanes& cl,
+                            uint32_t* pass) const {
 #ifdef __AVX512F__
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
@@ -564,7 +564,8 @@ class Restir final : public Estimator {
       for (int c = 0; c < 3; ++c) out[c] = _mm512_set1_ps(v[c]);
     };
     auto dot3 = [](const __m512* a, const __m512* b) {
-      return _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(a[0], b[0]), _mm512_mul_ps(a[1], b[1])), _mm512_mul_ps(a[2], b[2]));
+      return _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(a[0], b[0]), _mm512_mul_ps(a[1], b[1])),
+                           _mm512_mul_ps(a[2], b[2]));
     };
     auto field = [](const void* base, __m512i index, int f) {
       return _mm512_i32gather_ps(_mm512_add_epi32(index, _mm512_set1_epi32(f)), base, 4);
@@ -591,7 +592,8 @@ class Restir final : public Estimator {
                                               _mm512_cvttps_epi32(qx));
     // similar(): the previous key at pp against the normal and the depth the previous camera sees.
     const __m512i k4 = _mm512_slli_epi32(pp, 2);
-    const __m512 kn[3] = {field(prev.keys.data(), k4, 0), field(prev.keys.data(), k4, 1), field(prev.keys.data(), k4, 2)};
+    const __m512 kn[3] = {field(prev.keys.data(), k4, 0), field(prev.keys.data(), k4, 1),
+                          field(prev.keys.data(), k4, 2)};
     const __m512 depth = _mm512_sqrt_ps(dot3(d, d));
     const __mmask16 use = inside & similarLanes(n, depth, kn, field(prev.keys.data(), k4, 3), opt_);
     _mm512_store_si512(pass, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
@@ -641,7 +643,8 @@ class Restir final : public Estimator {
       CombineLanes::Slot &s0 = cl.slot[0], &s1 = cl.slot[1];
       for (int l = 0; l < kLanes; ++l) {
         const Reservoir& h = prevFinal_[pp[l]];
-        s0.emitter[l] = r[l].y.emitter, s0.bx[l] = r[l].y.b.x, s0.by[l] = r[l].y.b.y, s0.W[l] = r[l].W, s0.M[l] = r[l].M;
+        s0.emitter[l] = r[l].y.emitter, s0.bx[l] = r[l].y.b.x, s0.by[l] = r[l].y.b.y, s0.W[l] = r[l].W,
+        s0.M[l] = r[l].M;
         s1.emitter[l] = h.y.emitter, s1.bx[l] = h.y.b.x, s1.by[l] = h.y.b.y, s1.W[l] = h.W;
         s1.M[l] = std::min(h.M, opt_.cap * r[l].M);
         s0.use[l] = s1.use[l] = pass[l];

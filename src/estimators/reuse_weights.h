@@ -17,8 +17,17 @@ class WeightContext {
   static constexpr int kMaxInputs = 65;  // reuse.k <= 64, plus the canonical input
   WeightContext(const ReuseInput* inputs, int n, const LightSample* y, const int* idx, int c, float Msum,
                 const EmitterSet& set, const RayTracer& tracer, const SupportTest& support, bool visibility)
-      : inputs(inputs), n(n), y(y), idx(idx), c(c), Msum(Msum), set_(set), tracer_(tracer), support_(support),
-        full_(support.full()), visibility_(visibility) {}
+      : inputs(inputs),
+        n(n),
+        y(y),
+        idx(idx),
+        c(c),
+        Msum(Msum),
+        set_(set),
+        tracer_(tracer),
+        support_(support),
+        full_(support.full()),
+        visibility_(visibility) {}
 
   const ReuseInput* inputs;
   int n;

@@ -85,8 +85,9 @@ class BvhSource {
         return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9));
       };
       const int32_t i = coord(sp.x.x), j = coord(sp.x.y), k = coord(sp.x.z);
-      auto& c = scratch.cells[(uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u) &
-                              (kCacheCells - 1)];
+      auto& c =
+          scratch
+              .cells[(uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u) & (kCacheCells - 1)];
       if (!c.region.contains(sp.x)) {
         const double h = cell_;
         c.region = Box{Vec3(float(i * h), float(j * h), float(k * h)),
@@ -125,8 +126,7 @@ class BvhSource {
     }
     const uint32_t nUni = uniformCount(M);
     int j = 0;
-    for (; j < n && i0 + uint32_t(j) < nUni; ++j)
-      emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
+    for (; j < n && i0 + uint32_t(j) < nUni; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
     if (j == n) return;
     const float p = mixture(1.0f / float(l.count), M);
     const float count = float(l.count);
@@ -138,8 +138,10 @@ class BvhSource {
     const __m512i vLast = _mm512_set1_epi32(int(l.count - 1));
     for (; j < n; j += 16) {
       const __mmask16 m = n - j >= 16 ? __mmask16(0xffff) : __mmask16((1u << (n - j)) - 1u);
-      const __m512i i = _mm512_min_epu32(_mm512_cvttps_epu32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m, u + j), vCount)), vLast);
-      _mm512_mask_storeu_epi32(emitter + j, m, _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m, i, l.relevant, 4));
+      const __m512i i =
+          _mm512_min_epu32(_mm512_cvttps_epu32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m, u + j), vCount)), vLast);
+      _mm512_mask_storeu_epi32(emitter + j, m,
+                               _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m, i, l.relevant, 4));
       _mm512_mask_storeu_ps(pmf + j, m, vP);
     }
 #pragma GCC diagnostic pop

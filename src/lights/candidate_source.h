@@ -45,19 +45,20 @@ namespace restir {
 /// - `nlohmann::json stats(std::span<const Scratch* const>) const` (default: none): entries
 ///   for the run JSON, from every thread's Scratch.
 template <class S>
-concept CandidateSource =
-    std::move_constructible<S> && std::default_initializable<typename S::Scratch> &&
+concept CandidateSource = std::move_constructible<S> && std::default_initializable<typename S::Scratch> &&
     requires(const S& s, const SurfacePoint& x, typename S::Scratch& scratch, const typename S::Local& l, uint32_t i0,
              uint32_t M, const float* u, int n, uint32_t* emitter, float* pmf) {
-      { s.prepare(x, scratch) } -> std::same_as<typename S::Local>;
-      s.sampleBlock(l, i0, M, u, n, emitter, pmf);
-      { s.pmf(l, i0, M) } -> std::same_as<float>;
-    };
+  { s.prepare(x, scratch) } -> std::same_as<typename S::Local>;
+  s.sampleBlock(l, i0, M, u, n, emitter, pmf);
+  { s.pmf(l, i0, M) } -> std::same_as<float>;
+};
 
 /// The optional members, with their defaults.
 template <CandidateSource S>
 bool hasFullSupport(const S& s) {
-  if constexpr (requires { { s.fullSupport() } -> std::same_as<bool>; })
+  if constexpr (requires {
+                  { s.fullSupport() } -> std::same_as<bool>;
+                })
     return s.fullSupport();
   else
     return false;
@@ -70,7 +71,9 @@ void recordPoint(const S& s, const typename S::Local& l, typename S::Scratch& sc
 
 template <CandidateSource S>
 nlohmann::json sourceStats(const S& s, std::span<const typename S::Scratch* const> scratches) {
-  if constexpr (requires { { s.stats(scratches) } -> std::convertible_to<nlohmann::json>; })
+  if constexpr (requires {
+                  { s.stats(scratches) } -> std::convertible_to<nlohmann::json>;
+                })
     return s.stats(scratches);
   else
     return nlohmann::json::object();

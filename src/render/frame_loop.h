@@ -80,10 +80,10 @@ class Film {
 };
 
 struct FrameReport {
-  uint32_t frame;       // 0-based
-  double ms;            // wall time of the frame (all its samples)
+  uint32_t frame;  // 0-based
+  double ms;       // wall time of the frame (all its samples)
   StageTimes stages;
-  const Film& film;     // accumulation up to and including this frame
+  const Film& film;  // accumulation up to and including this frame
 };
 
 /// Runs frames 0..frames-1 with `spp` samples each. Camera of frame f: cameraAt(f).

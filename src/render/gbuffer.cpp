@@ -36,8 +36,8 @@ SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org
   return sp;
 }
 
-void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
-                  uint32_t frame, uint32_t sample, bool jitter, GBuffer& out) {
+void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed, uint32_t frame,
+                  uint32_t sample, bool jitter, GBuffer& out) {
   out.resize(camera.width, camera.height);
   out.camera = CameraModel(camera);
   const Vec3 org = out.camera.origin();

@@ -18,8 +18,8 @@ struct Scene;
 struct SurfacePoint {
   Vec3 x;
   Vec3 n;
-  Vec3 albedo;     // Lambertian reflectance at x
-  float depth = 0; // distance from the camera
+  Vec3 albedo;      // Lambertian reflectance at x
+  float depth = 0;  // distance from the camera
   bool valid = false;
 };
 
@@ -35,7 +35,7 @@ struct GBuffer {
   CameraModel camera;
   std::vector<SurfacePoint> points;
   std::vector<NeighbourKey> keys;  // keys[p] from points[p]
-  std::vector<Vec3> emitted;       // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
+  std::vector<Vec3> emitted;  // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
   /// Sizes the arrays for a w x h image (new pages are touched now, by this thread).
   void resize(int w, int h) {
     width = w, height = h;
@@ -47,8 +47,8 @@ struct GBuffer {
 
 /// Traces one camera ray per pixel, jittered uniformly in the pixel from (seed, frame, pixel,
 /// sample) when `jitter`, else through the pixel centre.
-void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed,
-                  uint32_t frame, uint32_t sample, bool jitter, GBuffer& out);
+void tracePrimary(const Scene& scene, const RayTracer& tracer, const Camera& camera, uint64_t seed, uint32_t frame,
+                  uint32_t sample, bool jitter, GBuffer& out);
 
 /// Shading point data at a ray hit (ray direction `dir`, hit from the tracer), and in *Le (when
 /// given) the radiance the point emits towards the ray's origin.

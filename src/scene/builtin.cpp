@@ -9,12 +9,8 @@ namespace {
 using Generator = Scene (*)(Params&);
 const std::vector<std::pair<std::string, Generator>>& registry() {
   static const std::vector<std::pair<std::string, Generator>> r = {
-      {"cornell", makeCornell},
-      {"city", makeCity},
-      {"mess", makeMess},
-      {"monkey", makeMonkey},
-      {"atrium", makeAtrium},
-      {"fairground", makeFairground},
+      {"cornell", makeCornell}, {"city", makeCity},     {"mess", makeMess},
+      {"monkey", makeMonkey},   {"atrium", makeAtrium}, {"fairground", makeFairground},
   };
   return r;
 }

@@ -18,14 +18,14 @@ namespace restir {
 
 namespace {
 
-constexpr float kHalfLen = 15.0f;   // courtyard spans x in [-15, 15]
-constexpr float kColLine = 5.0f;    // arcade column lines at z = +-5
-constexpr float kOuter = 9.0f;      // outer walls at z = +-9
-constexpr float kBay = 3.0f;        // column spacing
-constexpr float kWall = 0.3f;       // half thickness of the arcade wall
-constexpr float kFloor1 = 5.0f;     // gallery floor (top of slab)
-constexpr float kRoof = 9.5f;       // gallery roof (top of slab)
-constexpr float kTop = 12.0f;       // top of the attic and outer walls
+constexpr float kHalfLen = 15.0f;  // courtyard spans x in [-15, 15]
+constexpr float kColLine = 5.0f;   // arcade column lines at z = +-5
+constexpr float kOuter = 9.0f;     // outer walls at z = +-9
+constexpr float kBay = 3.0f;       // column spacing
+constexpr float kWall = 0.3f;      // half thickness of the arcade wall
+constexpr float kFloor1 = 5.0f;    // gallery floor (top of slab)
+constexpr float kRoof = 9.5f;      // gallery roof (top of slab)
+constexpr float kTop = 12.0f;      // top of the attic and outer walls
 
 /// One arcade side (sign = +1 for z > 0): columns from y0 to the spring line, round arches,
 /// and the wall above them up to yTop.
@@ -37,19 +37,25 @@ void arcade(Scene& s, float sign, float y0, float spring, float yTop, float colR
   for (int b = 0; b <= bays; ++b) {
     float x = -kHalfLen + float(b) * kBay;
     shapes::addFrustum(s, {x, y0, sign * kColLine}, spring, colR, colR, 8, stone, false);
-    addBox(s, Box{{x - colR - 0.1f, y0, sign * kColLine - colR - 0.1f}, {x + colR + 0.1f, y0 + 0.3f, sign * kColLine + colR + 0.1f}}, stone, false);
+    addBox(s,
+           Box{{x - colR - 0.1f, y0, sign * kColLine - colR - 0.1f},
+               {x + colR + 0.1f, y0 + 0.3f, sign * kColLine + colR + 0.1f}},
+           stone, false);
     addBox(s, Box{{x - colR - 0.12f, spring - 0.25f, zf}, {x + colR + 0.12f, spring, zb}}, stone, false);  // capital
     if (b == bays) break;
     float xc = x + 0.5f * kBay, R = 0.5f * kBay;
     for (int k = 0; k < K; ++k) {
       float a0 = kPi * float(k) / float(K), a1 = kPi * float(k + 1) / float(K);
-      Vec3 p0{xc - R * std::cos(a0), spring + R * std::sin(a0), 0}, p1{xc - R * std::cos(a1), spring + R * std::sin(a1), 0};
+      Vec3 p0{xc - R * std::cos(a0), spring + R * std::sin(a0), 0},
+          p1{xc - R * std::cos(a1), spring + R * std::sin(a1), 0};
       Vec3 t0{p0.x, yTop, 0}, t1{p1.x, yTop, 0};
       auto at = [](Vec3 v, float z) { return Vec3(v.x, v.y, z); };
       shapes::addQuadFacing(s, at(p0, zf), at(p1, zf), at(t1, zf), at(t0, zf), toCourt, stone);  // spandrel, court side
-      shapes::addQuadFacing(s, at(p0, zb), at(p1, zb), at(t1, zb), at(t0, zb), -toCourt, stone);  // spandrel, gallery side
+      shapes::addQuadFacing(s, at(p0, zb), at(p1, zb), at(t1, zb), at(t0, zb), -toCourt,
+                            stone);  // spandrel, gallery side
       Vec3 mid = (p0 + p1) * 0.5f;
-      shapes::addQuadFacing(s, at(p0, zf), at(p1, zf), at(p1, zb), at(p0, zb), Vec3(xc, spring, 0) - mid, stone);  // intrados
+      shapes::addQuadFacing(s, at(p0, zf), at(p1, zf), at(p1, zb), at(p0, zb), Vec3(xc, spring, 0) - mid,
+                            stone);  // intrados
     }
   }
 }
@@ -92,7 +98,10 @@ Scene makeAtrium(Params& p) {
     arcade(s, sign, kFloor1, 7.7f, kRoof - 0.3f, 0.2f, stone);
     // Attic wall above the gallery roof along the column line, and a cornice.
     addBox(s, Box{{-L, kRoof, sign * kColLine - kWall}, {L, kTop, sign * kColLine + kWall}}, plaster, false);
-    addBox(s, Box{{-L, kRoof - 0.15f, std::min(zIn, zIn - sign * 0.3f)}, {L, kRoof + 0.1f, std::max(zIn, zIn - sign * 0.3f)}}, stone, false);
+    addBox(
+        s,
+        Box{{-L, kRoof - 0.15f, std::min(zIn, zIn - sign * 0.3f)}, {L, kRoof + 0.1f, std::max(zIn, zIn - sign * 0.3f)}},
+        stone, false);
     // Balustrade on the gallery: rail, plinth and balusters between the first-floor columns.
     float zb = sign * kColLine;
     addBox(s, Box{{-L, kFloor1, zb - 0.12f}, {L, kFloor1 + 0.12f, zb + 0.12f}}, stone, false);
@@ -125,7 +134,11 @@ Scene makeAtrium(Params& p) {
   }
 
   // Lights. 0: skylight above the courtyard, facing down (cross(u, v) = -y).
-  struct Lamp { Vec3 c; float half; Vec3 radiance; };
+  struct Lamp {
+    Vec3 c;
+    float half;
+    Vec3 radiance;
+  };
   Vec3 warm = Vec3(1.0f, 0.75f, 0.45f) * 30.0f;
   Lamp lamps[8] = {
       {{0.0f, kTop + 1.0f, 0.0f}, 0.0f, Vec3(0.9f, 0.95f, 1.0f) * 3.0f},
@@ -140,12 +153,18 @@ Scene makeAtrium(Params& p) {
   for (int i = 0; i < lights; ++i) {
     Lamp l = lamps[i];
     Vec3 u{0.3f, 0, 0}, v{0, 0, 0.3f};
-    if (i == 0) { u = {7.0f, 0, 0}; v = {0, 0, 3.0f}; }
-    else {
-      u = {l.half, 0, 0}; v = {0, 0, l.half};
+    if (i == 0) {
+      u = {7.0f, 0, 0};
+      v = {0, 0, 3.0f};
+    } else {
+      u = {l.half, 0, 0};
+      v = {0, 0, l.half};
       l.c.x += rng.uniform(-1.0f, 1.0f);
       // A small lamp housing above the emitter.
-      addBox(s, Box{l.c + Vec3(-l.half - 0.05f, 0.005f, -l.half - 0.05f), l.c + Vec3(l.half + 0.05f, 0.3f, l.half + 0.05f)}, wood, false);
+      addBox(
+          s,
+          Box{l.c + Vec3(-l.half - 0.05f, 0.005f, -l.half - 0.05f), l.c + Vec3(l.half + 0.05f, 0.3f, l.half + 0.05f)},
+          wood, false);
     }
     uint32_t m = addMaterial(s, "light_" + std::to_string(i), {0.8f, 0.8f, 0.8f}, l.radiance * radiance);
     shapes::addRect(s, l.c, u, v, m);

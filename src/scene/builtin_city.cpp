@@ -19,17 +19,17 @@ namespace {
 
 using shapes::Rng;
 
-constexpr float kBlock = 44.0f;    // block side (kerb to kerb)
-constexpr float kStreet = 14.0f;   // street width
+constexpr float kBlock = 44.0f;   // block side (kerb to kerb)
+constexpr float kStreet = 14.0f;  // street width
 constexpr float kPitch = kBlock + kStreet;
-constexpr float kKerb = 0.15f;     // sidewalk height
-constexpr float kFloor = 3.5f;     // storey height
+constexpr float kKerb = 0.15f;  // sidewalk height
+constexpr float kFloor = 3.5f;  // storey height
 constexpr float kWinW = 1.5f, kWinH = 1.8f, kWinPitch = 3.0f;
 
 struct CityBuilder {
   Scene& s;
   Rng rng;
-  size_t remaining;                 // emissive triangles still to place
+  size_t remaining;  // emissive triangles still to place
   uint32_t concrete[4], glass, warm0, cool0, lampMat, lampOff, pole, sidewalk;
   int warmCount = 10, coolCount = 6;
 
@@ -69,7 +69,8 @@ struct CityBuilder {
           Vec3 u = t * (0.5f * kWinW), v = up * (0.5f * kWinH);
           bool lit = rng.chance(floorLit);
           uint32_t m = warm ? warm0 + rng.index(uint32_t(warmCount)) : cool0 + rng.index(uint32_t(coolCount));
-          if (rng.chance(0.15f)) m = warm ? cool0 + rng.index(uint32_t(coolCount)) : warm0 + rng.index(uint32_t(warmCount));
+          if (rng.chance(0.15f))
+            m = warm ? cool0 + rng.index(uint32_t(coolCount)) : warm0 + rng.index(uint32_t(warmCount));
           if (!(lit && emit(m, wc, u, v))) shapes::addRect(s, wc, u, v, glass);
         }
       }

@@ -15,11 +15,11 @@ Scene makeCornell(Params& p) {
   uint32_t green = addMaterial(s, "green", {0.14f, 0.45f, 0.091f});
   uint32_t light = addMaterial(s, "light", {0.78f, 0.78f, 0.78f}, Vec3(17.0f, 12.0f, 4.0f) * emissionScale);
 
-  addQuad(s, {-1, -1, 1}, {1, -1, 1}, {1, -1, -1}, {-1, -1, -1}, white);   // floor, +y
-  addQuad(s, {-1, 1, -1}, {1, 1, -1}, {1, 1, 1}, {-1, 1, 1}, white);       // ceiling, -y
-  addQuad(s, {-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, white);   // back, +z
-  addQuad(s, {-1, -1, 1}, {-1, -1, -1}, {-1, 1, -1}, {-1, 1, 1}, red);     // left, +x
-  addQuad(s, {1, -1, -1}, {1, -1, 1}, {1, 1, 1}, {1, 1, -1}, green);       // right, -x
+  addQuad(s, {-1, -1, 1}, {1, -1, 1}, {1, -1, -1}, {-1, -1, -1}, white);  // floor, +y
+  addQuad(s, {-1, 1, -1}, {1, 1, -1}, {1, 1, 1}, {-1, 1, 1}, white);      // ceiling, -y
+  addQuad(s, {-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1}, white);  // back, +z
+  addQuad(s, {-1, -1, 1}, {-1, -1, -1}, {-1, 1, -1}, {-1, 1, 1}, red);    // left, +x
+  addQuad(s, {1, -1, -1}, {1, -1, 1}, {1, 1, 1}, {1, 1, -1}, green);      // right, -x
   addQuad(s, {-0.25f, 0.98f, -0.2f}, {0.25f, 0.98f, -0.2f}, {0.25f, 0.98f, 0.2f}, {-0.25f, 0.98f, 0.2f}, light);
 
   Scene block;

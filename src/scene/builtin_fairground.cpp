@@ -55,7 +55,8 @@ struct Park {
     std::vector<Vec3> pts;
     for (int i = 0; i <= n; ++i) {
       float a = 2 * kPi * float(i) / float(n);
-      pts.push_back(vertical ? c + Vec3(r * std::cos(a), r * std::sin(a), 0) : c + Vec3(r * std::cos(a), 0, r * std::sin(a)));
+      pts.push_back(vertical ? c + Vec3(r * std::cos(a), r * std::sin(a), 0)
+                             : c + Vec3(r * std::cos(a), 0, r * std::sin(a)));
     }
     return pts;
   }
@@ -120,13 +121,15 @@ struct Park {
       Vec3 b = c + Vec3(r * std::cos(a), 0, r * std::sin(a));
       const int sides = 10;
       shapes::addFrustum(s, b, 2.4f, tr, tr, sides, canvasA, false, canvasB);
-      shapes::addFrustum(s, b + Vec3(0, 2.4f, 0), 2.4f + 0.9f * tr + 1.0f, tr + 0.3f, 0.0f, sides, canvasB, false, canvasA);
+      shapes::addFrustum(s, b + Vec3(0, 2.4f, 0), 2.4f + 0.9f * tr + 1.0f, tr + 0.3f, 0.0f, sides, canvasB, false,
+                         canvasA);
       Vec3 top = b + Vec3(0, 2.4f + 0.9f * tr + 1.0f, 0);
       shapes::addBeam(s, top, top + Vec3(0, 1.2f, 0), 0.04f, wood);
       path(circle(b + Vec3(0, 2.42f, 0), tr + 0.32f, 40, false), colour, kCycle);
       for (int k = 0; k < sides; k += 2) {
         float ak = 2 * kPi * float(k) / float(sides);
-        path({b + Vec3((tr + 0.32f) * std::cos(ak), 2.42f, (tr + 0.32f) * std::sin(ak)), top + Vec3(0, 0.03f, 0)}, colour + 3, kSolid);
+        path({b + Vec3((tr + 0.32f) * std::cos(ak), 2.42f, (tr + 0.32f) * std::sin(ak)), top + Vec3(0, 0.03f, 0)},
+             colour + 3, kSolid);
       }
     }
     shapes::addBoxRotY(s, c + Vec3(0, 1.2f, 0), {2.0f, 1.2f, 1.4f}, rng.uniform(0.0f, 90.0f), wood);  // a stall
@@ -159,9 +162,9 @@ Scene makeFairground(Params& p) {
   uint32_t yellow = addMaterial(s, "canvas_yellow", {0.7f, 0.6f, 0.1f});
   // Bulb palette: 0-3 warm whites, then saturated colours; a cycle takes 4 consecutive entries.
   const Vec3 bulbColours[16] = {{1.0f, 0.8f, 0.55f}, {1.0f, 0.75f, 0.45f}, {1.0f, 0.85f, 0.65f}, {1.0f, 0.7f, 0.4f},
-                                {1.0f, 0.1f, 0.08f}, {1.0f, 0.55f, 0.05f}, {1.0f, 0.9f, 0.1f},  {0.1f, 1.0f, 0.2f},
-                                {0.1f, 0.9f, 1.0f},  {0.15f, 0.3f, 1.0f},  {0.6f, 0.15f, 1.0f}, {1.0f, 0.15f, 0.8f},
-                                {1.0f, 0.4f, 0.5f},  {0.5f, 1.0f, 0.1f},   {1.0f, 0.95f, 0.9f}, {1.0f, 0.3f, 0.1f}};
+                                {1.0f, 0.1f, 0.08f}, {1.0f, 0.55f, 0.05f}, {1.0f, 0.9f, 0.1f},   {0.1f, 1.0f, 0.2f},
+                                {0.1f, 0.9f, 1.0f},  {0.15f, 0.3f, 1.0f},  {0.6f, 0.15f, 1.0f},  {1.0f, 0.15f, 0.8f},
+                                {1.0f, 0.4f, 0.5f},  {0.5f, 1.0f, 0.1f},   {1.0f, 0.95f, 0.9f},  {1.0f, 0.3f, 0.1f}};
   uint32_t bulb0 = uint32_t(s.materials.size());
   for (int i = 0; i < 16; ++i)
     addMaterial(s, "bulb_" + std::to_string(i), {0.8f, 0.8f, 0.8f}, bulbColours[i] * (30.0f * radiance));
@@ -186,8 +189,10 @@ Scene makeFairground(Params& p) {
       Vec3 t = poleTop(i, j);
       shapes::addBeam(s, {t.x, 0, t.z}, t, 0.1f, wood);
       uint32_t col = 4 * rng.index(4);
-      if (i < n && j % 2 == 0) park.cable(t, poleTop(i + 1, j), rng.uniform(0.6f, 1.4f), col, col == 0 ? kSolid : kCycle);
-      if (j < n && i % 2 == 0) park.cable(t, poleTop(i, j + 1), rng.uniform(0.6f, 1.4f), col, col == 0 ? kSolid : kCycle);
+      if (i < n && j % 2 == 0)
+        park.cable(t, poleTop(i + 1, j), rng.uniform(0.6f, 1.4f), col, col == 0 ? kSolid : kCycle);
+      if (j < n && i % 2 == 0)
+        park.cable(t, poleTop(i, j + 1), rng.uniform(0.6f, 1.4f), col, col == 0 ? kSolid : kCycle);
     }
   // Rides: a Ferris wheel in the back middle cell, the rest drawn at random.
   for (int ci = 0; ci < g; ++ci)
@@ -195,11 +200,14 @@ Scene makeFairground(Params& p) {
       Vec3 c{-E + kCell * (float(ci) + 0.5f), 0, -E + kCell * (float(cj) + 0.5f)};
       uint32_t kind = (ci == g / 2 && cj == 0) ? 0 : 1 + rng.index(6);
       uint32_t col = 4 + 4 * rng.index(3);
-      if (kind == 0 || kind == 1) park.ferrisWheel(c, steel, kind == 0 ? red : blue, col);
+      if (kind == 0 || kind == 1)
+        park.ferrisWheel(c, steel, kind == 0 ? red : blue, col);
       else if (kind <= 4)
         park.carousel(c, wood, red, white, gold, col,
-                      {poleTop(2 * ci, 2 * cj), poleTop(2 * ci + 2, 2 * cj), poleTop(2 * ci, 2 * cj + 2), poleTop(2 * ci + 2, 2 * cj + 2)});
-      else park.tents(c, kind == 5 ? red : blue, kind == 5 ? white : yellow, wood, col);
+                      {poleTop(2 * ci, 2 * cj), poleTop(2 * ci + 2, 2 * cj), poleTop(2 * ci, 2 * cj + 2),
+                       poleTop(2 * ci + 2, 2 * cj + 2)});
+      else
+        park.tents(c, kind == 5 ? red : blue, kind == 5 ? white : yellow, wood, col);
     }
 
   // Bulbs: evenly spaced by arc length over all light segments.

@@ -53,8 +53,8 @@ Scene makeMess(Params& p) {
     shapes::addFrustum(s, {4.0f * std::cos(a), 0, 4.0f * std::sin(a)}, 3.0f, 0.25f, 0.25f, 8, white, true);
     if (i % 3 == 0) {
       float b = 2 * kPi * float(i + 1) / 12.0f;
-      shapes::addBeam(s, {4.0f * std::cos(a), 3.12f, 4.0f * std::sin(a)}, {4.0f * std::cos(b), 3.12f, 4.0f * std::sin(b)},
-                      0.12f, white);
+      shapes::addBeam(s, {4.0f * std::cos(a), 3.12f, 4.0f * std::sin(a)},
+                      {4.0f * std::cos(b), 3.12f, 4.0f * std::sin(b)}, 0.12f, white);
     }
   }
   // An octagonal tower behind.

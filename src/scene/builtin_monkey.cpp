@@ -60,7 +60,9 @@ Scene readPositionsAndFaces(const std::string& path, uint32_t material) {
     const char* p = text.data() + pos;
     const char* e = text.data() + end;
     pos = end + 1;
-    auto skipSpace = [&] { while (p < e && (*p == ' ' || *p == '\t' || *p == '\r')) ++p; };
+    auto skipSpace = [&] {
+      while (p < e && (*p == ' ' || *p == '\t' || *p == '\r')) ++p;
+    };
     skipSpace();
     if (e - p < 2 || p[1] != ' ' || (p[0] != 'v' && p[0] != 'f')) continue;
     char kind = p[0];
@@ -122,9 +124,13 @@ Scene makeMonkey(Params& p) {
 
   Vec3 centre{0, lift, 0};
   addQuad(s, {-6, 0, 6}, {6, 0, 6}, {6, 0, -4}, {-6, 0, -4}, ground);  // front +y
-  addQuad(s, {-6, 0, -4}, {6, 0, -4}, {6, 6, -4}, {-6, 6, -4}, wall);   // front +z
+  addQuad(s, {-6, 0, -4}, {6, 0, -4}, {6, 6, -4}, {-6, 6, -4}, wall);  // front +z
 
-  struct LightSpec { Vec3 pos; Vec3 colour; float power; };
+  struct LightSpec {
+    Vec3 pos;
+    Vec3 colour;
+    float power;
+  };
   const LightSpec specs[4] = {
       {{-2.2f, 3.0f, 2.4f}, {1.0f, 0.85f, 0.65f}, 12.0f},  // key
       {{2.8f, 1.6f, 2.0f}, {0.65f, 0.8f, 1.0f}, 5.0f},     // fill
@@ -134,8 +140,8 @@ Scene makeMonkey(Params& p) {
   shapes::Rng rng(seed, 0x40BE7);
   for (int i = 0; i < lights; ++i) {
     Vec3 c = specs[i].pos + Vec3(rng.uniform(-0.15f, 0.15f), rng.uniform(-0.15f, 0.15f), rng.uniform(-0.15f, 0.15f));
-    uint32_t m = addMaterial(s, "light_" + std::to_string(i), {0.8f, 0.8f, 0.8f},
-                             specs[i].colour * (specs[i].power * radiance));
+    uint32_t m =
+        addMaterial(s, "light_" + std::to_string(i), {0.8f, 0.8f, 0.8f}, specs[i].colour * (specs[i].power * radiance));
     Vec3 n = normalize(centre - c);  // face Suzanne
     Vec3 u = normalize(cross(std::fabs(n.y) > 0.99f ? Vec3(1, 0, 0) : Vec3(0, 1, 0), n));
     Vec3 v = cross(n, u);  // cross(u, v) = n

@@ -38,12 +38,18 @@ inline Vec3 hue(float h) {
   h = (h - std::floor(h)) * 6.0f;
   float x = 1.0f - std::fabs(std::fmod(h, 2.0f) - 1.0f);
   switch (int(h) % 6) {
-    case 0: return {1, x, 0};
-    case 1: return {x, 1, 0};
-    case 2: return {0, 1, x};
-    case 3: return {0, x, 1};
-    case 4: return {x, 0, 1};
-    default: return {1, 0, x};
+    case 0:
+      return {1, x, 0};
+    case 1:
+      return {x, 1, 0};
+    case 2:
+      return {0, 1, x};
+    case 3:
+      return {0, x, 1};
+    case 4:
+      return {x, 0, 1};
+    default:
+      return {1, 0, x};
   }
 }
 
@@ -54,8 +60,10 @@ inline void addRect(Scene& s, Vec3 c, Vec3 u, Vec3 v, uint32_t m) {
 
 /// Quad whose front is turned towards `towards` (the winding is flipped when needed).
 inline void addQuadFacing(Scene& s, Vec3 p0, Vec3 p1, Vec3 p2, Vec3 p3, Vec3 towards, uint32_t m) {
-  if (dot(cross(p1 - p0, p2 - p0), towards) < 0) addQuad(s, p3, p2, p1, p0, m);
-  else addQuad(s, p0, p1, p2, p3, m);
+  if (dot(cross(p1 - p0, p2 - p0), towards) < 0)
+    addQuad(s, p3, p2, p1, p0, m);
+  else
+    addQuad(s, p0, p1, p2, p3, m);
 }
 
 /// Beam (square cross-section of half-width w) from a to b, four sides and two caps.
@@ -84,8 +92,8 @@ inline void addBoxRotY(Scene& s, Vec3 centre, Vec3 half, float deg, uint32_t m, 
 
 /// Prism of `n` sides around the vertical axis: radius r0 at y0, r1 at y1 (r1 = 0: a cone or
 /// pyramid). Sides face outwards; a top cap is added when r1 > 0 and `top` is set.
-inline void addFrustum(Scene& s, Vec3 base, float y1, float r0, float r1, int n, uint32_t m,
-                       bool top = true, uint32_t stripe = UINT32_MAX, float phase = 0.0f) {
+inline void addFrustum(Scene& s, Vec3 base, float y1, float r0, float r1, int n, uint32_t m, bool top = true,
+                       uint32_t stripe = UINT32_MAX, float phase = 0.0f) {
   for (int i = 0; i < n; ++i) {
     float a0 = phase + 2 * kPi * float(i) / float(n), a1 = phase + 2 * kPi * float(i + 1) / float(n);
     Vec3 d0{std::cos(a0), 0, std::sin(a0)}, d1{std::cos(a1), 0, std::sin(a1)};
@@ -93,13 +101,18 @@ inline void addFrustum(Scene& s, Vec3 base, float y1, float r0, float r1, int n,
     Vec3 q0 = Vec3(base.x, y1, base.z) + d0 * r1, q1 = Vec3(base.x, y1, base.z) + d1 * r1;
     uint32_t mm = (stripe != UINT32_MAX && (i & 1)) ? stripe : m;
     Vec3 out = (d0 + d1) * 0.5f;
-    if (r1 > 0) addQuadFacing(s, p0, p1, q1, q0, out, mm);
-    else if (dot(cross(p1 - p0, q0 - p0), out) >= 0) addTriangle(s, p0, p1, q0, mm);
-    else addTriangle(s, p0, q0, p1, mm);
+    if (r1 > 0)
+      addQuadFacing(s, p0, p1, q1, q0, out, mm);
+    else if (dot(cross(p1 - p0, q0 - p0), out) >= 0)
+      addTriangle(s, p0, p1, q0, mm);
+    else
+      addTriangle(s, p0, q0, p1, mm);
     if (top && r1 > 0) {
       Vec3 c{base.x, y1, base.z};
-      if (cross(q0 - c, q1 - c).y >= 0) addTriangle(s, c, q0, q1, m);
-      else addTriangle(s, c, q1, q0, m);
+      if (cross(q0 - c, q1 - c).y >= 0)
+        addTriangle(s, c, q0, q1, m);
+      else
+        addTriangle(s, c, q1, q0, m);
     }
   }
 }

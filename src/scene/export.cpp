@@ -40,10 +40,10 @@ std::string jsonVec(Vec3 v) {
 }
 
 std::string jsonCamera(const Camera& c, const std::string& indent) {
-  return "{\n" + indent + "  \"position\": " + jsonVec(c.position) + ",\n" + indent + "  \"target\": " + jsonVec(c.target) +
-         ",\n" + indent + "  \"up\": " + jsonVec(c.up) + ",\n" + indent + "  \"fov_y_deg\": " + g(c.fovYDeg) + ",\n" +
-         indent + "  \"width\": " + std::to_string(c.width) + ",\n" + indent + "  \"height\": " + std::to_string(c.height) +
-         "\n" + indent + "}";
+  return "{\n" + indent + "  \"position\": " + jsonVec(c.position) + ",\n" + indent +
+         "  \"target\": " + jsonVec(c.target) + ",\n" + indent + "  \"up\": " + jsonVec(c.up) + ",\n" + indent +
+         "  \"fov_y_deg\": " + g(c.fovYDeg) + ",\n" + indent + "  \"width\": " + std::to_string(c.width) + ",\n" +
+         indent + "  \"height\": " + std::to_string(c.height) + "\n" + indent + "}";
 }
 
 fs::path tempName(const fs::path& p) {
@@ -118,7 +118,8 @@ void exportScene(const Scene& scene, const std::string& dirName) {
   fs::path dir(dirName);
   std::error_code ec;
   fs::create_directories(dir, ec);
-  if (ec || !fs::is_directory(dir)) throw InputError(dirName + ": cannot create directory" + (ec ? ": " + ec.message() : ""));
+  if (ec || !fs::is_directory(dir))
+    throw InputError(dirName + ": cannot create directory" + (ec ? ": " + ec.message() : ""));
 
   // Textures.
   std::vector<std::string> texFile(scene.textures.size());
@@ -141,7 +142,8 @@ void exportScene(const Scene& scene, const std::string& dirName) {
     mtl << "\nnewmtl " << matName[i] << "\n";
     mtl << "Kd " << vec(m.albedo) << "\n";
     if (m.emissive()) mtl << "Ke " << vec(m.emission) << "\n";
-    if (m.albedoTexture >= 0 && size_t(m.albedoTexture) < texFile.size()) mtl << "map_Kd " << texFile[size_t(m.albedoTexture)] << "\n";
+    if (m.albedoTexture >= 0 && size_t(m.albedoTexture) < texFile.size())
+      mtl << "map_Kd " << texFile[size_t(m.albedoTexture)] << "\n";
     if (m.twoSided) mtl << "two_sided 1\n";
   }
 

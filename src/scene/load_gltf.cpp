@@ -28,9 +28,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-float srgbToLinear(float c) {
-  return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
-}
+float srgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
 // Column-major 4x4 in double (glTF convention).
 struct Mat4 {
@@ -118,10 +116,19 @@ class GltfReader {
         double x = n.rotation[0], y = n.rotation[1], z = n.rotation[2], w = n.rotation[3];
         double len = std::sqrt(x * x + y * y + z * z + w * w);
         if (!(len > 0) || !std::isfinite(len)) fail(where + ": rotation quaternion is zero or not finite");
-        x /= len; y /= len; z /= len; w /= len;
-        r.at(0, 0) = 1 - 2 * (y * y + z * z); r.at(0, 1) = 2 * (x * y - z * w);     r.at(0, 2) = 2 * (x * z + y * w);
-        r.at(1, 0) = 2 * (x * y + z * w);     r.at(1, 1) = 1 - 2 * (x * x + z * z); r.at(1, 2) = 2 * (y * z - x * w);
-        r.at(2, 0) = 2 * (x * z - y * w);     r.at(2, 1) = 2 * (y * z + x * w);     r.at(2, 2) = 1 - 2 * (x * x + y * y);
+        x /= len;
+        y /= len;
+        z /= len;
+        w /= len;
+        r.at(0, 0) = 1 - 2 * (y * y + z * z);
+        r.at(0, 1) = 2 * (x * y - z * w);
+        r.at(0, 2) = 2 * (x * z + y * w);
+        r.at(1, 0) = 2 * (x * y + z * w);
+        r.at(1, 1) = 1 - 2 * (x * x + z * z);
+        r.at(1, 2) = 2 * (y * z - x * w);
+        r.at(2, 0) = 2 * (x * z - y * w);
+        r.at(2, 1) = 2 * (y * z + x * w);
+        r.at(2, 2) = 1 - 2 * (x * x + y * y);
       }
       if (!n.scale.empty()) {
         if (n.scale.size() != 3) fail(where + ": scale must have 3 numbers");
@@ -220,14 +227,45 @@ class GltfReader {
     if (!v.base) return 0.0;
     const unsigned char* p = v.base + v.stride * i;
     switch (v.componentType) {
-      case TINYGLTF_COMPONENT_TYPE_FLOAT: { float f; std::memcpy(&f, p + 4 * c, 4); return f; }
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: { uint8_t x = p[c]; return v.normalized ? x / 255.0 : x; }
-      case TINYGLTF_COMPONENT_TYPE_BYTE: { int8_t x; std::memcpy(&x, p + c, 1); return v.normalized ? std::max(x / 127.0, -1.0) : x; }
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t x; std::memcpy(&x, p + 2 * c, 2); return v.normalized ? x / 65535.0 : x; }
-      case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t x; std::memcpy(&x, p + 2 * c, 2); return v.normalized ? std::max(x / 32767.0, -1.0) : x; }
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t x; std::memcpy(&x, p + 4 * c, 4); return x; }
-      case TINYGLTF_COMPONENT_TYPE_INT: { int32_t x; std::memcpy(&x, p + 4 * c, 4); return x; }
-      case TINYGLTF_COMPONENT_TYPE_DOUBLE: { double d; std::memcpy(&d, p + 8 * c, 8); return d; }
+      case TINYGLTF_COMPONENT_TYPE_FLOAT: {
+        float f;
+        std::memcpy(&f, p + 4 * c, 4);
+        return f;
+      }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: {
+        uint8_t x = p[c];
+        return v.normalized ? x / 255.0 : x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_BYTE: {
+        int8_t x;
+        std::memcpy(&x, p + c, 1);
+        return v.normalized ? std::max(x / 127.0, -1.0) : x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+        uint16_t x;
+        std::memcpy(&x, p + 2 * c, 2);
+        return v.normalized ? x / 65535.0 : x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_SHORT: {
+        int16_t x;
+        std::memcpy(&x, p + 2 * c, 2);
+        return v.normalized ? std::max(x / 32767.0, -1.0) : x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+        uint32_t x;
+        std::memcpy(&x, p + 4 * c, 4);
+        return x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_INT: {
+        int32_t x;
+        std::memcpy(&x, p + 4 * c, 4);
+        return x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_DOUBLE: {
+        double d;
+        std::memcpy(&d, p + 8 * c, 8);
+        return d;
+      }
     }
     return 0.0;
   }
@@ -236,12 +274,33 @@ class GltfReader {
     if (!v.base) return 0;
     const unsigned char* p = v.base + v.stride * i;
     switch (v.componentType) {
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return p[0];
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: { uint16_t x; std::memcpy(&x, p, 2); return x; }
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: { uint32_t x; std::memcpy(&x, p, 4); return x; }
-      case TINYGLTF_COMPONENT_TYPE_BYTE: { int8_t x; std::memcpy(&x, p, 1); return x < 0 ? UINT64_MAX : uint64_t(x); }
-      case TINYGLTF_COMPONENT_TYPE_SHORT: { int16_t x; std::memcpy(&x, p, 2); return x < 0 ? UINT64_MAX : uint64_t(x); }
-      case TINYGLTF_COMPONENT_TYPE_INT: { int32_t x; std::memcpy(&x, p, 4); return x < 0 ? UINT64_MAX : uint64_t(x); }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return p[0];
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+        uint16_t x;
+        std::memcpy(&x, p, 2);
+        return x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT: {
+        uint32_t x;
+        std::memcpy(&x, p, 4);
+        return x;
+      }
+      case TINYGLTF_COMPONENT_TYPE_BYTE: {
+        int8_t x;
+        std::memcpy(&x, p, 1);
+        return x < 0 ? UINT64_MAX : uint64_t(x);
+      }
+      case TINYGLTF_COMPONENT_TYPE_SHORT: {
+        int16_t x;
+        std::memcpy(&x, p, 2);
+        return x < 0 ? UINT64_MAX : uint64_t(x);
+      }
+      case TINYGLTF_COMPONENT_TYPE_INT: {
+        int32_t x;
+        std::memcpy(&x, p, 4);
+        return x < 0 ? UINT64_MAX : uint64_t(x);
+      }
     }
     return UINT64_MAX;
   }
@@ -302,8 +361,10 @@ class GltfReader {
     auto found = textureMap_.find(src);
     if (found != textureMap_.end()) return found->second;
     const tinygltf::Image& img = model_.images[size_t(src)];
-    std::string iw = "image " + std::to_string(src) + (img.uri.empty() || img.uri.rfind("data:", 0) == 0 ? "" : " ('" + img.uri + "')");
-    if (img.width <= 0 || img.height <= 0 || img.image.empty()) fail(iw + ": image was not decoded (missing or unsupported file)");
+    std::string iw = "image " + std::to_string(src) +
+                     (img.uri.empty() || img.uri.rfind("data:", 0) == 0 ? "" : " ('" + img.uri + "')");
+    if (img.width <= 0 || img.height <= 0 || img.image.empty())
+      fail(iw + ": image was not decoded (missing or unsupported file)");
     int bytes = img.bits == 16 ? 2 : (img.bits == 8 || img.bits <= 0 ? 1 : 0);
     if (bytes == 0 || img.component < 1 || img.component > 4) fail(iw + ": unsupported pixel format");
     size_t n = size_t(img.width) * size_t(img.height);
@@ -394,14 +455,16 @@ class GltfReader {
         nIdx = iv.count;
       }
       if (nIdx % 3 != 0)
-        warn(path_ + ": " + where + ": " + std::to_string(nIdx) + " indices is not a multiple of 3; the rest is ignored");
+        warn(path_ + ": " + where + ": " + std::to_string(nIdx) +
+             " indices is not a multiple of 3; the rest is ignored");
       for (size_t t = 0; t + 3 <= nIdx; t += 3) {
         Triangle tri;
         for (int k = 0; k < 3; ++k) {
           uint64_t ix = indexed ? index(iv, t + size_t(k)) : t + size_t(k);
           if (ix >= pv.count)
-            fail(where + ": indices accessor " + std::to_string(prim.indices) + " element " + std::to_string(t + size_t(k)) +
-                 " = " + (ix == UINT64_MAX ? std::string("negative") : std::to_string(ix)) + " is out of range (" +
+            fail(where + ": indices accessor " + std::to_string(prim.indices) + " element " +
+                 std::to_string(t + size_t(k)) + " = " +
+                 (ix == UINT64_MAX ? std::string("negative") : std::to_string(ix)) + " is out of range (" +
                  std::to_string(pv.count) + " vertices)");
           tri.v[k] = uint32_t(base + ix);
         }
@@ -438,8 +501,8 @@ bool loadImageInRange(tinygltf::Image* image, const int index, std::string* err,
     if (view.byteOffset > have || view.byteLength > have - view.byteOffset || size < 0) {
       if (err)
         *err += "image " + std::to_string(index) + ": buffer view " + std::to_string(image->bufferView) + " (bytes " +
-                std::to_string(view.byteOffset) + " + " + std::to_string(view.byteLength) + ") runs past its buffer of " +
-                std::to_string(have) + " bytes";
+                std::to_string(view.byteOffset) + " + " + std::to_string(view.byteLength) +
+                ") runs past its buffer of " + std::to_string(have) + " bytes";
       return false;
     }
   }
@@ -467,7 +530,8 @@ Scene loadGltf(const std::string& path) {
   std::string err, wrn;
   bool ok = false;
   try {
-    ok = binary ? loader.LoadBinaryFromFile(&model, &err, &wrn, path) : loader.LoadASCIIFromFile(&model, &err, &wrn, path);
+    ok = binary ? loader.LoadBinaryFromFile(&model, &err, &wrn, path)
+                : loader.LoadASCIIFromFile(&model, &err, &wrn, path);
   } catch (const std::exception& e) {  // e.g. a vector's at() on an index tinygltf did not check
     throw InputError(path + ": tinygltf failed on the file (" + e.what() + ")");
   }

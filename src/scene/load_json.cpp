@@ -89,7 +89,8 @@ class JsonSceneReader {
     if (doc.contains("camera_path")) {
       const json& cp = doc["camera_path"];
       if (!cp.is_array()) fail("camera_path", std::string("expected an array of cameras, got ") + typeName(cp));
-      for (size_t i = 0; i < cp.size(); ++i) s.cameraPath.push_back(camera(cp[i], "camera_path[" + std::to_string(i) + "]"));
+      for (size_t i = 0; i < cp.size(); ++i)
+        s.cameraPath.push_back(camera(cp[i], "camera_path[" + std::to_string(i) + "]"));
     }
     if (doc.contains("camera")) {
       s.camera = camera(doc["camera"], "camera");
@@ -122,7 +123,12 @@ class JsonSceneReader {
       size_t byte = std::min<size_t>(e.byte == 0 ? 0 : e.byte - 1, text.size());
       size_t line = 1, col = 1;
       for (size_t i = 0; i < byte; ++i) {
-        if (text[i] == '\n') { ++line; col = 1; } else { ++col; }
+        if (text[i] == '\n') {
+          ++line;
+          col = 1;
+        } else {
+          ++col;
+        }
       }
       std::string msg = e.what();
       size_t p = msg.find("column");
@@ -142,8 +148,8 @@ class JsonSceneReader {
       if (!ok) {
         std::string list;
         for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
-        throw InputError(path_ + ": unknown key '" + it.key() + "'" + (place.empty() ? " at the top level" : " in " + place) +
-                         " (expected " + list + ")");
+        throw InputError(path_ + ": unknown key '" + it.key() + "'" +
+                         (place.empty() ? " at the top level" : " in " + place) + " (expected " + list + ")");
       }
     }
   }
@@ -161,8 +167,9 @@ class JsonSceneReader {
   }
 
   Vec3 vec3(const json& j, const std::string& place, double lo = -1e30) const {
-    if (!j.is_array() || j.size() != 3) fail(place, std::string("expected an array of 3 numbers, got ") +
-                                                        (j.is_array() ? "an array of " + std::to_string(j.size()) : typeName(j)));
+    if (!j.is_array() || j.size() != 3)
+      fail(place, std::string("expected an array of 3 numbers, got ") +
+                      (j.is_array() ? "an array of " + std::to_string(j.size()) : typeName(j)));
     Vec3 v;
     for (int i = 0; i < 3; ++i) v[i] = number(j[size_t(i)], place + "[" + std::to_string(i) + "]", lo);
     return v;
@@ -171,7 +178,9 @@ class JsonSceneReader {
   int integer(const json& j, const std::string& place, int lo, int hi) const {
     if (!j.is_number_integer()) fail(place, std::string("expected an integer, got ") + typeName(j));
     long long v = j.get<long long>();
-    if (v < lo || v > hi) fail(place, "value " + std::to_string(v) + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    if (v < lo || v > hi)
+      fail(place,
+           "value " + std::to_string(v) + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
     return int(v);
   }
 
@@ -192,7 +201,8 @@ class JsonSceneReader {
     if (j.contains("height")) c.height = integer(j["height"], place + ".height", 1, 16384);
     Vec3 d = c.target - c.position;
     if (!(length(d) > 0)) fail(place, "target equals position");
-    if (!(length(cross(d, c.up)) > 1e-12f * length(d) * length(c.up))) fail(place, "up is zero or parallel to the view direction");
+    if (!(length(cross(d, c.up)) > 1e-12f * length(d) * length(c.up)))
+      fail(place, "up is zero or parallel to the view direction");
     return c;
   }
 
@@ -211,9 +221,12 @@ class JsonSceneReader {
     if (j.contains("scale")) {
       const json& s = j["scale"];
       Vec3 k;
-      if (s.is_number()) k = Vec3(number(s, place + ".scale"));
-      else if (s.is_array()) k = vec3(s, place + ".scale");
-      else fail(place + ".scale", std::string("expected a number or an array of 3 numbers, got ") + typeName(s));
+      if (s.is_number())
+        k = Vec3(number(s, place + ".scale"));
+      else if (s.is_array())
+        k = vec3(s, place + ".scale");
+      else
+        fail(place + ".scale", std::string("expected a number or an array of 3 numbers, got ") + typeName(s));
       if (k.x == 0 || k.y == 0 || k.z == 0) fail(place + ".scale", "scale must not be zero");
       xf = Affine::scale(k);
     }
@@ -298,14 +311,18 @@ class JsonSceneReader {
       checkKeys(o, {"albedo", "emission", "two_sided"}, mp);
       if (o.contains("albedo")) {
         Vec3 a = vec3(o["albedo"], mp + ".albedo", 0.0);
-        for (Material& mat : part.materials) { mat.albedo = a; mat.albedoTexture = -1; }
+        for (Material& mat : part.materials) {
+          mat.albedo = a;
+          mat.albedoTexture = -1;
+        }
       }
       if (o.contains("emission")) {
         Vec3 e = vec3(o["emission"], mp + ".emission", 0.0);
         for (Material& mat : part.materials) mat.emission = e;
       }
       if (o.contains("two_sided")) {
-        if (!o["two_sided"].is_boolean()) fail(mp + ".two_sided", std::string("expected true or false, got ") + typeName(o["two_sided"]));
+        if (!o["two_sided"].is_boolean())
+          fail(mp + ".two_sided", std::string("expected true or false, got ") + typeName(o["two_sided"]));
         for (Material& mat : part.materials) mat.twoSided = o["two_sided"].get<bool>();
       }
     }

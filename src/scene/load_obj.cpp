@@ -32,9 +32,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-float srgbToLinear(float c) {
-  return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
-}
+float srgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
 std::vector<std::string> splitWs(const std::string& s) {
   std::vector<std::string> out;
@@ -72,7 +70,8 @@ std::string resolve(const fs::path& dir, const std::string& name) {
   fs::path p = fs::path(name).is_absolute() ? fs::path(name) : dir / name;
   if (fs::exists(p, ec)) return p.string();
   std::string alt = name;
-  for (char& c : alt) if (c == '\\') c = '/';
+  for (char& c : alt)
+    if (c == '\\') c = '/';
   fs::path q = fs::path(alt).is_absolute() ? fs::path(alt) : dir / alt;
   if (fs::exists(q, ec)) return q.string();
   return "";
@@ -95,9 +94,7 @@ void scanMtl(const std::string& file, std::map<std::string, MtlInfo>& infos) {
   std::string line;
   int lineNo = 0;
   MtlInfo* cur = nullptr;
-  auto fail = [&](const std::string& what) {
-    throw InputError(file + ":" + std::to_string(lineNo) + ": " + what);
-  };
+  auto fail = [&](const std::string& what) { throw InputError(file + ":" + std::to_string(lineNo) + ": " + what); };
   while (std::getline(in, line)) {
     ++lineNo;
     if (hasControlBytes(line)) fail("garbled line (binary or control characters)");
@@ -176,9 +173,7 @@ ObjScan scanObj(const std::string& path) {
   std::string line;
   int lineNo = 0;
   long nv = 0, nvt = 0, nvn = 0;
-  auto fail = [&](const std::string& what) {
-    throw InputError(path + ":" + std::to_string(lineNo) + ": " + what);
-  };
+  auto fail = [&](const std::string& what) { throw InputError(path + ":" + std::to_string(lineNo) + ": " + what); };
   auto numbers = [&](const std::vector<std::string>& tok, size_t minCount, const char* what) {
     if (tok.size() - 1 < minCount)
       fail(std::string(what) + " has " + std::to_string(tok.size() - 1) + " values, expected at least " +
@@ -244,7 +239,8 @@ ObjScan scanObj(const std::string& path) {
       try {
         scanMtl(found, scan.mtl);
       } catch (const InputError& e) {
-        throw InputError(std::string(e.what()) + "\n  (material library of " + path + ":" + std::to_string(lineNo) + ")");
+        throw InputError(std::string(e.what()) + "\n  (material library of " + path + ":" + std::to_string(lineNo) +
+                         ")");
       }
     } else if (key == "usemtl") {
       std::string name = tok.size() >= 2 ? trim(t.substr(6)) : "";
@@ -307,7 +303,8 @@ Scene loadObj(const std::string& path) {
         // "material [ 'NAME' ] not found in .mtl": point at the usemtl line.
         for (const auto& [name, ln] : scan.usemtlLine)
           if (w.find("'" + name + "'") != std::string::npos || w.find("[ " + name + " ]") != std::string::npos)
-            throw InputError(path + ":" + std::to_string(ln) + ": material '" + name + "' is not defined in any mtllib");
+            throw InputError(path + ":" + std::to_string(ln) + ": material '" + name +
+                             "' is not defined in any mtllib");
         throw InputError(path + ": " + w);
       }
       if (w.find("out of bounds") != std::string::npos || w.find("invalid vertex index") != std::string::npos)
@@ -366,7 +363,8 @@ Scene loadObj(const std::string& path) {
     size_t off = 0;
     for (size_t f = 0; f < sh.mesh.num_face_vertices.size(); ++f) {
       size_t n = sh.mesh.num_face_vertices[f];
-      if (n != 3) throw InputError(path + ": shape '" + sh.name + "': face " + std::to_string(f) + " was not triangulated");
+      if (n != 3)
+        throw InputError(path + ": shape '" + sh.name + "': face " + std::to_string(f) + " was not triangulated");
       Triangle tri;
       for (int k = 0; k < 3; ++k) {
         const tinyobj::index_t& ix = sh.mesh.indices[off + size_t(k)];

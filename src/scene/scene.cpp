@@ -42,14 +42,30 @@ struct Hasher {
     size_t k = 0;
     for (size_t i = 0; i < n; ++i) {
       word |= uint64_t(c[i]) << (8 * k);
-      if (++k == 8) { h = mix64(h ^ word); word = 0; k = 0; }
+      if (++k == 8) {
+        h = mix64(h ^ word);
+        word = 0;
+        k = 0;
+      }
     }
     h = mix64(h ^ word ^ (uint64_t(n) << 56));
   }
-  template <class T> void pod(const T& v) { bytes(&v, sizeof(T)); }
-  template <class T> void vec(const std::vector<T>& v) { pod(v.size()); if (!v.empty()) bytes(v.data(), v.size() * sizeof(T)); }
+  template <class T>
+  void pod(const T& v) {
+    bytes(&v, sizeof(T));
+  }
+  template <class T>
+  void vec(const std::vector<T>& v) {
+    pod(v.size());
+    if (!v.empty()) bytes(v.data(), v.size() * sizeof(T));
+  }
   void camera(const Camera& c) {
-    pod(c.position); pod(c.target); pod(c.up); pod(c.fovYDeg); pod(c.width); pod(c.height);
+    pod(c.position);
+    pod(c.target);
+    pod(c.up);
+    pod(c.fovYDeg);
+    pod(c.width);
+    pod(c.height);
   }
 };
 }  // namespace
@@ -61,10 +77,17 @@ uint64_t Scene::contentHash() const {
   h.vec(triangles);
   h.pod(materials.size());
   for (const Material& m : materials) {
-    h.pod(m.albedo); h.pod(m.albedoTexture); h.pod(m.emission); h.pod(m.twoSided);
+    h.pod(m.albedo);
+    h.pod(m.albedoTexture);
+    h.pod(m.emission);
+    h.pod(m.twoSided);
   }
   h.pod(textures.size());
-  for (const Texture& t : textures) { h.pod(t.width); h.pod(t.height); h.vec(t.texels); }
+  for (const Texture& t : textures) {
+    h.pod(t.width);
+    h.pod(t.height);
+    h.vec(t.texels);
+  }
   h.camera(camera);
   h.pod(cameraPath.size());
   for (const Camera& c : cameraPath) h.camera(c);
@@ -81,8 +104,8 @@ void Scene::validate() const {
     const Triangle& t = triangles[i];
     for (uint32_t v : t.v)
       if (v >= positions.size())
-        throw InputError(where("triangle " + std::to_string(i) + " refers to vertex " + std::to_string(v) +
-                               " of " + std::to_string(positions.size())));
+        throw InputError(where("triangle " + std::to_string(i) + " refers to vertex " + std::to_string(v) + " of " +
+                               std::to_string(positions.size())));
     if (t.material >= materials.size())
       throw InputError(where("triangle " + std::to_string(i) + " refers to material " + std::to_string(t.material) +
                              " of " + std::to_string(materials.size())));
@@ -115,8 +138,10 @@ void Scene::append(const Scene& o) {
   int t0 = int(textures.size());
   if (uvs.empty() && !o.uvs.empty()) uvs.assign(positions.size(), Vec2{});
   positions.insert(positions.end(), o.positions.begin(), o.positions.end());
-  if (!o.uvs.empty()) uvs.insert(uvs.end(), o.uvs.begin(), o.uvs.end());
-  else if (!uvs.empty()) uvs.resize(positions.size(), Vec2{});
+  if (!o.uvs.empty())
+    uvs.insert(uvs.end(), o.uvs.begin(), o.uvs.end());
+  else if (!uvs.empty())
+    uvs.resize(positions.size(), Vec2{});
   for (Triangle t : o.triangles) {
     for (uint32_t& v : t.v) v += v0;
     t.material += m0;
@@ -161,10 +186,14 @@ Scene loadScene(const std::string& nameOrPath, Params& sceneParams) {
       for (const auto& n : builtinSceneNames()) names += (names.empty() ? "" : ", ") + n;
       throw InputError(nameOrPath + ": no such file, and not a built-in scene (" + names + ")");
     }
-    if (ext == ".obj") s = loadObj(nameOrPath);
-    else if (ext == ".gltf" || ext == ".glb") s = loadGltf(nameOrPath);
-    else if (ext == ".json") s = loadSceneJson(nameOrPath, sceneParams);
-    else throw InputError(nameOrPath + ": unknown scene format '" + ext + "' (expected .obj, .gltf, .glb or .json)");
+    if (ext == ".obj")
+      s = loadObj(nameOrPath);
+    else if (ext == ".gltf" || ext == ".glb")
+      s = loadGltf(nameOrPath);
+    else if (ext == ".json")
+      s = loadSceneJson(nameOrPath, sceneParams);
+    else
+      throw InputError(nameOrPath + ": unknown scene format '" + ext + "' (expected .obj, .gltf, .glb or .json)");
     if (s.name.empty()) s.name = fs::path(nameOrPath).stem().string();
     if (s.source.empty()) s.source = nameOrPath;
   }

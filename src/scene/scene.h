@@ -21,9 +21,9 @@ struct Texture {
 struct Material {
   std::string name;
   Vec3 albedo{0.8f, 0.8f, 0.8f};  // Lambertian reflectance, multiplied by the texture if any
-  int albedoTexture = -1;          // index into Scene::textures, -1 for none
-  Vec3 emission{0, 0, 0};          // emitted radiance (linear RGB) on the front side
-  bool twoSided = false;           // emits on both sides when true
+  int albedoTexture = -1;         // index into Scene::textures, -1 for none
+  Vec3 emission{0, 0, 0};         // emitted radiance (linear RGB) on the front side
+  bool twoSided = false;          // emits on both sides when true
   bool emissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }
 };
 
