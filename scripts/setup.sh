@@ -6,7 +6,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BUILD="${RESTIR_BUILD_DIR:-$ROOT/build}"
 DEB_PACKAGES=(build-essential cmake ninja-build pkg-config libembree-dev libtbb-dev libopenexr-dev
   libtinyobjloader-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libcli11-dev libfmt-dev
-  libgtest-dev python3-venv chromium)
+  libgtest-dev python3-venv chromium clang-format)
 
 missing=()
 for p in "${DEB_PACKAGES[@]}" ${RESTIR_EXTRA_DEB:-}; do
