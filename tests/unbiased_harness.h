@@ -143,11 +143,18 @@ void checkSourcePmf(const S& source, size_t emitters, const SurfacePoint& x, uin
     for (float& v : u) v = rng.next();
     for (uint32_t i0 = 0; i0 < M; i0 += 64) {
       const int nb = int(std::min<uint32_t>(64, M - i0));
-      source.sampleBlock(l, i0, M, &u[i0], nb, &e[i0], &pmf[i0]);
+      if constexpr (kDrawsWords<S>) {
+        uint64_t words[64];
+        for (int j = 0; j < nb; ++j) words[j] = Sampler::hash(rng.key(), 1000 + i0 + uint32_t(j));
+        source.sampleBlockWords(l, i0, M, words, nb, &e[i0], &pmf[i0]);
+      } else {
+        source.sampleBlock(l, i0, M, &u[i0], nb, &e[i0], &pmf[i0]);
+      }
     }
     for (uint32_t i = 0; i < M; ++i) {
       ASSERT_LT(e[i], emitters);
       ASSERT_FLOAT_EQ(pmf[i], float(prob[e[i]])) << "sampleBlock's pmf differs from pmf()";
+      ASSERT_EQ(sourceReaches(source, l, e[i], M), prob[e[i]] > 0) << "reaches() differs from pmf() > 0";
       obs[e[i]] += 1;
     }
     n += int(M);

@@ -5,6 +5,7 @@
 #include "core/error.h"
 #include "lights/bvh_source.h"
 #include "lights/selector_source.h"
+#include "lights/tree_source.h"
 
 namespace restir {
 
@@ -22,6 +23,8 @@ std::vector<CandidateSourceEntry>& entries() {
       {"power", "emitters in proportion to their power (alias table)", restirWith<powerSource>},
       {"bvh", "the poster: uniform among the emitters whose influence box holds x (bvh.* keys)",
        restirWith<makeBvhSource>},
+      {"tree", "a light BVH with importance sampling (Conty Estevez and Kulla 2018): exact pmf, unbiased",
+       restirWith<makeTreeSource>},
   };
   return all;
 }

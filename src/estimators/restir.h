@@ -176,7 +176,7 @@ class SourceSupport final : public SupportTest {
   bool full() const override { return full_; }
   void reaches(const SurfacePoint& xj, const uint32_t* e, int n, bool* reached) const override {
     const typename Source::Local l = source_.prepare(xj, scratch_.local());
-    for (int a = 0; a < n; ++a) reached[a] = source_.pmf(l, e[a], M_) > 0;
+    for (int a = 0; a < n; ++a) reached[a] = sourceReaches(source_, l, e[a], M_);
   }
 
  private:
@@ -346,7 +346,8 @@ class Restir final : public Estimator {
   /// Draws candidates i0 .. i0 + nb - 1 (nb <= kBlock) of a pixel from the source: emitters e
   /// (their records prefetched, for weighCandidates), their pmf, barycentrics (bx, by), and the
   /// uniform numbers uR of their keep tests. Candidate i uses dimensions 2i (emitter, triangle
-  /// u1) and 2i + 1 (triangle u2, reservoir).
+  /// u1) and 2i + 1 (triangle u2, reservoir); a source that draws from words takes one more
+  /// dimension per candidate after each block's.
   void drawCandidates(const typename Source::Local& local, Sampler& rng, uint32_t i0, int nb, uint32_t* e, float* pmf,
                       float* bx, float* by, float* uR) const {
     uint64_t h[2 * kBlock];
@@ -356,7 +357,15 @@ class Restir final : public Estimator {
       uE[j] = Sampler::first(h[2 * j]), u1[j] = Sampler::second(h[2 * j]);
       u2[j] = Sampler::first(h[2 * j + 1]), uR[j] = Sampler::second(h[2 * j + 1]);
     }
-    source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
+    if constexpr (kDrawsWords<Source>) {
+      // Sources that need more than 24 random bits per candidate take a 64-bit word of
+      // their own (the next dimensions; uE goes unused).
+      uint64_t words[kBlock];
+      rng.nextHashes(words, nb);
+      source_.sampleBlockWords(local, i0, opt_.M, words, nb, e, pmf);
+    } else {
+      source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
+    }
     for (int j = 0; j < nb; ++j) __builtin_prefetch(&set_.emitters[e[j]]);
     for (int j = 0; j < nb; ++j) {
       const Vec2 b = sampleTriangleUniform(u1[j], u2[j]);

@@ -29,7 +29,8 @@
 namespace restir {
 
 /// What every candidate source provides. Required:
-/// - `Local`: the per-point state made by prepare (it may point into the Scratch);
+/// - `Local`: the per-point state made by prepare (it may point into the Scratch: valid until
+///   the next prepare with that Scratch);
 /// - `Scratch`: per-thread working memory, default-constructible (one per worker thread);
 /// - `Local prepare(const SurfacePoint& x, Scratch&) const`, x a valid surface point;
 /// - `void sampleBlock(const Local&, uint32_t i0, uint32_t M, const float* u, int n,
@@ -43,7 +44,13 @@ namespace restir {
 /// - `void recordPoint(const Local&, Scratch&) const`: called once per shading point of the
 ///   candidate stage, for statistics (kept in the Scratch);
 /// - `nlohmann::json stats(std::span<const Scratch* const>) const` (default: none): entries
-///   for the run JSON, from every thread's Scratch.
+///   for the run JSON, from every thread's Scratch;
+/// - `void sampleBlockWords(const Local&, uint32_t i0, uint32_t M, const uint64_t* words, int n,
+///   uint32_t* emitter, float* pmf) const`: sampleBlock from 64 random bits per candidate, for
+///   sources whose draw needs more than a float's 24 (a tree descent); the candidate loop then
+///   calls it instead of sampleBlock;
+/// - `bool reaches(const Local&, uint32_t e, uint32_t M) const` (default: pmf > 0): the support
+///   test, where the source can answer it faster than pmf().
 template <class S>
 concept CandidateSource = std::move_constructible<S> && std::default_initializable<typename S::Scratch> &&
     requires(const S& s, const SurfacePoint& x, typename S::Scratch& scratch, const typename S::Local& l, uint32_t i0,
@@ -67,6 +74,19 @@ bool hasFullSupport(const S& s) {
 template <CandidateSource S>
 void recordPoint(const S& s, const typename S::Local& l, typename S::Scratch& scratch) {
   if constexpr (requires { s.recordPoint(l, scratch); }) s.recordPoint(l, scratch);
+}
+
+/// Does the source draw from 64-bit words (sampleBlockWords)?
+template <class S>
+constexpr bool kDrawsWords = requires(const S& s, const typename S::Local& l, const uint64_t* w, uint32_t* e,
+                                      float* p) { s.sampleBlockWords(l, 0u, 1u, w, 1, e, p); };
+
+template <CandidateSource S>
+bool sourceReaches(const S& s, const typename S::Local& l, uint32_t e, uint32_t M) {
+  if constexpr (requires { { s.reaches(l, e, M) } -> std::same_as<bool>; })
+    return s.reaches(l, e, M);
+  else
+    return s.pmf(l, e, M) > 0;
 }
 
 template <CandidateSource S>

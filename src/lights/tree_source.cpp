@@ -1,0 +1,327 @@
+#include "lights/tree_source.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "core/rng.h"
+
+namespace restir {
+
+namespace {
+constexpr double kPiD = 3.14159265358979323846;
+
+/// A cone of directions: axis w, half-angle theta (cosTheta = -1: every direction).
+struct Cone {
+  Vec3 w{0, 0, 1};
+  double theta = 0;
+  bool empty = true;
+};
+
+Vec3 rotateAbout(Vec3 v, Vec3 k, double angle) {  // Rodrigues, k a unit axis
+  const double c = std::cos(angle), s = std::sin(angle);
+  const Vec3 kxv = cross(k, v);
+  const double kv = dot(k, v);
+  return Vec3(float(v.x * c + kxv.x * s + k.x * kv * (1 - c)), float(v.y * c + kxv.y * s + k.y * kv * (1 - c)),
+              float(v.z * c + kxv.z * s + k.z * kv * (1 - c)));
+}
+
+/// The smallest cone (of this construction) holding both, widened by a little so that float
+/// rounding never leaves a normal outside.
+Cone coneUnion(const Cone& a, const Cone& b) {
+  if (a.empty) return b;
+  if (b.empty) return a;
+  constexpr double kWiden = 1e-5;
+  const double cosD = std::clamp(double(dot(a.w, b.w)), -1.0, 1.0);
+  const double thetaD = std::acos(cosD);
+  if (std::min(thetaD + b.theta, kPiD) <= a.theta) return a;
+  if (std::min(thetaD + a.theta, kPiD) <= b.theta) return b;
+  const double thetaO = (a.theta + thetaD + b.theta) / 2 + kWiden;
+  Cone out;
+  out.empty = false;
+  const Vec3 axis = cross(a.w, b.w);
+  if (thetaO >= kPiD || dot(axis, axis) < 1e-12f) {
+    out.w = a.w, out.theta = kPiD;
+    return out;
+  }
+  out.w = normalize(rotateAbout(a.w, normalize(axis), thetaO - kWiden - a.theta));
+  out.theta = thetaO;
+  return out;
+}
+
+/// pbrt-v4's orientation measure of a cone of normals with emission spread pi/2.
+double orientationMeasure(const Cone& c) {
+  const double thetaO = c.theta, thetaW = std::min(thetaO + kPiD / 2, kPiD);
+  return 2 * kPiD * (1 - std::cos(thetaO)) +
+         kPiD / 2 *
+             (2 * thetaW * std::sin(thetaO) - std::cos(thetaO - 2 * thetaW) - 2 * thetaO * std::sin(thetaO) +
+              std::cos(thetaO));
+}
+
+double surfaceArea(const Box& b) {
+  if (b.empty()) return 0;
+  const Vec3 d = b.diagonal();
+  return 2.0 * (double(d.x) * d.y + double(d.y) * d.z + double(d.z) * d.x);
+}
+
+/// What the build knows of a set of emitters.
+struct Bounds {
+  Box box;
+  Cone cone;
+  double phi = 0;
+  bool twoSided = false;
+  void add(const Bounds& o) {
+    box.extend(o.box.lo), box.extend(o.box.hi);
+    cone = coneUnion(cone, o.cone);
+    phi += o.phi;
+    twoSided |= o.twoSided;
+  }
+  double cost() const { return phi * surfaceArea(box) * orientationMeasure(cone); }
+};
+
+struct Item {
+  Bounds b;
+  Vec3 centroid;
+  uint32_t emitter;
+};
+
+class Builder {
+ public:
+  Builder(std::vector<Item>& items, std::vector<LightTreeNode>& nodes, std::vector<uint32_t>& leafOf)
+      : items_(items), nodes_(nodes), leafOf_(leafOf) {}
+
+  /// Builds items[begin, end) under a new node; returns its index.
+  uint32_t build(size_t begin, size_t end, uint32_t parent, uint32_t depth) {
+    depth_ = std::max(depth_, depth);
+    Bounds all;
+    Box centroids;
+    for (size_t i = begin; i < end; ++i) all.add(items_[i].b), centroids.extend(items_[i].centroid);
+    const uint32_t index = uint32_t(nodes_.size());
+    nodes_.push_back(node(all, parent));
+    if (end - begin == 1) {
+      nodes_[index].flags |= LightTreeNode::kLeaf;
+      nodes_[index].second = items_[begin].emitter;
+      leafOf_[items_[begin].emitter] = index;
+      return index;
+    }
+    const size_t mid = split(begin, end, all, centroids);
+    build(begin, mid, index, depth + 1);
+    const uint32_t second = build(mid, end, index, depth + 1);
+    nodes_[index].second = second;
+    return index;
+  }
+  uint32_t depth() const { return depth_; }
+
+ private:
+  static LightTreeNode node(const Bounds& b, uint32_t parent) {
+    LightTreeNode n;
+    n.lo = b.box.lo, n.hi = b.box.hi;
+    n.w = b.cone.w;
+    n.cosO = b.cone.theta >= kPiD ? -1.0f : float(std::cos(b.cone.theta));
+    n.phi = float(b.phi);
+    n.second = 0;
+    n.parent = parent;
+    n.flags = b.twoSided ? LightTreeNode::kTwoSided : 0;
+    return n;
+  }
+
+  /// The surface area orientation heuristic's split of items[begin, end) (12 buckets per
+  /// axis, Conty Estevez and Kulla 2018); the middle by count where centroids coincide.
+  size_t split(size_t begin, size_t end, const Bounds& all, const Box& centroids) {
+    constexpr int kBuckets = 12;
+    const Vec3 extent = centroids.diagonal();
+    const float maxExtent = std::max(extent.x, std::max(extent.y, extent.z));
+    double bestCost = INFINITY;
+    int bestAxis = -1, bestSplit = -1;
+    auto bucketOf = [&](const Item& it, int a) {
+      const int b = int(kBuckets * (it.centroid[a] - centroids.lo[a]) / extent[a]);
+      return std::clamp(b, 0, kBuckets - 1);
+    };
+    for (int a = 0; a < 3; ++a) {
+      if (!(extent[a] > 0)) continue;
+      Bounds bucket[kBuckets];
+      for (size_t i = begin; i < end; ++i) bucket[bucketOf(items_[i], a)].add(items_[i].b);
+      Bounds below[kBuckets];
+      Bounds acc;
+      for (int b = 0; b < kBuckets; ++b) acc.add(bucket[b]), below[b] = acc;
+      acc = Bounds();
+      const double kr = maxExtent / extent[a];  // favours splitting long axes
+      for (int b = kBuckets - 1; b > 0; --b) {
+        acc.add(bucket[b]);
+        if (below[b - 1].phi == 0 && below[b - 1].box.empty()) continue;
+        if (acc.box.empty()) continue;
+        const double cost = kr * (below[b - 1].cost() + acc.cost());
+        if (cost < bestCost) bestCost = cost, bestAxis = a, bestSplit = b;
+      }
+    }
+    (void)all;
+    size_t mid = begin;
+    if (bestAxis >= 0) {
+      auto it = std::partition(items_.begin() + ptrdiff_t(begin), items_.begin() + ptrdiff_t(end),
+                               [&](const Item& item) { return bucketOf(item, bestAxis) < bestSplit; });
+      mid = size_t(it - items_.begin());
+    }
+    if (mid == begin || mid == end) {  // no useful split: halves by count
+      mid = (begin + end) / 2;
+      const int a = extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
+      std::nth_element(items_.begin() + ptrdiff_t(begin), items_.begin() + ptrdiff_t(mid),
+                       items_.begin() + ptrdiff_t(end), [&](const Item& p, const Item& q) {
+                         return p.centroid[a] < q.centroid[a] || (p.centroid[a] == q.centroid[a] && p.emitter < q.emitter);
+                       });
+    }
+    return mid;
+  }
+
+  std::vector<Item>& items_;
+  std::vector<LightTreeNode>& nodes_;
+  std::vector<uint32_t>& leafOf_;
+  uint32_t depth_ = 0;
+};
+
+/// cos(max(0, a - b)) and sin(max(0, a - b)) from the angles' sines and cosines.
+inline float cosSubClamped(float sinA, float cosA, float sinB, float cosB) {
+  return cosA >= cosB ? 1.0f : cosA * cosB + sinA * sinB;
+}
+inline float sinSubClamped(float sinA, float cosA, float sinB, float cosB) {
+  return cosA >= cosB ? 0.0f : sinA * cosB - cosA * sinB;
+}
+
+/// The probabilities of a node's two children at (x, n): in proportion to their importance, or
+/// to their power where neither can light x (so that the pmfs always sum to one).
+inline void childProbabilities(const LightTreeNode* nodes, uint32_t node, Vec3 x, Vec3 n, float& p0, float& p1) {
+  const LightTreeNode& c0 = nodes[node + 1];
+  const LightTreeNode& c1 = nodes[nodes[node].second];
+  float i0 = lightTreeImportance(c0, x, n), i1 = lightTreeImportance(c1, x, n);
+  if (!(i0 + i1 > 0)) i0 = c0.phi, i1 = c1.phi;
+  if (!(i0 + i1 > 0)) i0 = i1 = 1.0f;
+  const float sum = i0 + i1;
+  p0 = i0 / sum, p1 = i1 / sum;
+}
+}  // namespace
+
+float lightTreeImportance(const LightTreeNode& nd, Vec3 x, Vec3 n) {
+  // Slack on the zero tests (cosines), so that float rounding never cuts an emitter that
+  // lights x, and the least cosine a node that may light x is weighted with.
+  constexpr float kSlack = 1e-3f, kFloor = 1e-3f;
+  if (!(nd.phi > 0)) return 0.0f;
+  const Vec3 c = (nd.lo + nd.hi) * 0.5f, half = (nd.hi - nd.lo) * 0.5f;
+  const float r2 = dot(half, half);
+  const Vec3 d = x - c;
+  const float d2 = dot(d, d);
+  if (d2 <= r2 * 1.0001f) return nd.phi / std::max(r2, 1e-12f);  // x in the bounding sphere: every angle
+  // theta_b: the half-angle of the bounding sphere seen from x.
+  const float sin2B = r2 / d2, sinB = std::sqrt(sin2B), cosB = std::sqrt(std::max(0.0f, 1.0f - sin2B));
+  const Vec3 wi = d * (1.0f / std::sqrt(d2));  // from the node to x
+  // The emitters' side: theta' = max(0, theta_w - theta_o - theta_b) from an emitter normal.
+  float cosW = dot(nd.w, wi);
+  if (nd.flags & LightTreeNode::kTwoSided) cosW = std::fabs(cosW);
+  const float sinW = std::sqrt(std::max(0.0f, 1.0f - cosW * cosW));
+  const float cosO = nd.cosO, sinO = std::sqrt(std::max(0.0f, 1.0f - cosO * cosO));
+  const float cosX = cosSubClamped(sinW, cosW, sinO, cosO), sinX = sinSubClamped(sinW, cosW, sinO, cosO);
+  const float cosP = cosSubClamped(sinX, cosX, sinB, cosB);
+  if (cosP <= -kSlack) return 0.0f;  // behind every emitter (emission spread pi/2)
+  // The receiver's side: theta_i' = max(0, theta_i - theta_b) from the normal n.
+  const float cosI = -dot(n, wi), sinI = std::sqrt(std::max(0.0f, 1.0f - cosI * cosI));
+  const float cosIp = cosSubClamped(sinI, cosI, sinB, cosB);
+  if (cosIp <= -kSlack) return 0.0f;  // below the horizon
+  return nd.phi * std::max(cosP, kFloor) * std::max(cosIp, kFloor) / std::max(d2, r2);
+}
+
+TreeSource::TreeSource(const EmitterSet& set) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t n = set.size();
+  std::vector<Item> items(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Emitter& e = set.emitters[i];
+    Item& it = items[i];
+    it.b.box.extend(e.p0), it.b.box.extend(e.p0 + e.e1), it.b.box.extend(e.p0 + e.e2);
+    it.b.cone.w = e.n, it.b.cone.theta = 0, it.b.cone.empty = false;
+    it.b.phi = e.power();
+    it.b.twoSided = e.twoSided();
+    it.centroid = (it.b.box.lo + it.b.box.hi) * 0.5f;
+    it.emitter = uint32_t(i);
+  }
+  leafOf_.assign(n, 0);
+  if (n > 0) {
+    nodes_.reserve(2 * n - 1);
+    Builder b(items, nodes_, leafOf_);
+    b.build(0, n, UINT32_MAX, 0);
+    depth_ = b.depth();
+  }
+  buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+uint32_t TreeSource::descend(Vec3 x, Vec3 n, uint64_t word, float& pmf) const {
+  constexpr double kRefresh = 0x1p-40;  // take fresh bits once the path's choices used 40
+  double u = double(word >> 11) * 0x1p-53, used = 1.0;
+  uint32_t node = 0, level = 0;
+  pmf = 1.0f;
+  const LightTreeNode* nodes = nodes_.data();
+  while (!nodes[node].leaf()) {
+    float p0, p1;
+    childProbabilities(nodes, node, x, n, p0, p1);
+    if (u < double(p0)) {
+      u = u / double(p0), used *= p0, pmf *= p0, node = node + 1;
+    } else {
+      u = (u - double(p0)) / double(p1), used *= p1, pmf *= p1, node = nodes[node].second;
+    }
+    u = std::min(u, 1.0 - 0x1p-53);
+    ++level;
+    if (used < kRefresh) {
+      u = double(mix64(word ^ (uint64_t(level) * Sampler::kDimStep)) >> 11) * 0x1p-53;
+      used = 1.0;
+    }
+  }
+  return nodes[node].second;
+}
+
+void TreeSource::sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint64_t* words, int n,
+                                  uint32_t* emitter, float* pmf) const {
+  for (int j = 0; j < n; ++j) emitter[j] = descend(l.x, l.n, words[j], pmf[j]);
+}
+
+void TreeSource::sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
+                             float* pmf) const {
+  uint64_t words[64];
+  for (int j = 0; j < n; ++j) words[j] = uint64_t(double(u[j]) * 0x1p24) << 40;
+  sampleBlockWords(l, i0, M, words, n, emitter, pmf);
+}
+
+float TreeSource::pmf(const Local& l, uint32_t e, uint32_t) const {
+  // The path from the root to e's leaf, then its choices top-down, as descend() multiplies them.
+  uint32_t stackPath[128];
+  std::vector<uint32_t> heapPath;
+  uint32_t* path = stackPath;
+  if (depth_ >= 128) heapPath.resize(depth_ + 1), path = heapPath.data();
+  int count = 0;
+  for (uint32_t node = leafOf_[e]; node != UINT32_MAX; node = nodes_[node].parent) path[count++] = node;
+  float p = 1.0f;
+  for (int k = count - 1; k > 0; --k) {
+    float p0, p1;
+    childProbabilities(nodes_.data(), path[k], l.x, l.n, p0, p1);
+    p *= path[k - 1] == path[k] + 1 ? p0 : p1;
+  }
+  return p;
+}
+
+bool TreeSource::reaches(const Local& l, uint32_t e, uint32_t M) const {
+  // A choice has probability zero only where the chosen child has no importance and its sibling
+  // has some; test the path's nodes, the siblings only where a node has none.
+  for (uint32_t node = leafOf_[e]; nodes_[node].parent != UINT32_MAX; node = nodes_[node].parent) {
+    if (lightTreeImportance(nodes_[node], l.x, l.n) > 0) continue;
+    const uint32_t parent = nodes_[node].parent;
+    const uint32_t sibling = node == parent + 1 ? nodes_[parent].second : parent + 1;
+    if (lightTreeImportance(nodes_[sibling], l.x, l.n) > 0) return false;
+    if (!(nodes_[node].phi > 0) && nodes_[sibling].phi > 0) return false;
+  }
+  (void)M;
+  return true;
+}
+
+nlohmann::json TreeSource::stats(std::span<const Scratch* const>) const {
+  return {{"tree_build_ms", buildMs_}, {"tree_nodes", nodes_.size()}, {"tree_depth", depth_}};
+}
+
+TreeSource makeTreeSource(const EmitterSet& set, const RayTracer&, Params&) { return TreeSource(set); }
+
+}  // namespace restir

@@ -1,0 +1,136 @@
+// The candidate sources beyond uniform and power: for each, the pmf against its frequencies
+// (chi-square) at points of real scenes, the pmfs summing to one, zero only where no emitter
+// point can light the point, and the unbiasedness of `ris` and unbiased `restir` with it.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "lights/tree_source.h"
+#include "unbiased_harness.h"
+
+using namespace restir;
+using namespace restir::test;
+
+namespace {
+/// Shading points near a scene's emitters and surfaces: positions around emitter centroids
+/// (some in front, some behind, some far), random unit normals.
+std::vector<SurfacePoint> pointsNear(const EmitterSet& set, int count, uint64_t seed, float spread) {
+  std::vector<SurfacePoint> out;
+  for (int k = 0; k < count; ++k) {
+    Sampler rng(seed, 0, uint64_t(k), 0);
+    const Emitter& e = set.emitters[rng.nextIndex(uint32_t(set.size()))];
+    SurfacePoint sp;
+    sp.valid = true;
+    sp.x = e.point({1.0f / 3, 1.0f / 3}) +
+           Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f) * (2 * spread * (k % 3 == 0 ? 8 : 1));
+    sp.n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
+    sp.albedo = Vec3(0.5f);
+    out.push_back(sp);
+  }
+  return out;
+}
+
+struct SceneCase {
+  const char* name;
+  std::vector<std::pair<std::string, std::string>> keys;
+  float spread;
+};
+const std::vector<SceneCase>& sourceScenes() {
+  static const std::vector<SceneCase> c = {{"cornell", {}, 0.5f}, {"mess", {{"emitters", "300"}}, 1.0f},
+                                           {"city", {{"emitters", "1500"}}, 3.0f}};
+  return c;
+}
+}  // namespace
+
+// Every node bounds the emitters below it: their vertices in its box, their normals in its cone
+// (with rounding), two-sided if one of them is, its power their sum; every emitter in one leaf.
+TEST(TreeSource, NodesBoundTheirEmitters) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 8, 8);
+  EmitterSet set(s);
+  TreeSource tree(set);
+  const auto& nodes = tree.nodes();
+  ASSERT_EQ(nodes.size(), 2 * set.size() - 1);
+  std::vector<int> seen(set.size(), 0);
+  std::vector<double> phi(nodes.size(), 0.0);
+  for (uint32_t i = 0; i < nodes.size(); ++i) {
+    if (!nodes[i].leaf()) continue;
+    const uint32_t e = nodes[i].second;
+    ++seen[e];
+    const Emitter& em = set.emitters[e];
+    for (uint32_t a = i; a != UINT32_MAX; a = nodes[a].parent) {
+      const LightTreeNode& n = nodes[a];
+      for (Vec3 v : {em.p0, em.p0 + em.e1, em.p0 + em.e2})
+        for (int c = 0; c < 3; ++c) ASSERT_TRUE(n.lo[c] <= v[c] && v[c] <= n.hi[c]) << "node " << a << " emitter " << e;
+      const double theta = std::acos(std::clamp(double(n.cosO), -1.0, 1.0));
+      const double angle = std::acos(std::clamp(double(dot(n.w, em.n)), -1.0, 1.0));
+      ASSERT_LE(angle, theta + 1e-3) << "node " << a << " emitter " << e;
+      ASSERT_TRUE(!em.twoSided() || (n.flags & LightTreeNode::kTwoSided)) << "node " << a;
+      phi[a] += em.power();
+    }
+  }
+  for (size_t e = 0; e < seen.size(); ++e) ASSERT_EQ(seen[e], 1) << "emitter " << e << " not in exactly one leaf";
+  for (uint32_t i = 0; i < nodes.size(); ++i) {
+    EXPECT_NEAR(nodes[i].phi, phi[i], 1e-4 * phi[i]) << "node " << i;
+    if (nodes[i].leaf()) continue;
+    EXPECT_EQ(nodes[i + 1].parent, i);
+    EXPECT_EQ(nodes[nodes[i].second].parent, i);
+  }
+}
+
+TEST(TreeSource, PmfMatchesFrequencies) {
+  int tests = 0;
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+    EmitterSet set(s);
+    TreeSource tree(set);
+    for (const SurfacePoint& sp : pointsNear(set, 4, 17, c.spread)) {
+      SCOPED_TRACE(std::string(c.name) + " point " + std::to_string(tests));
+      checkSourcePmf(tree, set.size(), sp, 32, 200000, sidak(kAlpha, 12), 300 + uint64_t(tests++));
+    }
+  }
+}
+
+// Unbiasedness's condition: wherever an emitter point can light x (the unshadowed contribution
+// is positive), the emitter's pmf is positive; the tree cuts only what provably cannot.
+TEST(TreeSource, ZeroOnlyWhereNoEmitterPointLights) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+    EmitterSet set(s);
+    TreeSource tree(set);
+    TreeSource::Scratch scratch;
+    int lit = 0, cut = 0;
+    for (const SurfacePoint& sp : pointsNear(set, 300, 23, c.spread)) {
+      const TreeSource::Local l = tree.prepare(sp, scratch);
+      for (uint32_t e = 0; e < set.size(); e += 1 + uint32_t(set.size() / 200)) {
+        const float p = tree.pmf(l, e, 32);
+        bool anyLight = false;
+        for (int k = 0; k < 16 && !anyLight; ++k) {
+          Sampler rng(99, uint32_t(e), uint64_t(k), 0);
+          const Vec2 b = sampleTriangleUniform(rng.next(), rng.next());
+          anyLight = maxComponent(unshadowedContribution(sp, set.emitters[e], set.emitters[e].point(b))) > 0;
+        }
+        if (anyLight) {
+          ++lit;
+          ASSERT_GT(p, 0.0f) << c.name << ": emitter " << e << " lights the point but has pmf 0";
+        } else {
+          cut += p == 0 ? 1 : 0;
+        }
+      }
+    }
+    EXPECT_GT(lit, 100) << c.name;
+    // (cornell's two emitters share the root: where neither can light, both keep their power's share.)
+    if (set.size() > 2) {
+      EXPECT_GT(cut, 0) << c.name << ": the tree should cut some emitters that cannot light";
+    }
+  }
+}
+
+TEST(TreeSource, UnbiasedInRisAndRestir) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
+    for (const UnbiasedCase& u : {UnbiasedCase{"ris", {"candidates.source=tree"}, true},
+                                  UnbiasedCase{"restir", {"candidates.source=tree", "reuse.weights=unbiased"}, true},
+                                  UnbiasedCase{"restir", {"candidates.source=tree", "reuse.weights=pairwise"}, true}})
+      testAgainstReference(s, u, 96, 3, 8192);
+  }
+}
