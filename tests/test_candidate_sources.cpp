@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "lights/grid_source.h"
 #include "lights/tree_source.h"
 #include "unbiased_harness.h"
 
@@ -36,8 +37,8 @@ struct SceneCase {
   float spread;
 };
 const std::vector<SceneCase>& sourceScenes() {
-  static const std::vector<SceneCase> c = {{"cornell", {}, 0.5f}, {"mess", {{"emitters", "300"}}, 1.0f},
-                                           {"city", {{"emitters", "1500"}}, 3.0f}};
+  static const std::vector<SceneCase> c = {
+      {"cornell", {}, 0.5f}, {"mess", {{"emitters", "300"}}, 1.0f}, {"city", {{"emitters", "1500"}}, 3.0f}};
   return c;
 }
 }  // namespace
@@ -47,7 +48,7 @@ const std::vector<SceneCase>& sourceScenes() {
 TEST(TreeSource, NodesBoundTheirEmitters) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 8, 8);
   EmitterSet set(s);
-  TreeSource tree(set);
+  LightTree tree(set);
   const auto& nodes = tree.nodes();
   ASSERT_EQ(nodes.size(), 2 * set.size() - 1);
   std::vector<int> seen(set.size(), 0);
@@ -79,15 +80,16 @@ TEST(TreeSource, NodesBoundTheirEmitters) {
 
 TEST(TreeSource, PmfMatchesFrequencies) {
   int tests = 0;
-  for (const SceneCase& c : sourceScenes()) {
-    Scene s = loadBuiltin(c.name, c.keys, 8, 8);
-    EmitterSet set(s);
-    TreeSource tree(set);
-    for (const SurfacePoint& sp : pointsNear(set, 4, 17, c.spread)) {
-      SCOPED_TRACE(std::string(c.name) + " point " + std::to_string(tests));
-      checkSourcePmf(tree, set.size(), sp, 32, 200000, sidak(kAlpha, 12), 300 + uint64_t(tests++));
+  for (int cut : {0, 8, 32})
+    for (const SceneCase& c : sourceScenes()) {
+      Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+      EmitterSet set(s);
+      TreeSource tree(set, cut);
+      for (const SurfacePoint& sp : pointsNear(set, 4, 17, c.spread)) {
+        SCOPED_TRACE(std::string(c.name) + " cut " + std::to_string(cut) + " point " + std::to_string(tests));
+        checkSourcePmf(tree, set.size(), sp, 32, 200000, sidak(kAlpha, 36), 300 + uint64_t(tests++));
+      }
     }
-  }
 }
 
 // Unbiasedness's condition: wherever an emitter point can light x (the unshadowed contribution
@@ -96,16 +98,80 @@ TEST(TreeSource, ZeroOnlyWhereNoEmitterPointLights) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = loadBuiltin(c.name, c.keys, 8, 8);
     EmitterSet set(s);
-    TreeSource tree(set);
-    TreeSource::Scratch scratch;
+    for (int cutSize : {0, 32}) {
+      TreeSource tree(set, cutSize);
+      TreeSource::Scratch scratch;
+      int lit = 0, cut = 0;
+      for (const SurfacePoint& sp : pointsNear(set, 300, 23, c.spread)) {
+        const TreeSource::Local l = tree.prepare(sp, scratch);
+        for (uint32_t e = 0; e < set.size(); e += 1 + uint32_t(set.size() / 200)) {
+          const float p = tree.pmf(l, e, 32);
+          bool anyLight = false;
+          for (int k = 0; k < 16 && !anyLight; ++k) {
+            Sampler rng(99, uint32_t(e), uint64_t(k), 0);
+            const Vec2 b = sampleTriangleUniform(rng.next(), rng.next());
+            anyLight = maxComponent(unshadowedContribution(sp, set.emitters[e], set.emitters[e].point(b))) > 0;
+          }
+          if (anyLight) {
+            ++lit;
+            ASSERT_GT(p, 0.0f) << c.name << ": emitter " << e << " lights the point but has pmf 0";
+          } else {
+            cut += p == 0 ? 1 : 0;
+          }
+        }
+      }
+      EXPECT_GT(lit, 100) << c.name;
+      // (cornell's two emitters share the root: where neither can light, both keep their power's share.)
+      if (set.size() > 2) {
+        EXPECT_GT(cut, 0) << c.name << ": the tree should cut some emitters that cannot light";
+      }
+    }
+  }
+}
+
+TEST(TreeSource, UnbiasedInRisAndRestir) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
+    for (const UnbiasedCase& u :
+         {UnbiasedCase{"ris", {"candidates.source=tree"}, true},
+          UnbiasedCase{"ris", {"candidates.source=tree", "tree.cut=0"}, true},
+          UnbiasedCase{"restir", {"candidates.source=tree", "tree.cut=0", "reuse.weights=pairwise"}, true},
+          UnbiasedCase{"restir", {"candidates.source=tree", "reuse.weights=unbiased"}, true},
+          UnbiasedCase{"restir", {"candidates.source=tree", "reuse.weights=pairwise"}, true}})
+      testAgainstReference(s, u, 96, 3, 8192);
+  }
+}
+
+TEST(GridSource, PmfMatchesFrequencies) {
+  int tests = 0;
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+    EmitterSet set(s);
+    const GridSource grid(set, 0.0, 16);
+    for (const SurfacePoint& sp : pointsNear(set, 4, 29, c.spread)) {
+      SCOPED_TRACE(std::string(c.name) + " point " + std::to_string(tests));
+      checkSourcePmf(grid, set.size(), sp, 32, 200000, sidak(kAlpha, 12), 500 + uint64_t(tests++));
+    }
+  }
+}
+
+// A cell's distribution serves every point of the cell and every normal of its direction: an
+// emitter that can light any of them must keep a positive pmf there. Points are drawn across
+// cells (several per cell), normals at random.
+TEST(GridSource, ZeroOnlyWhereNoEmitterPointLights) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+    EmitterSet set(s);
+    const GridSource grid(set, c.spread, 8);  // coarse cells: many points share one
+    GridSource::Scratch scratch;
     int lit = 0, cut = 0;
-    for (const SurfacePoint& sp : pointsNear(set, 300, 23, c.spread)) {
-      const TreeSource::Local l = tree.prepare(sp, scratch);
+    for (const SurfacePoint& sp : pointsNear(set, 400, 31, c.spread)) {
+      const GridSource::Local l = grid.prepare(sp, scratch);
       for (uint32_t e = 0; e < set.size(); e += 1 + uint32_t(set.size() / 200)) {
-        const float p = tree.pmf(l, e, 32);
+        const float p = grid.pmf(l, e, 32);
         bool anyLight = false;
         for (int k = 0; k < 16 && !anyLight; ++k) {
-          Sampler rng(99, uint32_t(e), uint64_t(k), 0);
+          Sampler rng(98, uint32_t(e), uint64_t(k), 0);
           const Vec2 b = sampleTriangleUniform(rng.next(), rng.next());
           anyLight = maxComponent(unshadowedContribution(sp, set.emitters[e], set.emitters[e].point(b))) > 0;
         }
@@ -118,19 +184,35 @@ TEST(TreeSource, ZeroOnlyWhereNoEmitterPointLights) {
       }
     }
     EXPECT_GT(lit, 100) << c.name;
-    // (cornell's two emitters share the root: where neither can light, both keep their power's share.)
     if (set.size() > 2) {
-      EXPECT_GT(cut, 0) << c.name << ": the tree should cut some emitters that cannot light";
+      EXPECT_GT(cut, 0) << c.name << ": the grid should cut some emitters that cannot light";
     }
+    EXPECT_GT(scratch.built, 10u) << c.name;
   }
 }
 
-TEST(TreeSource, UnbiasedInRisAndRestir) {
+// The cache holds a cell's distribution: filling it in another order, or missing, gives the
+// same pmf (the image cannot depend on which pixels a thread saw first).
+TEST(GridSource, CacheDoesNotChangeThePmf) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 8, 8);
+  EmitterSet set(s);
+  const GridSource grid(set, 0.0, 16);
+  const auto points = pointsNear(set, 3000, 37, 3.0f);
+  GridSource::Scratch warm, fresh;
+  for (const SurfacePoint& sp : points) grid.prepare(sp, warm);
+  for (size_t k = 0; k < points.size(); k += 97) {
+    GridSource::Scratch cold;
+    const GridSource::Local a = grid.prepare(points[k], warm), b = grid.prepare(points[k], cold);
+    for (uint32_t e = 0; e < set.size(); e += 7) ASSERT_EQ(grid.pmf(a, e, 32), grid.pmf(b, e, 32)) << k << " " << e;
+  }
+}
+
+TEST(GridSource, UnbiasedInRisAndRestir) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
-    for (const UnbiasedCase& u : {UnbiasedCase{"ris", {"candidates.source=tree"}, true},
-                                  UnbiasedCase{"restir", {"candidates.source=tree", "reuse.weights=unbiased"}, true},
-                                  UnbiasedCase{"restir", {"candidates.source=tree", "reuse.weights=pairwise"}, true}})
+    for (const UnbiasedCase& u : {UnbiasedCase{"ris", {"candidates.source=grid"}, true},
+                                  UnbiasedCase{"restir", {"candidates.source=grid", "reuse.weights=unbiased"}, true},
+                                  UnbiasedCase{"restir", {"candidates.source=grid", "reuse.weights=pairwise"}, true}})
       testAgainstReference(s, u, 96, 3, 8192);
   }
 }

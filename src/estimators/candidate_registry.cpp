@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "lights/bvh_source.h"
+#include "lights/grid_source.h"
 #include "lights/selector_source.h"
 #include "lights/tree_source.h"
 
@@ -23,8 +24,10 @@ std::vector<CandidateSourceEntry>& entries() {
       {"power", "emitters in proportion to their power (alias table)", restirWith<powerSource>},
       {"bvh", "the poster: uniform among the emitters whose influence box holds x (bvh.* keys)",
        restirWith<makeBvhSource>},
-      {"tree", "a light BVH with importance sampling (Conty Estevez and Kulla 2018): exact pmf, unbiased",
+      {"tree", "a light BVH with importance sampling (Conty Estevez and Kulla 2018; tree.cut): unbiased",
        restirWith<makeTreeSource>},
+      {"grid", "a world-space grid of light-tree cuts, one per cell and normal direction (grid.* keys): unbiased",
+       restirWith<makeGridSource>},
   };
   return all;
 }

@@ -79,11 +79,15 @@ void recordPoint(const S& s, const typename S::Local& l, typename S::Scratch& sc
 /// Does the source draw from 64-bit words (sampleBlockWords)?
 template <class S>
 constexpr bool kDrawsWords = requires(const S& s, const typename S::Local& l, const uint64_t* w, uint32_t* e,
-                                      float* p) { s.sampleBlockWords(l, 0u, 1u, w, 1, e, p); };
+                                      float* p) {
+  s.sampleBlockWords(l, 0u, 1u, w, 1, e, p);
+};
 
 template <CandidateSource S>
 bool sourceReaches(const S& s, const typename S::Local& l, uint32_t e, uint32_t M) {
-  if constexpr (requires { { s.reaches(l, e, M) } -> std::same_as<bool>; })
+  if constexpr (requires {
+                  { s.reaches(l, e, M) } -> std::same_as<bool>;
+                })
     return s.reaches(l, e, M);
   else
     return s.pmf(l, e, M) > 0;

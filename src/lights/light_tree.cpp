@@ -1,4 +1,4 @@
-#include "lights/tree_source.h"
+#include "lights/light_tree.h"
 
 #include <algorithm>
 #include <chrono>
@@ -52,10 +52,9 @@ Cone coneUnion(const Cone& a, const Cone& b) {
 /// pbrt-v4's orientation measure of a cone of normals with emission spread pi/2.
 double orientationMeasure(const Cone& c) {
   const double thetaO = c.theta, thetaW = std::min(thetaO + kPiD / 2, kPiD);
-  return 2 * kPiD * (1 - std::cos(thetaO)) +
-         kPiD / 2 *
-             (2 * thetaW * std::sin(thetaO) - std::cos(thetaO - 2 * thetaW) - 2 * thetaO * std::sin(thetaO) +
-              std::cos(thetaO));
+  return 2 * kPiD * (1 - std::cos(thetaO)) + kPiD / 2 *
+                                                 (2 * thetaW * std::sin(thetaO) - std::cos(thetaO - 2 * thetaW) -
+                                                  2 * thetaO * std::sin(thetaO) + std::cos(thetaO));
 }
 
 double surfaceArea(const Box& b) {
@@ -98,10 +97,13 @@ class Builder {
     for (size_t i = begin; i < end; ++i) all.add(items_[i].b), centroids.extend(items_[i].centroid);
     const uint32_t index = uint32_t(nodes_.size());
     nodes_.push_back(node(all, parent));
+    nodes_[index].firstLeaf = leaves_;
+    nodes_[index].leafCount = uint32_t(end - begin);
     if (end - begin == 1) {
       nodes_[index].flags |= LightTreeNode::kLeaf;
       nodes_[index].second = items_[begin].emitter;
       leafOf_[items_[begin].emitter] = index;
+      ++leaves_;
       return index;
     }
     const size_t mid = split(begin, end, all, centroids);
@@ -166,7 +168,8 @@ class Builder {
       const int a = extent.x >= extent.y && extent.x >= extent.z ? 0 : (extent.y >= extent.z ? 1 : 2);
       std::nth_element(items_.begin() + ptrdiff_t(begin), items_.begin() + ptrdiff_t(mid),
                        items_.begin() + ptrdiff_t(end), [&](const Item& p, const Item& q) {
-                         return p.centroid[a] < q.centroid[a] || (p.centroid[a] == q.centroid[a] && p.emitter < q.emitter);
+                         return p.centroid[a] < q.centroid[a] ||
+                                (p.centroid[a] == q.centroid[a] && p.emitter < q.emitter);
                        });
     }
     return mid;
@@ -176,6 +179,7 @@ class Builder {
   std::vector<LightTreeNode>& nodes_;
   std::vector<uint32_t>& leafOf_;
   uint32_t depth_ = 0;
+  uint32_t leaves_ = 0;  // leaves made so far (the next leaf's position)
 };
 
 /// cos(max(0, a - b)) and sin(max(0, a - b)) from the angles' sines and cosines.
@@ -185,33 +189,23 @@ inline float cosSubClamped(float sinA, float cosA, float sinB, float cosB) {
 inline float sinSubClamped(float sinA, float cosA, float sinB, float cosB) {
   return cosA >= cosB ? 0.0f : sinA * cosB - cosA * sinB;
 }
-
-/// The probabilities of a node's two children at (x, n): in proportion to their importance, or
-/// to their power where neither can light x (so that the pmfs always sum to one).
-inline void childProbabilities(const LightTreeNode* nodes, uint32_t node, Vec3 x, Vec3 n, float& p0, float& p1) {
-  const LightTreeNode& c0 = nodes[node + 1];
-  const LightTreeNode& c1 = nodes[nodes[node].second];
-  float i0 = lightTreeImportance(c0, x, n), i1 = lightTreeImportance(c1, x, n);
-  if (!(i0 + i1 > 0)) i0 = c0.phi, i1 = c1.phi;
-  if (!(i0 + i1 > 0)) i0 = i1 = 1.0f;
-  const float sum = i0 + i1;
-  p0 = i0 / sum, p1 = i1 / sum;
-}
 }  // namespace
 
-float lightTreeImportance(const LightTreeNode& nd, Vec3 x, Vec3 n) {
+float lightTreeImportance(const LightTreeNode& nd, const TreeQuery& q) {
   // Slack on the zero tests (cosines), so that float rounding never cuts an emitter that
-  // lights x, and the least cosine a node that may light x is weighted with.
+  // lights the query, and the least cosine a node that may light it is weighted with.
   constexpr float kSlack = 1e-3f, kFloor = 1e-3f;
   if (!(nd.phi > 0)) return 0.0f;
   const Vec3 c = (nd.lo + nd.hi) * 0.5f, half = (nd.hi - nd.lo) * 0.5f;
-  const float r2 = dot(half, half);
-  const Vec3 d = x - c;
+  // Every direction between the node's bounds and the query's points lies within theta_b of
+  // the line between their centres: sin theta_b = (r + R) / d.
+  const float r = std::sqrt(dot(half, half)) + q.radius, r2 = r * r;
+  const Vec3 d = q.x - c;
   const float d2 = dot(d, d);
-  if (d2 <= r2 * 1.0001f) return nd.phi / std::max(r2, 1e-12f);  // x in the bounding sphere: every angle
-  // theta_b: the half-angle of the bounding sphere seen from x.
+  if (d2 <= r2 * 1.0001f) return nd.phi / std::max(r2, 1e-12f);  // overlapping: every angle
   const float sin2B = r2 / d2, sinB = std::sqrt(sin2B), cosB = std::sqrt(std::max(0.0f, 1.0f - sin2B));
-  const Vec3 wi = d * (1.0f / std::sqrt(d2));  // from the node to x
+  const float invD = 1.0f / std::sqrt(d2);
+  const Vec3 wi = d * invD;  // from the node to the query
   // The emitters' side: theta' = max(0, theta_w - theta_o - theta_b) from an emitter normal.
   float cosW = dot(nd.w, wi);
   if (nd.flags & LightTreeNode::kTwoSided) cosW = std::fabs(cosW);
@@ -220,14 +214,19 @@ float lightTreeImportance(const LightTreeNode& nd, Vec3 x, Vec3 n) {
   const float cosX = cosSubClamped(sinW, cosW, sinO, cosO), sinX = sinSubClamped(sinW, cosW, sinO, cosO);
   const float cosP = cosSubClamped(sinX, cosX, sinB, cosB);
   if (cosP <= -kSlack) return 0.0f;  // behind every emitter (emission spread pi/2)
-  // The receiver's side: theta_i' = max(0, theta_i - theta_b) from the normal n.
-  const float cosI = -dot(n, wi), sinI = std::sqrt(std::max(0.0f, 1.0f - cosI * cosI));
-  const float cosIp = cosSubClamped(sinI, cosI, sinB, cosB);
-  if (cosIp <= -kSlack) return 0.0f;  // below the horizon
-  return nd.phi * std::max(cosP, kFloor) * std::max(cosIp, kFloor) / std::max(d2, r2);
+  // The query's side: theta_i' = max(0, theta_i - theta_b - theta_n) from a query normal.
+  const float cosI = -dot(q.n, wi), sinI = std::sqrt(std::max(0.0f, 1.0f - cosI * cosI));
+  float cosIp = cosSubClamped(sinI, cosI, sinB, cosB);
+  if (q.cosN < 1.0f) {
+    const float sinIp = sinSubClamped(sinI, cosI, sinB, cosB), sinN = std::sqrt(std::max(0.0f, 1.0f - q.cosN * q.cosN));
+    cosIp = cosSubClamped(sinIp, cosIp, sinN, q.cosN);
+  }
+  if (cosIp <= -kSlack) return 0.0f;                     // below the horizon
+  const float dist = std::max(d2 * invD - q.radius, r);  // the nearest the query comes, at least r
+  return nd.phi * std::max(cosP, kFloor) * std::max(cosIp, kFloor) / (dist * dist);
 }
 
-TreeSource::TreeSource(const EmitterSet& set) {
+LightTree::LightTree(const EmitterSet& set) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = set.size();
   std::vector<Item> items(n);
@@ -248,22 +247,36 @@ TreeSource::TreeSource(const EmitterSet& set) {
     b.build(0, n, UINT32_MAX, 0);
     depth_ = b.depth();
   }
+  // Leaf order: the leaves in node order are the emitters' positions.
+  leafPos_.assign(n, 0);
+  leafEmitter_.assign(n, 0);
+  for (const LightTreeNode& nd : nodes_)
+    if (nd.leaf()) leafPos_[nd.second] = nd.firstLeaf, leafEmitter_[nd.firstLeaf] = nd.second;
   buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-uint32_t TreeSource::descend(Vec3 x, Vec3 n, uint64_t word, float& pmf) const {
+void LightTree::childProbabilities(uint32_t node, const TreeQuery& q, float& p0, float& p1) const {
+  const LightTreeNode& c0 = nodes_[node + 1];
+  const LightTreeNode& c1 = nodes_[nodes_[node].second];
+  float i0 = lightTreeImportance(c0, q), i1 = lightTreeImportance(c1, q);
+  if (!(i0 + i1 > 0)) i0 = c0.phi, i1 = c1.phi;
+  if (!(i0 + i1 > 0)) i0 = i1 = 1.0f;
+  const float sum = i0 + i1;
+  p0 = i0 / sum, p1 = i1 / sum;
+}
+
+uint32_t LightTree::descend(const TreeQuery& q, uint64_t word, float& pmf) const {
   constexpr double kRefresh = 0x1p-40;  // take fresh bits once the path's choices used 40
   double u = double(word >> 11) * 0x1p-53, used = 1.0;
   uint32_t node = 0, level = 0;
   pmf = 1.0f;
-  const LightTreeNode* nodes = nodes_.data();
-  while (!nodes[node].leaf()) {
+  while (!nodes_[node].leaf()) {
     float p0, p1;
-    childProbabilities(nodes, node, x, n, p0, p1);
+    childProbabilities(node, q, p0, p1);
     if (u < double(p0)) {
       u = u / double(p0), used *= p0, pmf *= p0, node = node + 1;
     } else {
-      u = (u - double(p0)) / double(p1), used *= p1, pmf *= p1, node = nodes[node].second;
+      u = (u - double(p0)) / double(p1), used *= p1, pmf *= p1, node = nodes_[node].second;
     }
     u = std::min(u, 1.0 - 0x1p-53);
     ++level;
@@ -272,22 +285,10 @@ uint32_t TreeSource::descend(Vec3 x, Vec3 n, uint64_t word, float& pmf) const {
       used = 1.0;
     }
   }
-  return nodes[node].second;
+  return nodes_[node].second;
 }
 
-void TreeSource::sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint64_t* words, int n,
-                                  uint32_t* emitter, float* pmf) const {
-  for (int j = 0; j < n; ++j) emitter[j] = descend(l.x, l.n, words[j], pmf[j]);
-}
-
-void TreeSource::sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
-                             float* pmf) const {
-  uint64_t words[64];
-  for (int j = 0; j < n; ++j) words[j] = uint64_t(double(u[j]) * 0x1p24) << 40;
-  sampleBlockWords(l, i0, M, words, n, emitter, pmf);
-}
-
-float TreeSource::pmf(const Local& l, uint32_t e, uint32_t) const {
+float LightTree::descentPmf(const TreeQuery& q, uint32_t e) const {
   // The path from the root to e's leaf, then its choices top-down, as descend() multiplies them.
   uint32_t stackPath[128];
   std::vector<uint32_t> heapPath;
@@ -298,30 +299,95 @@ float TreeSource::pmf(const Local& l, uint32_t e, uint32_t) const {
   float p = 1.0f;
   for (int k = count - 1; k > 0; --k) {
     float p0, p1;
-    childProbabilities(nodes_.data(), path[k], l.x, l.n, p0, p1);
+    childProbabilities(path[k], q, p0, p1);
     p *= path[k - 1] == path[k] + 1 ? p0 : p1;
   }
   return p;
 }
 
-bool TreeSource::reaches(const Local& l, uint32_t e, uint32_t M) const {
+bool LightTree::descentReaches(const TreeQuery& q, uint32_t e) const {
   // A choice has probability zero only where the chosen child has no importance and its sibling
-  // has some; test the path's nodes, the siblings only where a node has none.
+  // has some (or, where neither has, no power and its sibling some).
   for (uint32_t node = leafOf_[e]; nodes_[node].parent != UINT32_MAX; node = nodes_[node].parent) {
-    if (lightTreeImportance(nodes_[node], l.x, l.n) > 0) continue;
+    if (lightTreeImportance(nodes_[node], q) > 0) continue;
     const uint32_t parent = nodes_[node].parent;
     const uint32_t sibling = node == parent + 1 ? nodes_[parent].second : parent + 1;
-    if (lightTreeImportance(nodes_[sibling], l.x, l.n) > 0) return false;
+    if (lightTreeImportance(nodes_[sibling], q) > 0) return false;
     if (!(nodes_[node].phi > 0) && nodes_[sibling].phi > 0) return false;
   }
-  (void)M;
   return true;
 }
 
-nlohmann::json TreeSource::stats(std::span<const Scratch* const>) const {
-  return {{"tree_build_ms", buildMs_}, {"tree_nodes", nodes_.size()}, {"tree_depth", depth_}};
+void LightTree::buildCut(const TreeQuery& q, int size, LightCut& cut,
+                         std::vector<std::pair<float, uint32_t>>& heap) const {
+  cut.clear();
+  heap.clear();
+  if (nodes_.empty()) return;
+  // Max-heap of (P, node) of the nodes still to split; leaves and the rest go to the cut.
+  heap.push_back({1.0f, 0u});
+  int total = 1;
+  auto finish = [&](float P, uint32_t node) {
+    if (P > 0) cut.entries.push_back({nodes_[node].firstLeaf, nodes_[node].leafCount, node, P, 0.0f});
+  };
+  while (!heap.empty()) {
+    std::pop_heap(heap.begin(), heap.end());
+    const auto [P, node] = heap.back();
+    heap.pop_back();
+    if (nodes_[node].leaf() || total >= size) {
+      finish(P, node);
+      continue;
+    }
+    float p0, p1;
+    childProbabilities(node, q, p0, p1);
+    for (auto [p, child] : {std::pair{p0, node + 1}, std::pair{p1, nodes_[node].second}}) {
+      if (!(P * p > 0)) continue;  // a child the descent never reaches
+      heap.push_back({P * p, child});
+      std::push_heap(heap.begin(), heap.end());
+    }
+    ++total;
+  }
+  // Sorted by leaf range, for cutPmf's search; the cdf in that order.
+  std::sort(cut.entries.begin(), cut.entries.end(),
+            [](const LightCut::Entry& a, const LightCut::Entry& b) { return a.firstLeaf < b.firstLeaf; });
+  float sum = 0;
+  for (LightCut::Entry& e : cut.entries) e.cdf = sum += e.P;
 }
 
-TreeSource makeTreeSource(const EmitterSet& set, const RayTracer&, Params&) { return TreeSource(set); }
+uint32_t LightTree::sampleCut(const LightCut& cut, uint64_t word, float& pmf) const {
+  // 1. The cut node, by P (the cut's total may differ from 1 by rounding).
+  const auto& entries = cut.entries;
+  const float total = entries.back().cdf;
+  const float u1 = float(double(word >> 32) * 0x1p-32) * total;
+  size_t k = size_t(std::upper_bound(entries.begin(), entries.end(), u1,
+                                     [](float u, const LightCut::Entry& e) { return u < e.cdf; }) -
+                    entries.begin());
+  k = std::min(k, entries.size() - 1);
+  const LightCut::Entry& c = entries[k];
+  // 2. The emitter in the node, uniformly (by power would cost a search per candidate).
+  const uint32_t pos =
+      c.firstLeaf + std::min(uint32_t(double(uint32_t(word)) * 0x1p-32 * c.leafCount), c.leafCount - 1);
+  pmf = c.P / total / float(c.leafCount);
+  return leafEmitter_[pos];
+}
+
+int LightTree::cutEntryOf(const LightCut& cut, uint32_t e) const {
+  const auto& entries = cut.entries;
+  if (entries.empty()) return -1;
+  const uint32_t pos = leafPos_[e];
+  // The last cut node starting at or before pos, if its range holds pos.
+  size_t lo = 0, hi = entries.size();
+  while (hi - lo > 1) {
+    const size_t mid = (lo + hi) / 2;
+    (entries[mid].firstLeaf <= pos ? lo : hi) = mid;
+  }
+  const LightCut::Entry& c = entries[lo];
+  return pos < c.firstLeaf || pos >= c.firstLeaf + c.leafCount ? -1 : int(lo);
+}
+
+float LightTree::cutPmf(const LightCut& cut, uint32_t e) const {
+  const int k = cutEntryOf(cut, e);
+  if (k < 0) return 0.0f;
+  return cut.entries[size_t(k)].P / cut.entries.back().cdf / float(cut.entries[size_t(k)].leafCount);
+}
 
 }  // namespace restir

@@ -1,0 +1,107 @@
+#include "lights/grid_source.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace restir {
+
+namespace {
+/// The direction of normal n: its major axis and sign (0..5: +x, -x, +y, -y, +z, -z).
+int directionOf(Vec3 n) {
+  const float ax = std::fabs(n.x), ay = std::fabs(n.y), az = std::fabs(n.z);
+  if (ax >= ay && ax >= az) return n.x >= 0 ? 0 : 1;
+  if (ay >= az) return n.y >= 0 ? 2 : 3;
+  return n.z >= 0 ? 4 : 5;
+}
+/// Every unit normal of a direction lies within acos(1/sqrt(3)) of its axis (less a margin
+/// for rounding).
+constexpr float kDirectionCos = 0.57735027f - 1e-4f;
+
+int32_t cellCoord(float v, double cell) {
+  const double t = std::floor(double(v) / cell);
+  return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9));  // clamped (NaN to the low end)
+}
+}  // namespace
+
+GridSource::GridSource(const EmitterSet& set, double cell, int cut) : tree_(set), cell_(cell), cutSize_(cut) {
+  if (!(cell_ > 0)) {
+    Box b;
+    for (const Emitter& e : set.emitters) b.extend(e.p0), b.extend(e.p0 + e.e1), b.extend(e.p0 + e.e2);
+    cell_ = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 128.0);
+  }
+}
+
+void GridSource::build(Cell& c, std::vector<std::pair<float, uint32_t>>& heap) const {
+  // The query: every point of the cell (its bounding sphere, a little wider), every normal of
+  // the direction's cone.
+  static const Vec3 axes[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  TreeQuery q;
+  q.x = Vec3(float((c.i + 0.5) * cell_), float((c.j + 0.5) * cell_), float((c.k + 0.5) * cell_));
+  q.radius = float(cell_ * 0.8660254 * 1.001 + 1e-6 * (std::fabs(q.x.x) + std::fabs(q.x.y) + std::fabs(q.x.z)));
+  q.n = axes[c.direction];
+  q.cosN = kDirectionCos;
+  tree_.buildCut(q, cutSize_, c.cut, heap);
+  std::vector<double> w(c.cut.entries.size());
+  for (size_t k = 0; k < w.size(); ++k) w[k] = c.cut.entries[k].P;
+  c.alias = AliasTable(w);
+}
+
+GridSource::Local GridSource::prepare(const SurfacePoint& sp, Scratch& s) const {
+  const int32_t i = cellCoord(sp.x.x, cell_), j = cellCoord(sp.x.y, cell_), k = cellCoord(sp.x.z, cell_);
+  const int32_t d = directionOf(sp.n);
+  Cell& c = s.cells[(uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u ^
+                     uint32_t(d) * 2654435761u) &
+                    (kCacheCells - 1)];
+  if (c.i != i || c.j != j || c.k != k || c.direction != d) {
+    const auto t0 = std::chrono::steady_clock::now();
+    c.i = i, c.j = j, c.k = k, c.direction = d;
+    build(c, s.heap);
+    ++s.built;
+    s.buildNs +=
+        uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return {&c};
+}
+
+void GridSource::sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint64_t* words, int n, uint32_t* emitter,
+                                  float* pmf) const {
+  const auto& entries = l.cell->cut.entries;
+  for (int j = 0; j < n; ++j) {
+    // The cut node from the alias table (24 bits), the emitter in it uniformly (32 bits).
+    const uint32_t k = l.cell->alias.sample(float(double(words[j] >> 40) * 0x1p-24));
+    const LightCut::Entry& c = entries[k];
+    const uint32_t pos =
+        c.firstLeaf + std::min(uint32_t(double(uint32_t(words[j])) * 0x1p-32 * c.leafCount), c.leafCount - 1);
+    emitter[j] = tree_.emitterAt(pos);
+    pmf[j] = l.cell->alias.pmf(k) / float(c.leafCount);
+  }
+}
+
+void GridSource::sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
+                             float* pmf) const {
+  uint64_t words[64];
+  for (int j = 0; j < n; ++j) words[j] = mix64(uint64_t(double(u[j]) * 0x1p24));
+  sampleBlockWords(l, i0, M, words, n, emitter, pmf);
+}
+
+float GridSource::pmf(const Local& l, uint32_t e, uint32_t) const {
+  const int k = tree_.cutEntryOf(l.cell->cut, e);
+  if (k < 0) return 0.0f;
+  return l.cell->alias.pmf(uint32_t(k)) / float(l.cell->cut.entries[size_t(k)].leafCount);
+}
+
+nlohmann::json GridSource::stats(std::span<const Scratch* const> scratches) const {
+  uint64_t built = 0, ns = 0;
+  for (const Scratch* s : scratches) built += s->built, ns += s->buildNs;
+  return {{"tree_build_ms", tree_.buildMs()},
+          {"grid_cell", cell_},
+          {"grid_cells_built", built},
+          {"grid_build_ms", double(ns) * 1e-6}};
+}
+
+GridSource makeGridSource(const EmitterSet& set, const RayTracer&, Params& params) {
+  return GridSource(set, params.getFloat("grid.cell", 0.0, 0.0, 1e30), int(params.getInt("grid.cut", 32, 1, 4096)));
+}
+
+}  // namespace restir
