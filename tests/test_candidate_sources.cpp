@@ -191,19 +191,19 @@ TEST(GridSource, ZeroOnlyWhereNoEmitterPointLights) {
   }
 }
 
-// The cache holds a cell's distribution: filling it in another order, or missing, gives the
-// same pmf (the image cannot depend on which pixels a thread saw first).
-TEST(GridSource, CacheDoesNotChangeThePmf) {
+// A cell's distribution is a function of the cell: another grid, whose cells were made in
+// another order, gives the same pmf (the image cannot depend on which thread made a cell first).
+TEST(GridSource, CellsDoNotDependOnTheOrderTheyWereMade) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 8, 8);
   EmitterSet set(s);
-  const GridSource grid(set, 0.0, 16);
+  const GridSource warm(set, 0.0, 16), cold(set, 0.0, 16);
   const auto points = pointsNear(set, 3000, 37, 3.0f);
-  GridSource::Scratch warm, fresh;
-  for (const SurfacePoint& sp : points) grid.prepare(sp, warm);
-  for (size_t k = 0; k < points.size(); k += 97) {
-    GridSource::Scratch cold;
-    const GridSource::Local a = grid.prepare(points[k], warm), b = grid.prepare(points[k], cold);
-    for (uint32_t e = 0; e < set.size(); e += 7) ASSERT_EQ(grid.pmf(a, e, 32), grid.pmf(b, e, 32)) << k << " " << e;
+  GridSource::Scratch a, b;
+  for (const SurfacePoint& sp : points) warm.prepare(sp, a);
+  for (size_t k = points.size(); k-- > 0;) {
+    if (k % 97 != 0) continue;
+    const GridSource::Local la = warm.prepare(points[k], a), lb = cold.prepare(points[k], b);
+    for (uint32_t e = 0; e < set.size(); e += 7) ASSERT_EQ(warm.pmf(la, e, 32), cold.pmf(lb, e, 32)) << k << " " << e;
   }
 }
 

@@ -1,8 +1,12 @@
 #include "lights/grid_source.h"
 
+#include "core/rng.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+
+#include <tbb/concurrent_hash_map.h>
 
 namespace restir {
 
@@ -24,22 +28,36 @@ int32_t cellCoord(float v, double cell) {
 }
 }  // namespace
 
-GridSource::GridSource(const EmitterSet& set, double cell, int cut) : tree_(set), cell_(cell), cutSize_(cut) {
+struct GridSource::Cells {
+  struct HashCompare {
+    static size_t hash(const CellKey& c) {
+      return size_t(mix64(uint64_t(uint32_t(c.i)) ^ uint64_t(uint32_t(c.j)) << 21 ^ uint64_t(uint32_t(c.k)) << 42 ^
+                          uint64_t(uint32_t(c.direction)) << 61));
+    }
+    static bool equal(const CellKey& a, const CellKey& b) { return a == b; }
+  };
+  tbb::concurrent_hash_map<CellKey, std::unique_ptr<Cell>, HashCompare> map;
+};
+
+GridSource::GridSource(const EmitterSet& set, double cell, int cut)
+    : tree_(set), cell_(cell), cutSize_(cut), cells_(std::make_unique<Cells>()) {
   if (!(cell_ > 0)) {
     Box b;
     for (const Emitter& e : set.emitters) b.extend(e.p0), b.extend(e.p0 + e.e1), b.extend(e.p0 + e.e2);
     cell_ = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 128.0);
   }
 }
+GridSource::GridSource(GridSource&&) noexcept = default;
+GridSource::~GridSource() = default;
 
-void GridSource::build(Cell& c, std::vector<std::pair<float, uint32_t>>& heap) const {
+void GridSource::build(const CellKey& key, Cell& c, std::vector<std::pair<float, uint32_t>>& heap) const {
   // The query: every point of the cell (its bounding sphere, a little wider), every normal of
   // the direction's cone.
   static const Vec3 axes[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
   TreeQuery q;
-  q.x = Vec3(float((c.i + 0.5) * cell_), float((c.j + 0.5) * cell_), float((c.k + 0.5) * cell_));
+  q.x = Vec3(float((key.i + 0.5) * cell_), float((key.j + 0.5) * cell_), float((key.k + 0.5) * cell_));
   q.radius = float(cell_ * 0.8660254 * 1.001 + 1e-6 * (std::fabs(q.x.x) + std::fabs(q.x.y) + std::fabs(q.x.z)));
-  q.n = axes[c.direction];
+  q.n = axes[key.direction];
   q.cosN = kDirectionCos;
   tree_.buildCut(q, cutSize_, c.cut, heap);
   std::vector<double> w(c.cut.entries.size());
@@ -47,21 +65,30 @@ void GridSource::build(Cell& c, std::vector<std::pair<float, uint32_t>>& heap) c
   c.alias = AliasTable(w);
 }
 
-GridSource::Local GridSource::prepare(const SurfacePoint& sp, Scratch& s) const {
-  const int32_t i = cellCoord(sp.x.x, cell_), j = cellCoord(sp.x.y, cell_), k = cellCoord(sp.x.z, cell_);
-  const int32_t d = directionOf(sp.n);
-  Cell& c = s.cells[(uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u ^
-                     uint32_t(d) * 2654435761u) &
-                    (kCacheCells - 1)];
-  if (c.i != i || c.j != j || c.k != k || c.direction != d) {
+const GridSource::Cell& GridSource::cellOf(const CellKey& key, Scratch& s) const {
+  decltype(cells_->map)::const_accessor found;
+  if (cells_->map.find(found, key)) return *found->second;
+  found.release();
+  decltype(cells_->map)::accessor made;
+  if (cells_->map.insert(made, key)) {  // this thread makes it; others asking for it wait
     const auto t0 = std::chrono::steady_clock::now();
-    c.i = i, c.j = j, c.k = k, c.direction = d;
-    build(c, s.heap);
+    auto c = std::make_unique<Cell>();
+    build(key, *c, s.heap);
+    made->second = std::move(c);
     ++s.built;
     s.buildNs +=
         uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
   }
-  return {&c};
+  return *made->second;
+}
+
+GridSource::Local GridSource::prepare(const SurfacePoint& sp, Scratch& s) const {
+  const CellKey key{cellCoord(sp.x.x, cell_), cellCoord(sp.x.y, cell_), cellCoord(sp.x.z, cell_), directionOf(sp.n)};
+  Scratch::Front& f = s.front[(uint32_t(key.i) * 73856093u ^ uint32_t(key.j) * 19349663u ^ uint32_t(key.k) * 83492791u ^
+                               uint32_t(key.direction) * 2654435761u) &
+                              (kFrontCells - 1)];
+  if (!(f.key == key) || f.cell == nullptr) f.key = key, f.cell = &cellOf(key, s);
+  return {f.cell};
 }
 
 void GridSource::sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint64_t* words, int n, uint32_t* emitter,
@@ -96,6 +123,7 @@ nlohmann::json GridSource::stats(std::span<const Scratch* const> scratches) cons
   for (const Scratch* s : scratches) built += s->built, ns += s->buildNs;
   return {{"tree_build_ms", tree_.buildMs()},
           {"grid_cell", cell_},
+          {"grid_cells", cells_->map.size()},
           {"grid_cells_built", built},
           {"grid_build_ms", double(ns) * 1e-6}};
 }

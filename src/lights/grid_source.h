@@ -6,11 +6,12 @@
 // cone, so it is zero only where no emitter of the node can light any point of the cell. A
 // candidate takes a cut node from the cell's alias table, then an emitter of it uniformly.
 //
-// Cells are made when a shading point first falls in them, in a per-thread cache (direct-mapped
-// by cell); a cell's distribution is a function of the cell alone, so the image does not
-// depend on the cache. Unbiased; exact pmf for every emitter.
+// Cells are made when a shading point first falls in them and kept (the scene is static); a
+// cell's distribution is a function of the cell alone, so the image does not depend on which
+// thread made it or when. Unbiased; exact pmf for every emitter.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -24,25 +25,35 @@ namespace restir {
 
 class GridSource {
  public:
-  /// One cell and normal direction's distribution.
+  /// A cell and normal direction (0..5: +x, -x, +y, -y, +z, -z).
+  struct CellKey {
+    int32_t i, j, k, direction;
+    bool operator==(const CellKey&) const = default;
+  };
+  /// One cell and direction's distribution.
   struct Cell {
-    int32_t i = 0, j = 0, k = 0;
-    int32_t direction = -1;  // 0..5 (+x, -x, +y, -y, +z, -z); -1: empty
     LightCut cut;
     AliasTable alias;  // over the cut's nodes, by their probability
   };
   struct Local {
     const Cell* cell = nullptr;
   };
-  static constexpr uint32_t kCacheCells = 1024;
+  static constexpr uint32_t kFrontCells = 4096;
+  /// Per thread: a direct-mapped front cache of the shared cells.
   struct Scratch {
-    std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
+    struct Front {
+      CellKey key{0, 0, 0, -1};
+      const Cell* cell = nullptr;
+    };
+    std::vector<Front> front = std::vector<Front>(kFrontCells);
     std::vector<std::pair<float, uint32_t>> heap;
-    uint64_t built = 0;    // cells made (cache misses)
-    uint64_t buildNs = 0;  // time spent making them
+    uint64_t built = 0;    // cells this thread made
+    uint64_t buildNs = 0;  // the time it took
   };
   /// `cell`: the cells' side (world units; <= 0: the emitters' bounds' diagonal / 128).
   GridSource(const EmitterSet& set, double cell, int cut);
+  GridSource(GridSource&&) noexcept;
+  ~GridSource();
 
   Local prepare(const SurfacePoint& sp, Scratch& s) const;
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter, float* pmf) const;
@@ -54,10 +65,14 @@ class GridSource {
   double cellSize() const { return cell_; }
 
  private:
-  void build(Cell& c, std::vector<std::pair<float, uint32_t>>& heap) const;
+  /// The shared cell of key, made on first use (by one thread; the others wait for it).
+  const Cell& cellOf(const CellKey& key, Scratch& s) const;
+  void build(const CellKey& key, Cell& c, std::vector<std::pair<float, uint32_t>>& heap) const;
+  struct Cells;  // the shared cells (a concurrent hash map), made as shading points reach them
   LightTree tree_;
   double cell_;
   int cutSize_;
+  std::unique_ptr<Cells> cells_;
 };
 static_assert(CandidateSource<GridSource>);
 
