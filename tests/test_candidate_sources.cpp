@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "lights/bvh_source.h"
 #include "lights/grid_source.h"
 #include "lights/tree_source.h"
 #include "unbiased_harness.h"
@@ -214,5 +215,36 @@ TEST(GridSource, UnbiasedInRisAndRestir) {
                                   UnbiasedCase{"restir", {"candidates.source=grid", "reuse.weights=unbiased"}, true},
                                   UnbiasedCase{"restir", {"candidates.source=grid", "reuse.weights=pairwise"}, true}})
       testAgainstReference(s, u, 96, 3, 8192);
+  }
+}
+
+// bvh.fallback: the poster's source with its out-of-box candidates (the defensive share, and
+// all of them where R(x) is empty) from the power pmf or the grid instead of uniformly.
+TEST(BvhFallback, PmfMatchesFrequencies) {
+  int tests = 0;
+  for (const char* fallback : {"power", "grid"})
+    for (const char* mode : {"defensive", "truncated"})
+      for (const SceneCase& c : sourceScenes()) {
+        Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+        EmitterSet set(s);
+        RayTracer tracer(s);
+        Params p;
+        p.set("bvh.fallback", fallback), p.set("bvh.mode", mode), p.set("bvh.threshold", "0.05");
+        const BvhSource src = makeBvhSource(set, tracer, p);
+        for (const SurfacePoint& sp : pointsNear(set, 2, 41, c.spread)) {
+          SCOPED_TRACE(std::string(c.name) + " " + fallback + " " + mode + " point " + std::to_string(tests));
+          checkSourcePmf(src, set.size(), sp, 32, 100000, sidak(kAlpha, 24), 700 + uint64_t(tests++));
+        }
+      }
+}
+
+TEST(BvhFallback, DefensiveIsUnbiased) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
+    for (const char* fallback : {"bvh.fallback=power", "bvh.fallback=grid"})
+      for (const UnbiasedCase& u :
+           {UnbiasedCase{"ris", {"candidates.source=bvh", "bvh.mode=defensive", fallback}, true},
+            UnbiasedCase{"restir-bvh", {"bvh.mode=defensive", fallback, "reuse.weights=pairwise"}, true}})
+        testAgainstReference(s, u, 96, 3, 8192);
   }
 }

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <stdexcept>
 
 #include "core/sampling.h"
 #include "render/parallel.h"
@@ -109,7 +110,7 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
 
 BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
                      double defensiveFraction, bool cache)
-    : n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
+    : set_(set), n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
   auto t0 = std::chrono::steady_clock::now();
   boxes_ = influenceBoxes(set, opt, tracer);
   auto t1 = std::chrono::steady_clock::now();
@@ -134,17 +135,35 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
   buildMs_ = boxesMs_ + query_->buildMs();
 }
 
+void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid) {
+  fallback_ = fallback;
+  fallbackFull_ = true;
+  if (fallback == Fallback::Power) {
+    power_ = std::make_unique<EmitterSelector>(set_, EmitterSelector::Kind::Power);
+    for (uint32_t e = 0; e < n_; ++e) fallbackFull_ &= power_->pmf(e) > 0;
+  }
+  if (fallback == Fallback::Grid) {
+    if (!grid) throw std::logic_error("BvhSource: the grid fallback needs a grid");
+    grid_ = std::move(grid);
+    fallbackFull_ = false;  // zero where no emitter can light: the support test asks the pmf
+  }
+}
+
 nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const {
   uint64_t points = 0, sum = 0, mx = 0, empty = 0;
+  std::vector<const GridSource::Scratch*> grids;
   for (const Scratch* s : scratches) {
     points += s->points, sum += s->relevantSum, empty += s->empty;
     mx = std::max(mx, s->relevantMax);
+    if (s->grid) grids.push_back(s->grid.get());
   }
-  return {{"bvh_build_ms", buildMs_},
-          {"bvh_boxes_ms", boxesMs_},
-          {"relevant_mean", points ? double(sum) / double(points) : 0.0},
-          {"relevant_max", mx},
-          {"relevant_empty_fraction", points ? double(empty) / double(points) : 0.0}};
+  nlohmann::json j = {{"bvh_build_ms", buildMs_},
+                      {"bvh_boxes_ms", boxesMs_},
+                      {"relevant_mean", points ? double(sum) / double(points) : 0.0},
+                      {"relevant_max", mx},
+                      {"relevant_empty_fraction", points ? double(empty) / double(points) : 0.0}};
+  if (grid_) j.update(grid_->stats(std::span<const GridSource::Scratch* const>(grids)));
+  return j;
 }
 
 BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& params) {
@@ -158,7 +177,12 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
                         : BvhSource::Mode::Defensive;
   const double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
   const bool cache = params.getBool("bvh.cache", true);
-  return BvhSource(set, tracer, io, mode, fraction, cache);
+  const std::string fallback = params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid"});
+  BvhSource source(set, tracer, io, mode, fraction, cache);
+  if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
+  if (fallback == "grid")
+    source.setFallback(BvhSource::Fallback::Grid, std::make_unique<GridSource>(makeGridSource(set, tracer, params)));
+  return source;
 }
 
 }  // namespace restir

@@ -17,6 +17,7 @@
 #include "core/params.h"
 #include "lights/candidate_source.h"
 #include "lights/emitters.h"
+#include "lights/grid_source.h"
 
 namespace restir {
 
@@ -39,10 +40,14 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
 class BvhSource {
  public:
   enum class Mode { Truncated, Defensive };
+  /// What candidates come from outside R(x) (`bvh.fallback`): the defensive share, and all of
+  /// them where R(x) is empty.
+  enum class Fallback { Uniform, Power, Grid };
   struct Local {
     const uint32_t* relevant = nullptr;
     uint32_t count = 0;
     Vec3 x;
+    GridSource::Local grid;  // with the grid fallback
   };
   /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
   static constexpr uint32_t kCacheCells = 128;
@@ -65,15 +70,28 @@ class BvhSource {
     uint64_t misses = 0;  // region queries run
     // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
     uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
+    std::unique_ptr<GridSource::Scratch> grid;  // with the grid fallback
   };
   /// `cache`: use the per-thread region cache (`bvh.cache`); the result does not depend on it.
   BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
             double defensiveFraction, bool cache = true);
+  /// Candidates from outside R(x) from `fallback` (power: an alias table; grid: the grid source
+  /// `grid`, which must be given) instead of uniformly.
+  void setFallback(Fallback fallback, std::unique_ptr<GridSource> grid = nullptr);
   /// R(x) in increasing emitter order (so that candidates are a function of (seed, frame,
   /// pixel) only, whatever Embree's traversal order or the cache's state).
   Local prepare(const SurfacePoint& sp, Scratch& scratch) const {
+    Local l = prepareBoxes(sp, scratch);
+    if (grid_ && sp.valid) {
+      if (!scratch.grid) scratch.grid = std::make_unique<GridSource::Scratch>();
+      l.grid = grid_->prepare(sp, *scratch.grid);
+    }
+    return l;
+  }
+  /// prepare()'s R(x) part.
+  Local prepareBoxes(const SurfacePoint& sp, Scratch& scratch) const {
     scratch.relevant.clear();
-    if (!sp.valid) return {scratch.relevant.data(), 0, sp.x};
+    if (!sp.valid) return {scratch.relevant.data(), 0, sp.x, {}};
     if (cell_ <= 0) {
       query_->query(sp.x, scratch.relevant);
       std::sort(scratch.relevant.begin(), scratch.relevant.end());
@@ -101,10 +119,17 @@ class BvhSource {
       }
       containing(c, sp.x, scratch.relevant);
     }
-    return {scratch.relevant.data(), uint32_t(scratch.relevant.size()), sp.x};
+    return {scratch.relevant.data(), uint32_t(scratch.relevant.size()), sp.x, {}};
   }
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
+    if (fallback_ != Fallback::Uniform) {
+      const uint32_t e = i < uniformCount(M) || l.count == 0
+                             ? sampleFallback(l, u)
+                             : l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
+      pmf = this->pmf(l, e, M);
+      return e;
+    }
     if (i < uniformCount(M) || l.count == 0) {
       uint32_t e = std::min(uint32_t(u * float(n_)), n_ - 1);
       pmf = this->pmf(l, e, M);
@@ -119,6 +144,10 @@ class BvhSource {
   /// (their pmf is the same).
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
+    if (fallback_ != Fallback::Uniform) {
+      for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
+      return;
+    }
     if (l.count == 0) {
       const float p = mixture(1.0f / float(n_), M), count = float(n_);
       for (int j = 0; j < n; ++j) emitter[j] = std::min(uint32_t(u[j] * count), n_ - 1), pmf[j] = p;
@@ -154,6 +183,14 @@ class BvhSource {
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
+    if (fallback_ != Fallback::Uniform) {
+      // ((M - n_uni) p_R + n_uni p_F) / M, p_R = p_F where R(x) is empty.
+      const float pF = fallbackPmf(l, e);
+      const float pR = l.count == 0 ? pF : (boxes_[e].contains(l.x) ? 1.0f / float(l.count) : 0.0f);
+      if (mode_ == Mode::Truncated) return pR;
+      const float nUni = float(uniformCount(M));
+      return ((float(M) - nUni) * pR + nUni * pF) / float(M);
+    }
     float pBvh = l.count == 0 ? 1.0f / float(n_) : (boxes_[e].contains(l.x) ? 1.0f / float(l.count) : 0.0f);
     return mixture(pBvh, M);
   }
@@ -167,8 +204,9 @@ class BvhSource {
     if (mode_ == Mode::Truncated) return 0;
     return std::clamp(uint32_t(std::lround(fraction_ * M)), 1u, M);
   }
-  /// Defensive candidates reach every emitter; truncated ones only R(x) (or all when R(x) is empty).
-  bool fullSupport() const { return mode_ == Mode::Defensive; }
+  /// Defensive candidates reach every emitter (where the fallback does); truncated ones only R(x)
+  /// (or the fallback's when R(x) is empty).
+  bool fullSupport() const { return mode_ == Mode::Defensive && fallbackFull_; }
   /// |R(x)| of one shading point into the scratch's statistics.
   void recordPoint(const Local& l, Scratch& s) const {
     ++s.points, s.relevantSum += l.count, s.empty += l.count == 0 ? 1 : 0;
@@ -181,10 +219,26 @@ class BvhSource {
  private:
   /// c.bounds and c.stride from c.overlapping.
   void fillBounds(Scratch::Cell& c) const;
+  uint32_t sampleFallback(const Local& l, float u) const {
+    if (fallback_ == Fallback::Power) return power_->sample(u);
+    if (fallback_ == Fallback::Grid) {
+      uint32_t e;
+      float p;
+      grid_->sampleBlock(l.grid, 0, 1, &u, 1, &e, &p);
+      return e;
+    }
+    return std::min(uint32_t(u * float(n_)), n_ - 1);
+  }
+  float fallbackPmf(const Local& l, uint32_t e) const {
+    if (fallback_ == Fallback::Power) return power_->pmf(e);
+    if (fallback_ == Fallback::Grid) return grid_->pmf(l.grid, e, 1);
+    return 1.0f / float(n_);
+  }
   /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
   /// test 16 boxes at once and compress the ids that pass; the same list either way).
   void containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const;
 
+  const EmitterSet& set_;
   uint32_t n_;
   Mode mode_;
   double fraction_;
@@ -192,6 +246,10 @@ class BvhSource {
   std::unique_ptr<BoxQuery> query_;
   float cell_ = 0;  // side of the cache's cubes (0: no cache)
   double boxesMs_ = 0, buildMs_ = 0;
+  Fallback fallback_ = Fallback::Uniform;
+  bool fallbackFull_ = true;  // the fallback reaches every emitter
+  std::unique_ptr<EmitterSelector> power_;
+  std::unique_ptr<GridSource> grid_;
 };
 static_assert(CandidateSource<BvhSource>);
 
