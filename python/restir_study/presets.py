@@ -44,6 +44,11 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir[unbiased]", "restir", (("reuse.weights", "unbiased"),)),
     Variant("restir-bvh[truncated]", "restir-bvh", (("bvh.mode", "truncated"), ("reuse.weights", "biased"))),
     Variant("restir-bvh[defensive]", "restir-bvh", (("bvh.mode", "defensive"), ("reuse.weights", "unbiased"))),
+    # Unbiased candidate sources built on the light tree (docs/results.md), with pairwise reuse.
+    Variant("restir[tree]", "restir", (("candidates.source", "tree"), ("reuse.weights", "pairwise"))),
+    Variant("restir[grid]", "restir", (("candidates.source", "grid"), ("reuse.weights", "pairwise"))),
+    Variant("restir-bvh[defensive,grid]", "restir-bvh",
+            (("bvh.mode", "defensive"), ("bvh.fallback", "grid"), ("reuse.weights", "pairwise"))),
 )
 
 

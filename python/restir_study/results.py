@@ -3,8 +3,9 @@
 * RMSE: as the renderer computes it, sqrt(mean over pixels and channels of (img - ref)^2), in
   float64 (`rmse`); the figures and tables use the renderer's per-frame `rmse` from the JSONs.
 * Wall-clock of a run after frame n: timings_ms.build (scene acceleration structure) +
-  bvh_build_ms (light BVH and influence boxes; 0 for the other methods) + the sum of the frame
-  times `ms` of frames 1..n.
+  bvh_build_ms (light BVH and influence boxes) + tree_build_ms (the light tree of the tree and
+  grid sources; each 0 where a method has none) + the sum of the frame times `ms` of frames
+  1..n (the grid's cells are made during frames, so their time is in the frames').
 * Relative bias of a variant: sum over the image of (img - ref) / sum(ref), img the
   accumulation of the preset's bias frames (a bias run, or the main run when the preset's bias
   frames equal its frames). The reference's own standard error of that ratio,
@@ -72,7 +73,9 @@ class RunResult:
 
     @property
     def setup_ms(self) -> float:
-        return float(self.json.get("timings_ms", {}).get("build", 0.0)) + float(self.json.get("bvh_build_ms", 0.0))
+        j = self.json
+        return (float(j.get("timings_ms", {}).get("build", 0.0)) + float(j.get("bvh_build_ms", 0.0)) +
+                float(j.get("tree_build_ms", 0.0)))
 
     @property
     def wall_s(self) -> np.ndarray:

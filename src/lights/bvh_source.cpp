@@ -145,7 +145,7 @@ void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid)
   if (fallback == Fallback::Grid) {
     if (!grid) throw std::logic_error("BvhSource: the grid fallback needs a grid");
     grid_ = std::move(grid);
-    fallbackFull_ = false;  // zero where no emitter can light: the support test asks the pmf
+    fallbackFull_ = true;  // zero only where an emitter cannot light the point (grid_source.h)
   }
 }
 

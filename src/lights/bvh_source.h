@@ -204,8 +204,8 @@ class BvhSource {
     if (mode_ == Mode::Truncated) return 0;
     return std::clamp(uint32_t(std::lround(fraction_ * M)), 1u, M);
   }
-  /// Defensive candidates reach every emitter (where the fallback does); truncated ones only R(x)
-  /// (or the fallback's when R(x) is empty).
+  /// Defensive candidates reach every emitter that can light the point (where the fallback
+  /// does); truncated ones only R(x) (or the fallback's when R(x) is empty).
   bool fullSupport() const { return mode_ == Mode::Defensive && fallbackFull_; }
   /// |R(x)| of one shading point into the scratch's statistics.
   void recordPoint(const Local& l, Scratch& s) const {

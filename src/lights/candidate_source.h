@@ -16,7 +16,9 @@
 //
 // Support: emitter e can be a candidate at x exactly where pmf(prepare(x), e, M) > 0. Unbiased
 // reuse weights test a neighbour's support this way (SourceSupport in restir.h), so nothing in
-// the generic code knows what shape a source's support has.
+// the generic code knows what shape a source's support has. A source whose pmf is positive for
+// every emitter that can light the point says so (fullSupport()), and the test is skipped: the
+// target p̂ is zero wherever such a pmf is.
 #pragma once
 #include <concepts>
 #include <cstdint>
@@ -39,8 +41,9 @@ namespace restir {
 /// - `float pmf(const Local&, uint32_t e, uint32_t M) const`: the exact pmf of emitter e, the
 ///   pmfs of all emitters summing to 1.
 /// Optional (detected, with these defaults):
-/// - `bool fullSupport() const` (default false): pmf > 0 for every point and emitter, so that
-///   unbiased reuse can skip the support test;
+/// - `bool fullSupport() const` (default false): pmf > 0 for every emitter that can light the
+///   point (a positive unshadowed contribution from some point of it), so that unbiased reuse
+///   can skip the support test: where the pmf is zero the target is zero too;
 /// - `void recordPoint(const Local&, Scratch&) const`: called once per shading point of the
 ///   candidate stage, for statistics (kept in the Scratch);
 /// - `nlohmann::json stats(std::span<const Scratch* const>) const` (default: none): entries

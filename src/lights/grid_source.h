@@ -60,6 +60,8 @@ class GridSource {
   void sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint64_t* words, int n, uint32_t* emitter,
                         float* pmf) const;
   float pmf(const Local& l, uint32_t e, uint32_t) const;
+  /// Every emitter that can light a point of the cell has a positive pmf there.
+  bool fullSupport() const { return true; }
   nlohmann::json stats(std::span<const Scratch* const> scratches) const;
 
   double cellSize() const { return cell_; }

@@ -53,6 +53,8 @@ class TreeSource {
   float pmf(const Local& l, uint32_t e, uint32_t) const {
     return l.cut ? tree_.cutPmf(*l.cut, e) : tree_.descentPmf(l.q, e);
   }
+  /// Every emitter that can light the point has a positive pmf (light_tree.h).
+  bool fullSupport() const { return true; }
   bool reaches(const Local& l, uint32_t e, uint32_t M) const {
     return l.cut ? pmf(l, e, M) > 0 : tree_.descentReaches(l.q, e);
   }
