@@ -2,7 +2,8 @@
 
 usage: python scripts/study_table.py results/quick/summary.json
 Per scene and method: RMSE of the accumulated image at frame 1 and at the last frame, the median
-frame time (min-max) and the relative bias of the bias accumulation; then the BVH build times.
+frame time (min-max) and the relative bias of the bias accumulation; the RMSE at equal time (the
+wall-clock of restir[biased]'s frames); then the BVH build times.
 """
 import json
 import sys
@@ -11,6 +12,35 @@ from pathlib import Path
 
 def fmt(x, spec=".4f"):
     return "-" if x is None else format(x, spec)
+
+
+def equal_time(sc, root: Path, baseline: str = "restir[biased]"):
+    """Each run's RMSE at the wall-clock its scene's `baseline` run took for all its frames.
+
+    Wall-clock: timings_ms.build + bvh_build_ms + tree_build_ms + the frames' ms (what the
+    study's RMSE-against-time figure plots). A run whose first frame ends after the budget gets
+    None, with its first frame's end."""
+    def wall(run):
+        j = json.loads((root / run["json"]).read_text()) if not Path(run["json"]).is_absolute() else \
+            json.loads(Path(run["json"]).read_text())
+        setup = j.get("timings_ms", {}).get("build", 0.0) + j.get("bvh_build_ms", 0.0) + j.get("tree_build_ms", 0.0)
+        t, out = setup, []
+        for f in j["frames"]:
+            t += f["ms"]
+            out.append((t, f.get("rmse")))
+        return out
+    base = next((r for r in sc["runs"] if r["label"] == baseline), None)
+    if base is None:
+        return None, {}
+    budget = wall(base)[-1][0]
+    res = {}
+    for r in sc["runs"]:
+        if r.get("sweep"):
+            continue
+        w = wall(r)
+        done = [e for t, e in w if t <= budget]
+        res[r["label"]] = (done[-1], len(done)) if done else (None, w[0][0])
+    return budget, res
 
 
 def main() -> int:
@@ -32,6 +62,19 @@ def main() -> int:
             print(f"| {r['label']} | {fmt(r['rmse_first'])} | {fmt(r['rmse_final'])} | "
                   f"{fmt(r['median_frame_ms'], '.0f')} ({fmt(r['min_frame_ms'], '.0f')}-{fmt(r['max_frame_ms'], '.0f')}) | {bias} |")
         print()
+        budget, res = equal_time(sc, path.parent)
+        if budget is not None:
+            print(f"Equal time, {budget:.0f} ms (the wall-clock of restir[biased]'s {last} frames, set-up included):\n")
+            print("| method | RMSE | frames done |")
+            print("| --- | --- | --- |")
+            best = min((v[0] for v in res.values() if v[0] is not None), default=None)
+            for label, (e, n) in res.items():
+                if e is None:
+                    print(f"| {label} | - | 0 (frame 1 ends at {n:.0f} ms) |")
+                else:
+                    mark = "**" if e == best else ""
+                    print(f"| {label} | {mark}{fmt(e)}{mark} | {n} |")
+            print()
     print("| scene | BVH build ms, simple boxes | visibility boxes | relevant emitters per point (simple / visibility) |")
     print("| --- | --- | --- | --- |")
     for sc in s["scenes"]:

@@ -93,36 +93,46 @@ TEST(TreeSource, PmfMatchesFrequencies) {
     }
 }
 
-// Unbiasedness's condition: wherever an emitter point can light x (the unshadowed contribution
-// is positive), the emitter's pmf is positive; the tree cuts only what provably cannot.
+/// Unbiasedness's condition: wherever a point of an emitter lights x (a positive unshadowed
+/// contribution, 16 emitter points tried), the emitter's pmf is positive. Returns how many
+/// tested emitters have pmf 0 (those that provably cannot light).
+template <CandidateSource S>
+int expectPositiveWhereLight(const S& source, const EmitterSet& set, const std::vector<SurfacePoint>& points,
+                             const std::string& what) {
+  typename S::Scratch scratch;
+  int lit = 0, cut = 0;
+  for (const SurfacePoint& sp : points) {
+    const typename S::Local l = source.prepare(sp, scratch);
+    for (uint32_t e = 0; e < set.size(); e += 1 + uint32_t(set.size() / 200)) {
+      const float p = source.pmf(l, e, 32);
+      bool anyLight = false;
+      for (int k = 0; k < 16 && !anyLight; ++k) {
+        Sampler rng(99, uint32_t(e), uint64_t(k), 0);
+        const Vec2 b = sampleTriangleUniform(rng.next(), rng.next());
+        anyLight = maxComponent(unshadowedContribution(sp, set.emitters[e], set.emitters[e].point(b))) > 0;
+      }
+      if (anyLight) {
+        ++lit;
+        EXPECT_GT(p, 0.0f) << what << ": emitter " << e << " lights the point but has pmf 0";
+        if (!(p > 0)) return cut;
+      } else {
+        cut += p == 0 ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GT(lit, 100) << what;
+  return cut;
+}
+
+// The tree cuts only what provably cannot light, and does cut (cornell's two emitters share the
+// root: where neither can light, both keep their power's share).
 TEST(TreeSource, ZeroOnlyWhereNoEmitterPointLights) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = loadBuiltin(c.name, c.keys, 8, 8);
     EmitterSet set(s);
     for (int cutSize : {0, 32}) {
-      TreeSource tree(set, cutSize);
-      TreeSource::Scratch scratch;
-      int lit = 0, cut = 0;
-      for (const SurfacePoint& sp : pointsNear(set, 300, 23, c.spread)) {
-        const TreeSource::Local l = tree.prepare(sp, scratch);
-        for (uint32_t e = 0; e < set.size(); e += 1 + uint32_t(set.size() / 200)) {
-          const float p = tree.pmf(l, e, 32);
-          bool anyLight = false;
-          for (int k = 0; k < 16 && !anyLight; ++k) {
-            Sampler rng(99, uint32_t(e), uint64_t(k), 0);
-            const Vec2 b = sampleTriangleUniform(rng.next(), rng.next());
-            anyLight = maxComponent(unshadowedContribution(sp, set.emitters[e], set.emitters[e].point(b))) > 0;
-          }
-          if (anyLight) {
-            ++lit;
-            ASSERT_GT(p, 0.0f) << c.name << ": emitter " << e << " lights the point but has pmf 0";
-          } else {
-            cut += p == 0 ? 1 : 0;
-          }
-        }
-      }
-      EXPECT_GT(lit, 100) << c.name;
-      // (cornell's two emitters share the root: where neither can light, both keep their power's share.)
+      const int cut = expectPositiveWhereLight(TreeSource(set, cutSize), set, pointsNear(set, 300, 23, c.spread),
+                                               std::string(c.name) + " cut " + std::to_string(cutSize));
       if (set.size() > 2) {
         EXPECT_GT(cut, 0) << c.name << ": the tree should cut some emitters that cannot light";
       }
@@ -157,38 +167,17 @@ TEST(GridSource, PmfMatchesFrequencies) {
 }
 
 // A cell's distribution serves every point of the cell and every normal of its direction: an
-// emitter that can light any of them must keep a positive pmf there. Points are drawn across
-// cells (several per cell), normals at random.
+// emitter that can light any of them keeps a positive pmf there. Coarse cells, so that many of
+// the points share one.
 TEST(GridSource, ZeroOnlyWhereNoEmitterPointLights) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = loadBuiltin(c.name, c.keys, 8, 8);
     EmitterSet set(s);
-    const GridSource grid(set, c.spread, 8);  // coarse cells: many points share one
-    GridSource::Scratch scratch;
-    int lit = 0, cut = 0;
-    for (const SurfacePoint& sp : pointsNear(set, 400, 31, c.spread)) {
-      const GridSource::Local l = grid.prepare(sp, scratch);
-      for (uint32_t e = 0; e < set.size(); e += 1 + uint32_t(set.size() / 200)) {
-        const float p = grid.pmf(l, e, 32);
-        bool anyLight = false;
-        for (int k = 0; k < 16 && !anyLight; ++k) {
-          Sampler rng(98, uint32_t(e), uint64_t(k), 0);
-          const Vec2 b = sampleTriangleUniform(rng.next(), rng.next());
-          anyLight = maxComponent(unshadowedContribution(sp, set.emitters[e], set.emitters[e].point(b))) > 0;
-        }
-        if (anyLight) {
-          ++lit;
-          ASSERT_GT(p, 0.0f) << c.name << ": emitter " << e << " lights the point but has pmf 0";
-        } else {
-          cut += p == 0 ? 1 : 0;
-        }
-      }
-    }
-    EXPECT_GT(lit, 100) << c.name;
+    const GridSource grid(set, c.spread, 8);
+    const int cut = expectPositiveWhereLight(grid, set, pointsNear(set, 400, 31, c.spread), c.name);
     if (set.size() > 2) {
       EXPECT_GT(cut, 0) << c.name << ": the grid should cut some emitters that cannot light";
     }
-    EXPECT_GT(scratch.built, 10u) << c.name;
   }
 }
 

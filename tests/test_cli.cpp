@@ -250,7 +250,7 @@ TEST(Cli, DryRunChecksAndWritesNothing) {
   Result r = run("bench cornell --out " + (d / "no_such_dir" / "b.json").string());
   EXPECT_EQ(r.code, 2) << r.output;
   EXPECT_NE(r.output.find("does not exist"), std::string::npos) << r.output;
-  expectBadInput("render city --method restir --set candidates.source=tree --dry-run",
-                 "expected one of uniform|power|bvh");
+  expectBadInput("render city --method restir --set candidates.source=lightcuts --dry-run",
+                 "expected one of uniform|power|bvh|tree|grid");
   fs::remove_all(d);
 }
