@@ -641,17 +641,23 @@ TEST(Restir, SameImageWithOneThreadAndAll) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 40, 24);
   RayTracer tracer(s);
   EmitterSet emitters(s);
-  for (const auto& c : cases()) {
+  // The estimators of cases(), and the light-tree sources: the grid's cells are made by
+  // whichever thread reaches them first (under TSan too: scripts/reliability.sh runs Restir.*).
+  std::vector<UnbiasedCase> all = cases();
+  all.push_back({"restir", {"candidates.source=tree", "reuse.weights=pairwise"}, true});
+  all.push_back({"restir", {"candidates.source=grid", "grid.cell=2"}, true});
+  all.push_back({"restir-bvh", {"bvh.mode=defensive", "bvh.fallback=grid", "reuse.weights=unbiased"}, true});
+  for (const auto& c : all) {
     RenderSpec spec;
     spec.frames = 3;
     spec.sets = c.sets;
     setThreadCount(1);
     Rendered one = renderWith(s, tracer, emitters, c.method, spec);
     setThreadCount(0);
-    Rendered all = renderWith(s, tracer, emitters, c.method, spec);
-    ASSERT_EQ(one.mean.pixels.size(), all.mean.pixels.size());
+    Rendered many = renderWith(s, tracer, emitters, c.method, spec);
+    ASSERT_EQ(one.mean.pixels.size(), many.mean.pixels.size());
     for (size_t i = 0; i < one.mean.pixels.size(); ++i)
       for (int ch = 0; ch < 3; ++ch)
-        ASSERT_EQ(one.mean.pixels[i][ch], all.mean.pixels[i][ch]) << c.method << " pixel " << i;
+        ASSERT_EQ(one.mean.pixels[i][ch], many.mean.pixels[i][ch]) << c.method << " pixel " << i;
   }
 }

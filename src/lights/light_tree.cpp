@@ -106,7 +106,7 @@ class Builder {
       ++leaves_;
       return index;
     }
-    const size_t mid = split(begin, end, all, centroids);
+    const size_t mid = split(begin, end, centroids);
     build(begin, mid, index, depth + 1);
     const uint32_t second = build(mid, end, index, depth + 1);
     nodes_[index].second = second;
@@ -129,7 +129,7 @@ class Builder {
 
   /// The surface area orientation heuristic's split of items[begin, end) (12 buckets per
   /// axis, Conty Estevez and Kulla 2018); the middle by count where centroids coincide.
-  size_t split(size_t begin, size_t end, const Bounds& all, const Box& centroids) {
+  size_t split(size_t begin, size_t end, const Box& centroids) {
     constexpr int kBuckets = 12;
     const Vec3 extent = centroids.diagonal();
     const float maxExtent = std::max(extent.x, std::max(extent.y, extent.z));
@@ -156,7 +156,6 @@ class Builder {
         if (cost < bestCost) bestCost = cost, bestAxis = a, bestSplit = b;
       }
     }
-    (void)all;
     size_t mid = begin;
     if (bestAxis >= 0) {
       auto it = std::partition(items_.begin() + ptrdiff_t(begin), items_.begin() + ptrdiff_t(end),
