@@ -237,3 +237,23 @@ TEST(BvhFallback, DefensiveIsUnbiased) {
         testAgainstReference(s, u, 96, 3, 8192);
   }
 }
+
+// candidates.bsdf: N cosine-distributed rays per pixel, the emitter each hits first a candidate,
+// light and BSDF candidates weighted by the balance heuristic over both densities. (Weighing the
+// BSDF candidates as if p_B were 0 fails this test.)
+TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
+    for (const UnbiasedCase& u :
+         {UnbiasedCase{"ris", {"candidates.bsdf=4"}, true},
+          UnbiasedCase{"ris", {"candidates.bsdf=2", "candidates.source=bvh", "bvh.mode=defensive"}, true},
+          UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
+          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=unbiased"}, true},
+          // The poster's truncated boxes with BSDF candidates: every emitter a point sees unoccluded
+          // can be drawn, so this is unbiased too (the reuse weights test the BSDF support by a ray).
+          UnbiasedCase{"ris", {"candidates.bsdf=4", "candidates.source=bvh"}, true},
+          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
+          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=unbiased"}, true}})
+      testAgainstReference(s, u, 96, 3, 8192);
+  }
+}

@@ -441,7 +441,7 @@ TEST(Candidates, SourceSupportIsWherePmfIsPositive) {
   for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive}) {
     BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
     tbb::enumerable_thread_specific<BvhSource::Scratch> scratch;
-    const SourceSupport<BvhSource> support(src, scratch, 32);
+    const SourceSupport<BvhSource> support(src, scratch, 32, b.set, b.tracer, false);
     EXPECT_EQ(support.full(), mode == BvhSource::Mode::Defensive);
     std::vector<uint32_t> all(b.set.size());
     for (uint32_t e = 0; e < all.size(); ++e) all[e] = e;
@@ -458,7 +458,9 @@ TEST(Candidates, SourceSupportIsWherePmfIsPositive) {
       std::unique_ptr<bool[]> reached(new bool[all.size()]);
       for (size_t a0 = 0; a0 < all.size(); a0 += 65) {
         const int n = int(std::min<size_t>(65, all.size() - a0));
-        support.reaches(sp, &all[a0], n, &reached[a0]);
+        LightSample y[65];
+        for (int a = 0; a < n; ++a) y[a] = {all[a0 + size_t(a)], {0.25f, 0.25f}};
+        support.reaches(sp, y, n, &reached[a0]);
       }
       for (uint32_t e = 0; e < all.size(); ++e) {
         const bool expect = mode == BvhSource::Mode::Defensive || inBox.empty() || src.boxes()[e].contains(sp.x);

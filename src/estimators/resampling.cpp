@@ -131,9 +131,7 @@ namespace {
 }  // namespace
 
 void WeightContext::fillSupportRow(int j) const {
-  uint32_t e[kMaxInputs];
-  for (int b = 0; b < c; ++b) e[b] = y[b].emitter;
-  support_.reaches(*inputs[j].sp, e, c, reached_[j]);
+  support_.reaches(*inputs[j].sp, y, c, reached_[j]);
   rowReady_[j] = true;
 }
 

@@ -137,15 +137,15 @@ class SupportTest {
   virtual ~SupportTest() = default;
   /// Every domain reaches every emitter (the test is skipped).
   virtual bool full() const = 0;
-  /// reached[a]: does the candidate pdf of the domain at surface point xj (valid) give
-  /// emitter e[a] a positive pmf? For a < n.
-  virtual void reaches(const SurfacePoint& xj, const uint32_t* e, int n, bool* reached) const = 0;
+  /// reached[a]: can the candidates of the domain at surface point xj (valid) produce the
+  /// sample y[a] (its candidate density is positive there)? For a < n.
+  virtual void reaches(const SurfacePoint& xj, const LightSample* y, int n, bool* reached) const = 0;
 };
 
 /// The SupportTest of full-support sources.
 struct FullSupport final : SupportTest {
   bool full() const override { return true; }
-  void reaches(const SurfacePoint&, const uint32_t*, int n, bool* reached) const override {
+  void reaches(const SurfacePoint&, const LightSample*, int n, bool* reached) const override {
     for (int a = 0; a < n; ++a) reached[a] = true;
   }
 };

@@ -38,6 +38,7 @@ namespace restir {
 
 struct RestirOptions {
   uint32_t M = 32;            // `candidates.count`
+  uint32_t bsdf = 0;          // `candidates.bsdf`: BSDF-sampled candidates per pixel (N)
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
@@ -52,6 +53,7 @@ struct RestirOptions {
   static RestirOptions read(Params& p, bool withReuse) {
     RestirOptions o;
     o.M = uint32_t(p.getInt("candidates.count", 32, 1, 4096));
+    o.bsdf = uint32_t(p.getInt("candidates.bsdf", 0, 0, 64));
     if (!withReuse) {
       o.temporal = o.spatial = false;
       return o;
@@ -167,23 +169,41 @@ void prefetchNextBlock(int W, int x1, int y0, int y1, const T* array) {
 inline int discOffset(float d, float radius) { return int(std::floor(d * radius + 0.5f)); }
 
 /// The support of a candidate source for unbiased reuse weights: the domain at x_j reaches
-/// emitter e where pmf(prepare(x_j), e, M) > 0 (prepared with this thread's scratch).
+/// emitter e where pmf(prepare(x_j), e, M) > 0 (prepared with this thread's scratch), and, with
+/// BSDF candidates, also where the sample is visible from x_j in its hemisphere (what a
+/// cosine-distributed ray can hit first).
 template <CandidateSource Source>
 class SourceSupport final : public SupportTest {
  public:
-  SourceSupport(const Source& source, tbb::enumerable_thread_specific<typename Source::Scratch>& scratch, uint32_t M)
-      : source_(source), scratch_(scratch), M_(M), full_(hasFullSupport(source)) {}
+  SourceSupport(const Source& source, tbb::enumerable_thread_specific<typename Source::Scratch>& scratch, uint32_t M,
+                const EmitterSet& set, const RayTracer& tracer, bool bsdfCandidates)
+      : source_(source),
+        scratch_(scratch),
+        M_(M),
+        set_(set),
+        tracer_(tracer),
+        bsdf_(bsdfCandidates),
+        full_(hasFullSupport(source)) {}
   bool full() const override { return full_; }
-  void reaches(const SurfacePoint& xj, const uint32_t* e, int n, bool* reached) const override {
+  void reaches(const SurfacePoint& xj, const LightSample* y, int n, bool* reached) const override {
     const typename Source::Local l = source_.prepare(xj, scratch_.local());
-    for (int a = 0; a < n; ++a) reached[a] = sourceReaches(source_, l, e[a], M_);
+    for (int a = 0; a < n; ++a) {
+      reached[a] = sourceReaches(source_, l, y[a].emitter, M_);
+      if (!reached[a] && bsdf_) {
+        const Emitter& e = set_.emitters[y[a].emitter];
+        const Vec3 p = e.point(y[a].b);
+        reached[a] = dot(xj.n, p - xj.x) > 0 && tracer_.visible(xj.x, xj.n, p, e.n);
+      }
+    }
   }
 
  private:
   const Source& source_;
   tbb::enumerable_thread_specific<typename Source::Scratch>& scratch_;
   uint32_t M_;
-  bool full_;
+  const EmitterSet& set_;
+  const RayTracer& tracer_;
+  bool bsdf_, full_;
 };
 
 template <CandidateSource Source>
@@ -210,7 +230,7 @@ class Restir final : public Estimator {
     final_.resize(n);
     prevFinal_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
-    const SourceSupport<Source> support(source_, scratch_, opt_.M);
+    const SourceSupport<Source> support(source_, scratch_, opt_.M, set_, tracer_, opt_.bsdf > 0);
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
     const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
@@ -222,12 +242,14 @@ class Restir final : public Estimator {
     //    then stream them through their reservoirs side by side (StreamingLanes, the same
     //    reservoirs); without, each pixel streams its own. Biased temporal reuse in lanes runs
     //    here too, on each block's reservoirs as they are made (temporalLanes).
-    const bool fusedTemporal = lanes && haveHistory;
+    // BSDF candidates run pixel by pixel (candidatePixel), so does temporal reuse with them.
+    const bool candidateLanes = opt_.lanes && opt_.bsdf == 0;
+    const bool fusedTemporal = lanes && candidateLanes && haveHistory;
     {
       SplitStageTimer t;
       for (CandidateLanes& c : candidateLanes_) c.temporalCycles = 0;
       const uint32_t slot = streamSlot(in.sample, Stream::Candidates);
-      if (opt_.lanes) {
+      if (candidateLanes) {
         const TemporalStep step{fusedTemporal ? in.previous : nullptr, temporalSlot};
         forEachBlock(W, H,
                      [&](int x0, int y0, int x1, int y1) { candidateBlock(g, frameKey, slot, step, x0, y0, x1, y1); });
@@ -360,7 +382,7 @@ class Restir final : public Estimator {
     if constexpr (kDrawsWords<Source>) {
       // Sources that need more than 24 random bits per candidate take a 64-bit word of
       // their own (the next dimensions; uE goes unused).
-      uint64_t words[kBlock];
+      uint64_t words[kBlock] = {};
       rng.nextHashes(words, nb);
       source_.sampleBlockWords(local, i0, opt_.M, words, nb, e, pmf);
     } else {
@@ -458,6 +480,34 @@ class Restir final : public Estimator {
     for (int l = 0; l < lanes; ++l) current_[pixel[l]] = r[l];
   }
 
+  /// With BSDF candidates, every candidate's resampling weight is the balance heuristic over
+  /// both techniques, w = pHat(y) / (M p_L(y) + N p_B(y)): this is the denominator, in area
+  /// measure (p_L = pmf / area; p_B the cosine lobe's solid-angle density times |cos theta_y| /
+  /// d^2, visibility left out: where it would matter, the integrand is zero).
+  float candidateDensity(const SurfacePoint& sp, const typename Source::Local& local, uint32_t e, Vec2 b) const {
+    const Emitter& em = set_.emitters[e];
+    const float pL = source_.pmf(local, e, opt_.M) / em.area();
+    const Vec3 d = em.point(b) - sp.x;
+    const float dist2 = dot(d, d);
+    const Vec3 wi = d * (1.0f / std::sqrt(dist2));
+    const float cosX = dot(sp.n, wi), cosY = std::fabs(dot(em.n, wi));
+    const float pB = cosX > 0 && dist2 > 0 ? cosX * kInvPi * cosY / dist2 : 0.0f;
+    return float(opt_.M) * pL + float(opt_.bsdf) * pB;
+  }
+
+  /// A BSDF candidate from (u1, u2): the emitter point a cosine-distributed ray from sp hits
+  /// first, with its target; false where the ray misses, hits no emitter or the target is 0.
+  bool bsdfCandidate(const SurfacePoint& sp, float u1, float u2, LightSample& y, float& pHat) const {
+    const Vec3 wi = Frame(sp.n).toWorld(sampleCosineHemisphere(u1, u2));
+    if (!(dot(sp.n, wi) > 0)) return false;
+    const Hit h = tracer_.intersect(sp.x + sp.n * tracer_.epsilon(), wi);
+    const int32_t e = h.valid() ? set_.ofTriangle[h.prim] : -1;
+    if (e < 0) return false;
+    y = {uint32_t(e), {h.u, h.v}};
+    pHat = targetPdf(sp, set_, y);
+    return pHat > 0;
+  }
+
   /// The initial reservoir of pixel p, its candidates streamed through one reservoir.
   void candidatePixel(const GBuffer& g, FrameKey frameKey, uint32_t slot, size_t p) {
     const SurfacePoint& sp = g.points[p];
@@ -474,8 +524,20 @@ class Restir final : public Estimator {
         float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
         drawCandidates(local, rng, i0, nb, e, pmf, bx, by, uR);
         weighCandidates(sp, e, pmf, bx, by, nb, pHat, w);
+        if (opt_.bsdf > 0)  // the light candidates' weights with both techniques' densities
+          for (int j = 0; j < nb; ++j)
+            w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, local, e[j], {bx[j], by[j]}) : 0;
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
+      }
+      // BSDF candidates: the emitter that each of N cosine-distributed rays hits first.
+      for (uint32_t j = 0; j < opt_.bsdf; ++j) {
+        uint64_t h[2];
+        rng.nextHashes(h, 2);
+        LightSample y;
+        float pHat = 0;
+        if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), y, pHat))
+          s.update(y, pHat / candidateDensity(sp, local, y.emitter, y.b), pHat, Sampler::first(h[1]));
       }
       r = finishInitial(sp, s);
     }
@@ -673,7 +735,7 @@ class Restir final : public Estimator {
   /// The initial reservoir of a pixel from its streamed candidates: W = wSum / pHat(y) and
   /// M, its sample dropped (W = 0) when `reuse.visibility` finds it occluded.
   Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s) const {
-    Reservoir r{s.y, s.contributionWeight(), float(opt_.M)};
+    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + opt_.bsdf)};
     if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
     return r;
   }
