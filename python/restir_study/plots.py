@@ -53,8 +53,9 @@ def crop_png(path: Path, box) -> Image.Image:
 
 
 def _colors(labels):
-    cmap = plt.get_cmap("tab10")
-    return {lab: cmap(i % 10) for i, lab in enumerate(labels)}
+    n = 10 if len(labels) <= 10 else 20  # distinct colours for up to 20 methods
+    cmap = plt.get_cmap("tab10" if n == 10 else "tab20")
+    return {lab: cmap(i % n) for i, lab in enumerate(labels)}
 
 
 def fig_rmse_frames(sr: SceneResult, figdir: Path) -> dict:

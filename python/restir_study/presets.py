@@ -49,6 +49,9 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir[grid]", "restir", (("candidates.source", "grid"), ("reuse.weights", "pairwise"))),
     Variant("restir-bvh[defensive,grid]", "restir-bvh",
             (("bvh.mode", "defensive"), ("bvh.fallback", "grid"), ("reuse.weights", "pairwise"))),
+    # The poster's truncated boxes plus 4 BSDF candidates: unbiased, the best unbiased variant.
+    Variant("restir-bvh[truncated+bsdf]", "restir-bvh",
+            (("bvh.mode", "truncated"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
 )
 
 

@@ -133,6 +133,7 @@ namespace {
 void WeightContext::fillSupportRow(int j) const {
   support_.reaches(*inputs[j].sp, y, c, reached_[j]);
   rowReady_[j] = true;
+  known_[j][0] = c >= 64 ? ~0ull : (1ull << c) - 1, known_[j][1] = c > 64 ? 1ull : 0ull;
 }
 
 void WeightContext::targets(int j, float* p) const {
@@ -142,6 +143,7 @@ void WeightContext::targets(int j, float* p) const {
   Uninitialized<LightSample, kMaxInputs> ys;
   int at[kMaxInputs], count = 0;
   float q[kMaxInputs];
+  if (!full_) fillSupportRow(j);  // the whole row at once: one preparation of the domain
   for (int a = 0; a < c; ++a)
     if (inSupport(j, a)) ys[count] = y[a], at[count++] = a;
   targetPdfMany(*in.sp, set_, ys, count, q);

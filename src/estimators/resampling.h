@@ -140,6 +140,12 @@ class SupportTest {
   /// reached[a]: can the candidates of the domain at surface point xj (valid) produce the
   /// sample y[a] (its candidate density is positive there)? For a < n.
   virtual void reaches(const SurfacePoint& xj, const LightSample* y, int n, bool* reached) const = 0;
+  /// reaches() for one sample.
+  virtual bool reachesOne(const SurfacePoint& xj, const LightSample& y) const {
+    bool r;
+    reaches(xj, &y, 1, &r);
+    return r;
+  }
 };
 
 /// The SupportTest of full-support sources.

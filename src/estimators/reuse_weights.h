@@ -52,9 +52,16 @@ class WeightContext {
 
  private:
   /// Whether domain j's support holds candidate a (asked of the SupportTest once per domain).
+  /// Rows are asked whole by targets(), one answer at a time by target() (which pairwise
+  /// weights call for O(n) of the n^2 pairs).
   bool inSupport(int j, int a) const {
     if (full_) return true;
-    if (!rowReady_[j]) fillSupportRow(j);
+    if (!rowReady_[j]) known_[j][0] = known_[j][1] = 0, rowReady_[j] = true;
+    const uint64_t bit = 1ull << (a & 63);
+    if (!(known_[j][a >> 6] & bit)) {
+      reached_[j][a] = support_.reachesOne(*inputs[j].sp, y[a]);
+      known_[j][a >> 6] |= bit;
+    }
     return reached_[j][a];
   }
   void fillSupportRow(int j) const;
@@ -62,7 +69,8 @@ class WeightContext {
   const RayTracer& tracer_;
   const SupportTest& support_;
   bool full_, visibility_;
-  mutable bool rowReady_[kMaxInputs] = {};
+  mutable bool rowReady_[kMaxInputs] = {};  // known_[j] is set up
+  mutable uint64_t known_[kMaxInputs][2];   // which of row j's answers are in reached_
   mutable bool reached_[kMaxInputs][kMaxInputs];
 };
 
