@@ -94,6 +94,17 @@ struct Uninitialized {
   operator T*() { return v; }
 };
 
+/// The cell of coordinate v in a grid of side `cell`: floor(v / cell), clamped to +-1e9 (a
+/// NaN goes to the low end).
+inline int32_t gridCell(float v, double cell) {
+  const double t = std::floor(double(v) / cell);
+  return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9));
+}
+/// A spatial hash of grid cell (i, j, k) and a tag, for direct-mapped caches.
+inline uint32_t gridHash(int32_t i, int32_t j, int32_t k, uint32_t tag = 0) {
+  return uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u ^ tag * 2654435761u;
+}
+
 /// Row-major affine transform (3x4): p' = A p + b.
 struct Affine {
   float m[3][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}};

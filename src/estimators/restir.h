@@ -484,9 +484,10 @@ class Restir final : public Estimator {
   /// both techniques, w = pHat(y) / (M p_L(y) + N p_B(y)): this is the denominator, in area
   /// measure (p_L = pmf / area; p_B the cosine lobe's solid-angle density times |cos theta_y| /
   /// d^2, visibility left out: where it would matter, the integrand is zero).
-  float candidateDensity(const SurfacePoint& sp, const typename Source::Local& local, uint32_t e, Vec2 b) const {
+  /// `pmf`: the source's pmf of emitter e (what a light candidate's draw returned).
+  float candidateDensity(const SurfacePoint& sp, float pmf, uint32_t e, Vec2 b) const {
     const Emitter& em = set_.emitters[e];
-    const float pL = source_.pmf(local, e, opt_.M) / em.area();
+    const float pL = pmf / em.area();
     const Vec3 d = em.point(b) - sp.x;
     const float dist2 = dot(d, d);
     const Vec3 wi = d * (1.0f / std::sqrt(dist2));
@@ -526,7 +527,7 @@ class Restir final : public Estimator {
         weighCandidates(sp, e, pmf, bx, by, nb, pHat, w);
         if (opt_.bsdf > 0)  // the light candidates' weights with both techniques' densities
           for (int j = 0; j < nb; ++j)
-            w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, local, e[j], {bx[j], by[j]}) : 0;
+            w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, pmf[j], e[j], {bx[j], by[j]}) : 0;
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
       }
@@ -537,7 +538,8 @@ class Restir final : public Estimator {
         LightSample y;
         float pHat = 0;
         if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), y, pHat))
-          s.update(y, pHat / candidateDensity(sp, local, y.emitter, y.b), pHat, Sampler::first(h[1]));
+          s.update(y, pHat / candidateDensity(sp, source_.pmf(local, y.emitter, opt_.M), y.emitter, y.b), pHat,
+                   Sampler::first(h[1]));
       }
       r = finishInitial(sp, s);
     }

@@ -98,14 +98,8 @@ class BvhSource {
     } else {
       // The grid cube of x: its cached list, or a region query (every box containing a point
       // of the cube overlaps it).
-      auto coord = [&](float v) {
-        const double t = std::floor(double(v) / cell_);  // clamped (a NaN goes to the low end)
-        return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9));
-      };
-      const int32_t i = coord(sp.x.x), j = coord(sp.x.y), k = coord(sp.x.z);
-      auto& c =
-          scratch
-              .cells[(uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u) & (kCacheCells - 1)];
+      const int32_t i = gridCell(sp.x.x, cell_), j = gridCell(sp.x.y, cell_), k = gridCell(sp.x.z, cell_);
+      auto& c = scratch.cells[gridHash(i, j, k) & (kCacheCells - 1)];
       if (!c.region.contains(sp.x)) {
         const double h = cell_;
         c.region = Box{Vec3(float(i * h), float(j * h), float(k * h)),

@@ -26,6 +26,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/rng.h"
 #include "render/gbuffer.h"
 
 namespace restir {
@@ -77,6 +78,12 @@ bool hasFullSupport(const S& s) {
 template <CandidateSource S>
 void recordPoint(const S& s, const typename S::Local& l, typename S::Scratch& scratch) {
   if constexpr (requires { s.recordPoint(l, scratch); }) s.recordPoint(l, scratch);
+}
+
+/// For sampleBlock of a source that draws from words: a word from each 24-bit uniform number
+/// u[j], j < n (hashed, so that every bit varies; the draw then has 24 bits of randomness).
+inline void wordsOfUniforms(const float* u, int n, uint64_t* words) {
+  for (int j = 0; j < n; ++j) words[j] = mix64(uint64_t(double(u[j]) * 0x1p24));
 }
 
 /// Does the source draw from 64-bit words (sampleBlockWords)?

@@ -21,11 +21,6 @@ int directionOf(Vec3 n) {
 /// Every unit normal of a direction lies within acos(1/sqrt(3)) of its axis (less a margin
 /// for rounding).
 constexpr float kDirectionCos = 0.57735027f - 1e-4f;
-
-int32_t cellCoord(float v, double cell) {
-  const double t = std::floor(double(v) / cell);
-  return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9));  // clamped (NaN to the low end)
-}
 }  // namespace
 
 struct GridSource::Cells {
@@ -83,10 +78,8 @@ const GridSource::Cell& GridSource::cellOf(const CellKey& key, Scratch& s) const
 }
 
 GridSource::Local GridSource::prepare(const SurfacePoint& sp, Scratch& s) const {
-  const CellKey key{cellCoord(sp.x.x, cell_), cellCoord(sp.x.y, cell_), cellCoord(sp.x.z, cell_), directionOf(sp.n)};
-  Scratch::Front& f = s.front[(uint32_t(key.i) * 73856093u ^ uint32_t(key.j) * 19349663u ^ uint32_t(key.k) * 83492791u ^
-                               uint32_t(key.direction) * 2654435761u) &
-                              (kFrontCells - 1)];
+  const CellKey key{gridCell(sp.x.x, cell_), gridCell(sp.x.y, cell_), gridCell(sp.x.z, cell_), directionOf(sp.n)};
+  Scratch::Front& f = s.front[gridHash(key.i, key.j, key.k, uint32_t(key.direction)) & (kFrontCells - 1)];
   if (!(f.key == key) || f.cell == nullptr) f.key = key, f.cell = &cellOf(key, s);
   return {f.cell};
 }
@@ -98,9 +91,7 @@ void GridSource::sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint
     // The cut node from the alias table (24 bits), the emitter in it uniformly (32 bits).
     const uint32_t k = l.cell->alias.sample(float(double(words[j] >> 40) * 0x1p-24));
     const LightCut::Entry& c = entries[k];
-    const uint32_t pos =
-        c.firstLeaf + std::min(uint32_t(double(uint32_t(words[j])) * 0x1p-32 * c.leafCount), c.leafCount - 1);
-    emitter[j] = tree_.emitterAt(pos);
+    emitter[j] = tree_.emitterInNode(c, words[j]);
     pmf[j] = l.cell->alias.pmf(k) / float(c.leafCount);
   }
 }
@@ -108,7 +99,7 @@ void GridSource::sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint
 void GridSource::sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                              float* pmf) const {
   uint64_t words[64];
-  for (int j = 0; j < n; ++j) words[j] = mix64(uint64_t(double(u[j]) * 0x1p24));
+  wordsOfUniforms(u, n, words);
   sampleBlockWords(l, i0, M, words, n, emitter, pmf);
 }
 

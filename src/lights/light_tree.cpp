@@ -363,10 +363,8 @@ uint32_t LightTree::sampleCut(const LightCut& cut, uint64_t word, float& pmf) co
   k = std::min(k, entries.size() - 1);
   const LightCut::Entry& c = entries[k];
   // 2. The emitter in the node, uniformly (by power would cost a search per candidate).
-  const uint32_t pos =
-      c.firstLeaf + std::min(uint32_t(double(uint32_t(word)) * 0x1p-32 * c.leafCount), c.leafCount - 1);
   pmf = c.P / total / float(c.leafCount);
-  return leafEmitter_[pos];
+  return emitterInNode(c, word);
 }
 
 int LightTree::cutEntryOf(const LightCut& cut, uint32_t e) const {

@@ -11,6 +11,7 @@
 // emitter), or every direction from the query into the bounds lies below its horizon. Where
 // neither child of a node can, the choice goes by power, so the pmfs always sum to one.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -90,8 +91,11 @@ class LightTree {
   float cutPmf(const LightCut& cut, uint32_t e) const;
   /// The index of the cut entry whose node holds emitter e (-1: none).
   int cutEntryOf(const LightCut& cut, uint32_t e) const;
-  /// The emitter at leaf-order position pos.
-  uint32_t emitterAt(uint32_t pos) const { return leafEmitter_[pos]; }
+  /// An emitter of cut entry c's node, uniformly, from the low 32 bits of word.
+  uint32_t emitterInNode(const LightCut::Entry& c, uint64_t word) const {
+    const uint32_t k = std::min(uint32_t(double(uint32_t(word)) * 0x1p-32 * c.leafCount), c.leafCount - 1);
+    return leafEmitter_[c.firstLeaf + k];
+  }
 
  private:
   std::vector<LightTreeNode> nodes_;

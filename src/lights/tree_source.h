@@ -42,7 +42,7 @@ class TreeSource {
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
     uint64_t words[64];
-    for (int j = 0; j < n; ++j) words[j] = mix64(uint64_t(double(u[j]) * 0x1p24));
+    wordsOfUniforms(u, n, words);
     sampleBlockWords(l, i0, M, words, n, emitter, pmf);
   }
   void sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint64_t* words, int n, uint32_t* emitter,
