@@ -19,6 +19,7 @@ find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(GTest REQUIRED)
+find_package(hwy REQUIRED)
 find_library(STB_LIBRARY NAMES stb REQUIRED)
 
 # Warnings and options shared by every target.
@@ -32,12 +33,23 @@ endif()
 # No contraction into FMA: images are the same whatever instruction set the build targets.
 # No errno from math functions: lets sqrt vectorise.
 target_compile_options(restir_options INTERFACE -ffp-contract=off -fno-math-errno)
-set(RESTIR_ARCH "native" CACHE STRING "-march= of Release builds (native: this machine's instruction set)")
+# The baseline instruction set of Release builds. The default runs on any x86-64 CPU of the last
+# fifteen years (x86-64-v2: SSE4.2, POPCNT); the SIMD kernels (src/simd) are compiled for every
+# Highway target besides and the best the CPU has runs, so a build made on one machine runs at full
+# speed on another. `native` builds for this machine's instruction set only.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set(RESTIR_ARCH_DEFAULT "x86-64-v2")
+else()
+  set(RESTIR_ARCH_DEFAULT "")
+endif()
+set(RESTIR_ARCH "${RESTIR_ARCH_DEFAULT}" CACHE STRING "-march= of Release builds (x86-64-v2: portable; native: this machine only; empty: the compiler's default)")
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
-  target_compile_options(restir_options INTERFACE -O3 -march=${RESTIR_ARCH})
-  # Loops that vectorise use full 512-bit vectors where the target has AVX-512 (GCC's tuning
-  # for such CPUs prefers 256 bits): the candidates' hashes and the pHat batches run about 8%
-  # faster on this project's machine. No effect on other instruction sets; the same images.
+  target_compile_options(restir_options INTERFACE -O3)
+  if(RESTIR_ARCH)
+    target_compile_options(restir_options INTERFACE -march=${RESTIR_ARCH})
+  endif()
+  # Loops that vectorise in the AVX-512 kernels use full 512-bit vectors (GCC's tuning for such
+  # CPUs prefers 256 bits). No effect on other instruction sets; the same images.
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag(-mprefer-vector-width=512 RESTIR_HAVE_VECTOR_WIDTH_512)
   if(RESTIR_HAVE_VECTOR_WIDTH_512)
@@ -52,7 +64,7 @@ add_library(restir_lib STATIC ${RESTIR_SOURCES})
 target_include_directories(restir_lib PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include/stb)
 target_link_libraries(restir_lib PUBLIC restir_options embree TBB::tbb OpenEXR::OpenEXR
   tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json CLI11::CLI11
-  fmt::fmt ${STB_LIBRARY})
+  fmt::fmt hwy::hwy ${STB_LIBRARY})
 target_compile_definitions(restir_lib PUBLIC RESTIR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 add_executable(restir src/cli/main.cpp)

@@ -15,6 +15,7 @@
 #include "render/parallel.h"
 #include "render_helpers.h"
 #include "scene/mesh_builder.h"
+#include "simd_targets.h"
 #include "stats.h"
 #include "unbiased_harness.h"
 
@@ -122,140 +123,147 @@ TEST(Reservoir, BlockUpdateEqualsStream) {
 }
 
 TEST(Reservoir, LanesEqualStreams) {
-  // StreamingLanes must give every lane the wSum and the choice of a StreamingReservoir fed
-  // the lane's candidates one by one, with zero, negative and NaN weights skipped.
-  for (int t = 0; t < 300; ++t) {
-    Sampler rng(29, 0, uint64_t(t), 0);
-    const int n = 1 + int(rng.nextIndex(100));
-    std::vector<float> w(size_t(n) * kLanes), u(w.size());
-    for (size_t i = 0; i < w.size(); ++i) {
-      float k = rng.next();
-      w[i] = k < 0.1f ? 0.0f : (k < 0.15f ? -1.0f : (k < 0.18f ? std::nanf("") : 10 * rng.next()));
-      u[i] = rng.next();
+  forEachSimdTarget([&](const std::string&) {
+    // StreamingLanes must give every lane the wSum and the choice of a StreamingReservoir fed
+    // the lane's candidates one by one, with zero, negative and NaN weights skipped.
+    for (int t = 0; t < 300; ++t) {
+      Sampler rng(29, 0, uint64_t(t), 0);
+      const int n = 1 + int(rng.nextIndex(100));
+      std::vector<float> w(size_t(n) * kLanes), u(w.size());
+      for (size_t i = 0; i < w.size(); ++i) {
+        float k = rng.next();
+        w[i] = k < 0.1f ? 0.0f : (k < 0.15f ? -1.0f : (k < 0.18f ? std::nanf("") : 10 * rng.next()));
+        u[i] = rng.next();
+      }
+      StreamingLanes lanes;
+      lanes.stream(w.data(), u.data(), n);
+      for (int l = 0; l < kLanes; ++l) {
+        StreamingReservoir s;
+        int kept = -1;
+        for (int j = 0; j < n; ++j)
+          if (s.update({uint32_t(j), {}}, w[size_t(j) * kLanes + l], 1.0f, u[size_t(j) * kLanes + l])) kept = j;
+        ASSERT_EQ(lanes.kept[l], kept) << t << " lane " << l;
+        ASSERT_EQ(lanes.wSum[l], s.wSum) << t << " lane " << l;
+      }
     }
-    StreamingLanes lanes;
-    lanes.stream(w.data(), u.data(), n);
-    for (int l = 0; l < kLanes; ++l) {
-      StreamingReservoir s;
-      int kept = -1;
-      for (int j = 0; j < n; ++j)
-        if (s.update({uint32_t(j), {}}, w[size_t(j) * kLanes + l], 1.0f, u[size_t(j) * kLanes + l])) kept = j;
-      ASSERT_EQ(lanes.kept[l], kept) << t << " lane " << l;
-      ASSERT_EQ(lanes.wSum[l], s.wSum) << t << " lane " << l;
-    }
-  }
+  });
 }
 
 TEST(Reservoir, TransposeRows16MovesEveryValue) {
-  // transposeRows16 (16 x 16 register transposes, then a scalar tail) must put row l, column i
-  // at out[i * 16 + l] for every row length, whole blocks of 16 and tails alike, and any stride.
-  for (int t = 0; t < 200; ++t) {
-    Sampler rng(31, 0, uint64_t(t), 0);
-    const int n = 1 + int(rng.nextIndex(100));
-    const size_t stride = size_t(n) + rng.nextIndex(8);
-    std::vector<float> in(stride * 16), out(size_t(n) * 16, -1.0f);
-    for (float& v : in) v = rng.next();
-    transposeRows16(in.data(), stride, n, out.data());
-    for (int l = 0; l < 16; ++l)
-      for (int i = 0; i < n; ++i)
-        ASSERT_EQ(out[size_t(i) * 16 + l], in[size_t(l) * stride + i]) << "n " << n << " row " << l << " column " << i;
-  }
+  forEachSimdTarget([&](const std::string&) {
+    // transposeRows16 (4 x 4 register transposes, then a scalar tail) must put row l, column i
+    // at out[i * 16 + l] for every row length, whole blocks of 16 and tails alike, and any stride.
+    for (int t = 0; t < 200; ++t) {
+      Sampler rng(31, 0, uint64_t(t), 0);
+      const int n = 1 + int(rng.nextIndex(100));
+      const size_t stride = size_t(n) + rng.nextIndex(8);
+      std::vector<float> in(stride * 16), out(size_t(n) * 16, -1.0f);
+      for (float& v : in) v = rng.next();
+      transposeRows16(in.data(), stride, n, out.data());
+      for (int l = 0; l < 16; ++l)
+        for (int i = 0; i < n; ++i)
+          ASSERT_EQ(out[size_t(i) * 16 + l], in[size_t(l) * stride + i])
+              << "n " << n << " row " << l << " column " << i;
+    }
+  });
 }
 
 TEST(Target, BatchEqualsScalarBitForBit) {
-  // Random shading points (some invalid, some on the emitters' planes) against every kind of
-  // emitter: targetPdfBatch must return targetPdf's values exactly, and the areas.
-  Scene scene = scatteredEmitters(300, 24);
-  EmitterSet set(scene);
-  int nonzero = 0;
-  for (int t = 0; t < 3000; ++t) {
-    Sampler rng(24, 1, uint64_t(t), 0);
-    SurfacePoint sp;
-    sp.valid = t % 17 != 0;
-    sp.x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
-    sp.n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
-    sp.albedo = Vec3(rng.next(), rng.next(), rng.next());
-    const int n = 1 + int(rng.nextIndex(kTargetBatch));
-    LightSample y[kTargetBatch];
-    for (int j = 0; j < n; ++j)
-      y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
-    if (t % 29 == 0) sp.x = set.emitters[y[0].emitter].point(y[0].b);  // distance zero
-    float pHat[kTargetBatch], area[kTargetBatch], pHat2[kTargetBatch], area2[kTargetBatch];
-    targetPdfBatch(sp, set, y, n, pHat, area);
-    targetPdfBatchPortable(sp, set, y, n, pHat2, area2);
-    for (int j = 0; j < n; ++j) {
-      float ref = targetPdf(sp, set, y[j]);
-      ASSERT_EQ(std::memcmp(&ref, &pHat[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat[j];
-      ASSERT_EQ(std::memcmp(&ref, &pHat2[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat2[j];
-      ASSERT_EQ(area[j], set.emitters[y[j].emitter].area());
-      ASSERT_EQ(area2[j], area[j]);
-      nonzero += ref > 0;
+  forEachSimdTarget([&](const std::string&) {
+    // Random shading points (some invalid, some on the emitters' planes) against every kind of
+    // emitter: targetPdfBatch must return targetPdf's values exactly, and the areas.
+    Scene scene = scatteredEmitters(300, 24);
+    EmitterSet set(scene);
+    int nonzero = 0;
+    for (int t = 0; t < 3000; ++t) {
+      Sampler rng(24, 1, uint64_t(t), 0);
+      SurfacePoint sp;
+      sp.valid = t % 17 != 0;
+      sp.x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
+      sp.n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
+      sp.albedo = Vec3(rng.next(), rng.next(), rng.next());
+      const int n = 1 + int(rng.nextIndex(kTargetBatch));
+      LightSample y[kTargetBatch];
+      for (int j = 0; j < n; ++j)
+        y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+      if (t % 29 == 0) sp.x = set.emitters[y[0].emitter].point(y[0].b);  // distance zero
+      float pHat[kTargetBatch], area[kTargetBatch];
+      targetPdfBatch(sp, set, y, n, pHat, area);
+      for (int j = 0; j < n; ++j) {
+        float ref = targetPdf(sp, set, y[j]);
+        ASSERT_EQ(std::memcmp(&ref, &pHat[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat[j];
+        ASSERT_EQ(area[j], set.emitters[y[j].emitter].area());
+        nonzero += ref > 0;
+      }
     }
-  }
-  EXPECT_GT(nonzero, 10000);  // the comparison covered lit samples, not only zeros
+    EXPECT_GT(nonzero, 10000);  // the comparison covered lit samples, not only zeros
+  });
 }
 
 TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
-  // Random biased combinations (invalid samples, zero and NaN W, zero M, slots not taken, lanes
-  // partly filled, receivers on an emitter) run 16 at a time in SIMD lanes: every result, and
-  // the count of target evaluations, must equal combineReservoirs' bit for bit.
-  Scene scene = scatteredEmitters(300, 25);
-  EmitterSet set(scene);
-  RayTracer tracer(scene);
-  const CombineOptions biased;
-  const FullSupport full;
-  auto lanes = std::make_unique<CombineLanes>();
-  int kept = 0;
-  for (int t = 0; t < 400; ++t) {
-    Sampler rng(25, 0, uint64_t(t), 0);
-    lanes->lanes = 1 + int(rng.nextIndex(kLanes));
-    lanes->slots = 1 + int(rng.nextIndex(CombineLanes::kSlots));
-    SurfacePoint q[kLanes];
-    std::vector<Reservoir> r(size_t(kLanes) * CombineLanes::kSlots);
-    std::vector<bool> use(r.size());
-    for (int l = 0; l < lanes->lanes; ++l) {
-      q[l].valid = true;
-      q[l].x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
-      q[l].n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
-      q[l].albedo = Vec3(rng.next(), rng.next(), rng.next());
-      Sampler stream(26, uint32_t(t), uint64_t(l), 0, rng.nextIndex(50));
-      lanes->setReceiver(l, q[l], stream);
-      for (int i = 0; i < lanes->slots; ++i) {
-        Reservoir& x = r[size_t(l) * CombineLanes::kSlots + i];
-        if (rng.next() > 0.1f)
-          x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
-        const float kind = rng.next();
-        x.W = kind < 0.1f ? 0.0f : (kind < 0.12f ? std::nanf("") : 5 * rng.next());
-        x.M = rng.next() < 0.05f ? 0.0f : float(1 + rng.nextIndex(40));
-        use[size_t(l) * CombineLanes::kSlots + i] = i == 0 || rng.next() < 0.7f;
-        lanes->setInput(i, l, x, use[size_t(l) * CombineLanes::kSlots + i]);
+  forEachSimdTarget([&](const std::string&) {
+    // Random biased combinations (invalid samples, zero and NaN W, zero M, slots not taken, lanes
+    // partly filled, receivers on an emitter) run 16 at a time in SIMD lanes: every result, and
+    // the count of target evaluations, must equal combineReservoirs' bit for bit.
+    Scene scene = scatteredEmitters(300, 25);
+    EmitterSet set(scene);
+    RayTracer tracer(scene);
+    const CombineOptions biased;
+    const FullSupport full;
+    auto lanes = std::make_unique<CombineLanes>();
+    int kept = 0;
+    for (int t = 0; t < 400; ++t) {
+      Sampler rng(25, 0, uint64_t(t), 0);
+      lanes->lanes = 1 + int(rng.nextIndex(kLanes));
+      lanes->slots = 1 + int(rng.nextIndex(CombineLanes::kSlots));
+      SurfacePoint q[kLanes];
+      std::vector<Reservoir> r(size_t(kLanes) * CombineLanes::kSlots);
+      std::vector<bool> use(r.size());
+      for (int l = 0; l < lanes->lanes; ++l) {
+        q[l].valid = true;
+        q[l].x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
+        q[l].n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
+        q[l].albedo = Vec3(rng.next(), rng.next(), rng.next());
+        Sampler stream(26, uint32_t(t), uint64_t(l), 0, rng.nextIndex(50));
+        lanes->setReceiver(l, q[l], stream);
+        for (int i = 0; i < lanes->slots; ++i) {
+          Reservoir& x = r[size_t(l) * CombineLanes::kSlots + i];
+          if (rng.next() > 0.1f)
+            x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+          const float kind = rng.next();
+          x.W = kind < 0.1f ? 0.0f : (kind < 0.12f ? std::nanf("") : 5 * rng.next());
+          x.M = rng.next() < 0.05f ? 0.0f : float(1 + rng.nextIndex(40));
+          use[size_t(l) * CombineLanes::kSlots + i] = i == 0 || rng.next() < 0.7f;
+          lanes->setInput(i, l, x, use[size_t(l) * CombineLanes::kSlots + i]);
+        }
+        if (t % 23 == 0) {  // a receiver on the first slot's emitter
+          const Reservoir& x = r[size_t(l) * CombineLanes::kSlots];
+          if (x.y.valid()) q[l].x = set.emitters[x.y.emitter].point(x.y.b), lanes->setReceiver(l, q[l], stream);
+        }
       }
-      if (t % 23 == 0) {  // a receiver on the first slot's emitter
-        const Reservoir& x = r[size_t(l) * CombineLanes::kSlots];
-        if (x.y.valid()) q[l].x = set.emitters[x.y.emitter].point(x.y.b), lanes->setReceiver(l, q[l], stream);
+      Reservoir out[kLanes];
+      const uint64_t evals0 = localCounters().targetEvals;
+      combineBiasedLanes(*lanes, set, out);
+      const uint64_t evals1 = localCounters().targetEvals;
+      for (int l = 0; l < lanes->lanes; ++l) {
+        ReuseInput inputs[CombineLanes::kSlots];
+        int n = 0;
+        for (int i = 0; i < lanes->slots; ++i)
+          if (use[size_t(l) * CombineLanes::kSlots + i])
+            inputs[n++] = {&r[size_t(l) * CombineLanes::kSlots + i], &q[l]};
+        Sampler stream(26, uint32_t(t), uint64_t(l), 0, lanes->dim[l]);
+        Reservoir ref = combineReservoirs(q[l], inputs, n, set, tracer, full, biased, stream);
+        ASSERT_EQ(ref.y.emitter, out[l].y.emitter) << t << " " << l;
+        ASSERT_EQ(std::memcmp(&ref.y.b, &out[l].y.b, sizeof(Vec2)), 0) << t << " " << l;
+        ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0)
+            << t << " " << l << ": " << ref.W << " vs " << out[l].W;
+        ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
+        kept += ref.y.valid();
       }
+      ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
     }
-    Reservoir out[kLanes];
-    const uint64_t evals0 = localCounters().targetEvals;
-    combineBiasedLanes(*lanes, set, out);
-    const uint64_t evals1 = localCounters().targetEvals;
-    for (int l = 0; l < lanes->lanes; ++l) {
-      ReuseInput inputs[CombineLanes::kSlots];
-      int n = 0;
-      for (int i = 0; i < lanes->slots; ++i)
-        if (use[size_t(l) * CombineLanes::kSlots + i]) inputs[n++] = {&r[size_t(l) * CombineLanes::kSlots + i], &q[l]};
-      Sampler stream(26, uint32_t(t), uint64_t(l), 0, lanes->dim[l]);
-      Reservoir ref = combineReservoirs(q[l], inputs, n, set, tracer, full, biased, stream);
-      ASSERT_EQ(ref.y.emitter, out[l].y.emitter) << t << " " << l;
-      ASSERT_EQ(std::memcmp(&ref.y.b, &out[l].y.b, sizeof(Vec2)), 0) << t << " " << l;
-      ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0)
-          << t << " " << l << ": " << ref.W << " vs " << out[l].W;
-      ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
-      kept += ref.y.valid();
-    }
-    ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
-  }
-  EXPECT_GT(kept, 2000);  // most combinations kept a sample
+    EXPECT_GT(kept, 2000);  // most combinations kept a sample
+  });
 }
 
 namespace {

@@ -8,6 +8,7 @@
 #include "estimators/estimators.h"
 #include "render/parallel.h"
 #include "scene/builtin.h"
+#include "simd/targets.h"
 
 using namespace restir;
 
@@ -39,7 +40,10 @@ int main(int argc, char** argv) {
   std::vector<std::string> args(argv, argv + argc);
   CLI::App app{"restir: a CPU research renderer for many-light direct lighting (ReSTIR Lab)"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", RESTIR_VERSION);
+  std::string targets;
+  for (const std::string& t : simd::availableTargets()) targets += (targets.empty() ? "" : " ") + t;
+  app.set_version_flag("--version", std::string(RESTIR_VERSION) + "\nSIMD targets of this machine, best first: " +
+                                        targets + " (RESTIR_SIMD=NAME pins one)");
 
   CommonOptions common;
   RenderOptions render;
@@ -105,6 +109,7 @@ int main(int argc, char** argv) {
       }
     }
     if (common.threads < 0) throw InputError("--threads must be 0 (all) or positive");
+    simd::pinFromEnvironment();
     if (*r) return runRender(common, render, args);
     if (*ref) return runReference(common, reference, args);
     if (*ex) return runExport(common, exportDir, args);

@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "core/error.h"
+#include "simd/targets.h"
 
 #ifndef RESTIR_VERSION
 #define RESTIR_VERSION "dev"
@@ -97,6 +98,7 @@ void Session::checkMemory(size_t bytesPerPixel, size_t extra) const {
 nlohmann::json Session::baseJson(const std::string& method) const {
   nlohmann::json j;
   j["version"] = RESTIR_VERSION;
+  j["simd"] = simd::currentTarget();
   j["command"] = argv_;
   j["scene"] = {{"name", scene_.name}, {"source", scene_.source}, {"hash", hex(scene_.contentHash())}};
   j["method"] = method;

@@ -4,6 +4,7 @@
 #include <cstdint>
 
 #include "core/math.h"
+#include "simd/kernels.h"
 
 namespace restir {
 
@@ -50,7 +51,8 @@ class Sampler {
   void nextHashes(uint64_t* h, int n) {
     const uint64_t key = key_;
     const uint32_t d0 = dim_;
-    for (int i = 0; i < n; ++i) h[i] = hash(key, d0 + uint32_t(i));
+    if (!simd::hashes(key, d0, n, h))
+      for (int i = 0; i < n; ++i) h[i] = hash(key, d0 + uint32_t(i));
     dim_ += uint32_t(n);
   }
   /// The hash of dimension `dim` of the stream with key `key` (what every draw is made of), for

@@ -63,7 +63,7 @@ constexpr int kDiscLanes = 16;
 /// sampleDiscRejection for the streams of lanes < kDiscLanes pixels at once, k <= 64: lane l
 /// draws from the stream (key[l], from dimension dim[l] on) its points i < k to (dx[i][l],
 /// dy[i][l]), and dim[l] goes on as the stream does. The same points and dimensions as
-/// sampleDiscRejection; AVX-512 builds run the lanes in SIMD (the tries of every lane at once).
+/// sampleDiscRejection; the SIMD kernel (simd::discLanes) runs the tries of every lane at once.
 void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[kDiscLanes],
                               float (*dy)[kDiscLanes]);
 

@@ -3,39 +3,16 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include "core/transpose.h"
 #include "estimators/reuse_weights.h"
-
-#ifdef __AVX512F__
-#include <immintrin.h>
-#endif
+#include "simd/kernels.h"
 
 namespace restir {
 
 namespace {
-/// Loads the emitter records of idx(0), ..., idx(n - 1) (n > 0) into structure-of-arrays columns:
-/// field f of record j at soa[f * stride + j] (the record's order: p0, e1, e2, n, Le, signed
-/// area). Returns the columns filled, >= n: AVX-512 builds with kRegisterTranspose fill a
-/// multiple of 16 (stride too must be one), the columns past n repeating record n - 1.
-template <bool kRegisterTranspose, class Index>
-[[gnu::always_inline]] inline int loadEmitterColumns(const EmitterSet& set, Index idx, int n, float* soa, int stride) {
-#ifdef __AVX512F__
-  if constexpr (kRegisterTranspose) {
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-    const int columns = (n + 15) / 16 * 16;
-    for (int j0 = 0; j0 < columns; j0 += 16) {
-      // 16 records, 16 x 16 floats, transposed in registers.
-      __m512 r[16], c[16];
-      for (int i = 0; i < 16; ++i)
-        r[i] = _mm512_load_ps(reinterpret_cast<const float*>(&set.emitters[idx(std::min(j0 + i, n - 1))]));
-      transpose16x16(r, c);
-      for (int f = 0; f < 16; ++f) _mm512_store_ps(&soa[f * stride + j0], c[f]);
-    }
-    return columns;
-#pragma GCC diagnostic pop
-  }
-#endif
+/// Loads the emitter records of idx(0), ..., idx(n - 1) into structure-of-arrays columns: field f
+/// of record j at soa[f * stride + j] (the record's order: p0, e1, e2, n, Le, signed area).
+template <class Index>
+void loadEmitterColumns(const EmitterSet& set, Index idx, int n, float* soa, int stride) {
   for (int j = 0; j < n; ++j) {
     const Emitter& e = set.emitters[idx(j)];
     const Vec3 f[5] = {e.p0, e.e1, e.e2, e.n, e.Le};
@@ -43,7 +20,6 @@ template <bool kRegisterTranspose, class Index>
       soa[3 * v * stride + j] = f[v].x, soa[(3 * v + 1) * stride + j] = f[v].y, soa[(3 * v + 2) * stride + j] = f[v].z;
     soa[15 * stride + j] = e.twoSided() ? -e.area() : e.area();
   }
-  return n;
 }
 
 /// pHat_x(y) of column j of loadEmitterColumns' output at barycentrics (bx, by) for a receiver at x
@@ -67,7 +43,6 @@ template <bool kRegisterTranspose, class Index>
   return zero ? 0.0f : lum;
 }
 
-template <bool kRegisterTranspose>
 void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bxIn,
                         const float* byIn, int n, float* pHat, float* area) {
   if (n <= 0) return;
@@ -78,47 +53,39 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uin
     return;
   }
   localCounters().targetEvals += uint64_t(n);
-  alignas(64) float soa[16 * kTargetBatch], bx[kTargetBatch], by[kTargetBatch], out[kTargetBatch];
-  const int columns = loadEmitterColumns<kRegisterTranspose>(
+  if (simd::targetPdfs(set.emitters.data(), set.size(), sp, emitter, bxIn, byIn, n, pHat, area)) return;
+  alignas(64) float soa[16 * kTargetBatch];
+  loadEmitterColumns(
       set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
-  for (int j = 0; j < n; ++j) bx[j] = bxIn[j], by[j] = byIn[j];
-  for (int j = n; j < columns; ++j) bx[j] = by[j] = 0.0f;
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
-  for (int j = 0; j < columns; ++j) out[j] = targetColumn(x, nx, a, soa, kTargetBatch, j, bx[j], by[j]);
-  for (int j = 0; j < n; ++j) pHat[j] = out[j];
+  for (int j = 0; j < n; ++j) pHat[j] = targetColumn(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
   if (area)
     for (int j = 0; j < n; ++j) area[j] = std::fabs(soa[15 * kTargetBatch + j]);
 }
 
 /// targetPdfBatchImpl on samples in an array of LightSample.
-template <bool kRegisterTranspose>
 void targetPdfBatchSamples(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                            float* area) {
   uint32_t e[kTargetBatch];
   float bx[kTargetBatch], by[kTargetBatch];
   for (int j = 0; j < n; ++j) e[j] = y[j].emitter, bx[j] = y[j].b.x, by[j] = y[j].b.y;
-  targetPdfBatchImpl<kRegisterTranspose>(sp, set, e, bx, by, n, pHat, area);
+  targetPdfBatchImpl(sp, set, e, bx, by, n, pHat, area);
 }
 }  // namespace
 
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                     float* area) {
-  targetPdfBatchSamples<true>(sp, set, y, n, pHat, area);
+  targetPdfBatchSamples(sp, set, y, n, pHat, area);
 }
 
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bx,
                     const float* by, int n, float* pHat, float* area) {
-  targetPdfBatchImpl<true>(sp, set, emitter, bx, by, n, pHat, area);
-}
-
-void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
-                            float* area) {
-  targetPdfBatchSamples<false>(sp, set, y, n, pHat, area);
+  targetPdfBatchImpl(sp, set, emitter, bx, by, n, pHat, area);
 }
 
 namespace {
 /// targetPdfBatch over any n, in chunks of kTargetBatch; one by one below a few samples, where
-/// the transpose costs more than the vectorised loop saves (the values are the same either way).
+/// the batch's set-up costs more than its lanes save (the values are the same either way).
 [[gnu::always_inline]] inline void targetPdfMany(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y,
                                                  int n, float* pHat) {
   if (n <= 3) {
@@ -230,11 +197,13 @@ void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir
     }
     evals += anyValid;
     if (anyValid > 0) {
-      loadEmitterColumns<true>(
-          set, [&](int l) { return e[l]; }, L, soa, L);
-      for (int l = 0; l < L; ++l)
-        pHat[l] = targetColumn(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
-                               Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
+      if (!simd::targetPdfLanes(set.emitters.data(), set.size(), e, s.bx, s.by, in.x, in.n, in.albedo, pHat)) {
+        loadEmitterColumns(
+            set, [&](int l) { return e[l]; }, L, soa, L);
+        for (int l = 0; l < L; ++l)
+          pHat[l] = targetColumn(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
+                                 Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
+      }
     } else {
       for (int l = 0; l < L; ++l) pHat[l] = 0.0f;
     }

@@ -40,16 +40,12 @@ constexpr int kTargetBatch = 64;
 
 /// pHat_x(y_j) for n <= kTargetBatch light samples at one shading point, with the emitters'
 /// areas (area[j], may be null). The same floating-point operations as targetPdf, run across
-/// the samples in one vectorised loop, so every value equals targetPdf's bit for bit.
+/// the samples in SIMD lanes (simd::targetPdfs), so every value equals targetPdf's bit for bit.
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                     float* area = nullptr);
 /// targetPdfBatch on samples in structure-of-arrays form: y_j = (emitter[j], (bx[j], by[j])).
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bx,
                     const float* by, int n, float* pHat, float* area = nullptr);
-/// targetPdfBatch without the instruction-set-specific transpose (AVX-512 builds register-
-/// transpose the emitter records; other builds always run this one). For tests.
-void targetPdfBatchPortable(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
-                            float* area = nullptr);
 
 /// Weighted reservoir sampling over a stream (Chao 1982): keeps each candidate with
 /// probability w / wSum using one uniform number per candidate.
@@ -111,6 +107,7 @@ struct StreamingLanes {
     for (int l = 0; l < kLanes; ++l) wSum[l] = 0.0f, kept[l] = -1;
   }
   void stream(const float* w, const float* u, int n) {
+    if (simd::streamLanes(w, u, n, wSum, kept)) return;
     for (int j = 0; j < n; ++j) {
       const float* wj = w + size_t(j) * kLanes;
       const float* uj = u + size_t(j) * kLanes;
@@ -214,6 +211,14 @@ struct CombineLanes {
     s.emitter[l] = r.y.emitter, s.bx[l] = r.y.b.x, s.by[l] = r.y.b.y, s.W[l] = r.W, s.M[l] = r.M;
     s.use[l] = uint32_t(use);
   }
+};
+
+/// The spatial neighbours of the pixels in a CombineLanes' lanes: pixel (px, py) of lane l, its
+/// depth, and its k points in the unit disc (discOffset(), restir.h, makes them whole-pixel offsets).
+struct NeighbourLanes {
+  alignas(64) int32_t px[kLanes], py[kLanes];
+  alignas(64) float depth[kLanes];
+  alignas(64) float dx[64][kLanes], dy[64][kLanes];
 };
 
 /// combineReservoirs with the biased weights (m_i = M_i / sum_j M_j) for the lanes of `in`,

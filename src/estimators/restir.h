@@ -14,9 +14,6 @@
 // reports its time as `temporal`).
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
-#ifdef __AVX512F__
-#include <immintrin.h>
-#endif
 
 #include <memory>
 #include <span>
@@ -33,6 +30,7 @@
 #include "lights/candidate_source.h"
 #include "render/frame_loop.h"
 #include "render/parallel.h"
+#include "simd/kernels.h"
 
 namespace restir {
 
@@ -83,51 +81,16 @@ inline bool similar(Vec3 nA, const NeighbourKey& b, float depthA, const RestirOp
   return normal & depth;  // both evaluated: no branch on the first
 }
 
-#ifdef __AVX512F__
-/// similar() in 16 lanes, with the same operations: receivers with normals n and depths
-/// `depth` (as the neighbours' camera sees them) against the neighbours' keys (normals kn,
-/// depths kDepth).
-inline __mmask16 similarLanes(const __m512* n, __m512 depth, const __m512* kn, __m512 kDepth, const RestirOptions& o) {
-  const __m512 cosN =
-      _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(n[0], kn[0]), _mm512_mul_ps(n[1], kn[1])), _mm512_mul_ps(n[2], kn[2]));
-  const __m512 diff = _mm512_abs_ps(_mm512_sub_ps(depth, kDepth));
-  return _mm512_cmp_ps_mask(cosN, _mm512_set1_ps(o.normalCos), _CMP_GE_OQ) &
-         _mm512_cmp_ps_mask(diff, _mm512_mul_ps(_mm512_set1_ps(o.depthRel), depth), _CMP_LE_OQ);
-}
-#endif
-
 static_assert(kLanes == kDiscLanes, "the disc points of a CombineLanes' lanes come from sampleDiscRejectionLanes");
 
 /// Lanes l < lanes of cl receive at the surface points of pixel[l]: their points, normals and
 /// albedos (and in depth[l], when given, their depths). Returns the mask of the lanes whose
-/// pixel has a surface. AVX-512 builds gather the 16 lanes' points at once (pixel[l] for l >=
+/// pixel has a surface. The SIMD kernel gathers the 16 lanes' points at once (pixel[l] for l >=
 /// lanes must then be a pixel of the image; its lane is loaded and not in the mask).
 inline uint32_t loadReceivers(const GBuffer& g, const size_t* pixel, int lanes, CombineLanes& cl,
                               float* depth = nullptr) {
-#ifdef __AVX512F__
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-  static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, depth) == 36 &&
-                offsetof(SurfacePoint, valid) == 40);
-  if (uint64_t(g.points.size()) * 11 <= uint64_t(INT32_MAX)) {
-    // SurfacePoint: 11 words, `valid` the low byte of word 10.
-    const float* base = &g.points.data()->x.x;
-    const __m512i pix = _mm512_inserti64x4(_mm512_castsi256_si512(_mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel))),
-                                           _mm512_cvtepi64_epi32(_mm512_loadu_si512(pixel + 8)), 1);
-    const __m512i w = _mm512_mullo_epi32(pix, _mm512_set1_epi32(11));
-    auto field = [&](int f) { return _mm512_i32gather_ps(_mm512_add_epi32(w, _mm512_set1_epi32(f)), base, 4); };
-    for (int c = 0; c < 3; ++c) {
-      _mm512_store_ps(cl.x[c], field(c));
-      _mm512_store_ps(cl.n[c], field(3 + c));
-      _mm512_store_ps(cl.albedo[c], field(6 + c));
-    }
-    if (depth) _mm512_store_ps(depth, field(9));
-    const __m512i validWord = _mm512_i32gather_epi32(_mm512_add_epi32(w, _mm512_set1_epi32(10)), base, 4);
-    return uint32_t(__mmask16((1u << lanes) - 1u) & _mm512_test_epi32_mask(validWord, _mm512_set1_epi32(0xff)));
-  }
-#pragma GCC diagnostic pop
-#endif
   uint32_t valid = 0;
+  if (simd::loadReceivers(g.points.data(), g.points.size(), pixel, lanes, cl, depth, &valid)) return valid;
   for (int l = 0; l < lanes; ++l) {
     const SurfacePoint& sp = g.points[pixel[l]];
     cl.setReceiver(l, sp);
@@ -136,14 +99,6 @@ inline uint32_t loadReceivers(const GBuffer& g, const size_t* pixel, int lanes, 
   }
   return valid;
 }
-
-/// The spatial neighbours of the pixels in a CombineLanes' lanes: pixel (px, py) of lane l, its
-/// depth, and its k points in the unit disc (discOffset() makes them whole-pixel offsets).
-struct NeighbourLanes {
-  alignas(64) int32_t px[kLanes], py[kLanes];
-  alignas(64) float depth[kLanes];
-  alignas(64) float dx[64][kLanes], dy[64][kLanes];
-};
 
 /// Neighbour (px + ox, py + oy) of pixel p = (px, py) in a W x H image: its index, and whether
 /// it counts (inside the image and not the centre). A neighbour that does not count gives p
@@ -373,12 +328,14 @@ class Restir final : public Estimator {
   void drawCandidates(const typename Source::Local& local, Sampler& rng, uint32_t i0, int nb, uint32_t* e, float* pmf,
                       float* bx, float* by, float* uR) const {
     uint64_t h[2 * kBlock];
-    float uE[kBlock], u1[kBlock], u2[kBlock];
+    float uE[kBlock];
     rng.nextHashes(h, 2 * nb);
-    for (int j = 0; j < nb; ++j) {
-      uE[j] = Sampler::first(h[2 * j]), u1[j] = Sampler::second(h[2 * j]);
-      u2[j] = Sampler::first(h[2 * j + 1]), uR[j] = Sampler::second(h[2 * j + 1]);
-    }
+    if (!simd::candidateNumbers(h, nb, uE, bx, by, uR))
+      for (int j = 0; j < nb; ++j) {
+        uE[j] = Sampler::first(h[2 * j]), uR[j] = Sampler::second(h[2 * j + 1]);
+        const Vec2 b = sampleTriangleUniform(Sampler::second(h[2 * j]), Sampler::first(h[2 * j + 1]));
+        bx[j] = b.x, by[j] = b.y;
+      }
     if constexpr (kDrawsWords<Source>) {
       // Sources that need more than 24 random bits per candidate take a 64-bit word of
       // their own (the next dimensions; uE goes unused).
@@ -389,10 +346,6 @@ class Restir final : public Estimator {
       source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
     }
     for (int j = 0; j < nb; ++j) __builtin_prefetch(&set_.emitters[e[j]]);
-    for (int j = 0; j < nb; ++j) {
-      const Vec2 b = sampleTriangleUniform(u1[j], u2[j]);
-      bx[j] = b.x, by[j] = b.y;
-    }
   }
 
   /// pHat (vectorised over the candidates) and the resampling weights w_i = pHat / (M p), p = pmf / area, of n
@@ -404,7 +357,9 @@ class Restir final : public Estimator {
       const int nb = std::min(kTargetBatch, n - i0);
       float area[kTargetBatch];
       targetPdfBatch(sp, set_, e + i0, bx + i0, by + i0, nb, pHat + i0, area);
-      for (int j = 0; j < nb; ++j) w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
+      if (!simd::risWeights(pHat + i0, pmf + i0, area, invM, nb, w + i0))
+        for (int j = 0; j < nb; ++j)
+          w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
     }
   }
 
@@ -619,78 +574,24 @@ class Restir final : public Estimator {
     return inside & similar(sp.n, prev.keys[pp], expectedDepth, opt_);
   }
 
-  /// temporalLanes' steps 1 and 2 (tests, inputs) in AVX-512 registers, the 16 lanes at once
-  /// with the same operations (reprojectedHistory's; std::min as min(b, a)), for the lanes in
-  /// `valid` of receivers that loadReceivers put in cl.
-  /// Returns false, having done nothing, in builds without AVX-512 or where an image is too
-  /// large for 32-bit gather indices.
-  bool temporalInputsAvx512(const GBuffer& g, const GBuffer& prev, uint32_t valid, const Reservoir* r, CombineLanes& cl,
-                            uint32_t* pass) const {
-#ifdef __AVX512F__
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-    static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
-    const int W = g.width, H = g.height;
-    if (uint64_t(W) * uint64_t(H) * 11 > uint64_t(INT32_MAX)) return false;
+  /// temporalLanes' steps 1 and 2 (tests, inputs) in the SIMD kernel (simd::temporalInputs),
+  /// for the lanes in `valid` of receivers that loadReceivers put in cl. Returns false, having
+  /// done nothing, where the kernel does not run (`scalar` pinned, or an image too large for its
+  /// gather indices).
+  bool temporalInputsSimd(const GBuffer& g, const GBuffer& prev, uint32_t valid, const Reservoir* r, CombineLanes& cl,
+                          uint32_t* pass) const {
     const CameraModel& cam = prev.camera;
-    auto set3 = [](Vec3 v, __m512* out) {
-      for (int c = 0; c < 3; ++c) out[c] = _mm512_set1_ps(v[c]);
-    };
-    auto dot3 = [](const __m512* a, const __m512* b) {
-      return _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(a[0], b[0]), _mm512_mul_ps(a[1], b[1])),
-                           _mm512_mul_ps(a[2], b[2]));
-    };
-    auto field = [](const void* base, __m512i index, int f) {
-      return _mm512_i32gather_ps(_mm512_add_epi32(index, _mm512_set1_epi32(f)), base, 4);
-    };
-    // 1. The receivers' points and normals (loadReceivers stored them).
-    __m512 x[3], n[3];
-    for (int c = 0; c < 3; ++c) x[c] = _mm512_load_ps(cl.x[c]), n[c] = _mm512_load_ps(cl.n[c]);
-    // projectLane: d = x - origin, z = d . forward, sx, sy, then the pixel position q.
-    __m512 o[3], fwd[3], right[3], up[3], d[3];
-    set3(cam.origin(), o), set3(cam.forward(), fwd), set3(cam.right(), right), set3(cam.up(), up);
-    for (int c = 0; c < 3; ++c) d[c] = _mm512_sub_ps(x[c], o[c]);
-    const __m512 z = dot3(d, fwd), zt = _mm512_mul_ps(z, _mm512_set1_ps(cam.tanHalf()));
-    const __mmask16 inFront = _mm512_cmp_ps_mask(z, _mm512_setzero_ps(), _CMP_NLE_UQ);  // !(z <= 0)
-    const __m512 sx = _mm512_div_ps(dot3(d, right), _mm512_mul_ps(zt, _mm512_set1_ps(cam.aspect())));
-    const __m512 sy = _mm512_div_ps(dot3(d, up), zt);
-    const __m512 one = _mm512_set1_ps(1.0f), half = _mm512_set1_ps(0.5f), zero = _mm512_setzero_ps();
-    const __m512 vW = _mm512_set1_ps(float(W)), vH = _mm512_set1_ps(float(H));
-    const __m512 qx = _mm512_mul_ps(_mm512_mul_ps(_mm512_add_ps(sx, one), half), _mm512_set1_ps(float(cam.width())));
-    const __m512 qy = _mm512_mul_ps(_mm512_mul_ps(_mm512_sub_ps(one, sy), half), _mm512_set1_ps(float(cam.height())));
-    const __mmask16 inside = __mmask16(valid) & inFront & _mm512_cmp_ps_mask(qx, zero, _CMP_GE_OQ) &
-                             _mm512_cmp_ps_mask(qy, zero, _CMP_GE_OQ) & _mm512_cmp_ps_mask(qx, vW, _CMP_LT_OQ) &
-                             _mm512_cmp_ps_mask(qy, vH, _CMP_LT_OQ);
-    const __m512i pp = _mm512_maskz_add_epi32(inside, _mm512_mullo_epi32(_mm512_cvttps_epi32(qy), _mm512_set1_epi32(W)),
-                                              _mm512_cvttps_epi32(qx));
-    // similar(): the previous key at pp against the normal and the depth the previous camera sees.
-    const __m512i k4 = _mm512_slli_epi32(pp, 2);
-    const __m512 kn[3] = {field(prev.keys.data(), k4, 0), field(prev.keys.data(), k4, 1),
-                          field(prev.keys.data(), k4, 2)};
-    const __m512 depth = _mm512_sqrt_ps(dot3(d, d));
-    const __mmask16 use = inside & similarLanes(n, depth, kn, field(prev.keys.data(), k4, 3), opt_);
-    _mm512_store_si512(pass, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
-    if (use == 0) return true;
-    // 2. The inputs: r[l] (slot 0) and the history prevFinal_[pp] (slot 1), M capped.
-    CombineLanes::Slot &s0 = cl.slot[0], &s1 = cl.slot[1];
-    const __m512i r5 = _mm512_mullo_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
-                                          _mm512_set1_epi32(5));
-    const __m512i h5 = _mm512_add_epi32(k4, pp);
-    float* dst0[5] = {reinterpret_cast<float*>(s0.emitter), s0.bx, s0.by, s0.W, s0.M};
-    float* dst1[4] = {reinterpret_cast<float*>(s1.emitter), s1.bx, s1.by, s1.W};
-    for (int f = 0; f < 5; ++f) _mm512_store_ps(dst0[f], field(r, r5, f));
-    for (int f = 0; f < 4; ++f) _mm512_store_ps(dst1[f], field(prevFinal_.data(), h5, f));
-    const __m512 capM = _mm512_mul_ps(_mm512_set1_ps(opt_.cap), _mm512_load_ps(s0.M));
-    _mm512_store_ps(s1.M, _mm512_min_ps(capM, field(prevFinal_.data(), h5, 4)));  // std::min(h.M, cap M)
-    _mm512_store_si512(s0.use, _mm512_load_si512(pass));
-    _mm512_store_si512(s1.use, _mm512_load_si512(pass));
-    return true;
-#pragma GCC diagnostic pop
-#else
-    (void)g, (void)prev, (void)valid, (void)r, (void)cl, (void)pass;
-    return false;
-#endif
+    simd::Reprojection rp;
+    for (int c = 0; c < 3; ++c)
+      rp.origin[c] = cam.origin()[c], rp.forward[c] = cam.forward()[c], rp.right[c] = cam.right()[c],
+      rp.up[c] = cam.up()[c];
+    rp.tanHalf = cam.tanHalf(), rp.aspect = cam.aspect();
+    rp.cameraWidth = float(cam.width()), rp.cameraHeight = float(cam.height());
+    rp.width = g.width, rp.height = g.height;
+    return simd::temporalInputs(rp, similarity(), opt_.cap, prev.keys.data(), prevFinal_.data(), valid, r, cl, pass);
   }
+
+  simd::Similarity similarity() const { return {opt_.normalCos, opt_.depthRel}; }
 
   /// Biased temporal reuse of the initial reservoirs r[0..lanes) of the pixels pixel[l] of one
   /// block, in place, in one combineBiasedLanes: the lanes whose reprojected pixel passes the
@@ -703,7 +604,7 @@ class Restir final : public Estimator {
     cl.lanes = lanes, cl.slots = 2;
     alignas(64) uint32_t pass[kLanes];
     const uint32_t valid = loadReceivers(g, pixel, lanes, cl);
-    if (!temporalInputsAvx512(g, prev, valid, r, cl, pass)) {
+    if (!temporalInputsSimd(g, prev, valid, r, cl, pass)) {
       alignas(64) size_t pp[kLanes];
       // 1. The reprojection and the tests.
       uint32_t any = 0;
@@ -744,55 +645,13 @@ class Restir final : public Estimator {
 
   /// Slots 1..k of the lanes of cl: neighbour i of lane l (offsets in nb) with its key test
   /// (as similar() decides it) and its reservoir from current_, in use only in the lanes of
-  /// mask `receives`. AVX-512 builds gather the keys and reservoirs of the 16 lanes at once;
-  /// the answer is the same either way.
+  /// mask `receives`. The SIMD kernel (simd::neighbourInputs) gathers the keys and reservoirs of
+  /// the 16 lanes at once; the answer is the same either way.
   void gatherNeighbours(const GBuffer& g, const NeighbourLanes& nb, uint32_t receives, CombineLanes& cl) const {
     const int W = g.width, H = g.height, lanes = cl.lanes;
-#ifdef __AVX512F__
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-    static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
-    // 32-bit gather indices (5 per reservoir) reach images of up to 429 million pixels.
-    if (uint64_t(W) * uint64_t(H) * 5 <= uint64_t(INT32_MAX)) {
-      const float* keys = &g.keys.data()->n.x;
-      const int* res = reinterpret_cast<const int*>(current_.data());
-      const __m512i vW = _mm512_set1_epi32(W), vH = _mm512_set1_epi32(H), zero = _mm512_setzero_si512();
-      const __m512i px = _mm512_load_si512(nb.px), py = _mm512_load_si512(nb.py);
-      const __m512i centre = _mm512_add_epi32(_mm512_mullo_epi32(py, vW), px);
-      const __m512 n[3] = {_mm512_load_ps(cl.n[0]), _mm512_load_ps(cl.n[1]), _mm512_load_ps(cl.n[2])};
-      const __m512 depth = _mm512_load_ps(nb.depth);
-      const __mmask16 inUse = __mmask16(receives & ((1u << lanes) - 1u));
-      // discOffset(): int(floor(d * radius + 0.5)), the same operations.
-      const __m512 radius = _mm512_set1_ps(opt_.radius), half = _mm512_set1_ps(0.5f);
-      auto offset = [&](const float* d) {
-        const __m512 v = _mm512_add_ps(_mm512_mul_ps(_mm512_load_ps(d), radius), half);
-        return _mm512_cvttps_epi32(_mm512_roundscale_ps(v, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC));
-      };
-      for (int i = 0; i < opt_.k; ++i) {
-        CombineLanes::Slot& slot = cl.slot[i + 1];
-        const __m512i nx = _mm512_add_epi32(px, offset(nb.dx[i]));
-        const __m512i ny = _mm512_add_epi32(py, offset(nb.dy[i]));
-        const __mmask16 inside = inUse & _mm512_cmpge_epi32_mask(nx, zero) & _mm512_cmpge_epi32_mask(ny, zero) &
-                                 _mm512_cmplt_epi32_mask(nx, vW) & _mm512_cmplt_epi32_mask(ny, vH) &
-                                 ~(_mm512_cmpeq_epi32_mask(nx, px) & _mm512_cmpeq_epi32_mask(ny, py));
-        // Lanes not in use read pixel 0 (their disc points may be stale).
-        const __m512i q = _mm512_maskz_mov_epi32(
-            inUse, _mm512_mask_blend_epi32(inside, centre, _mm512_add_epi32(_mm512_mullo_epi32(ny, vW), nx)));
-        const __m512i k4 = _mm512_slli_epi32(q, 2), r5 = _mm512_add_epi32(k4, q);
-        auto key = [&](int f) { return _mm512_i32gather_ps(_mm512_add_epi32(k4, _mm512_set1_epi32(f)), keys, 4); };
-        const __m512 kn[3] = {key(0), key(1), key(2)};
-        const __mmask16 use = inside & similarLanes(n, depth, kn, key(3), opt_);
-        _mm512_store_si512(slot.emitter, _mm512_i32gather_epi32(r5, res, 4));
-        _mm512_store_si512(slot.bx, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(1)), res, 4));
-        _mm512_store_si512(slot.by, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(2)), res, 4));
-        _mm512_store_si512(slot.W, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(3)), res, 4));
-        _mm512_store_si512(slot.M, _mm512_i32gather_epi32(_mm512_add_epi32(r5, _mm512_set1_epi32(4)), res, 4));
-        _mm512_store_si512(slot.use, _mm512_maskz_mov_epi32(use, _mm512_set1_epi32(1)));
-      }
+    if (simd::neighbourInputs(g.keys.data(), current_.data(), W, H, nb, receives, opt_.k, opt_.radius, similarity(),
+                              cl))
       return;
-    }
-#pragma GCC diagnostic pop
-#endif
     for (int i = 0; i < opt_.k; ++i)
       for (int l = 0; l < lanes; ++l) {
         const size_t p = size_t(nb.py[l]) * W + nb.px[l];

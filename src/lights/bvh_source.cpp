@@ -9,10 +9,7 @@
 
 #include "core/sampling.h"
 #include "render/parallel.h"
-
-#ifdef __AVX512F__
-#include <immintrin.h>
-#endif
+#include "simd/kernels.h"
 
 namespace restir {
 
@@ -29,31 +26,16 @@ void BvhSource::fillBounds(Scratch::Cell& c) const {
 void BvhSource::containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const {
   const uint32_t n = uint32_t(c.overlapping.size());
   out.clear();
-#ifdef __AVX512F__
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-  // Box::contains for 16 boxes at a time: x >= lo and x <= hi on every axis (ordered
-  // comparisons, as the scalar test), the ids that pass compressed in order.
-  out.resize(n);
+  // Box::contains for many boxes at a time (simd::boxesContaining), the ids that pass in order.
+  out.resize(n + 16);
   uint32_t count = 0;
-  const float* f = c.bounds.data();
-  const size_t s = c.stride;
-  const __m512 p[3] = {_mm512_set1_ps(x.x), _mm512_set1_ps(x.y), _mm512_set1_ps(x.z)};
-  for (uint32_t i = 0; i < n; i += 16) {
-    __mmask16 in = n - i >= 16 ? __mmask16(0xffff) : __mmask16((1u << (n - i)) - 1u);
-    for (int a = 0; a < 3; ++a)
-      in &= _mm512_cmp_ps_mask(p[a], _mm512_loadu_ps(f + a * s + i), _CMP_GE_OQ) &
-            _mm512_cmp_ps_mask(p[a], _mm512_loadu_ps(f + (3 + a) * s + i), _CMP_LE_OQ);
-    _mm512_mask_compressstoreu_epi32(out.data() + count, in, _mm512_maskz_loadu_epi32(in, c.overlapping.data() + i));
-    count += uint32_t(__builtin_popcount(in));
+  if (simd::boxesContaining(c.bounds.data(), c.stride, c.overlapping.data(), n, &x.x, out.data(), &count)) {
+    out.resize(count);
+    return;
   }
-  out.resize(count);
-#pragma GCC diagnostic pop
-#else
-  (void)n;
+  out.clear();
   for (uint32_t e : c.overlapping)
     if (boxes_[e].contains(x)) out.push_back(e);
-#endif
 }
 
 std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& opt, const RayTracer& tracer) {

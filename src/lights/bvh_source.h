@@ -3,9 +3,6 @@
 // shading point. Keys (makeBvhSource): bvh.threshold, bvh.mode, bvh.defensive_fraction,
 // bvh.boxes, bvh.vis_rays, bvh.clip, bvh.cache (docs/usage.md).
 #pragma once
-#ifdef __AVX512F__
-#include <immintrin.h>
-#endif
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -18,6 +15,7 @@
 #include "lights/candidate_source.h"
 #include "lights/emitters.h"
 #include "lights/grid_source.h"
+#include "simd/kernels.h"
 
 namespace restir {
 
@@ -153,27 +151,11 @@ class BvhSource {
     if (j == n) return;
     const float p = mixture(1.0f / float(l.count), M);
     const float count = float(l.count);
-#ifdef __AVX512F__
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"  // GCC 12 on the intrinsics' pass-through operand
-    // 16 at a time: the same truncation and clamp, the list read by a gather.
-    const __m512 vCount = _mm512_set1_ps(count), vP = _mm512_set1_ps(p);
-    const __m512i vLast = _mm512_set1_epi32(int(l.count - 1));
-    for (; j < n; j += 16) {
-      const __mmask16 m = n - j >= 16 ? __mmask16(0xffff) : __mmask16((1u << (n - j)) - 1u);
-      const __m512i i =
-          _mm512_min_epu32(_mm512_cvttps_epu32(_mm512_mul_ps(_mm512_maskz_loadu_ps(m, u + j), vCount)), vLast);
-      _mm512_mask_storeu_epi32(emitter + j, m,
-                               _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m, i, l.relevant, 4));
-      _mm512_mask_storeu_ps(pmf + j, m, vP);
-    }
-#pragma GCC diagnostic pop
-#else
+    if (simd::drawFromList(l.relevant, l.count, p, u + j, n - j, emitter + j, pmf + j)) return;
     for (; j < n; ++j) {
       emitter[j] = l.relevant[std::min(uint32_t(u[j] * count), l.count - 1)];
       pmf[j] = p;
     }
-#endif
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {

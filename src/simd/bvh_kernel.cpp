@@ -1,0 +1,86 @@
+// The influence-box source (lights/bvh_source.h): the boxes of a cached cell that contain a
+// point, and uniform draws from the list of relevant emitters.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "simd/bvh_kernel.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include <algorithm>
+#include <cstring>
+
+#include "simd/kernels.h"
+#include "simd/ops-inl.h"
+#include "simd/targets.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace restir::simd::HWY_NAMESPACE {
+
+void BoxesContaining(const float* bounds, size_t stride, const uint32_t* ids, uint32_t n, const float* x, uint32_t* out,
+                     uint32_t* count) {
+  const DF d;
+  const DU du;
+  const size_t N = hn::Lanes(d);
+  const VF p[3] = {hn::Set(d, x[0]), hn::Set(d, x[1]), hn::Set(d, x[2])};
+  uint32_t got = 0;
+  for (size_t i = 0; i < n; i += N) {
+    // Box::contains: x >= lo and x <= hi on every axis (ordered comparisons); the bounds rows
+    // are padded to the stride, the ids of the last vector are not.
+    MF in = hn::RebindMask(d, hn::Lt(hn::Iota(du, uint32_t(i)), hn::Set(du, n)));
+    for (int a = 0; a < 3; ++a)
+      in = hn::And(in, hn::And(hn::Ge(p[a], hn::LoadU(d, bounds + a * stride + i)),
+                               hn::Le(p[a], hn::LoadU(d, bounds + (3 + a) * stride + i))));
+    VU id;
+    if (i + N <= n) {
+      id = hn::LoadU(du, ids + i);
+    } else {
+      HWY_ALIGN uint32_t rest[16] = {};
+      std::memcpy(rest, ids + i, (n - i) * sizeof(uint32_t));
+      id = hn::Load(du, rest);
+    }
+    got += uint32_t(hn::CompressStore(id, hn::RebindMask(du, in), du, out + got));
+  }
+  *count = got;
+}
+
+void DrawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf) {
+  const DF d;
+  const DI di;
+  const size_t N = hn::Lanes(d);
+  const VF vCount = hn::Set(d, float(count));
+  const VI vLast = hn::Set(di, int32_t(count - 1));
+  const int32_t* words = reinterpret_cast<const int32_t*>(list);
+  for (size_t j = 0; j < size_t(n); j += N) {
+    const size_t rest = std::min(N, size_t(n) - j);
+    HWY_ALIGN float uj[16] = {};
+    std::memcpy(uj, u + j, rest * sizeof(float));
+    // The same truncation and clamp as the scalar draw (u * count < 2^31), the list gathered.
+    const VI i = hn::Min(hn::ConvertTo(di, hn::Mul(hn::Load(d, uj), vCount)), vLast);
+    HWY_ALIGN int32_t e[16];
+    hn::Store(hn::GatherIndex(di, words, i), di, e);
+    std::memcpy(emitter + j, e, rest * sizeof(uint32_t));
+    std::fill_n(pmf + j, rest, p);
+  }
+}
+
+}  // namespace restir::simd::HWY_NAMESPACE
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace restir::simd {
+HWY_EXPORT(BoxesContaining);
+HWY_EXPORT(DrawFromList);
+
+bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, uint32_t n, const float* x, uint32_t* out,
+                     uint32_t* count) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(BoxesContaining)(bounds, stride, ids, n, x, out, count);
+  return true;
+}
+
+bool drawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf) {
+  if (scalarPinned() || count == 0 || count > uint32_t(INT32_MAX)) return false;
+  HWY_DYNAMIC_DISPATCH(DrawFromList)(list, count, p, u, n, emitter, pmf);
+  return true;
+}
+}  // namespace restir::simd
+#endif

@@ -1,0 +1,109 @@
+// The SIMD kernels, each written once over Google Highway (simd/*_kernel.cpp) and compiled for
+// every target of the architecture; the best target the CPU has runs (simd/targets.h).
+//
+// Every kernel does what a piece of scalar code of the renderer does, with the same
+// operations in the same order, and returns false, having done nothing, where that scalar code
+// must run instead: when `scalar` is pinned, or where an input is beyond the kernel's 32-bit
+// gather indices. Callers keep their scalar code beside the call; the tests run every target
+// against it, bit for bit.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+
+namespace restir {
+struct Emitter;
+struct SurfacePoint;
+struct NeighbourKey;
+struct Reservoir;
+struct CombineLanes;
+struct NeighbourLanes;
+}  // namespace restir
+
+namespace restir::simd {
+
+// --- sampling (stream_kernel.cpp) ---
+
+/// h[i] = Sampler::hash(key, d0 + i) for i < n.
+bool hashes(uint64_t key, uint32_t d0, int n, uint64_t* h);
+
+/// StreamingLanes::stream: candidates j < n with weights w[j * 16 + l] and keep numbers
+/// u[j * 16 + l] through the 16 lanes' running sums wSum[l] and choices kept[l].
+bool streamLanes(const float* w, const float* u, int n, float* wSum, int32_t* kept);
+
+/// A block of nb candidates' numbers from their 2 nb hashes (restir.h drawCandidates): candidate j
+/// takes uE[j] = first(h[2j]) (its emitter), uR[j] = second(h[2j + 1]) (its keep test) and the
+/// barycentrics (bx[j], by[j]) = sampleTriangleUniform(second(h[2j]), first(h[2j + 1])).
+bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by, float* uR);
+
+/// RIS resampling weights w[j] = pHat[j] M^-1 / (pmf[j] / area[j]), 0 where pHat[j] <= 0.
+bool risWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w);
+
+/// sampleDiscRejectionLanes (core/sampling.h): lane l < lanes draws its k <= 64 disc points
+/// from the stream (key[l], dim[l]) to (dx[i][l], dy[i][l]) and dim[l] goes on.
+bool discLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]);
+
+// --- layout (transpose_kernel.cpp) ---
+
+/// 16 rows of n floats (row l at in + l * stride) to n rows of 16: out[i * 16 + l] =
+/// in[l * stride + i].
+bool transposeRows16(const float* in, size_t stride, int n, float* out);
+
+// --- target function (target_kernel.cpp) ---
+
+/// pHat_sp(y_j) of targetPdf (sp valid) for the n samples (e[j], (bx[j], by[j])) of the
+/// emitter records `emitters` of a set of `count`, and (where area is not null) the emitters'
+/// areas.
+bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
+                const float* by, int n, float* pHat, float* area);
+
+/// pHat of the 16 lanes' samples (e[l], (bx[l], by[l])) each at its own receiver: point
+/// (x[0][l], x[1][l], x[2][l]), normal nrm and albedo likewise.
+bool targetPdfLanes(const Emitter* emitters, size_t count, const uint32_t* e, const float* bx, const float* by,
+                    const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16], float* pHat);
+
+// --- reuse in lanes (lanes_kernel.cpp) ---
+
+/// The neighbour test of reuse (restir.h similar()): cos between normals >= normalCos and
+/// |depth difference| <= depthRel x the receiver's depth.
+struct Similarity {
+  float normalCos, depthRel;
+};
+
+/// loadReceivers (restir.h): lanes l < lanes of cl receive at points[pixel[l]] (points of an
+/// image of `count`; every pixel[l] for l < 16 a pixel of it); depth[l] their depths where
+/// depth is not null; *valid the mask of lanes with a surface.
+bool loadReceivers(const SurfacePoint* points, size_t count, const size_t* pixel, int lanes, CombineLanes& cl,
+                   float* depth, uint32_t* valid);
+
+/// The previous frame's camera and image, for temporal reprojection (CameraModel::projectLane).
+struct Reprojection {
+  float origin[3], forward[3], right[3], up[3];
+  float tanHalf, aspect, cameraWidth, cameraHeight;
+  int width, height;  // of the G-buffers
+};
+
+/// Restir::temporalLanes' tests and inputs: the lanes in `valid` of cl's receivers reproject
+/// into the previous image, pass[l] = 1 where the pixel pp they land in passes the similarity
+/// test against prevKeys[pp]; then, if any passes, slot 0 of cl takes r[l] and slot 1 the
+/// history prevFinal[pp] with M capped at cap x r[l].M, both in use where pass[l].
+bool temporalInputs(const Reprojection& cam, Similarity sim, float cap, const NeighbourKey* prevKeys,
+                    const Reservoir* prevFinal, uint32_t valid, const Reservoir* r, CombineLanes& cl, uint32_t* pass);
+
+/// Restir::gatherNeighbours: slots 1..k of cl take neighbour i of lane l (disc offsets of nb
+/// times radius) from `current` with its similarity test against keys, in use only in the
+/// lanes of mask `receives` (l < cl.lanes), in a width x height image.
+bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, int width, int height,
+                     const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
+                     CombineLanes& cl);
+
+// --- the influence-box source (bvh_kernel.cpp) ---
+
+/// The ids[i] (i < n) whose boxes contain x, in order, to out (room for n + 16); *count their
+/// number. bounds: rows lo.x, lo.y, lo.z, hi.x, hi.y, hi.z of `stride` floats (a multiple of 16).
+bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, uint32_t n, const float* x, uint32_t* out,
+                     uint32_t* count);
+
+/// emitter[j] = list[min(uint32(u[j] * float(count)), count - 1)] and pmf[j] = p, for j < n.
+bool drawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf);
+
+}  // namespace restir::simd

@@ -1,0 +1,201 @@
+// Reuse in lanes (estimators/restir.h): the 16 pixels of a 4 x 4 block load their surface
+// points, reproject into the previous frame, and gather their neighbours' keys and reservoirs,
+// one vector lane a pixel.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "simd/lanes_kernel.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include <cstddef>
+
+#include "estimators/resampling.h"
+#include "render/gbuffer.h"
+#include "simd/kernels.h"
+#include "simd/ops-inl.h"
+#include "simd/targets.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace restir::simd::HWY_NAMESPACE {
+
+/// similar() (restir.h) in lanes: normals n and depths `depth` of the receivers against the
+/// keys' normals kn and depths kDepth.
+HWY_INLINE MF SimilarLanes(const VF* n, VF depth, const VF* kn, VF kDepth, Similarity sim) {
+  const DF d;
+  const VF diff = hn::Abs(hn::Sub(depth, kDepth));
+  return hn::And(hn::Ge(Dot3(n, kn), hn::Set(d, sim.normalCos)),
+                 hn::Le(diff, hn::Mul(hn::Set(d, sim.depthRel), depth)));
+}
+
+/// Field f of records of `words` 32-bit words at `base`, record indices `index`.
+HWY_INLINE VF FieldF(const void* base, VI wordIndex, int f) {
+  return hn::GatherIndex(DF(), static_cast<const float*>(base) + f, wordIndex);
+}
+HWY_INLINE VI FieldI(const void* base, VI wordIndex, int f) {
+  return hn::GatherIndex(DI(), static_cast<const int32_t*>(base) + f, wordIndex);
+}
+
+void LoadReceivers(const SurfacePoint* points, const size_t* pixel, int lanes, CombineLanes& cl, float* depth,
+                   uint32_t* valid) {
+  const DF d;
+  const DI di;
+  // SurfacePoint: 11 words, `valid` the low byte of word 10.
+  static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, depth) == 36 &&
+                offsetof(SurfacePoint, valid) == 40);
+  HWY_ALIGN int32_t words[16];
+  for (int l = 0; l < 16; ++l) words[l] = int32_t(pixel[l] * 11);
+  uint32_t bits = 0;
+  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
+    const VI w = hn::Load(di, words + l0);
+    for (int c = 0; c < 3; ++c) {
+      hn::Store(FieldF(points, w, c), d, cl.x[c] + l0);
+      hn::Store(FieldF(points, w, 3 + c), d, cl.n[c] + l0);
+      hn::Store(FieldF(points, w, 6 + c), d, cl.albedo[c] + l0);
+    }
+    if (depth) hn::StoreU(FieldF(points, w, 9), d, depth + l0);
+    const VI validWord = FieldI(points, w, 10);
+    bits |= BitsOf(hn::RebindMask(d, hn::Ne(hn::And(validWord, hn::Set(di, 0xff)), hn::Zero(di)))) << l0;
+  }
+  *valid = bits & ((1u << lanes) - 1u);
+}
+
+void TemporalInputs(const Reprojection& cam, Similarity sim, float cap, const NeighbourKey* prevKeys,
+                    const Reservoir* prevFinal, uint32_t valid, const Reservoir* r, CombineLanes& cl, uint32_t* pass) {
+  static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
+  const DF d;
+  const DI di;
+  const size_t N = hn::Lanes(d);
+  const VF zero = hn::Zero(d), one = hn::Set(d, 1.0f), half = hn::Set(d, 0.5f);
+  const VF o[3] = {hn::Set(d, cam.origin[0]), hn::Set(d, cam.origin[1]), hn::Set(d, cam.origin[2])};
+  const VF fwd[3] = {hn::Set(d, cam.forward[0]), hn::Set(d, cam.forward[1]), hn::Set(d, cam.forward[2])};
+  const VF right[3] = {hn::Set(d, cam.right[0]), hn::Set(d, cam.right[1]), hn::Set(d, cam.right[2])};
+  const VF up[3] = {hn::Set(d, cam.up[0]), hn::Set(d, cam.up[1]), hn::Set(d, cam.up[2])};
+  HWY_ALIGN int32_t pps[16];
+  uint32_t any = 0;
+  // 1. The reprojection (CameraModel::projectLane) and the similarity test at the pixel pp.
+  for (size_t l0 = 0; l0 < 16; l0 += N) {
+    VF x[3], n[3], dv[3];
+    for (int c = 0; c < 3; ++c) {
+      x[c] = hn::Load(d, cl.x[c] + l0), n[c] = hn::Load(d, cl.n[c] + l0);
+      dv[c] = hn::Sub(x[c], o[c]);
+    }
+    const VF z = Dot3(dv, fwd), zt = hn::Mul(z, hn::Set(d, cam.tanHalf));
+    const MF inFront = hn::Not(hn::Le(z, zero));  // as project() tests it (NaN: in front)
+    const VF sx = hn::Div(Dot3(dv, right), hn::Mul(zt, hn::Set(d, cam.aspect)));
+    const VF sy = hn::Div(Dot3(dv, up), zt);
+    const VF qx = hn::Mul(hn::Mul(hn::Add(sx, one), half), hn::Set(d, cam.cameraWidth));
+    const VF qy = hn::Mul(hn::Mul(hn::Sub(one, sy), half), hn::Set(d, cam.cameraHeight));
+    // 0 <= floor(q) < W is 0 <= q < W.
+    const MF inside =
+        hn::And(hn::And(hn::And(MaskOf(valid, l0), inFront), hn::And(hn::Ge(qx, zero), hn::Ge(qy, zero))),
+                hn::And(hn::Lt(qx, hn::Set(d, float(cam.width))), hn::Lt(qy, hn::Set(d, float(cam.height)))));
+    const hn::Mask<DI> insideI = hn::RebindMask(di, inside);
+    const VI pp = hn::IfThenElseZero(
+        insideI, hn::Add(hn::Mul(hn::ConvertTo(di, hn::IfThenElseZero(inside, qy)), hn::Set(di, cam.width)),
+                         hn::ConvertTo(di, hn::IfThenElseZero(inside, qx))));
+    const VI k4 = hn::ShiftLeft<2>(pp);
+    const VF kn[3] = {FieldF(prevKeys, k4, 0), FieldF(prevKeys, k4, 1), FieldF(prevKeys, k4, 2)};
+    const VF depth = hn::Sqrt(Dot3(dv, dv));
+    const MF use = hn::And(inside, SimilarLanes(n, depth, kn, FieldF(prevKeys, k4, 3), sim));
+    hn::Store(hn::BitCast(DU(), hn::IfThenElseZero(hn::RebindMask(di, use), hn::Set(di, 1))), DU(), pass + l0);
+    hn::Store(pp, di, pps + l0);
+    any |= BitsOf(use);
+  }
+  if (any == 0) return;
+  // 2. The inputs: r[l] (slot 0) and the history prevFinal[pp] (slot 1), its M capped
+  //    (std::min(h.M, cap M): cap M where it is less).
+  CombineLanes::Slot &s0 = cl.slot[0], &s1 = cl.slot[1];
+  for (size_t l0 = 0; l0 < 16; l0 += N) {
+    const VI r5 = hn::Mul(hn::Iota(di, int32_t(l0)), hn::Set(di, 5));
+    const VI pp = hn::Load(di, pps + l0);
+    const VI h5 = hn::Add(hn::ShiftLeft<2>(pp), pp);
+    hn::Store(hn::BitCast(DU(), FieldI(r, r5, 0)), DU(), s0.emitter + l0);
+    hn::Store(FieldF(r, r5, 1), d, s0.bx + l0);
+    hn::Store(FieldF(r, r5, 2), d, s0.by + l0);
+    hn::Store(FieldF(r, r5, 3), d, s0.W + l0);
+    const VF M0 = FieldF(r, r5, 4);
+    hn::Store(M0, d, s0.M + l0);
+    hn::Store(hn::BitCast(DU(), FieldI(prevFinal, h5, 0)), DU(), s1.emitter + l0);
+    hn::Store(FieldF(prevFinal, h5, 1), d, s1.bx + l0);
+    hn::Store(FieldF(prevFinal, h5, 2), d, s1.by + l0);
+    hn::Store(FieldF(prevFinal, h5, 3), d, s1.W + l0);
+    const VF capM = hn::Mul(hn::Set(d, cap), M0), hM = FieldF(prevFinal, h5, 4);
+    hn::Store(hn::IfThenElse(hn::Lt(capM, hM), capM, hM), d, s1.M + l0);
+    const VU p = hn::Load(DU(), pass + l0);
+    hn::Store(p, DU(), s0.use + l0);
+    hn::Store(p, DU(), s1.use + l0);
+  }
+}
+
+void NeighbourInputs(const NeighbourKey* keys, const Reservoir* current, int width, int height,
+                     const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
+                     CombineLanes& cl) {
+  const DF d;
+  const DI di;
+  const size_t N = hn::Lanes(d);
+  const VI vW = hn::Set(di, width), vH = hn::Set(di, height), zero = hn::Zero(di);
+  const VF vRadius = hn::Set(d, radius), half = hn::Set(d, 0.5f);
+  const uint32_t inUseBits = receives & ((1u << cl.lanes) - 1u);
+  for (size_t l0 = 0; l0 < 16; l0 += N) {
+    const VI px = hn::Load(di, nb.px + l0), py = hn::Load(di, nb.py + l0);
+    const VI centre = hn::Add(hn::Mul(py, vW), px);
+    const VF n[3] = {hn::Load(d, cl.n[0] + l0), hn::Load(d, cl.n[1] + l0), hn::Load(d, cl.n[2] + l0)};
+    const VF depth = hn::Load(d, nb.depth + l0);
+    const hn::Mask<DI> inUse = hn::RebindMask(di, MaskOf(inUseBits, l0));
+    // discOffset(): int(floor(d * radius + 0.5)).
+    auto offset = [&](const float* dd) {
+      return hn::ConvertTo(di, hn::Floor(hn::Add(hn::Mul(hn::Load(d, dd + l0), vRadius), half)));
+    };
+    for (int i = 0; i < k; ++i) {
+      CombineLanes::Slot& slot = cl.slot[i + 1];
+      const VI nx = hn::Add(px, offset(nb.dx[i])), ny = hn::Add(py, offset(nb.dy[i]));
+      const hn::Mask<DI> inImage =
+          hn::And(hn::Not(hn::Or(hn::Lt(nx, zero), hn::Lt(ny, zero))), hn::And(hn::Lt(nx, vW), hn::Lt(ny, vH)));
+      const hn::Mask<DI> inside = hn::And(inUse, hn::AndNot(hn::And(hn::Eq(nx, px), hn::Eq(ny, py)), inImage));
+      // Lanes not in use read pixel 0 (their disc points may be stale).
+      const VI q = hn::IfThenElseZero(inUse, hn::IfThenElse(inside, hn::Add(hn::Mul(ny, vW), nx), centre));
+      const VI k4 = hn::ShiftLeft<2>(q), r5 = hn::Add(k4, q);
+      const VF kn[3] = {FieldF(keys, k4, 0), FieldF(keys, k4, 1), FieldF(keys, k4, 2)};
+      const MF use = hn::And(hn::RebindMask(d, inside), SimilarLanes(n, depth, kn, FieldF(keys, k4, 3), sim));
+      hn::Store(hn::BitCast(DU(), FieldI(current, r5, 0)), DU(), slot.emitter + l0);
+      hn::Store(FieldF(current, r5, 1), d, slot.bx + l0);
+      hn::Store(FieldF(current, r5, 2), d, slot.by + l0);
+      hn::Store(FieldF(current, r5, 3), d, slot.W + l0);
+      hn::Store(FieldF(current, r5, 4), d, slot.M + l0);
+      hn::Store(hn::BitCast(DU(), hn::IfThenElseZero(hn::RebindMask(di, use), hn::Set(di, 1))), DU(), slot.use + l0);
+    }
+  }
+}
+
+}  // namespace restir::simd::HWY_NAMESPACE
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace restir::simd {
+HWY_EXPORT(LoadReceivers);
+HWY_EXPORT(TemporalInputs);
+HWY_EXPORT(NeighbourInputs);
+
+bool loadReceivers(const SurfacePoint* points, size_t count, const size_t* pixel, int lanes, CombineLanes& cl,
+                   float* depth, uint32_t* valid) {
+  if (scalarPinned() || count * 11 > size_t(INT32_MAX)) return false;
+  HWY_DYNAMIC_DISPATCH(LoadReceivers)(points, pixel, lanes, cl, depth, valid);
+  return true;
+}
+
+bool temporalInputs(const Reprojection& cam, Similarity sim, float cap, const NeighbourKey* prevKeys,
+                    const Reservoir* prevFinal, uint32_t valid, const Reservoir* r, CombineLanes& cl, uint32_t* pass) {
+  // 32-bit gather indices: 5 words per reservoir of the previous image.
+  if (scalarPinned() || uint64_t(cam.width) * uint64_t(cam.height) * 5 > uint64_t(INT32_MAX)) return false;
+  HWY_DYNAMIC_DISPATCH(TemporalInputs)(cam, sim, cap, prevKeys, prevFinal, valid, r, cl, pass);
+  return true;
+}
+
+bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, int width, int height,
+                     const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
+                     CombineLanes& cl) {
+  if (scalarPinned() || uint64_t(width) * uint64_t(height) * 5 > uint64_t(INT32_MAX)) return false;
+  HWY_DYNAMIC_DISPATCH(NeighbourInputs)(keys, current, width, height, nb, receives, k, radius, sim, cl);
+  return true;
+}
+}  // namespace restir::simd
+#endif

@@ -1,0 +1,229 @@
+// Random streams and weighted reservoirs in lanes: the hashes of a block of dimensions, the 16
+// lanes' running sums of StreamingLanes, and the disc points of sampleDiscRejectionLanes.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "simd/stream_kernel.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include <algorithm>
+#include <cstring>
+
+#include "core/rng.h"
+#include "simd/kernels.h"
+#include "simd/ops-inl.h"
+#include "simd/targets.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace restir::simd::HWY_NAMESPACE {
+
+void Hashes(uint64_t key, uint32_t d0, int n, uint64_t* h) {
+  const hn::ScalableTag<uint64_t> d;
+  const size_t N = hn::Lanes(d);
+  const auto vKey = hn::Set(d, key), step = hn::Set(d, Sampler::kDimStep), low32 = hn::Set(d, 0xffffffffull);
+  const auto stride = hn::Set(d, uint64_t(N));
+  auto dims = hn::Add(hn::Set(d, uint64_t(d0)), hn::Iota(d, 0));  // d0 + i of the vector's lanes
+  for (size_t i = 0; i < size_t(n); i += N, dims = hn::Add(dims, stride)) {
+    // The dimension d0 + i in 32 bits, as Sampler::hash takes it.
+    const auto dim = hn::And(dims, low32);
+    const auto v = Mix64(d, hn::Xor(vKey, MulLo64(d, dim, step)));
+    if (i + N <= size_t(n)) {
+      hn::StoreU(v, d, h + i);
+    } else {
+      HWY_ALIGN uint64_t rest[HWY_MAX_BYTES / 8];
+      hn::Store(v, d, rest);
+      std::memcpy(h + i, rest, (size_t(n) - i) * sizeof(uint64_t));
+    }
+  }
+}
+
+/// CandidateNumbers of candidates j .. j + Lanes(d64) - 1 (words at h + 2 j).
+template <class D64>
+HWY_INLINE void CandidateNumbersOf(D64 d64, const uint64_t* h, float* uE, float* bx, float* by, float* uR) {
+  const hn::Rebind<uint32_t, D64> d32;  // as many lanes as d64
+  const hn::Rebind<int32_t, D64> di;
+  const hn::Rebind<float, D64> d;
+  const auto mask24 = hn::Set(d64, 0xffffffull);
+  const auto scale = hn::Set(d, 0x1p-24f);
+  // Sampler::first and second: the high and the low 24 of the upper 56 bits, exactly as floats.
+  auto first = [&](hn::Vec<D64> v) {
+    return hn::Mul(hn::ConvertTo(d, hn::BitCast(di, hn::TruncateTo(d32, hn::ShiftRight<40>(v)))), scale);
+  };
+  auto second = [&](hn::Vec<D64> v) {
+    return hn::Mul(hn::ConvertTo(d, hn::BitCast(di, hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(v), mask24)))),
+                   scale);
+  };
+  hn::Vec<D64> even, odd;
+  hn::LoadInterleaved2(d64, h, even, odd);
+  const auto u1 = second(even), u2 = first(odd);
+  const auto su = hn::Sqrt(u1);  // sampleTriangleUniform
+  hn::StoreU(first(even), d, uE);
+  hn::StoreU(hn::Mul(su, hn::Sub(hn::Set(d, 1.0f), u2)), d, bx);
+  hn::StoreU(hn::Mul(su, u2), d, by);
+  hn::StoreU(second(odd), d, uR);
+}
+
+void CandidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by, float* uR) {
+  const hn::ScalableTag<uint64_t> d64;
+  const size_t N = hn::Lanes(d64), n = size_t(nb);
+  size_t j = 0;
+  for (; j + N <= n; j += N) CandidateNumbersOf(d64, h + 2 * j, uE + j, bx + j, by + j, uR + j);
+  if (j == n) return;
+  // The last, partial vector through buffers.
+  const size_t rest = n - j;
+  HWY_ALIGN uint64_t words[2 * HWY_MAX_BYTES / 8] = {};
+  HWY_ALIGN float out[4][HWY_MAX_BYTES / 8];
+  std::memcpy(words, h + 2 * j, 2 * rest * sizeof(uint64_t));
+  CandidateNumbersOf(d64, words, out[0], out[1], out[2], out[3]);
+  std::memcpy(uE + j, out[0], rest * sizeof(float));
+  std::memcpy(bx + j, out[1], rest * sizeof(float));
+  std::memcpy(by + j, out[2], rest * sizeof(float));
+  std::memcpy(uR + j, out[3], rest * sizeof(float));
+}
+
+/// RisWeights of one vector at pHat, pmf, area.
+template <class D>
+HWY_INLINE void RisWeightsOf(D d, const float* pHat, const float* pmf, const float* area, float invM, float* w) {
+  const auto p = hn::LoadU(d, pHat);
+  const auto v = hn::Div(hn::Mul(p, hn::Set(d, invM)), hn::Div(hn::LoadU(d, pmf), hn::LoadU(d, area)));
+  hn::StoreU(hn::IfThenElseZero(hn::Gt(p, hn::Zero(d)), v), d, w);
+}
+
+void RisWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w) {
+  const hn::ScalableTag<float> d;
+  const size_t N = hn::Lanes(d);
+  size_t j = 0;
+  for (; j + N <= size_t(n); j += N) RisWeightsOf(d, pHat + j, pmf + j, area + j, invM, w + j);
+  if (j == size_t(n)) return;
+  const size_t rest = size_t(n) - j;
+  HWY_ALIGN float in[3][HWY_MAX_BYTES / 4] = {}, out[HWY_MAX_BYTES / 4];
+  std::memcpy(in[0], pHat + j, rest * sizeof(float));
+  std::memcpy(in[1], pmf + j, rest * sizeof(float));
+  std::memcpy(in[2], area + j, rest * sizeof(float));
+  RisWeightsOf(d, in[0], in[1], in[2], invM, out);
+  std::memcpy(w + j, out, rest * sizeof(float));
+}
+
+void StreamLanes(const float* w, const float* u, int n, float* wSum, int32_t* kept) {
+  const DF d;
+  const DI di;
+  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
+    VF sum = hn::LoadU(d, wSum + l0);
+    VI k = hn::LoadU(di, kept + l0);
+    for (int j = 0; j < n; ++j) {
+      const VF wj = hn::LoadU(d, w + size_t(j) * 16 + l0), uj = hn::LoadU(d, u + size_t(j) * 16 + l0);
+      const MF positive = hn::Gt(wj, hn::Zero(d));
+      sum = hn::Add(sum, hn::IfThenElseZero(positive, wj));  // + 0: as a skipped update
+      const MF keep = hn::And(positive, hn::Lt(hn::Mul(uj, sum), wj));
+      k = hn::IfThenElse(hn::RebindMask(di, keep), hn::Set(di, j), k);
+    }
+    hn::StoreU(sum, d, wSum + l0);
+    hn::StoreU(k, di, kept + l0);
+  }
+}
+
+/// The 24-bit numbers first(h) (hi) and second(h) (lo) of the hashes of the dimensions dim of
+/// streams key, as floats in [0, 1): dim and key for the lanes of one vector of DF.
+HWY_INLINE void DiscNumbers(VU dim, const uint64_t* key, VF& a, VF& b) {
+  const DF d;
+  const DU du;
+  const hn::Repartition<uint64_t, DU> d64;
+  const hn::Half<DU> dh;
+  const hn::Rebind<uint32_t, decltype(d64)> d32;  // as many lanes as d64
+  const auto step = hn::Set(d64, Sampler::kDimStep);
+  const auto mask24 = hn::Set(d64, 0xffffffull);
+  const auto hLo =
+      Mix64(d64, hn::Xor(hn::LoadU(d64, key), MulLo64(d64, hn::PromoteTo(d64, hn::LowerHalf(dh, dim)), step)));
+  const auto hHi = Mix64(d64, hn::Xor(hn::LoadU(d64, key + hn::Lanes(d64)),
+                                      MulLo64(d64, hn::PromoteTo(d64, hn::UpperHalf(dh, dim)), step)));
+  const VU first =
+      hn::Combine(du, hn::TruncateTo(d32, hn::ShiftRight<40>(hHi)), hn::TruncateTo(d32, hn::ShiftRight<40>(hLo)));
+  const VU second = hn::Combine(du, hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(hHi), mask24)),
+                                hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(hLo), mask24)));
+  const VF scale = hn::Set(d, 0x1p-24f), two = hn::Set(d, 2.0f), one = hn::Set(d, 1.0f);
+  // 2 u - 1 of each (sampleDiscRejection's operations; 24-bit integers convert exactly).
+  a = hn::Sub(hn::Mul(two, hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), first)), scale)), one);
+  b = hn::Sub(hn::Mul(two, hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), second)), scale)), one);
+}
+
+void DiscLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]) {
+  const DF d;
+  const DI di;
+  const DU du;
+  const size_t N = hn::Lanes(d);
+  // Row 64 takes the points that are not accepted (no masked scatter on every target).
+  HWY_ALIGN float px[65][16], py[65][16];
+  HWY_ALIGN uint64_t keys[16] = {};
+  HWY_ALIGN uint32_t dims[16] = {};
+  std::copy_n(key, lanes, keys);
+  std::copy_n(dim, lanes, dims);
+  for (size_t l0 = 0; l0 < size_t(lanes); l0 += N) {
+    // Try t of every lane of the vector at once, until each has its k points.
+    const VI lane = hn::Iota(di, int32_t(l0)), count = hn::Set(di, k), one = hn::Set(di, 1);
+    const MF active = hn::RebindMask(d, hn::Lt(lane, hn::Set(di, lanes)));
+    const VU d0 = hn::LoadU(du, dims + l0);
+    VI got = hn::Zero(di), last = hn::Zero(di);
+    for (uint32_t t = 0;; ++t) {
+      const MF need = hn::And(active, hn::RebindMask(d, hn::Lt(got, count)));
+      if (hn::AllFalse(d, need)) break;
+      const VU dt = hn::Add(d0, hn::Set(du, t));
+      VF x, y;
+      DiscNumbers(dt, keys + l0, x, y);
+      const VF r2 = hn::Add(hn::Mul(x, x), hn::Mul(y, y));
+      const MF take = hn::AndNot(hn::Gt(r2, hn::Set(d, 1.0f)), need);  // !(r2 > 1)
+      const hn::Mask<DI> takeI = hn::RebindMask(di, take);
+      const VI at = hn::Add(hn::ShiftLeft<4>(hn::IfThenElse(takeI, got, hn::Set(di, 64))), lane);
+      hn::ScatterIndex(x, d, &px[0][0], at);
+      hn::ScatterIndex(y, d, &py[0][0], at);
+      got = hn::IfThenElse(takeI, hn::Add(got, one), got);
+      last = hn::IfThenElse(takeI, hn::BitCast(di, dt), last);
+    }
+    // The stream goes on just after the k-th accepted try.
+    hn::StoreU(hn::BitCast(du, hn::Add(last, one)), du, dims + l0);
+  }
+  std::copy_n(dims, lanes, dim);
+  for (int i = 0; i < k; ++i)
+    for (int l = 0; l < lanes; ++l) dx[i][l] = px[i][l], dy[i][l] = py[i][l];
+}
+
+}  // namespace restir::simd::HWY_NAMESPACE
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace restir::simd {
+HWY_EXPORT(Hashes);
+HWY_EXPORT(StreamLanes);
+HWY_EXPORT(CandidateNumbers);
+HWY_EXPORT(RisWeights);
+
+bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by, float* uR) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(CandidateNumbers)(h, nb, uE, bx, by, uR);
+  return true;
+}
+
+bool risWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(RisWeights)(pHat, pmf, area, invM, n, w);
+  return true;
+}
+HWY_EXPORT(DiscLanes);
+
+bool hashes(uint64_t key, uint32_t d0, int n, uint64_t* h) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(Hashes)(key, d0, n, h);
+  return true;
+}
+
+bool streamLanes(const float* w, const float* u, int n, float* wSum, int32_t* kept) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(StreamLanes)(w, u, n, wSum, kept);
+  return true;
+}
+
+bool discLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]) {
+  if (scalarPinned() || lanes <= 0 || lanes > 16 || k <= 0 || k > 64) return false;
+  HWY_DYNAMIC_DISPATCH(DiscLanes)(key, dim, lanes, k, dx, dy);
+  return true;
+}
+}  // namespace restir::simd
+#endif

@@ -1,0 +1,129 @@
+// The target function pHat_x(y) = luminance(f_r L_e G) (estimators/resampling.h targetPdf) of
+// many samples at once: the lanes' emitter records (16 floats each) transposed in registers to one
+// vector per field.
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "simd/target_kernel.cpp"
+#include <hwy/foreach_target.h>  // IWYU pragma: keep
+#include <hwy/highway.h>
+
+#include <algorithm>
+#include <cstring>
+
+#include "core/math.h"
+#include "lights/emitters.h"
+#include "render/gbuffer.h"
+#include "simd/kernels.h"
+#include "simd/ops-inl.h"
+#include "simd/targets.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace restir::simd::HWY_NAMESPACE {
+
+/// The 16 fields (p0, e1, e2, n, Le, signed area) of the emitter records at record[l], one vector
+/// each, lane l from record[l].
+HWY_INLINE void LoadRecords(const Emitter* const* record, VF* f) {
+  const float* rows[16];
+  for (int q = 0; q < 4; ++q) {
+    for (size_t l = 0; l < hn::Lanes(DF()); ++l) rows[l] = reinterpret_cast<const float*>(record[l]) + 4 * q;
+    LoadQuadsTransposed(rows, f + 4 * q);
+  }
+}
+
+/// pHat of the lanes' samples: emitter fields f (LoadRecords), barycentrics (bx, by), receivers
+/// at x with normals nx and albedos a; and the emitters' areas. targetColumn's operations
+/// (resampling.cpp), in its order.
+HWY_INLINE VF TargetOfFields(const VF* f, VF bx, VF by, const VF* x, const VF* nx, const VF* a, VF& area) {
+  const DF d;
+  const VF zero = hn::Zero(d);
+  const VF dx = hn::Sub(hn::Add(hn::Add(f[0], hn::Mul(f[3], bx)), hn::Mul(f[6], by)), x[0]);
+  const VF dy = hn::Sub(hn::Add(hn::Add(f[1], hn::Mul(f[4], bx)), hn::Mul(f[7], by)), x[1]);
+  const VF dz = hn::Sub(hn::Add(hn::Add(f[2], hn::Mul(f[5], bx)), hn::Mul(f[8], by)), x[2]);
+  const VF dist2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
+  const VF invDist = hn::Div(hn::Set(d, 1.0f), hn::Sqrt(dist2));
+  const VF w[3] = {hn::Mul(dx, invDist), hn::Mul(dy, invDist), hn::Mul(dz, invDist)};
+  const VF cosX = Dot3(nx, w);
+  VF cosY = hn::Neg(Dot3(f + 9, w));
+  cosY = hn::IfThenElse(hn::Lt(f[15], zero), hn::Abs(cosY), cosY);
+  const VF s = hn::Div(hn::Mul(hn::Mul(hn::Set(d, kInvPi), cosX), cosY), dist2);
+  const VF lum = hn::Add(hn::Add(hn::Mul(hn::Set(d, 0.2126f), hn::Mul(hn::Mul(a[0], f[12]), s)),
+                                 hn::Mul(hn::Set(d, 0.7152f), hn::Mul(hn::Mul(a[1], f[13]), s))),
+                         hn::Mul(hn::Set(d, 0.0722f), hn::Mul(hn::Mul(a[2], f[14]), s)));
+  const MF none = hn::Or(hn::Not(hn::Gt(dist2, zero)), hn::Or(hn::Le(cosX, zero), hn::Le(cosY, zero)));
+  area = hn::Abs(f[15]);
+  return hn::IfThenZeroElse(none, lum);
+}
+
+void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by,
+                int n, float* pHat, float* area) {
+  const DF d;
+  const size_t N = hn::Lanes(d);
+  const VF x[3] = {hn::Set(d, sp.x.x), hn::Set(d, sp.x.y), hn::Set(d, sp.x.z)};
+  const VF nx[3] = {hn::Set(d, sp.n.x), hn::Set(d, sp.n.y), hn::Set(d, sp.n.z)};
+  const VF a[3] = {hn::Set(d, sp.albedo.x), hn::Set(d, sp.albedo.y), hn::Set(d, sp.albedo.z)};
+  for (size_t j = 0; j < size_t(n); j += N) {
+    // The last, partial vector: its other lanes repeat sample n - 1.
+    const size_t rest = std::min(N, size_t(n) - j);
+    const Emitter* record[16];
+    HWY_ALIGN float bi[16], ci[16], outP[16], outA[16];
+    for (size_t l = 0; l < N; ++l) {
+      const size_t s = j + std::min(l, rest - 1);
+      record[l] = emitters + e[s], bi[l] = bx[s], ci[l] = by[s];
+    }
+    VF f[16], ar;
+    LoadRecords(record, f);
+    const VF p = TargetOfFields(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar);
+    if (rest == N) {
+      hn::StoreU(p, d, pHat + j);
+      if (area) hn::StoreU(ar, d, area + j);
+      continue;
+    }
+    hn::Store(p, d, outP);
+    hn::Store(ar, d, outA);
+    std::memcpy(pHat + j, outP, rest * sizeof(float));
+    if (area) std::memcpy(area + j, outA, rest * sizeof(float));
+  }
+}
+
+void TargetPdfLanes(const Emitter* emitters, const uint32_t* e, const float* bx, const float* by, const float (*x)[16],
+                    const float (*nrm)[16], const float (*albedo)[16], float* pHat) {
+  const DF d;
+  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
+    const VF xv[3] = {hn::LoadU(d, x[0] + l0), hn::LoadU(d, x[1] + l0), hn::LoadU(d, x[2] + l0)};
+    const VF nv[3] = {hn::LoadU(d, nrm[0] + l0), hn::LoadU(d, nrm[1] + l0), hn::LoadU(d, nrm[2] + l0)};
+    const VF av[3] = {hn::LoadU(d, albedo[0] + l0), hn::LoadU(d, albedo[1] + l0), hn::LoadU(d, albedo[2] + l0)};
+    const Emitter* record[16];
+    for (size_t l = 0; l < hn::Lanes(d); ++l) record[l] = emitters + e[l0 + l];
+    VF f[16], ar;
+    LoadRecords(record, f);
+    hn::StoreU(TargetOfFields(f, hn::LoadU(d, bx + l0), hn::LoadU(d, by + l0), xv, nv, av, ar), d, pHat + l0);
+  }
+}
+
+}  // namespace restir::simd::HWY_NAMESPACE
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace restir::simd {
+HWY_EXPORT(TargetPdfs);
+HWY_EXPORT(TargetPdfLanes);
+
+namespace {
+/// Any emitter set: records are addressed by pointer.
+bool indexable(size_t) { return true; }
+}  // namespace
+
+bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
+                const float* by, int n, float* pHat, float* area) {
+  if (scalarPinned() || !indexable(count)) return false;
+  HWY_DYNAMIC_DISPATCH(TargetPdfs)(emitters, sp, e, bx, by, n, pHat, area);
+  return true;
+}
+
+bool targetPdfLanes(const Emitter* emitters, size_t count, const uint32_t* e, const float* bx, const float* by,
+                    const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16], float* pHat) {
+  if (scalarPinned() || !indexable(count)) return false;
+  HWY_DYNAMIC_DISPATCH(TargetPdfLanes)(emitters, e, bx, by, x, nrm, albedo, pHat);
+  return true;
+}
+}  // namespace restir::simd
+#endif

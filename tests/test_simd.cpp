@@ -1,0 +1,181 @@
+// The SIMD kernels (src/simd) on every target of this machine against the scalar code they
+// stand in for, bit for bit: the kernels of the random streams, the candidates' numbers and
+// weights, the influence boxes, and whole images of every estimator that runs kernels.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <vector>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "core/sampling.h"
+#include "render_helpers.h"
+#include "simd/kernels.h"
+#include "simd/targets.h"
+#include "simd_targets.h"
+#include "unbiased_harness.h"
+
+using namespace restir;
+using namespace restir::test;
+
+namespace {
+/// Equal as bits (NaN equals NaN of the same payload; -0 differs from +0).
+bool sameBits(float a, float b) { return std::memcmp(&a, &b, sizeof(float)) == 0; }
+}  // namespace
+
+TEST(Simd, PinsEveryAvailableTarget) {
+  const std::vector<std::string> targets = simd::availableTargets();
+  ASSERT_GE(targets.size(), 2u);
+  EXPECT_EQ(targets.back(), "scalar");
+  forEachSimdTarget([&](const std::string& t) {
+    EXPECT_EQ(simd::currentTarget(), t);
+    EXPECT_EQ(simd::scalarPinned(), t == "scalar");
+  });
+  EXPECT_EQ(simd::currentTarget(), targets.front());  // restored: the best
+  try {
+    simd::pin("mmx");
+    FAIL() << "an unknown target must be refused";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("mmx"), std::string::npos) << what;
+    EXPECT_NE(what.find("scalar"), std::string::npos) << what;  // the choices are listed
+  }
+  EXPECT_EQ(simd::currentTarget(), targets.front());
+}
+
+TEST(Simd, HashesEqualSamplerHash) {
+  // Blocks of every length from any dimension, those that wrap past 2^32 - 1 too.
+  forEachSimdTarget([&](const std::string&) {
+    for (int t = 0; t < 300; ++t) {
+      Sampler pick(41, 0, uint64_t(t), 0);
+      const uint64_t key = Sampler::keyOf(FrameKey(7, uint32_t(t)), uint64_t(t) * 977, 2);
+      const uint32_t d0 = t % 3 == 0 ? 0xffffffffu - pick.nextIndex(80) : pick.nextIndex(1u << 30);
+      const int n = 1 + int(pick.nextIndex(130));
+      std::vector<uint64_t> h(size_t(n) + 1, 7);
+      Sampler rng = Sampler::resume(key, d0);
+      rng.nextHashes(h.data(), n);
+      for (int i = 0; i < n; ++i) ASSERT_EQ(h[i], Sampler::hash(key, d0 + uint32_t(i))) << "n " << n << " i " << i;
+      ASSERT_EQ(h[size_t(n)], 7u);  // nothing written past n
+      ASSERT_EQ(rng.dimension(), d0 + uint32_t(n));
+    }
+  });
+}
+
+TEST(Simd, CandidateNumbersAndWeightsEqualScalar) {
+  forEachSimdTarget([&](const std::string&) {
+    for (int t = 0; t < 300; ++t) {
+      Sampler rng(43, 0, uint64_t(t), 0);
+      const int nb = 1 + int(rng.nextIndex(70));
+      std::vector<uint64_t> h(2 * size_t(nb));
+      rng.nextHashes(h.data(), 2 * nb);
+      std::vector<float> uE(nb + 1, -1), bx(nb + 1, -1), by(nb + 1, -1), uR(nb + 1, -1);
+      if (simd::candidateNumbers(h.data(), nb, uE.data(), bx.data(), by.data(), uR.data())) {
+        for (int j = 0; j < nb; ++j) {
+          const Vec2 b = sampleTriangleUniform(Sampler::second(h[2 * j]), Sampler::first(h[2 * j + 1]));
+          ASSERT_TRUE(sameBits(uE[j], Sampler::first(h[2 * j])));
+          ASSERT_TRUE(sameBits(uR[j], Sampler::second(h[2 * j + 1])));
+          ASSERT_TRUE(sameBits(bx[j], b.x)) << j;
+          ASSERT_TRUE(sameBits(by[j], b.y)) << j;
+        }
+        ASSERT_EQ(uE[nb], -1.0f);
+        ASSERT_EQ(by[nb], -1.0f);
+      }
+      // Weights with zero, negative and NaN targets.
+      std::vector<float> pHat(nb), pmf(nb), area(nb), w(nb + 1, -1);
+      for (int j = 0; j < nb; ++j) {
+        const float k = rng.next();
+        pHat[j] = k < 0.1f ? 0.0f : (k < 0.15f ? -1.0f : (k < 0.18f ? std::nanf("") : 10 * rng.next()));
+        pmf[j] = 1e-4f + rng.next(), area[j] = 1e-3f + rng.next();
+      }
+      const float invM = 1.0f / float(1 + rng.nextIndex(64));
+      if (simd::risWeights(pHat.data(), pmf.data(), area.data(), invM, nb, w.data())) {
+        for (int j = 0; j < nb; ++j) {
+          const float ref = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
+          ASSERT_TRUE(sameBits(w[j], ref)) << j << ": " << w[j] << " vs " << ref;
+        }
+        ASSERT_EQ(w[nb], -1.0f);
+      }
+    }
+  });
+}
+
+TEST(Simd, BoxFilterAndListDrawsEqualScalar) {
+  forEachSimdTarget([&](const std::string&) {
+    for (int t = 0; t < 200; ++t) {
+      Sampler rng(47, 0, uint64_t(t), 0);
+      const uint32_t n = rng.nextIndex(90);
+      const size_t stride = (n + 15) / 16 * 16;
+      std::vector<float> bounds(6 * stride, 0.0f);
+      std::vector<uint32_t> ids(n);
+      for (uint32_t i = 0; i < n; ++i) {
+        ids[i] = rng.nextIndex(100000);
+        for (int a = 0; a < 3; ++a) {
+          const float lo = rng.next(), hi = lo + rng.next();
+          bounds[a * stride + i] = lo, bounds[(3 + a) * stride + i] = hi;
+        }
+      }
+      const float x[3] = {1.5f * rng.next(), 1.5f * rng.next(), t % 5 == 0 ? bounds[0] : 1.5f * rng.next()};
+      std::vector<uint32_t> expected;
+      for (uint32_t i = 0; i < n; ++i) {
+        bool in = true;
+        for (int a = 0; a < 3; ++a) in = in && x[a] >= bounds[a * stride + i] && x[a] <= bounds[(3 + a) * stride + i];
+        if (in) expected.push_back(ids[i]);
+      }
+      std::vector<uint32_t> out(n + 16);
+      uint32_t count = 0;
+      if (simd::boxesContaining(bounds.data(), stride, ids.data(), n, x, out.data(), &count)) {
+        ASSERT_EQ(count, expected.size());
+        for (uint32_t i = 0; i < count; ++i) ASSERT_EQ(out[i], expected[i]);
+      }
+      // Uniform draws from a list.
+      const uint32_t listSize = 1 + rng.nextIndex(5000);
+      std::vector<uint32_t> list(listSize);
+      for (uint32_t& e : list) e = rng.nextIndex(1u << 20);
+      const int m = 1 + int(rng.nextIndex(70));
+      std::vector<float> u(m), pmf(m + 1, -1);
+      for (float& v : u) v = rng.next();
+      u[0] = 0.99999994f;  // the largest number below 1: the clamp
+      std::vector<uint32_t> e(m + 1, 7);
+      if (simd::drawFromList(list.data(), listSize, 0.25f, u.data(), m, e.data(), pmf.data())) {
+        for (int j = 0; j < m; ++j) {
+          ASSERT_EQ(e[j], list[std::min(uint32_t(u[j] * float(listSize)), listSize - 1)]) << j;
+          ASSERT_EQ(pmf[j], 0.25f);
+        }
+        ASSERT_EQ(e[m], 7u);
+        ASSERT_EQ(pmf[m], -1.0f);
+      }
+    }
+  });
+}
+
+TEST(Simd, ImagesEqualScalarOnEveryTarget) {
+  // Whole estimators, whose candidates, temporal reuse (the camera moves) and spatial reuse run
+  // the kernels: every target's image equals the scalar code's, bit for bit.
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 40, 24);
+  RayTracer tracer(s);
+  EmitterSet emitters(s);
+  const std::vector<std::pair<std::string, std::vector<std::string>>> runs = {
+      {"ris", {}},
+      {"restir", {}},
+      {"restir", {"reuse.weights=pairwise"}},
+      {"restir-bvh", {}},
+      {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased"}},
+  };
+  for (const auto& [method, sets] : runs) {
+    RenderSpec spec;
+    spec.frames = 3;
+    spec.sets = sets;
+    spec.orbitDegPerFrame = 1.5f;
+    simd::pin("scalar");
+    const std::vector<Vec3> reference = renderWith(s, tracer, emitters, method, spec).mean.pixels;
+    forEachSimdTarget([&](const std::string& t) {
+      if (t == "scalar") return;
+      Rendered r = renderWith(s, tracer, emitters, method, spec);
+      ASSERT_EQ(r.mean.pixels.size(), reference.size());
+      for (size_t i = 0; i < reference.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+          ASSERT_TRUE(sameBits(r.mean.pixels[i][c], reference[i][c])) << method << " pixel " << i;
+    });
+  }
+}
