@@ -7,6 +7,9 @@
 # Step "compare" (not in the default steps): `restir` biased and `restir-bvh` on city with
 # RESTIR_BIN_BASE (another build, e.g. an older commit's) and RESTIR_BIN, interleaved for
 # RESTIR_BENCH_ROUNDS (3) rounds, so that the machine's drift hits both alike.
+# Step "simd" (not in the default steps): the city methods once per SIMD target of the machine
+# (RESTIR_BENCH_TARGETS, default "avx512 avx2 sse4 scalar", those `restir --version` lists),
+# each pinned with RESTIR_SIMD, interleaved for RESTIR_BENCH_ROUNDS (1) rounds.
 # Run on an otherwise idle machine; timings are medians of the timed frames.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -45,6 +48,22 @@ for step in $STEPS; do
         bench "fairground_${n}" fairground restir-bvh --set "scene.emitters=$n"
       done
       ;;
+    simd)
+      available=" $("$BIN" --version | sed -n 's/^SIMD targets of this machine, best first: \([a-z0-9 -]*\) (.*/\1/p') "
+      for round in $(seq 1 "${RESTIR_BENCH_ROUNDS:-1}"); do
+        for t in ${RESTIR_BENCH_TARGETS:-avx512 avx2 sse4 scalar}; do
+          case "$available" in *" $t "*) ;; *) echo "bench: SIMD target $t not on this machine, skipped" >&2; continue ;; esac
+          export RESTIR_SIMD="$t"
+          bench "simd_${t}_power_$round" city power
+          bench "simd_${t}_ris_$round" city ris
+          bench "simd_${t}_restir_biased_$round" city restir --set reuse.weights=biased
+          bench "simd_${t}_restir_pairwise_$round" city restir --set reuse.weights=pairwise
+          bench "simd_${t}_restir_unbiased_$round" city restir --set reuse.weights=unbiased
+          bench "simd_${t}_restir-bvh_truncated_$round" city restir-bvh --set bvh.mode=truncated
+          unset RESTIR_SIMD
+        done
+      done
+      ;;
     compare)
       BASE="${RESTIR_BIN_BASE:?compare: set RESTIR_BIN_BASE to the baseline restir binary}"
       [ -x "$BASE" ] || { echo "bench: $BASE is not executable" >&2; exit 1; }
@@ -56,7 +75,7 @@ for step in $STEPS; do
         done
       done
       ;;
-    *) echo "bench: unknown step '$step' (city, fairground, compare)" >&2; exit 2 ;;
+    *) echo "bench: unknown step '$step' (city, fairground, simd, compare)" >&2; exit 2 ;;
   esac
 done
 "$ROOT/.venv/bin/python" "$ROOT/scripts/bench_table.py" "$OUT"

@@ -69,6 +69,57 @@ def compare_table(folder: Path) -> list[str]:
     return out
 
 
+SIMD_METHODS = (("power", "power"), ("ris", "ris"), ("restir biased", "restir_biased"),
+                ("restir pairwise", "restir_pairwise"), ("restir unbiased", "restir_unbiased"),
+                ("restir-bvh truncated", "restir-bvh_truncated"))
+
+
+def simd_median(folder: Path, target: str, method: str):
+    """The median over rounds of the "simd" step's runs of one target and method (None: not run)."""
+    runs = []
+    round_ = 1
+    while (j := load(folder, f"simd_{target}_{method}_{round_}")) is not None:
+        runs.append(j)
+        round_ += 1
+    if not runs:
+        return None
+    runs.sort(key=lambda j: j["median_ms"])
+    return runs[len(runs) // 2]
+
+
+def simd_tables(folder: Path) -> list[str]:
+    """The "simd" step: one table per target, then the ratios the targets are judged by."""
+    targets = [t for t in ("avx512", "avx2", "sse4", "ssse3", "scalar") if simd_median(folder, t, "power")]
+    out = []
+    for t in targets:
+        power = simd_median(folder, t, "power")
+        out += [f"**{t}** (`RESTIR_SIMD={t}`):", "",
+                "| method | median ms | primary / candidates / temporal / spatial / shading | limit ms | overhead | "
+                "x power |", "| --- | --- | --- | --- | --- | --- |"]
+        for label, method in SIMD_METHODS:
+            j = simd_median(folder, t, method)
+            if j is None:
+                continue
+            s = j["stages_median_ms"]
+            stages = " / ".join(f"{s[k]:.0f}" for k in ("primary", "candidates", "temporal", "spatial", "shading"))
+            out.append(f"| {label} | {j['median_ms']:.0f} | {stages} | {j['limit_ms']:.0f} | "
+                       f"{j['overhead_ratio']:.2f} | {j['median_ms'] / power['median_ms']:.2f} |")
+        out.append("")
+    if targets:
+        out += ["| method | " + " | ".join(f"{t} / {targets[0]}" for t in targets[1:]) + " |",
+                "| --- |" + " --- |" * (len(targets) - 1)]
+        for label, method in SIMD_METHODS:
+            best = simd_median(folder, targets[0], method)
+            if best is None:
+                continue
+            cells = []
+            for t in targets[1:]:
+                j = simd_median(folder, t, method)
+                cells.append(f"{j['median_ms'] / best['median_ms']:.2f}" if j else "-")
+            out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return out
+
+
 def main() -> int:
     folder = Path(sys.argv[1] if len(sys.argv) > 1 else "results/bench")
     any_city = load(folder, "city_restir_biased") or load(folder, "city_power")
@@ -79,6 +130,9 @@ def main() -> int:
     if load(folder, "compare_base_restir_biased_1"):
         print("compare (city 1920x1080, base and new builds interleaved):\n")
         print("\n".join(compare_table(folder)) + "\n")
+    if load(folder, "simd_avx512_power_1") or load(folder, "simd_avx2_power_1"):
+        print("city 1920x1080 per SIMD target (one binary, the target pinned):\n")
+        print("\n".join(simd_tables(folder)) + "\n")
     fg = load(folder, "fairground_1000")
     if fg:
         print(f"fairground {fg['width']}x{fg['height']}, restir-bvh truncated:\n")

@@ -200,69 +200,86 @@ TEST(Target, BatchEqualsScalarBitForBit) {
   });
 }
 
-TEST(Reuse, BiasedLanesEqualCombineReservoirs) {
+TEST(Reuse, LanesEqualCombineReservoirs) {
   forEachSimdTarget([&](const std::string&) {
-    // Random biased combinations (invalid samples, zero and NaN W, zero M, slots not taken, lanes
-    // partly filled, receivers on an emitter) run 16 at a time in SIMD lanes: every result, and
-    // the count of target evaluations, must equal combineReservoirs' bit for bit.
+    // Random combinations (invalid samples, zero and NaN W, zero M, slots not taken, lanes
+    // partly filled, receivers on an emitter) run 16 at a time in SIMD lanes with every weight
+    // that has a lanes form, the unbiased ones from domains of their own: every result must
+    // equal combineReservoirs' bit for bit, and for the biased weight the count of target
+    // evaluations too.
     Scene scene = scatteredEmitters(300, 25);
     EmitterSet set(scene);
     RayTracer tracer(scene);
-    const CombineOptions biased;
     const FullSupport full;
     auto lanes = std::make_unique<CombineLanes>();
-    int kept = 0;
-    for (int t = 0; t < 400; ++t) {
-      Sampler rng(25, 0, uint64_t(t), 0);
-      lanes->lanes = 1 + int(rng.nextIndex(kLanes));
-      lanes->slots = 1 + int(rng.nextIndex(CombineLanes::kSlots));
-      SurfacePoint q[kLanes];
-      std::vector<Reservoir> r(size_t(kLanes) * CombineLanes::kSlots);
-      std::vector<bool> use(r.size());
-      for (int l = 0; l < lanes->lanes; ++l) {
-        q[l].valid = true;
-        q[l].x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
-        q[l].n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
-        q[l].albedo = Vec3(rng.next(), rng.next(), rng.next());
-        Sampler stream(26, uint32_t(t), uint64_t(l), 0, rng.nextIndex(50));
-        lanes->setReceiver(l, q[l], stream);
-        for (int i = 0; i < lanes->slots; ++i) {
-          Reservoir& x = r[size_t(l) * CombineLanes::kSlots + i];
-          if (rng.next() > 0.1f)
-            x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
-          const float kind = rng.next();
-          x.W = kind < 0.1f ? 0.0f : (kind < 0.12f ? std::nanf("") : 5 * rng.next());
-          x.M = rng.next() < 0.05f ? 0.0f : float(1 + rng.nextIndex(40));
-          use[size_t(l) * CombineLanes::kSlots + i] = i == 0 || rng.next() < 0.7f;
-          lanes->setInput(i, l, x, use[size_t(l) * CombineLanes::kSlots + i]);
+    for (const ReuseWeight& weight : reuseWeights()) {
+      if (!weight.lanes) continue;
+      SCOPED_TRACE(weight.name);
+      CombineOptions options;
+      options.weights = &weight;
+      lanes->domains = weight.needsDomains;
+      int kept = 0;
+      for (int t = 0; t < 300; ++t) {
+        Sampler rng(25, 0, uint64_t(t), 0);
+        lanes->lanes = 1 + int(rng.nextIndex(kLanes));
+        lanes->slots = 1 + int(rng.nextIndex(t % 3 == 0 ? CombineLanes::kSlots : 10));
+        SurfacePoint q[kLanes];
+        std::vector<SurfacePoint> domain(size_t(kLanes) * CombineLanes::kSlots);
+        std::vector<Reservoir> r(domain.size());
+        std::vector<bool> use(r.size());
+        auto randomPoint = [&](SurfacePoint& p) {
+          p.valid = true;
+          p.x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
+          p.n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
+          p.albedo = Vec3(rng.next(), rng.next(), rng.next());
+        };
+        for (int l = 0; l < lanes->lanes; ++l) {
+          randomPoint(q[l]);
+          Sampler stream(26, uint32_t(t), uint64_t(l), 0, rng.nextIndex(50));
+          if (t % 23 == 0) {  // a receiver on an emitter
+            const uint32_t e = rng.nextIndex(uint32_t(set.size()));
+            q[l].x = set.emitters[e].point({0.3f, 0.3f});
+          }
+          lanes->setReceiver(l, q[l], stream);
+          for (int i = 0; i < lanes->slots; ++i) {
+            const size_t at = size_t(l) * CombineLanes::kSlots + i;
+            Reservoir& x = r[at];
+            if (rng.next() > 0.1f)
+              x.y = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+            const float kind = rng.next();
+            x.W = kind < 0.1f ? 0.0f : (kind < 0.12f ? std::nanf("") : 5 * rng.next());
+            x.M = rng.next() < 0.05f ? 0.0f : float(1 + rng.nextIndex(40));
+            use[at] = i == 0 || rng.next() < 0.7f;
+            // The biased weight's domains are the receiver (they are not read); slot 0's always.
+            domain[at] = q[l];
+            if (weight.needsDomains && i > 0) randomPoint(domain[at]);
+            lanes->setInput(i, l, x, use[at], domain[at]);
+          }
         }
-        if (t % 23 == 0) {  // a receiver on the first slot's emitter
-          const Reservoir& x = r[size_t(l) * CombineLanes::kSlots];
-          if (x.y.valid()) q[l].x = set.emitters[x.y.emitter].point(x.y.b), lanes->setReceiver(l, q[l], stream);
+        Reservoir out[kLanes];
+        const uint64_t evals0 = localCounters().targetEvals;
+        combineLanes(*lanes, set, weight, out);
+        const uint64_t evals1 = localCounters().targetEvals;
+        for (int l = 0; l < lanes->lanes; ++l) {
+          ReuseInput inputs[CombineLanes::kSlots];
+          int n = 0;
+          for (int i = 0; i < lanes->slots; ++i) {
+            const size_t at = size_t(l) * CombineLanes::kSlots + i;
+            if (use[at]) inputs[n++] = {&r[at], &domain[at]};
+          }
+          Sampler stream(26, uint32_t(t), uint64_t(l), 0, lanes->dim[l]);
+          Reservoir ref = combineReservoirs(q[l], inputs, n, set, tracer, full, options, stream);
+          ASSERT_EQ(ref.y.emitter, out[l].y.emitter) << t << " " << l;
+          ASSERT_EQ(std::memcmp(&ref.y.b, &out[l].y.b, sizeof(Vec2)), 0) << t << " " << l;
+          ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0)
+              << t << " " << l << ": " << ref.W << " vs " << out[l].W;
+          ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
+          kept += ref.y.valid();
         }
+        if (!weight.needsDomains) ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
       }
-      Reservoir out[kLanes];
-      const uint64_t evals0 = localCounters().targetEvals;
-      combineBiasedLanes(*lanes, set, out);
-      const uint64_t evals1 = localCounters().targetEvals;
-      for (int l = 0; l < lanes->lanes; ++l) {
-        ReuseInput inputs[CombineLanes::kSlots];
-        int n = 0;
-        for (int i = 0; i < lanes->slots; ++i)
-          if (use[size_t(l) * CombineLanes::kSlots + i])
-            inputs[n++] = {&r[size_t(l) * CombineLanes::kSlots + i], &q[l]};
-        Sampler stream(26, uint32_t(t), uint64_t(l), 0, lanes->dim[l]);
-        Reservoir ref = combineReservoirs(q[l], inputs, n, set, tracer, full, biased, stream);
-        ASSERT_EQ(ref.y.emitter, out[l].y.emitter) << t << " " << l;
-        ASSERT_EQ(std::memcmp(&ref.y.b, &out[l].y.b, sizeof(Vec2)), 0) << t << " " << l;
-        ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0)
-            << t << " " << l << ": " << ref.W << " vs " << out[l].W;
-        ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
-        kept += ref.y.valid();
-      }
-      ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
+      EXPECT_GT(kept, 1000);  // about half the combinations or more kept a sample
     }
-    EXPECT_GT(kept, 2000);  // most combinations kept a sample
   });
 }
 
@@ -628,9 +645,10 @@ TEST(Restir, SplitStageTimerSharesTheStagesTime) {
 }
 
 TEST(Restir, LanesGiveTheSameImage) {
-  // Biased temporal and spatial reuse in SIMD lanes (reuse.lanes=true: neighbour keys and
-  // reservoirs gathered 16 pixels at a time, combineBiasedLanes) against the same
-  // combinations pixel by pixel (combineReservoirs), with a moving camera and sky pixels.
+  // Temporal and spatial reuse in SIMD lanes (reuse.lanes=true: neighbour keys, reservoirs and
+  // domains gathered 16 pixels at a time, combineLanes) against the same combinations pixel by
+  // pixel (combineReservoirs), with a moving camera and sky pixels: biased, and the unbiased
+  // weights with their lanes forms on a full-support source.
   // The candidate reservoirs too (StreamingLanes against one reservoir per pixel), also with
   // M = 40, whose candidates span two blocks of 32, and in defensive mode, whose blocks start
   // with uniform candidates.
@@ -645,6 +663,10 @@ TEST(Restir, LanesGiveTheSameImage) {
     expectSameImage(s, method, spec, "reuse.lanes=true", "reuse.lanes=false", std::string(method) + " M = 40");
   spec.sets = {"candidates.count=40", "bvh.mode=defensive"};
   expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", "restir-bvh defensive M = 40");
+  for (const char* weights : {"reuse.weights=pairwise", "reuse.weights=unbiased"}) {
+    spec.sets = {weights};
+    expectSameImage(s, "restir", spec, "reuse.lanes=true", "reuse.lanes=false", weights);
+  }
 }
 
 TEST(Restir, SameImageWithOneThreadAndAll) {

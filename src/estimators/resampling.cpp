@@ -164,73 +164,112 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   return out;
 }
 
-void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out) {
+namespace {
+/// pHat at per-lane receivers (x, n, albedo) of the lanes' samples (e[l], (bx[l], by[l])).
+void targetLanes(const EmitterSet& set, const uint32_t* e, const float* bx, const float* by, const float (*x)[kLanes],
+                 const float (*n)[kLanes], const float (*albedo)[kLanes], float* pHat) {
+  if (simd::targetPdfLanes(set.emitters.data(), set.size(), e, bx, by, x, n, albedo, pHat)) return;
+  alignas(64) float soa[16 * kLanes];
+  loadEmitterColumns(
+      set, [&](int l) { return e[l]; }, kLanes, soa, kLanes);
+  for (int l = 0; l < kLanes; ++l)
+    pHat[l] = targetColumn(Vec3(x[0][l], x[1][l], x[2][l]), Vec3(n[0][l], n[1][l], n[2][l]),
+                           Vec3(albedo[0][l], albedo[1][l], albedo[2][l]), soa, kLanes, l, bx[l], by[l]);
+}
+}  // namespace
+
+void LaneWeightContext::target(int j, int i, float* out) const {
+  const CombineLanes::Slot &dj = in.slot[j], &si = in.slot[i];
+  alignas(64) uint32_t e[kLanes], on[kLanes];
+  uint32_t evals = 0;
+  for (int l = 0; l < kLanes; ++l) {
+    on[l] = dj.use[l] & sample[i][l] & uint32_t(dj.M[l] > 0);
+    e[l] = on[l] ? si.emitter[l] : 0u;
+    evals += on[l];
+  }
+  if (evals > 0) {
+    // Slot 0's domain is the receiver.
+    targetLanes(set, e, si.bx, si.by, j == 0 ? in.x : dj.x, j == 0 ? in.n : dj.n, j == 0 ? in.albedo : dj.albedo, out);
+    localCounters().targetEvals += evals;
+  }
+  for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? out[l] : 0.0f;
+}
+
+void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeight& weight, Reservoir* out) {
   constexpr int L = kLanes;
   const int lanes = in.lanes;
   if (lanes <= 0) return;
-  // 1. M = sum M_i over each lane's inputs, in slot order (+ 0 for a slot not taken leaves the
-  //    sum as a skipped input does).
-  alignas(64) float Msum[L] = {};
+  if (!weight.lanes) throw std::logic_error("combineLanes: weight '" + weight.name + "' has no lanes form");
+  // 1. M = sum M_i and n over each lane's inputs, in slot order (+ 0 for a slot not taken leaves
+  //    the sum as a skipped input does).
+  alignas(64) float Msum[L] = {}, count[L] = {};
   for (int i = 0; i < in.slots; ++i) {
     const CombineLanes::Slot& s = in.slot[i];
     for (int l = 0; l < L; ++l) {
-      const float Mi = s.M[l];
-      Msum[l] += (uint32_t(l < lanes) & s.use[l]) ? Mi : 0.0f;
+      const uint32_t use = uint32_t(l < lanes) & s.use[l];
+      Msum[l] += use ? s.M[l] : 0.0f;
+      count[l] += use ? 1.0f : 0.0f;
     }
   }
-  // 2. Slot by slot across the lanes: pHat_q(y_i) at each lane's receiver, w_i = m_i pHat_q W_i
-  //    with m_i = M_i / M, and the weighted reservoir's running sum and keep test.
-  alignas(64) float wSum[L] = {}, pHatY[L] = {}, soa[16 * L], pHat[L];
-  alignas(64) int32_t kept[L];
-  alignas(64) uint32_t taken[L] = {}, e[L], valid[L], use[L];
-  for (int l = 0; l < L; ++l) kept[l] = -1;
+  // 2. Slot by slot across the lanes: the samples that count (combineReservoirs' test, NaN
+  //    included: an input counts unless y is invalid or W, M <= 0) and pHat_q of each.
+  alignas(64) float pHatQ[CombineLanes::kSlots][L], soa[16 * L];
+  alignas(64) uint32_t sample[CombineLanes::kSlots][L], e[L];
   uint64_t evals = 0;
   for (int i = 0; i < in.slots; ++i) {
     const CombineLanes::Slot& s = in.slot[i];
     uint32_t anyValid = 0;
     for (int l = 0; l < L; ++l) {
-      use[l] = uint32_t(l < lanes) & s.use[l];
-      // combineReservoirs' test, NaN included: an input counts unless y is invalid or W, M <= 0.
-      valid[l] = use[l] & uint32_t(s.emitter[l] != UINT32_MAX) & uint32_t(!(s.W[l] <= 0)) & uint32_t(!(s.M[l] <= 0));
-      e[l] = valid[l] ? s.emitter[l] : 0u;
-      anyValid += valid[l];
+      const uint32_t use = uint32_t(l < lanes) & s.use[l];
+      sample[i][l] = use & uint32_t(s.emitter[l] != UINT32_MAX) & uint32_t(!(s.W[l] <= 0)) & uint32_t(!(s.M[l] <= 0));
+      e[l] = sample[i][l] ? s.emitter[l] : 0u;
+      anyValid += sample[i][l];
     }
     evals += anyValid;
     if (anyValid > 0) {
-      if (!simd::targetPdfLanes(set.emitters.data(), set.size(), e, s.bx, s.by, in.x, in.n, in.albedo, pHat)) {
+      if (!simd::targetPdfLanes(set.emitters.data(), set.size(), e, s.bx, s.by, in.x, in.n, in.albedo, pHatQ[i])) {
         loadEmitterColumns(
             set, [&](int l) { return e[l]; }, L, soa, L);
         for (int l = 0; l < L; ++l)
-          pHat[l] = targetColumn(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
-                                 Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
+          pHatQ[i][l] =
+              targetColumn(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
+                           Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
       }
-    } else {
-      for (int l = 0; l < L; ++l) pHat[l] = 0.0f;
     }
-    // Every lane computes every value (no branches, so that the loop vectorises); a slot not
-    // taken, or a sample without weight, contributes w = 0 and is never kept.
+    for (int l = 0; l < L; ++l) pHatQ[i][l] = sample[i][l] ? pHatQ[i][l] : 0.0f;
+  }
+  localCounters().targetEvals += evals;
+  // 3. The weights m_i (reuse_*.cpp).
+  alignas(64) float m[CombineLanes::kSlots][L];
+  weight.lanes(LaneWeightContext{in, set, Msum, count, pHatQ, sample}, m);
+  // 4. Resample: w_i = m_i pHat_q(y_i) W_i, the weighted reservoir's running sum and keep test.
+  //    Every lane computes every value (no branches, so that the loops vectorise); a slot not
+  //    taken, or a sample without weight, contributes w = 0 and is never kept.
+  alignas(64) float wSum[L] = {}, pHatY[L] = {};
+  alignas(64) int32_t kept[L];
+  alignas(64) uint32_t taken[L] = {};
+  for (int l = 0; l < L; ++l) kept[l] = -1;
+  for (int i = 0; i < in.slots; ++i) {
+    const CombineLanes::Slot& s = in.slot[i];
     alignas(64) float w[L], u[L];
     for (int l = 0; l < L; ++l) {
-      const float p = valid[l] ? pHat[l] : 0.0f;
-      const float m = s.M[l] / Msum[l];
-      const float wi = m * p * s.W[l];
-      pHat[l] = p;
-      w[l] = (valid[l] & uint32_t(p > 0)) ? wi : 0.0f;
+      const float p = pHatQ[i][l];
+      const float wi = m[i][l] * p * s.W[l];
+      w[l] = (sample[i][l] & uint32_t(p > 0)) ? wi : 0.0f;
     }
     for (int l = 0; l < L; ++l) {
       u[l] = Sampler::first(Sampler::hash(in.key[l], in.dim[l] + taken[l]));
-      taken[l] += use[l];
+      taken[l] += uint32_t(l < lanes) & s.use[l];
     }
     for (int l = 0; l < L; ++l) {
       const float sum = wSum[l] + (w[l] > 0 ? w[l] : 0.0f);
       wSum[l] = sum;
       const bool keep = (w[l] > 0) & (u[l] * sum < w[l]);
       kept[l] = keep ? i : kept[l];
-      pHatY[l] = keep ? pHat[l] : pHatY[l];
+      pHatY[l] = keep ? pHatQ[i][l] : pHatY[l];
     }
   }
-  localCounters().targetEvals += evals;
-  // 3. W = wSum / pHat_q(y), M = sum M_i.
+  // 5. W = wSum / pHat_q(y), M = sum M_i.
   for (int l = 0; l < lanes; ++l) {
     Reservoir r;
     if (kept[l] >= 0) {

@@ -183,9 +183,13 @@ struct CombineLanes {
     alignas(64) float W[kLanes];
     alignas(64) float M[kLanes];
     alignas(64) uint32_t use[kLanes];  // 0 or 1
+    // The surface point of the domain the reservoir came from (slots > 0, where `domains`):
+    // unbiased weights evaluate the candidates there.
+    alignas(64) float x[3][kLanes], n[3][kLanes], albedo[3][kLanes];
   };
-  int lanes = 0;  // lanes (pixels) in use: 0..lanes-1
-  int slots = 0;  // slots filled for every lane in use
+  int lanes = 0;         // lanes (pixels) in use: 0..lanes-1
+  int slots = 0;         // slots filled for every lane in use
+  bool domains = false;  // slots > 0 carry their domains' surface points (slot 0's is the receiver)
   alignas(64) float x[3][kLanes], n[3][kLanes], albedo[3][kLanes];
   alignas(64) uint64_t key[kLanes];
   alignas(64) uint32_t dim[kLanes];
@@ -205,11 +209,14 @@ struct CombineLanes {
   void setStreams(FrameKey f, const size_t* pixel, uint32_t sample) {
     for (int l = 0; l < kLanes; ++l) key[l] = Sampler::keyOf(f, pixel[l], sample), dim[l] = 0;
   }
-  /// Slot i of lane l holds reservoir r, an input of the lane's combination when `use`.
-  void setInput(int i, int l, const Reservoir& r, bool use) {
+  /// Slot i of lane l holds reservoir r, an input of the lane's combination when `use`, from
+  /// the domain at surface point `domain` (kept where `domains` is set).
+  void setInput(int i, int l, const Reservoir& r, bool use, const SurfacePoint& domain) {
     Slot& s = slot[i];
     s.emitter[l] = r.y.emitter, s.bx[l] = r.y.b.x, s.by[l] = r.y.b.y, s.W[l] = r.W, s.M[l] = r.M;
     s.use[l] = uint32_t(use);
+    if (domains)
+      for (int c = 0; c < 3; ++c) s.x[c][l] = domain.x[c], s.n[c][l] = domain.n[c], s.albedo[c][l] = domain.albedo[c];
   }
 };
 
@@ -220,11 +227,6 @@ struct NeighbourLanes {
   alignas(64) float depth[kLanes];
   alignas(64) float dx[64][kLanes], dy[64][kLanes];
 };
-
-/// combineReservoirs with the biased weights (m_i = M_i / sum_j M_j) for the lanes of `in`,
-/// out[l] for lane l: the same floating-point operations in the same order for every pixel,
-/// run across the pixels side by side, so each result equals combineReservoirs' bit for bit.
-void combineBiasedLanes(const CombineLanes& in, const EmitterSet& set, Reservoir* out);
 
 /// Is x visible from emitter point y of sample s?
 inline bool sampleVisible(const RayTracer& tracer, const SurfacePoint& sp, const EmitterSet& set,

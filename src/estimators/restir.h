@@ -8,10 +8,11 @@
 //   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
 // With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
 // selects 1/M, generalized balance heuristic or pairwise MIS weights (reuse_weights.h). The
-// candidates' reservoirs and the biased combinations run the 16 pixels of a 4 x 4 block side
-// by side, one lane each (`reuse.lanes`, the same image); biased temporal reuse in lanes then runs inside the
-// candidate pass, on each 4 x 4 block as its reservoirs are made (the stage split still
-// reports its time as `temporal`).
+// candidates' reservoirs and the combinations (biased, and pairwise or balance weights on a
+// full-support source) run the 16 pixels of a 4 x 4 block side by side, one lane each
+// (`reuse.lanes`, the same image); temporal reuse in lanes then runs inside the candidate pass,
+// on each 4 x 4 block as its reservoirs are made (the stage split still reports its time as
+// `temporal`).
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 
@@ -189,7 +190,11 @@ class Restir final : public Estimator {
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
     const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
-    const bool lanes = opt_.lanes && opt_.combine.weights->lanes;
+    // Reuse in lanes: weights with a lanes form; unbiased ones with full support and no
+    // visibility test (the lanes evaluate their domains' targets without either).
+    const ReuseWeight& weight = *opt_.combine.weights;
+    const bool lanes =
+        opt_.lanes && weight.lanes && (!weight.needsDomains || (support.full() && !opt_.combine.visibility));
     const uint32_t temporalSlot = streamSlot(in.sample, Stream::Temporal);
 
     // 1. Initial candidates (RIS), with the source's per-pixel preparation (e.g. BVH query).
@@ -501,8 +506,8 @@ class Restir final : public Estimator {
     current_[p] = r;
   }
 
-  /// Biased spatial reuse of the pixels of block [x0, x1) x [y0, y1) (at most kLanes), final_
-  /// from current_, in one combineBiasedLanes: lane l is the block's pixel l in row order.
+  /// Spatial reuse of the pixels of block [x0, x1) x [y0, y1) (at most kLanes), final_ from
+  /// current_, in one combineLanes: lane l is the block's pixel l in row order.
   /// Each surface pixel combines its reservoir with those of its k disc neighbours that pass
   /// the tests, as combineReservoirs with the same inputs would; a pixel without a surface
   /// (its inputs not in use) keeps its reservoir.
@@ -526,13 +531,13 @@ class Restir final : public Estimator {
       for (int px = x0; px < x1; ++px, ++l) nb.px[l] = px, nb.py[l] = py, pixel[l] = size_t(py) * g.width + size_t(px);
     const uint32_t valid = loadReceivers(g, pixel, lanes, cl, nb.depth);
     if (valid != 0) {
-      cl.lanes = lanes, cl.slots = opt_.k + 1;
-      for (int l = 0; l < lanes; ++l) cl.setInput(0, l, current_[pixel[l]], (valid >> l) & 1u);
+      cl.lanes = lanes, cl.slots = opt_.k + 1, cl.domains = opt_.combine.weights->needsDomains;
+      for (int l = 0; l < lanes; ++l) cl.setInput(0, l, current_[pixel[l]], (valid >> l) & 1u, g.points[pixel[l]]);
       cl.setStreams(frameKey, pixel, slot);
       sampleDiscRejectionLanes(cl.key, cl.dim, lanes, opt_.k, nb.dx, nb.dy);
       gatherNeighbours(g, nb, valid, cl);
       Reservoir out[kLanes];
-      combineBiasedLanes(cl, set_, out);
+      combineLanes(cl, set_, *opt_.combine.weights, out);
       for (int l = 0; l < lanes; ++l) final_[pixel[l]] = ((valid >> l) & 1u) ? out[l] : current_[pixel[l]];
     } else {
       for (int l = 0; l < lanes; ++l) final_[pixel[l]] = current_[pixel[l]];
@@ -588,20 +593,21 @@ class Restir final : public Estimator {
     rp.tanHalf = cam.tanHalf(), rp.aspect = cam.aspect();
     rp.cameraWidth = float(cam.width()), rp.cameraHeight = float(cam.height());
     rp.width = g.width, rp.height = g.height;
-    return simd::temporalInputs(rp, similarity(), opt_.cap, prev.keys.data(), prevFinal_.data(), valid, r, cl, pass);
+    return simd::temporalInputs(rp, similarity(), opt_.cap, prev.keys.data(), prevFinal_.data(),
+                                cl.domains ? prev.points.data() : nullptr, valid, r, cl, pass);
   }
 
   simd::Similarity similarity() const { return {opt_.normalCos, opt_.depthRel}; }
 
-  /// Biased temporal reuse of the initial reservoirs r[0..lanes) of the pixels pixel[l] of one
-  /// block, in place, in one combineBiasedLanes: the lanes whose reprojected pixel passes the
+  /// Temporal reuse of the initial reservoirs r[0..lanes) of the pixels pixel[l] of one block,
+  /// in place, in one combineLanes: the lanes whose reprojected pixel passes the
   /// tests (reprojectedHistory's, lane by lane) combine r[l] with its history, as
   /// temporalTile's combineReservoirs would; the others (their inputs not in use) keep r[l].
   /// Lanes past `lanes` read pixel[l] = 0 and take no input.
   void temporalLanes(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const size_t* pixel,
                      int lanes, Reservoir* r) {
     CombineLanes& cl = lanes_.local();
-    cl.lanes = lanes, cl.slots = 2;
+    cl.lanes = lanes, cl.slots = 2, cl.domains = opt_.combine.weights->needsDomains;
     alignas(64) uint32_t pass[kLanes];
     const uint32_t valid = loadReceivers(g, pixel, lanes, cl);
     if (!temporalInputsSimd(g, prev, valid, r, cl, pass)) {
@@ -622,6 +628,10 @@ class Restir final : public Estimator {
         s1.emitter[l] = h.y.emitter, s1.bx[l] = h.y.b.x, s1.by[l] = h.y.b.y, s1.W[l] = h.W;
         s1.M[l] = std::min(h.M, opt_.cap * r[l].M);
         s0.use[l] = s1.use[l] = pass[l];
+        if (cl.domains)  // the history's domain: its surface point in the previous frame
+          for (int c = 0; c < 3; ++c)
+            s1.x[c][l] = prev.points[pp[l]].x[c], s1.n[c][l] = prev.points[pp[l]].n[c],
+            s1.albedo[c][l] = prev.points[pp[l]].albedo[c];
       }
     } else {
       uint32_t any = 0;
@@ -630,7 +640,7 @@ class Restir final : public Estimator {
     }
     cl.setStreams(frameKey, pixel, slot);
     Reservoir out[kLanes];
-    combineBiasedLanes(cl, set_, out);
+    combineLanes(cl, set_, *opt_.combine.weights, out);
     for (int l = 0; l < lanes; ++l)
       if (pass[l]) r[l] = out[l];
   }
@@ -649,8 +659,8 @@ class Restir final : public Estimator {
   /// the 16 lanes at once; the answer is the same either way.
   void gatherNeighbours(const GBuffer& g, const NeighbourLanes& nb, uint32_t receives, CombineLanes& cl) const {
     const int W = g.width, H = g.height, lanes = cl.lanes;
-    if (simd::neighbourInputs(g.keys.data(), current_.data(), W, H, nb, receives, opt_.k, opt_.radius, similarity(),
-                              cl))
+    if (simd::neighbourInputs(g.keys.data(), current_.data(), cl.domains ? g.points.data() : nullptr, W, H, nb,
+                              receives, opt_.k, opt_.radius, similarity(), cl))
       return;
     for (int i = 0; i < opt_.k; ++i)
       for (int l = 0; l < lanes; ++l) {
@@ -659,7 +669,8 @@ class Restir final : public Estimator {
         const size_t q = neighbourPixel(nb.px[l], nb.py[l], discOffset(nb.dx[i][l], opt_.radius),
                                         discOffset(nb.dy[i][l], opt_.radius), W, H, p, inside);
         const Vec3 n(cl.n[0][l], cl.n[1][l], cl.n[2][l]);
-        cl.setInput(i + 1, l, current_[q], ((receives >> l) & 1u) & inside & similar(n, g.keys[q], nb.depth[l], opt_));
+        cl.setInput(i + 1, l, current_[q], ((receives >> l) & 1u) & inside & similar(n, g.keys[q], nb.depth[l], opt_),
+                    g.points[q]);
       }
   }
 

@@ -22,4 +22,27 @@ void balanceWeights(const WeightContext& ctx, float* m) {
   }
 }
 
+void balanceLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
+  const CombineLanes& in = ctx.in;
+  alignas(64) float t[kLanes], own[kLanes], denom[kLanes];
+  for (int i = 0; i < in.slots; ++i) {
+    // m_i = M_i pHat_i(y_i) / sum_j M_j pHat_j(y_i), the sum over the lane's inputs in order.
+    for (int l = 0; l < kLanes; ++l) own[l] = denom[l] = 0.0f;
+    for (int j = 0; j < in.slots; ++j) {
+      const CombineLanes::Slot& sj = in.slot[j];
+      if (j == 0) {  // slot 0's domain is the receiver: pHat_0 = pHat_q
+        for (int l = 0; l < kLanes; ++l) t[l] = (sj.use[l] & uint32_t(sj.M[l] > 0)) ? ctx.pHatQ[i][l] : 0.0f;
+      } else {
+        ctx.target(j, i, t);
+      }
+      for (int l = 0; l < kLanes; ++l) {
+        const float a = sj.M[l] * t[l];
+        denom[l] += sj.use[l] ? a : 0.0f;
+        own[l] = j == i ? a : own[l];
+      }
+    }
+    for (int l = 0; l < kLanes; ++l) m[i][l] = denom[l] > 0 ? own[l] / denom[l] : 0.0f;
+  }
+}
+
 }  // namespace restir

@@ -32,4 +32,37 @@ void pairwiseWeights(const WeightContext& ctx, float* m) {
   }
 }
 
+void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
+  const CombineLanes& in = ctx.in;
+  const CombineLanes::Slot& s0 = in.slot[0];
+  alignas(64) float k[kLanes], c[kLanes], t[kLanes], sum[kLanes];
+  for (int l = 0; l < kLanes; ++l) k[l] = ctx.count[l] - 1.0f;
+  for (int i = 0; i < in.slots; ++i) {
+    // c = M_0 / k pHat_0(y_i): slot 0's domain is the receiver, pHat_0 = pHat_q.
+    for (int l = 0; l < kLanes; ++l) {
+      const float t0 = (s0.use[l] & uint32_t(s0.M[l] > 0)) ? ctx.pHatQ[i][l] : 0.0f;
+      c[l] = s0.M[l] / k[l] * t0;
+    }
+    if (i > 0) {
+      ctx.target(i, i, t);
+      for (int l = 0; l < kLanes; ++l) {
+        const float ai = in.slot[i].M[l] * t[l];
+        m[i][l] = ctx.count[l] == 1.0f ? 1.0f : (ai + c[l] > 0 ? ai / (ai + c[l]) / k[l] : 0.0f);
+      }
+      continue;
+    }
+    // The canonical sample against every other input, in input order.
+    for (int l = 0; l < kLanes; ++l) sum[l] = 0.0f;
+    for (int j = 1; j < in.slots; ++j) {
+      ctx.target(j, 0, t);
+      const CombineLanes::Slot& sj = in.slot[j];
+      for (int l = 0; l < kLanes; ++l) {
+        const float aj = sj.M[l] * t[l];
+        sum[l] += (sj.use[l] & uint32_t(aj + c[l] > 0)) ? c[l] / (aj + c[l]) : 0.0f;
+      }
+    }
+    for (int l = 0; l < kLanes; ++l) m[0][l] = ctx.count[l] == 1.0f ? 1.0f : sum[l] / k[l];
+  }
+}
+
 }  // namespace restir

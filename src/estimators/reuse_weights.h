@@ -74,15 +74,40 @@ class WeightContext {
   mutable bool reached_[kMaxInputs][kMaxInputs];
 };
 
+/// The combinations of the lanes of a CombineLanes as their weights see them (combineLanes):
+/// lane l combines the slots i < in.slots with use[l] set, slot 0 its canonical input at the
+/// receiver, the others from the domains in their slots. Lane by lane the same values as the
+/// WeightContext of the lane's combineReservoirs (full support, no visibility).
+struct LaneWeightContext {
+  const CombineLanes& in;
+  const EmitterSet& set;
+  const float* Msum;                 // [l]: sum of M_i over lane l's inputs
+  const float* count;                // [l]: lane l's number of inputs, n
+  const float (*pHatQ)[kLanes];      // [i][l]: pHat at the receiver of slot i's sample (0: none)
+  const uint32_t (*sample)[kLanes];  // [i][l]: 1 where slot i's sample counts (a candidate or not)
+  /// out[l] = pHat_j(y_i) as WeightContext::target gives it: slot j's domain, slot i's sample; 0
+  /// where slot j is not in use or M_j <= 0, or where slot i has no sample.
+  void target(int j, int i, float* out) const;
+};
+
 struct ReuseWeight {
   std::string name;     // the value of `reuse.weights`
   std::string summary;  // one line, for docs
   /// m[a], the weight of candidate a < ctx.c for the input it came from.
   void (*weights)(const WeightContext& ctx, float* m);
-  /// combineBiasedLanes computes the same combinations (the biased weight only): ReSTIR then
-  /// runs them 16 pixels side by side.
-  bool lanes = false;
+  /// m[i][l], the weight of slot i's sample in lane l, the same as `weights` gives the lane's
+  /// combination: where it is set, ReSTIR runs the combinations 16 pixels side by side
+  /// (combineLanes). Null: pixel by pixel only.
+  void (*lanes)(const LaneWeightContext& ctx, float (*m)[kLanes]) = nullptr;
+  /// The weight reads the domains' targets (unbiased weights): lanes then need the domains'
+  /// surface points (CombineLanes::domains), full support and no visibility test.
+  bool needsDomains = false;
 };
+
+/// combineReservoirs for the lanes of `in` with weight w (w.lanes set), out[l] for lane l: the
+/// same floating-point operations in the same order for every pixel, run across the pixels
+/// side by side, so each result equals combineReservoirs' bit for bit.
+void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeight& w, Reservoir* out);
 
 /// Every registered weight; the first one is the default.
 const std::vector<ReuseWeight>& reuseWeights();

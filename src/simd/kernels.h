@@ -85,15 +85,18 @@ struct Reprojection {
 /// Restir::temporalLanes' tests and inputs: the lanes in `valid` of cl's receivers reproject
 /// into the previous image, pass[l] = 1 where the pixel pp they land in passes the similarity
 /// test against prevKeys[pp]; then, if any passes, slot 0 of cl takes r[l] and slot 1 the
-/// history prevFinal[pp] with M capped at cap x r[l].M, both in use where pass[l].
+/// history prevFinal[pp] with M capped at cap x r[l].M, both in use where pass[l]; where
+/// prevPoints is not null, slot 1's domain is prevPoints[pp].
 bool temporalInputs(const Reprojection& cam, Similarity sim, float cap, const NeighbourKey* prevKeys,
-                    const Reservoir* prevFinal, uint32_t valid, const Reservoir* r, CombineLanes& cl, uint32_t* pass);
+                    const Reservoir* prevFinal, const SurfacePoint* prevPoints, uint32_t valid, const Reservoir* r,
+                    CombineLanes& cl, uint32_t* pass);
 
 /// Restir::gatherNeighbours: slots 1..k of cl take neighbour i of lane l (disc offsets of nb
 /// times radius) from `current` with its similarity test against keys, in use only in the
-/// lanes of mask `receives` (l < cl.lanes), in a width x height image.
-bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, int width, int height,
-                     const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
+/// lanes of mask `receives` (l < cl.lanes), in a width x height image; where points is not
+/// null, each slot's domain is the neighbour's surface point.
+bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, const SurfacePoint* points, int width,
+                     int height, const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
                      CombineLanes& cl);
 
 // --- the influence-box source (bvh_kernel.cpp) ---

@@ -58,8 +58,19 @@ void LoadReceivers(const SurfacePoint* points, const size_t* pixel, int lanes, C
   *valid = bits & ((1u << lanes) - 1u);
 }
 
+/// Slot s's domain arrays, lanes l0..: the surface points at words w (11 a point) of `points`.
+HWY_INLINE void StoreDomains(const SurfacePoint* points, VI w, CombineLanes::Slot& s, size_t l0) {
+  const DF d;
+  for (int c = 0; c < 3; ++c) {
+    hn::Store(FieldF(points, w, c), d, s.x[c] + l0);
+    hn::Store(FieldF(points, w, 3 + c), d, s.n[c] + l0);
+    hn::Store(FieldF(points, w, 6 + c), d, s.albedo[c] + l0);
+  }
+}
+
 void TemporalInputs(const Reprojection& cam, Similarity sim, float cap, const NeighbourKey* prevKeys,
-                    const Reservoir* prevFinal, uint32_t valid, const Reservoir* r, CombineLanes& cl, uint32_t* pass) {
+                    const Reservoir* prevFinal, const SurfacePoint* prevPoints, uint32_t valid, const Reservoir* r,
+                    CombineLanes& cl, uint32_t* pass) {
   static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
   const DF d;
   const DI di;
@@ -123,11 +134,12 @@ void TemporalInputs(const Reprojection& cam, Similarity sim, float cap, const Ne
     const VU p = hn::Load(DU(), pass + l0);
     hn::Store(p, DU(), s0.use + l0);
     hn::Store(p, DU(), s1.use + l0);
+    if (prevPoints) StoreDomains(prevPoints, hn::Mul(pp, hn::Set(di, 11)), s1, l0);
   }
 }
 
-void NeighbourInputs(const NeighbourKey* keys, const Reservoir* current, int width, int height,
-                     const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
+void NeighbourInputs(const NeighbourKey* keys, const Reservoir* current, const SurfacePoint* points, int width,
+                     int height, const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
                      CombineLanes& cl) {
   const DF d;
   const DI di;
@@ -162,6 +174,7 @@ void NeighbourInputs(const NeighbourKey* keys, const Reservoir* current, int wid
       hn::Store(FieldF(current, r5, 3), d, slot.W + l0);
       hn::Store(FieldF(current, r5, 4), d, slot.M + l0);
       hn::Store(hn::BitCast(DU(), hn::IfThenElseZero(hn::RebindMask(di, use), hn::Set(di, 1))), DU(), slot.use + l0);
+      if (points) StoreDomains(points, hn::Mul(q, hn::Set(di, 11)), slot, l0);
     }
   }
 }
@@ -182,19 +195,27 @@ bool loadReceivers(const SurfacePoint* points, size_t count, const size_t* pixel
   return true;
 }
 
+namespace {
+/// 32-bit gather indices: 5 words per reservoir of a width x height image, and 11 per surface
+/// point where the domains are gathered.
+bool indexable(int width, int height, bool points) {
+  return uint64_t(width) * uint64_t(height) * (points ? 11 : 5) <= uint64_t(INT32_MAX);
+}
+}  // namespace
+
 bool temporalInputs(const Reprojection& cam, Similarity sim, float cap, const NeighbourKey* prevKeys,
-                    const Reservoir* prevFinal, uint32_t valid, const Reservoir* r, CombineLanes& cl, uint32_t* pass) {
-  // 32-bit gather indices: 5 words per reservoir of the previous image.
-  if (scalarPinned() || uint64_t(cam.width) * uint64_t(cam.height) * 5 > uint64_t(INT32_MAX)) return false;
-  HWY_DYNAMIC_DISPATCH(TemporalInputs)(cam, sim, cap, prevKeys, prevFinal, valid, r, cl, pass);
+                    const Reservoir* prevFinal, const SurfacePoint* prevPoints, uint32_t valid, const Reservoir* r,
+                    CombineLanes& cl, uint32_t* pass) {
+  if (scalarPinned() || !indexable(cam.width, cam.height, prevPoints)) return false;
+  HWY_DYNAMIC_DISPATCH(TemporalInputs)(cam, sim, cap, prevKeys, prevFinal, prevPoints, valid, r, cl, pass);
   return true;
 }
 
-bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, int width, int height,
-                     const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
+bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, const SurfacePoint* points, int width,
+                     int height, const NeighbourLanes& nb, uint32_t receives, int k, float radius, Similarity sim,
                      CombineLanes& cl) {
-  if (scalarPinned() || uint64_t(width) * uint64_t(height) * 5 > uint64_t(INT32_MAX)) return false;
-  HWY_DYNAMIC_DISPATCH(NeighbourInputs)(keys, current, width, height, nb, receives, k, radius, sim, cl);
+  if (scalarPinned() || !indexable(width, height, points)) return false;
+  HWY_DYNAMIC_DISPATCH(NeighbourInputs)(keys, current, points, width, height, nb, receives, k, radius, sim, cl);
   return true;
 }
 }  // namespace restir::simd
