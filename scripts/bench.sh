@@ -47,6 +47,10 @@ for step in $STEPS; do
       for n in 1000 10000 100000 1000000; do
         bench "fairground_${n}" fairground restir-bvh --set "scene.emitters=$n"
       done
+      for n in 1000 1000000; do
+        bench "fairground_restir_power_${n}" fairground restir --set "scene.emitters=$n" --set candidates.source=power
+        bench "fairground_restir_tiles_${n}" fairground restir --set "scene.emitters=$n" --set candidates.source=tiles
+      done
       ;;
     simd)
       available=" $("$BIN" --version | sed -n 's/^SIMD targets of this machine, best first: \([a-z0-9 -]*\) (.*/\1/p') "

@@ -50,6 +50,23 @@ def fairground_table(folder: Path) -> list[str]:
     return out
 
 
+def scaling_table(folder: Path) -> list[str]:
+    """1k against 1M emitters on fairground: the frame and its stages, and the ratio."""
+    out = ["| method | 1k ms | 1M ms | 1M / 1k | stages 1k: primary / candidates / temporal / spatial / shading | "
+           "stages 1M |", "| --- | --- | --- | --- | --- | --- |"]
+    rows = (("restir-bvh truncated", "fairground_1000", "fairground_1000000"),
+            ("restir, power", "fairground_restir_power_1000", "fairground_restir_power_1000000"),
+            ("restir, tiles", "fairground_restir_tiles_1000", "fairground_restir_tiles_1000000"))
+    st = lambda j: " / ".join(f"{j['stages_median_ms'][k]:.0f}" for k in
+                              ("primary", "candidates", "temporal", "spatial", "shading"))
+    for label, a, b in rows:
+        ja, jb = load(folder, a), load(folder, b)
+        if ja and jb:
+            out.append(f"| {label} | {ja['median_ms']:.0f} | {jb['median_ms']:.0f} | "
+                       f"{jb['median_ms'] / ja['median_ms']:.2f} | {st(ja)} | {st(jb)} |")
+    return out
+
+
 def compare_table(folder: Path) -> list[str]:
     """The "compare" step: per round, base and new median ms and new / base; then the median ratio."""
     out = ["| method | round | base median ms | new median ms | new / base | base stages: candidates / spatial / shading | new stages: candidates / spatial / shading |",
@@ -136,7 +153,10 @@ def main() -> int:
     fg = load(folder, "fairground_1000")
     if fg:
         print(f"fairground {fg['width']}x{fg['height']}, restir-bvh truncated:\n")
-        print("\n".join(fairground_table(folder)))
+        print("\n".join(fairground_table(folder)) + "\n")
+    if load(folder, "fairground_restir_tiles_1000"):
+        print("fairground 1k against 1M emitters:\n")
+        print("\n".join(scaling_table(folder)))
     return 0
 
 

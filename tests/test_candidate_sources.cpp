@@ -7,6 +7,7 @@
 
 #include "lights/bvh_source.h"
 #include "lights/grid_source.h"
+#include "lights/tile_source.h"
 #include "lights/tree_source.h"
 #include "unbiased_harness.h"
 
@@ -255,5 +256,53 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=unbiased"}, true}})
       testAgainstReference(s, u, 96, 3, 8192);
+  }
+}
+
+TEST(TileSource, CandidatesAreMarginallyDistributedByThePmf) {
+  // Each frame redraws the tiles; a candidate's marginal over frames is p (tile_source.h), so
+  // the first candidate of a point over 40000 frames has p's frequencies. Within a frame every
+  // candidate is an entry of the point's tile, with p's pmf, and the point keeps its tile.
+  Scene s = loadBuiltin("mess", {{"emitters", "12"}}, 8, 8);
+  EmitterSet set(s);
+  ASSERT_GE(set.size(), 12u);
+  for (const char* from : {"power", "uniform"}) {
+    SCOPED_TRACE(from);
+    Params p;
+    p.set("tiles.from", from);
+    p.set("tiles.count", "3");
+    p.set("tiles.size", "5");
+    TileSource tiles = makeTileSource(set, RayTracer(s), p);
+    ASSERT_TRUE(tiles.fullSupport());
+    const SurfacePoint sp = pointsNear(set, 1, 5, 1.0f).front();
+    TileSource::Scratch scratch;
+    std::vector<double> prob(set.size()), obs(set.size(), 0.0);
+    double total = 0;
+    for (uint32_t e = 0; e < set.size(); ++e) total += prob[e] = tiles.pmf({}, e, 32);
+    ASSERT_NEAR(total, 1.0, 1e-4);
+    const int frames = 40000;
+    for (int f = 0; f < frames; ++f) {
+      tiles.beginFrame(FrameKey(9, uint32_t(f)));
+      const TileSource::Local l = tiles.prepare(sp, scratch);
+      ASSERT_EQ(tiles.prepare(sp, scratch).tile, l.tile);
+      Sampler rng(10, uint32_t(f), 0, 0);
+      float u[32], pmf[32];
+      uint32_t e[32];
+      for (float& v : u) v = rng.next();
+      tiles.sampleBlock(l, 0, 32, u, 32, e, pmf);
+      std::vector<uint32_t> tile;
+      for (int k = 0; k < 5; ++k) {
+        float q[1] = {(float(k) + 0.5f) / 5.0f}, pk;
+        uint32_t ek;
+        tiles.sampleBlock(l, 0, 32, q, 1, &ek, &pk);
+        tile.push_back(ek);
+      }
+      for (int j = 0; j < 32; ++j) {
+        ASSERT_NE(std::find(tile.begin(), tile.end(), e[j]), tile.end()) << "a candidate outside its tile";
+        ASSERT_FLOAT_EQ(pmf[j], float(prob[e[j]]));
+      }
+      obs[e[0]] += 1;
+    }
+    EXPECT_GT(chiSquarePValue(obs, prob, frames), kAlpha) << "frequencies do not match the pmf";
   }
 }

@@ -529,6 +529,8 @@ const std::vector<UnbiasedCase>& cases() {
       {"restir", {"reuse.weights=unbiased", "reuse.visibility=true"}, true},
       {"restir", {"reuse.weights=pairwise"}, true},
       {"restir", {"reuse.weights=support"}, true},
+      {"ris", {"candidates.source=tiles", "tiles.size=16", "tiles.count=4"}, true},
+      {"restir", {"candidates.source=tiles", "tiles.size=64", "reuse.weights=pairwise"}, true},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=pairwise", "bvh.threshold=0.01"}, true},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"}, true},
       {"restir", {}, false},

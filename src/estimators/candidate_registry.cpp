@@ -6,6 +6,7 @@
 #include "lights/bvh_source.h"
 #include "lights/grid_source.h"
 #include "lights/selector_source.h"
+#include "lights/tile_source.h"
 #include "lights/tree_source.h"
 
 namespace restir {
@@ -28,6 +29,8 @@ std::vector<CandidateSourceEntry>& entries() {
        restirWith<makeTreeSource>},
       {"grid", "a world-space grid of light-tree cuts, one per cell and normal direction (grid.* keys): unbiased",
        restirWith<makeGridSource>},
+      {"tiles", "presampled light tiles of the power distribution (Wyman and Panteleev 2021; tiles.* keys): unbiased",
+       restirWith<makeTileSource>},
   };
   return all;
 }

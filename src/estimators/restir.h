@@ -207,6 +207,7 @@ class Restir final : public Estimator {
     const bool fusedTemporal = lanes && candidateLanes && haveHistory;
     {
       SplitStageTimer t;
+      sourceBeginFrame(source_, frameKey);  // per-frame state (light tiles), timed with the candidates
       for (CandidateLanes& c : candidateLanes_) c.temporalCycles = 0;
       const uint32_t slot = streamSlot(in.sample, Stream::Candidates);
       if (candidateLanes) {

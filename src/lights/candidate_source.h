@@ -54,7 +54,9 @@ namespace restir {
 ///   sources whose draw needs more than a float's 24 (a tree descent); the candidate loop then
 ///   calls it instead of sampleBlock;
 /// - `bool reaches(const Local&, uint32_t e, uint32_t M) const` (default: pmf > 0): the support
-///   test, where the source can answer it faster than pmf().
+///   test, where the source can answer it faster than pmf();
+/// - `void beginFrame(FrameKey)`: called once before each frame's candidates, for sources with
+///   per-frame state (light tiles), its randomness from the frame key alone.
 template <class S>
 concept CandidateSource = std::move_constructible<S> && std::default_initializable<typename S::Scratch> &&
     requires(const S& s, const SurfacePoint& x, typename S::Scratch& scratch, const typename S::Local& l, uint32_t i0,
@@ -92,6 +94,11 @@ constexpr bool kDrawsWords = requires(const S& s, const typename S::Local& l, co
                                       float* p) {
   s.sampleBlockWords(l, 0u, 1u, w, 1, e, p);
 };
+
+template <CandidateSource S>
+void sourceBeginFrame(S& s, FrameKey frame) {
+  if constexpr (requires { s.beginFrame(frame); }) s.beginFrame(frame);
+}
 
 template <CandidateSource S>
 bool sourceReaches(const S& s, const typename S::Local& l, uint32_t e, uint32_t M) {

@@ -72,7 +72,7 @@ inline Vec3 unshadowedContribution(const SurfacePoint& sp, const Emitter& e, Vec
 
 /// Seed-independent stream tags: each stage draws from its own sample slot (the values are
 /// fixed: images are a function of them).
-enum class Stream : uint32_t { Primary = 0, Light = 1, Candidates = 3, Temporal = 4, Spatial = 5 };
+enum class Stream : uint32_t { Primary = 0, Light = 1, Candidates = 3, Temporal = 4, Spatial = 5, Tiles = 6 };
 inline uint32_t streamSlot(uint32_t sample, Stream s) { return sample * 16u + uint32_t(s); }
 
 }  // namespace restir
