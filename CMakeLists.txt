@@ -48,6 +48,10 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release")
   if(RESTIR_ARCH)
     target_compile_options(restir_options INTERFACE -march=${RESTIR_ARCH})
   endif()
+  if(RESTIR_ARCH STREQUAL "native")
+    # This machine only: the kernels for its own instruction set, no dispatch.
+    target_compile_definitions(restir_options INTERFACE HWY_COMPILE_ONLY_STATIC=1)
+  endif()
   # Loops that vectorise in the AVX-512 kernels use full 512-bit vectors (GCC's tuning for such
   # CPUs prefers 256 bits). No effect on other instruction sets; the same images.
   include(CheckCXXCompilerFlag)

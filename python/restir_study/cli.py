@@ -1,8 +1,8 @@
 """`restir-study`: runs the ReSTIR Lab study with the `restir` renderer and writes figures and report.html.
 
     restir-study --preset quick|poster|tiny [--scenes city,mess] [--methods restir,restir-bvh]
-                 [--set key=v1,v2,...]... [--out results/<preset>] [--restir PATH] [--refcache DIR]
-                 [--no-progress] [--report-only]
+                 [--set key=v1,v2,...]... [--seeds N] [--out results/<preset>] [--restir PATH]
+                 [--refcache DIR] [--no-progress] [--report-only]
 
 --set with several comma-separated values makes one run per value (a sweep; several swept keys:
 their product); a single value overrides the preset for every run whose method (or scene) knows
@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--ref-spp", type=int, help="override the preset's reference sample cap")
     ap.add_argument("--ref-rel-err", type=float, help="override the preset's reference relative error target")
     ap.add_argument("--bias-frames", type=int, help="override the preset's bias-run frame count")
+    ap.add_argument("--seeds", type=int, help="independent seeds per run (default: the preset's; quick 2, poster 4)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--report-only", action="store_true", help="do not render; fail if a run is missing")
     return ap
@@ -59,9 +60,9 @@ def main(argv=None) -> int:
         binary = find_binary(args.restir)
         preset = get_preset(args.preset, _csv(args.scenes) or None)
         overrides = {k: v for k, v in (("ref_spp", args.ref_spp), ("ref_rel_err", args.ref_rel_err),
-                                        ("bias_frames", args.bias_frames)) if v is not None}
+                                        ("bias_frames", args.bias_frames), ("seeds", args.seeds)) if v is not None}
         if any(v <= 0 for v in overrides.values()):
-            raise ValueError("--ref-spp, --ref-rel-err and --bias-frames must be positive")
+            raise ValueError("--ref-spp, --ref-rel-err, --bias-frames and --seeds must be positive")
         if overrides:
             preset = dataclasses.replace(preset, **overrides)
         variants = select_variants(_csv(args.methods))

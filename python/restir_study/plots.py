@@ -1,7 +1,7 @@
 """The study's figures (matplotlib, Agg backend), each written as PNG and SVG into <out>/figures/.
 
 Per scene: rmse_frames_<scene> (RMSE of the accumulated image against frame, log y, one line per
-method, the reference's noise floor dashed), frame_time_<scene> (median time of each stage per
+method: the seeds' mean, with their min..max as a band; the reference's noise floor dashed), frame_time_<scene> (median time of each stage per
 frame, stacked, with min..max whiskers of the whole frame time over the run's frames),
 crops_<scene> (first-frame crops of every method beside the reference, and per-pixel error maps
 |img - ref| / mean(ref), mean over channels), rmse_time_<scene> (RMSE against wall-clock seconds).
@@ -58,17 +58,30 @@ def _colors(labels):
     return {lab: cmap(i % n) for i, lab in enumerate(labels)}
 
 
+def seed_curves(sr: SceneResult, rr) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Frames, the seeds' mean RMSE, their min and max, and the mean wall-clock seconds per frame."""
+    runs = sr.seeded.get(rr.label, [rr])
+    f, _ = rr.rmse_curve
+    curves = np.array([r.rmse_curve[1] for r in runs if len(r.rmse_curve[1]) == len(f)])
+    walls = np.array([r.wall_s[[int(x) - 1 for x in f]] for r in runs if len(r.rmse_curve[1]) == len(f)])
+    return f, curves.mean(axis=0), curves.min(axis=0), curves.max(axis=0), walls.mean(axis=0)
+
+
 def fig_rmse_frames(sr: SceneResult, figdir: Path) -> dict:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     colors = _colors([r.label for r in sr.main])
+    seeds = 1
     for rr in sr.main:
-        f, e = rr.rmse_curve
+        f, e, lo, hi, _ = seed_curves(sr, rr)
+        seeds = max(seeds, len(sr.seeded.get(rr.label, [rr])))
         ax.plot(f, e, marker="o", ms=3, label=rr.label, color=colors[rr.label])
+        if np.any(hi > lo):
+            ax.fill_between(f, lo, hi, color=colors[rr.label], alpha=0.18, lw=0)
     if np.isfinite(sr.noise_floor) and sr.noise_floor > 0:
         ax.axhline(sr.noise_floor, ls="--", color="gray", lw=1, label="reference noise floor")
     ax.set_yscale("log")
     ax.set_xlabel("frame")
-    ax.set_ylabel("RMSE of the accumulated image")
+    ax.set_ylabel("RMSE of the accumulated image" + (f" (mean of {seeds} seeds, band min..max)" if seeds > 1 else ""))
     ax.set_title(f"{sr.label}: RMSE vs frame")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
@@ -79,10 +92,10 @@ def fig_rmse_time(sr: SceneResult, figdir: Path) -> dict:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     colors = _colors([r.label for r in sr.main])
     for rr in sr.main:
-        f, e = rr.rmse_curve
-        w = rr.wall_s
-        idx = [int(x) - 1 for x in f]
-        ax.plot(w[idx], e, marker="o", ms=3, label=rr.label, color=colors[rr.label])
+        f, e, lo, hi, w = seed_curves(sr, rr)
+        ax.plot(w, e, marker="o", ms=3, label=rr.label, color=colors[rr.label])
+        if np.any(hi > lo):
+            ax.fill_between(w, lo, hi, color=colors[rr.label], alpha=0.18, lw=0)
     if np.isfinite(sr.noise_floor) and sr.noise_floor > 0:
         ax.axhline(sr.noise_floor, ls="--", color="gray", lw=1, label="reference noise floor")
     ax.set_xscale("log")

@@ -14,6 +14,12 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
   runs (20 frames: no extra bias runs, to stay within 10 minutes on 2 cores);
   reference `--rel-err 0.01` capped at 256 spp (docs/usage.md, and the report).
 * ``tiny``: 64x36, 3 frames, bias runs of 6 frames, 32 spp reference: for the tests only.
+
+Seeds: the quick preset renders every run with 2 independent seeds, the poster preset with 4
+(``--seeds N`` overrides); curves show the seeds' mean with their min..max band, and the bias
+table a 95% interval from the seeds' spread and the reference's own error. The equal-time table
+gives each method's RMSE after the preset's wall-clock budgets (quick and tiny: 0.1, 0.5, 2 s
+and 0.01, 0.05, 0.2 s; poster 1, 5, 20 s), build times included.
 """
 
 from __future__ import annotations
@@ -67,8 +73,10 @@ class Preset:
     candidates: int = 32            # M
     reuse_k: int = 8
     reuse_radius: float = 5.0
-    seed: int = 1
+    seed: int = 1                   # the first seed; seed s of `seeds` renders with seed + s
+    seeds: int = 1                  # independent seeds per main (and bias) run: curves with bands, bias intervals
     ref_seed: int = 7919            # independent of the method renders
+    budgets_s: tuple[float, ...] = (0.1, 0.5, 2.0)  # the equal-time table's wall-clock budgets
     ref_batch: int = 16
     scenes: tuple[str, ...] = STUDY_SCENES
     variants: tuple[Variant, ...] = VARIANTS
@@ -86,9 +94,10 @@ class Preset:
 
 PRESETS: dict[str, Preset] = {
     "poster": Preset("poster", 1920, 1080, frames=20, bias_frames=200, ref_spp=4096, ref_rel_err=0.005,
-                     crop=(640, 360)),
-    "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01),
-    "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36)),
+                     crop=(640, 360), seeds=4, budgets_s=(1.0, 5.0, 20.0)),
+    "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2),
+    "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36),
+                   budgets_s=(0.01, 0.05, 0.2)),
 }
 
 

@@ -220,6 +220,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
     parts.append(_table(["setting", "value"], [
         ["resolution", f"{preset.width} x {preset.height}"],
         ["frames per run (RMSE curve, timing frames)", str(preset.frames)],
+        ["seeds", ", ".join(str(x) for x in summary.get("seeds", [preset.seed]))],
         ["bias accumulation frames", str(preset.bias_frames) + (" (the main runs)" if preset.bias_frames <= preset.frames else "")],
         ["M candidates / k neighbours / radius", f"{preset.candidates} / {preset.reuse_k} / {fmt(preset.reuse_radius)} px"],
         ["reference", f"restir reference, max {preset.ref_spp} spp" +
@@ -230,27 +231,56 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                     "machine at the time inflates them (compare min..max)"],
         ["renders this invocation", f"{stats.get('rendered', '?')} rendered, {stats.get('skipped', '?')} skipped (complete)"],
     ]))
-    # Overview tables across scenes.
-    parts.append("<h2>Summary: RMSE at the last frame</h2>")
+    # Equal time first: what a user would get from each method for the same wall-clock.
     labels = list(dict.fromkeys(rr.label for s in scenes for rr in s.main))
+    n_seeds = len(summary.get("seeds", [1]))
+    seeds_note = f"the mean of {n_seeds} seeds" if n_seeds > 1 else "one seed"
+    parts.append("<h2 id='equal-time'>Equal time: RMSE after a wall-clock budget</h2><p>Each method's RMSE after "
+                 "the last frame it finished within the budget on this machine, scene and light-structure builds "
+                 f"included ({seeds_note}); <b>bold</b>: the lowest of the column; &ndash;: not even one frame "
+                 "within the budget.</p>")
+    budgets = [f"{t:g} s" for t in summary.get("budgets_s", [])]
+    for s in summary["scenes"]:
+        rows = []
+        best = {b: min((r["equal_time"].get(b) for r in s["runs"] if r["equal_time"].get(b) is not None),
+                       default=None) for b in budgets}
+        for r in s["runs"]:
+            row = [html.escape(r["label"])]
+            for b in budgets:
+                v = r["equal_time"].get(b)
+                row.append("–" if v is None else (f"<b>{fmt(v)}</b>" if v == best[b] else fmt(v)))
+            rows.append(row)
+        parts.append(f"<h3>{html.escape(s['scene'])}</h3>")
+        parts.append(_table(["method"] + budgets, rows))
+    # Overview tables across scenes.
+    parts.append("<h2>Summary: error at the last frame</h2><p>RMSE, relMSE = mean (img - ref)^2 / (ref^2 + 0.01), "
+                 f"and mean HDR-FLIP (ACES tone map, 67 pixels per degree; the first seed's images) after {last} "
+                 f"frames; RMSE and relMSE are {seeds_note}.</p>")
     rows = []
     for lab in labels:
         row = [html.escape(lab)]
         for s in summary["scenes"]:
             r = next((x for x in s["runs"] if x["label"] == lab), None)
-            row.append(fmt(r["rmse_final"]) if r else "–")
+            row.append(" / ".join(fmt(r[k], 3) for k in ("rmse_final_mean", "relmse_final_mean", "flip_final"))
+                       if r else "–")
         rows.append(row)
-    parts.append(_table(["method"] + [s["scene"] for s in summary["scenes"]], rows))
+    parts.append(_table(["method (RMSE / relMSE / FLIP)"] + [s["scene"] for s in summary["scenes"]], rows))
     parts.append("<h2>Bias</h2><p>Relative error of the accumulated image, sum(img - ref) / sum(ref), after "
-                 f"{preset.bias_frames} frames (computed from the EXR images). <i>ref s.e.</i>: the reference's own "
-                 "standard error of that ratio, sqrt(sum REF.var) / sum(ref); differences well within a few times "
-                 "it (and the method's own noise) are not evidence of bias.</p>")
+                 f"{preset.bias_frames} frames (computed from the EXR images), the mean of {seeds_note} with a 95% "
+                 "interval from the seeds' spread (Student t) and the reference's own error; <b>biased</b> where the "
+                 "interval excludes zero. <i>ref s.e.</i>: the reference's own standard error of that ratio, "
+                 "sqrt(sum REF.var) / sum(ref)." + (" With one seed the method's own noise is not in the interval: "
+                 "render with --seeds 2 or more to tell bias from noise." if n_seeds == 1 else "") + "</p>")
     rows = []
     for lab in [v.label for v in preset.variants if any(v.label in s["bias"] for s in summary["scenes"])]:
         row = [html.escape(lab)]
         for s in summary["scenes"]:
             b = s["bias"].get(lab)
-            row.append(f"{fmt(100 * b['rel_bias'], 3)} %" if b else "–")
+            if not b:
+                row.append("–")
+                continue
+            cell = f"{fmt(100 * b['rel_bias'], 3)} ± {fmt(100 * b['half_width'], 2)} %"
+            row.append(f"<b>{cell} biased</b>" if b.get("biased") else cell)
         rows.append(row)
     ref_row = ["ref s.e."] + [f"{fmt(100 * s['bias'][next(iter(s['bias']))]['ref_err'], 3)} %"
                               if s["bias"] and next(iter(s["bias"].values()))["ref_err"] is not None else "–"
@@ -283,11 +313,13 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         parts.append(_viewer(sr, preset.crop, last))
         rows = []
         for r in s["runs"]:
-            rows.append([html.escape(r["label"]), fmt(r["rmse_first"]), fmt(r["rmse_final"]), fmt(r["median_frame_ms"]),
+            rows.append([html.escape(r["label"]), fmt(r["rmse_first_mean"]), fmt(r["rmse_final_mean"]),
+                         fmt(r["relmse_final_mean"]), fmt(r["flip_first"]), fmt(r["flip_final"]), fmt(r["median_frame_ms"]),
                          f"{fmt(r['min_frame_ms'])}..{fmt(r['max_frame_ms'])}", fmt(r["build_ms"]),
                          fmt(r["bvh_build_ms"]), fmt(r["relevant_mean"]), fmt(r["relevant_max"]),
                          fmt(r["relevant_empty_fraction"]), fmt(r["nan_count"])])
-        parts.append(_table(["method", "RMSE f1", f"RMSE f{last}", "median ms/frame", "min..max ms", "build ms",
+        parts.append(_table(["method", "RMSE f1", f"RMSE f{last}", f"relMSE f{last}", "FLIP f1", f"FLIP f{last}",
+                             "median ms/frame", "min..max ms", "build ms",
                              "bvh_build_ms", "relevant mean", "relevant max", "relevant empty", "NaN px"], rows))
         parts.append("<div class='figs'>")
         for f in figures["scenes"].get(sr.label, []):

@@ -12,6 +12,19 @@
   sqrt(sum REF.var) / sum(ref), is reported beside it (REF.var.exr is the variance of the mean).
 * Reference noise floor: sqrt(mean REF.var); an RMSE measured against the reference is
   sqrt(true RMSE^2 + floor^2) in expectation, so curves that reach it say nothing more.
+* relMSE: mean over pixels and channels of (img - ref)^2 / (ref^2 + 0.01), the renderer's
+  per-frame `relmse`.
+* FLIP: the mean HDR-FLIP error (Andersson et al. 2021, the `flip-evaluator` package) of the
+  first seed's first-frame and final images against the reference, ACES tone map, 67 pixels per
+  degree; HDR-FLIP tone-maps both images at a range of exposures and keeps each pixel's worst.
+* Seeds: a preset's runs are rendered with several independent seeds. Per-run figures are
+  the seeds' means (`*_mean`) with their spread; the relative bias is the seeds' mean with a
+  95% interval: half-width sqrt((t s / sqrt(n))^2 + (1.96 e_ref)^2), s the seeds' standard
+  deviation (Student t with n - 1 degrees of freedom; with one seed the method's noise is not
+  estimated and only the reference's error counts), e_ref the reference's own standard error.
+  A variant is called biased only where the interval excludes zero.
+* Equal time: the RMSE after a wall-clock budget is that of the last frame finished within it
+  (build times included); none where even the first frame takes longer.
 """
 
 from __future__ import annotations
@@ -24,7 +37,7 @@ import numpy as np
 from .exr import read_exr
 from .runner import Run, SceneInstance, Study, load_json
 
-__all__ = ["rmse", "relative_bias", "RunResult", "SceneResult", "collect", "STAGES"]
+__all__ = ["rmse", "relative_bias", "bias_interval", "flip_error", "RunResult", "SceneResult", "collect", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
 
@@ -38,6 +51,43 @@ def relative_bias(img: np.ndarray, ref: np.ndarray) -> float:
     img = np.asarray(img, dtype=np.float64)
     ref = np.asarray(ref, dtype=np.float64)
     return float((img - ref).sum() / ref.sum())
+
+
+# Student t quantiles t_{0.975, dof} for the bias interval.
+_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
+         15: 2.131, 20: 2.086, 30: 2.042}
+
+
+def _t975(dof: int) -> float:
+    if dof in _T975:
+        return _T975[dof]
+    below = [d for d in _T975 if d < dof]
+    return 1.96 if dof > 30 else _T975[max(below)]  # conservative between tabulated values
+
+
+def bias_interval(biases: list[float], ref_err: float | None) -> dict:
+    """Mean relative bias of the seeds and its 95% interval half-width (results' docstring)."""
+    b = np.asarray(biases, dtype=np.float64)
+    n = len(b)
+    mean = float(b.mean())
+    seed_term = _t975(n - 1) * float(b.std(ddof=1)) / np.sqrt(n) if n > 1 else 0.0
+    ref_term = 1.96 * (ref_err or 0.0)
+    half = float(np.hypot(seed_term, ref_term))
+    return {"rel_bias": mean, "half_width": half, "seeds": n, "per_seed": [float(x) for x in b],
+            "biased": bool(abs(mean) > half) if half > 0 else None}
+
+
+def flip_error(img: np.ndarray, ref: np.ndarray) -> float | None:
+    """Mean HDR-FLIP of img against ref (ACES tone map, 67 ppd); None without flip-evaluator."""
+    try:
+        import flip_evaluator
+    except ImportError:
+        return None
+    a = np.ascontiguousarray(np.clip(np.nan_to_num(ref, nan=0.0, posinf=0.0), 0, None), dtype=np.float32)
+    b = np.ascontiguousarray(np.clip(np.nan_to_num(img, nan=0.0, posinf=0.0), 0, None), dtype=np.float32)
+    _, mean, _ = flip_evaluator.evaluate(a, b, "HDR", inputsRGB=False, applyMagma=False, computeMeanError=True,
+                                         parameters={"tonemapper": "ACES"})
+    return float(mean)
 
 
 @dataclass
@@ -59,10 +109,18 @@ class RunResult:
         return np.array([f["frame"] for f in fr]), np.array([f["rmse"] for f in fr], dtype=float)
 
     def rmse_at(self, frame: int) -> float | None:
+        return self.metric_at("rmse", frame)
+
+    def metric_at(self, metric: str, frame: int) -> float | None:
         for f in self.frames:
             if f["frame"] == frame:
-                return f.get("rmse")
+                return f.get(metric)
         return None
+
+    def rmse_within(self, seconds: float) -> float | None:
+        """RMSE of the last frame finished within `seconds` of wall-clock (None: no frame yet)."""
+        done = [i for i, w in enumerate(self.wall_s) if w <= seconds]
+        return self.frames[done[-1]].get("rmse") if done else None
 
     @property
     def frame_ms(self) -> np.ndarray:
@@ -87,8 +145,10 @@ class SceneResult:
     inst: SceneInstance
     ref_json: dict
     ref_path: Path
-    main: list[RunResult] = field(default_factory=list)
-    bias: dict = field(default_factory=dict)        # variant label -> dict(rel_bias, ref_err, frames, run)
+    main: list[RunResult] = field(default_factory=list)   # the first seed's runs
+    seeded: dict = field(default_factory=dict)      # run label -> [RunResult of every seed], first seed first
+    flip: dict = field(default_factory=dict)        # run label -> {"first": FLIP, "final": FLIP} (first seed)
+    bias: dict = field(default_factory=dict)        # variant label -> dict(rel_bias, half_width, ref_err, ...)
     bvh: dict = field(default_factory=dict)         # "simple"/"visibility" -> RunResult
     noise_floor: float = float("nan")
 
@@ -97,7 +157,7 @@ class SceneResult:
         return self.inst.label
 
 
-def collect(study: Study, compute_bias: bool = True) -> list[SceneResult]:
+def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) -> list[SceneResult]:
     """Loads every planned run's JSON (runs must be complete)."""
     out: list[SceneResult] = []
     for inst in study.scenes:
@@ -116,32 +176,39 @@ def collect(study: Study, compute_bias: bool = True) -> list[SceneResult]:
                 raise FileNotFoundError(f"missing run output {r.json_path}")
             rr = RunResult(r, j)
             if r.kind == "main":
-                sr.main.append(rr)
+                sr.seeded.setdefault(r.label, []).append(rr)
+                if r.seed == study.preset.seed:
+                    sr.main.append(rr)
+                    if compute_flip:
+                        first = r.frame_path(1)
+                        sr.flip[r.label] = {"first": flip_error(read_exr(first), ref) if first.is_file() else None,
+                                            "final": flip_error(read_exr(r.out), ref)}
             elif r.kind == "bvh":
                 sr.bvh[r.sets.get("bvh.boxes", "simple")] = rr
         if compute_bias:
             ref_sum = float(ref.astype(np.float64).sum())
+            ref_err = float(np.sqrt(var.astype(np.float64).sum()) / ref_sum) if var is not None else None
             for v in study.variants:
-                br = study.bias_run(inst, v)
-                if br is None:
+                brs = study.bias_runs(inst, v)
+                if not brs:
                     continue
-                img = read_exr(br.out)
-                sr.bias[v.label] = {
-                    "rel_bias": relative_bias(img, ref),
-                    "ref_err": float(np.sqrt(var.astype(np.float64).sum()) / ref_sum) if var is not None else None,
-                    "frames": br.frames,
-                    "run": str(br.json_path),
-                    "nan_count": (load_json(br.json_path) or {}).get("nan_count"),
-                }
+                b = bias_interval([relative_bias(read_exr(br.out), ref) for br in brs], ref_err)
+                b.update({"ref_err": ref_err, "frames": brs[0].frames, "runs": [str(br.json_path) for br in brs],
+                          "nan_count": sum((load_json(br.json_path) or {}).get("nan_count") or 0 for br in brs)})
+                sr.bias[v.label] = b
         out.append(sr)
     return out
+
+
+def fmt_budget(seconds: float) -> str:
+    return f"{seconds:g} s"
 
 
 def summary(study: Study, scenes: list[SceneResult]) -> dict:
     """Every derived number of the study, for summary.json and the report."""
     p = study.preset
     res = {"preset": p.name, "width": p.width, "height": p.height, "frames": p.frames, "bias_frames": p.bias_frames,
-           "binary": str(study.binary), "scenes": []}
+           "seeds": study.seeds(), "budgets_s": list(p.budgets_s), "binary": str(study.binary), "scenes": []}
     for sr in scenes:
         s = {"scene": sr.label, "hash": sr.ref_json.get("scene", {}).get("hash"), "reference": {
             "path": str(sr.ref_path), "spp": sr.ref_json.get("spp"), "rel_err": sr.ref_json.get("rel_err"),
@@ -149,9 +216,20 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
             "runs": [], "bias": sr.bias, "bvh": {}}
         for rr in sr.main:
             j = rr.json
+            seeds = sr.seeded.get(rr.label, [rr])
+            mean = lambda xs: float(np.mean(xs)) if xs and all(x is not None for x in xs) else None  # noqa: E731
             s["runs"].append({
                 "label": rr.label, "method": rr.run.variant.method, "sweep": rr.run.sweep,
-                "json": str(rr.run.json_path), "rmse_first": rr.rmse_at(1), "rmse_final": j.get("rmse"),
+                "json": str(rr.run.json_path), "seeds": [x.run.seed for x in seeds],
+                "rmse_first": rr.rmse_at(1), "rmse_final": j.get("rmse"),
+                "rmse_first_mean": mean([x.rmse_at(1) for x in seeds]),
+                "rmse_final_mean": mean([x.json.get("rmse") for x in seeds]),
+                "rmse_final_per_seed": [x.json.get("rmse") for x in seeds],
+                "relmse_first_mean": mean([x.metric_at("relmse", 1) for x in seeds]),
+                "relmse_final_mean": mean([x.json.get("relmse") for x in seeds]),
+                "flip_first": sr.flip.get(rr.label, {}).get("first"),
+                "flip_final": sr.flip.get(rr.label, {}).get("final"),
+                "equal_time": {fmt_budget(t): mean([x.rmse_within(t) for x in seeds]) for t in p.budgets_s},
                 "median_frame_ms": float(np.median(rr.frame_ms)) if len(rr.frame_ms) else None,
                 "min_frame_ms": float(rr.frame_ms.min()) if len(rr.frame_ms) else None,
                 "max_frame_ms": float(rr.frame_ms.max()) if len(rr.frame_ms) else None,

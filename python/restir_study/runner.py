@@ -91,6 +91,7 @@ class Run:
     frames: int
     out: Path                        # absolute OUT.exr
     save_frames: tuple[int, ...] = ()
+    seed: int = 1                    # --seed of the render
 
     @property
     def json_path(self) -> Path:
@@ -100,7 +101,7 @@ class Run:
         return self.out.with_name(f"{self.out.stem}_f{frame:04d}{ext}")
 
     def key(self) -> tuple:
-        return (self.scene.label, self.kind, self.label)
+        return (self.scene.label, self.kind, self.label, self.seed)
 
 
 def parse_user_sets(items) -> dict[str, list[str]]:
@@ -234,15 +235,17 @@ class Study:
                     sets.update(zip(sweep_keys, combo))
                     sweep = dict(zip(sweep_keys, combo))
                     label = v.label + "".join(f" {k}={val}" for k, val in sweep.items())
-                    out = self.out / "runs" / inst.slug / "main" / f"{slugify(label)}.exr"
-                    runs.append(Run(inst, v, "main", label, sets, sweep, p.frames, out, (1,)))
+                    for seed in self.seeds():
+                        out = self.seed_dir(inst, "main", seed) / f"{slugify(label)}.exr"
+                        runs.append(Run(inst, v, "main", label, sets, sweep, p.frames, out, (1,), seed))
                 # Bias: the unswept variant accumulated over bias_frames (the main run when it
-                # has as many frames and no sweep).
+                # has as many frames and no sweep), once per seed.
                 if p.bias_frames > p.frames or sweep_keys:
                     sets = dict(inst.sets)
                     sets.update(fixed)
-                    out = self.out / "runs" / inst.slug / "bias" / f"{v.slug}.exr"
-                    runs.append(Run(inst, v, "bias", v.label, sets, {}, p.bias_frames, out))
+                    for seed in self.seeds():
+                        out = self.seed_dir(inst, "bias", seed) / f"{v.slug}.exr"
+                        runs.append(Run(inst, v, "bias", v.label, sets, {}, p.bias_frames, out, (), seed))
             if self.wants_bvh():
                 keys = mkeys["restir-bvh"]
                 bv = Variant("restir-bvh[truncated]", "restir-bvh", (("bvh.mode", "truncated"),))
@@ -251,9 +254,18 @@ class Study:
                     sets.update({k: val for k, val in self._method_sets(bv, keys).items() if k != "bvh.boxes"})
                     sets["bvh.boxes"] = boxes
                     out = self.out / "runs" / inst.slug / "bvh" / f"boxes_{boxes}.exr"
-                    runs.append(Run(inst, bv, "bvh", f"restir-bvh[{boxes} boxes]", sets, {}, 1, out))
+                    runs.append(Run(inst, bv, "bvh", f"restir-bvh[{boxes} boxes]", sets, {}, 1, out, (), p.seed))
         self.runs = runs
         return runs
+
+    def seeds(self) -> list[int]:
+        """The render seeds: the preset's first seed and the ones after it."""
+        return [self.preset.seed + s for s in range(self.preset.seeds)]
+
+    def seed_dir(self, inst: SceneInstance, kind: str, seed: int) -> Path:
+        """runs/<scene>/<kind>/ for the first seed, runs/<scene>/<kind>/seed<N>/ for the others."""
+        d = self.out / "runs" / inst.slug / kind
+        return d if seed == self.preset.seed else d / f"seed{seed}"
 
     def wants_bvh(self) -> bool:
         return any(v.method == "restir-bvh" for v in self.variants)
@@ -274,15 +286,11 @@ class Study:
                 sets[k] = vals[0]
         return sets
 
-    def bias_run(self, inst: SceneInstance, v: Variant) -> Run | None:
-        """The run whose final image measures the variant's bias (a bias run or the main run)."""
-        for r in self.runs:
-            if r.scene is inst and r.variant == v and r.kind == "bias":
-                return r
-        for r in self.runs:
-            if r.scene is inst and r.variant == v and r.kind == "main" and not r.sweep:
-                return r
-        return None
+    def bias_runs(self, inst: SceneInstance, v: Variant) -> list[Run]:
+        """The runs whose final images measure the variant's bias, one per seed (bias runs, or the
+        main runs)."""
+        runs = [r for r in self.runs if r.scene is inst and r.variant == v and r.kind == "bias"]
+        return runs or [r for r in self.runs if r.scene is inst and r.variant == v and r.kind == "main" and not r.sweep]
 
     # ---- references -------------------------------------------------------------------------
     def reference_key(self, inst: SceneInstance) -> str:
@@ -327,7 +335,7 @@ class Study:
     def render_command(self, r: Run) -> list[str]:
         p = self.preset
         cmd = [str(self.binary), "render", r.scene.name, "--method", r.variant.method, "--frames", str(r.frames),
-               "--width", str(p.width), "--height", str(p.height), "--seed", str(p.seed), *self.set_args(r.sets),
+               "--width", str(p.width), "--height", str(p.height), "--seed", str(r.seed), *self.set_args(r.sets),
                "--reference", self.rel(r.scene.ref_path)]
         if r.save_frames:
             cmd += ["--save-frames", ",".join(str(f) for f in r.save_frames)]

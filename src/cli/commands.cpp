@@ -77,7 +77,7 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
         bool save = std::find(opt.saveFrames.begin(), opt.saveFrames.end(), int(r.frame + 1)) != opt.saveFrames.end();
         if (!reference.pixels.empty() || save) {
           Image acc = r.film.mean();
-          if (!reference.pixels.empty()) fr["rmse"] = rmse(acc, reference);
+          if (!reference.pixels.empty()) fr["rmse"] = rmse(acc, reference), fr["relmse"] = relMse(acc, reference);
           if (save) {
             char suffix[32];
             std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
@@ -99,6 +99,7 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
   if (!reference.pixels.empty()) {
     j["reference"] = opt.reference;
     j["rmse"] = rmse(result, reference);
+    j["relmse"] = relMse(result, reference);
   }
   const nlohmann::json stats = estimator->stats();
   for (const auto& [k, v] : stats.items()) j[k] = v;

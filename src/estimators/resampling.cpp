@@ -213,7 +213,7 @@ void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeig
   }
   // 2. Slot by slot across the lanes: the samples that count (combineReservoirs' test, NaN
   //    included: an input counts unless y is invalid or W, M <= 0) and pHat_q of each.
-  alignas(64) float pHatQ[CombineLanes::kSlots][L], soa[16 * L];
+  alignas(64) float pHatQ[CombineLanes::kSlots][L];
   alignas(64) uint32_t sample[CombineLanes::kSlots][L], e[L];
   uint64_t evals = 0;
   for (int i = 0; i < in.slots; ++i) {
@@ -226,47 +226,35 @@ void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeig
       anyValid += sample[i][l];
     }
     evals += anyValid;
-    if (anyValid > 0) {
-      if (!simd::targetPdfLanes(set.emitters.data(), set.size(), e, s.bx, s.by, in.x, in.n, in.albedo, pHatQ[i])) {
-        loadEmitterColumns(
-            set, [&](int l) { return e[l]; }, L, soa, L);
-        for (int l = 0; l < L; ++l)
-          pHatQ[i][l] =
-              targetColumn(Vec3(in.x[0][l], in.x[1][l], in.x[2][l]), Vec3(in.n[0][l], in.n[1][l], in.n[2][l]),
-                           Vec3(in.albedo[0][l], in.albedo[1][l], in.albedo[2][l]), soa, L, l, s.bx[l], s.by[l]);
-      }
-    }
+    if (anyValid > 0) targetLanes(set, e, s.bx, s.by, in.x, in.n, in.albedo, pHatQ[i]);
     for (int l = 0; l < L; ++l) pHatQ[i][l] = sample[i][l] ? pHatQ[i][l] : 0.0f;
   }
   localCounters().targetEvals += evals;
   // 3. The weights m_i (reuse_*.cpp).
   alignas(64) float m[CombineLanes::kSlots][L];
   weight.lanes(LaneWeightContext{in, set, Msum, count, pHatQ, sample}, m);
-  // 4. Resample: w_i = m_i pHat_q(y_i) W_i, the weighted reservoir's running sum and keep test.
-  //    Every lane computes every value (no branches, so that the loops vectorise); a slot not
-  //    taken, or a sample without weight, contributes w = 0 and is never kept.
+  // 4. Resample: w_i = m_i pHat_q(y_i) W_i, the weighted reservoir's running sum and keep test
+  //    (simd::resampleSlot, or its scalar form below). Every lane computes every value; a slot
+  //    not taken, or a sample without weight, contributes w = 0 and is never kept.
   alignas(64) float wSum[L] = {}, pHatY[L] = {};
   alignas(64) int32_t kept[L];
   alignas(64) uint32_t taken[L] = {};
   for (int l = 0; l < L; ++l) kept[l] = -1;
   for (int i = 0; i < in.slots; ++i) {
     const CombineLanes::Slot& s = in.slot[i];
-    alignas(64) float w[L], u[L];
+    alignas(64) float u[L];
+    if (!simd::laneUniforms(in.key, in.dim, taken, u))
+      for (int l = 0; l < L; ++l) u[l] = Sampler::first(Sampler::hash(in.key[l], in.dim[l] + taken[l]));
+    for (int l = 0; l < L; ++l) taken[l] += uint32_t(l < lanes) & s.use[l];
+    if (simd::resampleSlot(m[i], pHatQ[i], s.W, sample[i], u, i, wSum, kept, pHatY)) continue;
     for (int l = 0; l < L; ++l) {
       const float p = pHatQ[i][l];
-      const float wi = m[i][l] * p * s.W[l];
-      w[l] = (sample[i][l] & uint32_t(p > 0)) ? wi : 0.0f;
-    }
-    for (int l = 0; l < L; ++l) {
-      u[l] = Sampler::first(Sampler::hash(in.key[l], in.dim[l] + taken[l]));
-      taken[l] += uint32_t(l < lanes) & s.use[l];
-    }
-    for (int l = 0; l < L; ++l) {
-      const float sum = wSum[l] + (w[l] > 0 ? w[l] : 0.0f);
+      const float w = (sample[i][l] & uint32_t(p > 0)) ? m[i][l] * p * s.W[l] : 0.0f;
+      const float sum = wSum[l] + (w > 0 ? w : 0.0f);
       wSum[l] = sum;
-      const bool keep = (w[l] > 0) & (u[l] * sum < w[l]);
+      const bool keep = (w > 0) & (u[l] * sum < w);
       kept[l] = keep ? i : kept[l];
-      pHatY[l] = keep ? pHatQ[i][l] : pHatY[l];
+      pHatY[l] = keep ? p : pHatY[l];
     }
   }
   // 5. W = wSum / pHat_q(y), M = sum M_i.

@@ -205,9 +205,11 @@ struct CombineLanes {
     key[l] = rng.key(), dim[l] = rng.dimension();
   }
   /// Every lane l draws from the start of the stream of (f, pixel[l], sample), as a fresh
-  /// Sampler(f, pixel[l], sample) would (one loop for all lanes, which vectorises).
+  /// Sampler(f, pixel[l], sample) would (the keys in SIMD lanes, simd::laneKeys).
   void setStreams(FrameKey f, const size_t* pixel, uint32_t sample) {
-    for (int l = 0; l < kLanes; ++l) key[l] = Sampler::keyOf(f, pixel[l], sample), dim[l] = 0;
+    if (!simd::laneKeys(f.key, pixel, sample, key))
+      for (int l = 0; l < kLanes; ++l) key[l] = Sampler::keyOf(f, pixel[l], sample);
+    for (int l = 0; l < kLanes; ++l) dim[l] = 0;
   }
   /// Slot i of lane l holds reservoir r, an input of the lane's combination when `use`, from
   /// the domain at surface point `domain` (kept where `domains` is set).

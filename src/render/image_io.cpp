@@ -122,10 +122,28 @@ void writeTextAtomic(const std::string& path, const std::string& text) {
   commit(tmp, path);
 }
 
-double rmse(const Image& a, const Image& b) {
+namespace {
+void checkSameSize(const Image& a, const Image& b, const char* what) {
   if (a.width != b.width || a.height != b.height)
-    throw InputError("RMSE: image sizes differ (" + std::to_string(a.width) + "x" + std::to_string(a.height) +
-                     " against " + std::to_string(b.width) + "x" + std::to_string(b.height) + ")");
+    throw InputError(std::string(what) + ": image sizes differ (" + std::to_string(a.width) + "x" +
+                     std::to_string(a.height) + " against " + std::to_string(b.width) + "x" + std::to_string(b.height) +
+                     ")");
+}
+}  // namespace
+
+double relMse(const Image& a, const Image& ref) {
+  checkSameSize(a, ref, "relMSE");
+  double s = 0;
+  for (size_t i = 0; i < a.pixels.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      const double d = double(a.pixels[i][c]) - double(ref.pixels[i][c]), r = double(ref.pixels[i][c]);
+      s += d * d / (r * r + 0.01);
+    }
+  return a.pixels.empty() ? 0.0 : s / (3.0 * double(a.pixels.size()));
+}
+
+double rmse(const Image& a, const Image& b) {
+  checkSameSize(a, b, "RMSE");
   double s = 0;
   for (size_t i = 0; i < a.pixels.size(); ++i) {
     Vec3 d = a.pixels[i] - b.pixels[i];

@@ -23,5 +23,8 @@ void writeTextAtomic(const std::string& path, const std::string& text);
 
 /// Root-mean-square error over all pixels and the three channels. Sizes must match.
 double rmse(const Image& a, const Image& b);
+/// Relative MSE of a against the reference ref, as ReSTIR papers report it: the mean over
+/// pixels and channels of (a - ref)^2 / (ref^2 + 0.01).
+double relMse(const Image& a, const Image& ref);
 
 }  // namespace restir

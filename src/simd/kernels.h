@@ -38,6 +38,18 @@ bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by
 /// RIS resampling weights w[j] = pHat[j] M^-1 / (pmf[j] / area[j]), 0 where pHat[j] <= 0.
 bool risWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w);
 
+/// One slot of combineLanes' resampling in the 16 lanes: w = m pHat W where sample[l] and
+/// pHat > 0 (else 0), then the running sum wSum += w (+ 0 where w <= 0) and the keep test
+/// u wSum < w, which sets kept[l] = slot and pHatY[l] = pHat[l].
+bool resampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
+                  int32_t slot, float* wSum, int32_t* kept, float* pHatY);
+
+/// The 16 lanes' stream keys key[l] = Sampler::keyOf(FrameKey{frameKey}, pixel[l], sample).
+bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key);
+
+/// The 16 lanes' keep numbers u[l] = Sampler::first(Sampler::hash(key[l], dim[l] + offset[l])).
+bool laneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offset, float* u);
+
 /// sampleDiscRejectionLanes (core/sampling.h): lane l < lanes draws its k <= 64 disc points
 /// from the stream (key[l], dim[l]) to (dx[i][l], dy[i][l]) and dim[l] goes on.
 bool discLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]);

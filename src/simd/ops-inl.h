@@ -47,10 +47,12 @@ HWY_INLINE hn::Vec<D64> Mix64(D64 d, hn::Vec<D64> z) {
   return hn::Xor(z, hn::ShiftRight<31>(z));
 }
 
-/// Quads of 4 floats at rows[l] for the vector's lanes l, transposed: lane l of q[f] is
-/// rows[l][f]. Values are moved, never computed. Each 128-bit block b of a vector is assembled
+/// Quads of 4 floats at row(l) for the vector's lanes l, transposed: lane l of q[f] is
+/// row(l)[f]. Values are moved, never computed. Each 128-bit block b of a vector is assembled
 /// from the rows 4b..4b+3 and transposed in place (4 x 4), so one form serves 4, 8 and 16 lanes.
-HWY_INLINE void LoadQuadsTransposed(const float* const* rows, VF* q) {
+/// `row` computes each address where it is loaded (no array of pointers to spill).
+template <class Row>
+HWY_INLINE void LoadQuadsTransposed(const Row& row, VF* q) {
   const DF d;
   const hn::Repartition<uint64_t, DF> d64;
   constexpr size_t kBlocks = hn::MaxLanes(DF()) / 4;
@@ -58,12 +60,12 @@ HWY_INLINE void LoadQuadsTransposed(const float* const* rows, VF* q) {
   VF v[4];
   for (int j = 0; j < 4; ++j) {
     if constexpr (kBlocks == 1) {
-      v[j] = hn::LoadU(d, rows[j]);
+      v[j] = hn::LoadU(d, row(j));
     } else if constexpr (kBlocks == 2) {
-      v[j] = hn::OddEvenBlocks(hn::LoadDup128(d, rows[4 + j]), hn::LoadDup128(d, rows[j]));
+      v[j] = hn::OddEvenBlocks(hn::LoadDup128(d, row(4 + j)), hn::LoadDup128(d, row(j)));
     } else {
-      const VF lo = hn::OddEvenBlocks(hn::LoadDup128(d, rows[4 + j]), hn::LoadDup128(d, rows[j]));
-      const VF hi = hn::OddEvenBlocks(hn::LoadDup128(d, rows[12 + j]), hn::LoadDup128(d, rows[8 + j]));
+      const VF lo = hn::OddEvenBlocks(hn::LoadDup128(d, row(4 + j)), hn::LoadDup128(d, row(j)));
+      const VF hi = hn::OddEvenBlocks(hn::LoadDup128(d, row(12 + j)), hn::LoadDup128(d, row(8 + j)));
       v[j] = hn::ConcatUpperLower(d, hi, lo);
     }
   }
@@ -73,6 +75,38 @@ HWY_INLINE void LoadQuadsTransposed(const float* const* rows, VF* q) {
   q[1] = hn::BitCast(d, hn::InterleaveUpper(d64, hn::BitCast(d64, t0), hn::BitCast(d64, t1)));
   q[2] = hn::BitCast(d, hn::InterleaveLower(d64, hn::BitCast(d64, t2), hn::BitCast(d64, t3)));
   q[3] = hn::BitCast(d, hn::InterleaveUpper(d64, hn::BitCast(d64, t2), hn::BitCast(d64, t3)));
+}
+
+/// Rows of 16 floats at row(l), l < 16, transposed: lane l of out[f] is row(l)[f], for vectors
+/// of 16 lanes (D a 16-lane tag). Each row is one load; two rounds of interleaves transpose the
+/// 4 x 4 blocks in place, then block moves put block k of every row where it belongs.
+template <class D, class Row>
+HWY_INLINE void LoadRows16Transposed(D d, const Row& row, hn::Vec<D>* out) {
+  static_assert(hn::MaxLanes(D()) == 16, "16 lanes");
+  using V = hn::Vec<D>;
+  const hn::Repartition<uint64_t, D> d64;
+  V r[16], u[16];
+  for (int i = 0; i < 16; ++i) r[i] = hn::LoadU(d, row(size_t(i)));
+  for (int i = 0; i < 16; i += 4) {
+    const V t0 = hn::InterleaveLower(d, r[i], r[i + 1]), t1 = hn::InterleaveLower(d, r[i + 2], r[i + 3]);
+    const V t2 = hn::InterleaveUpper(d, r[i], r[i + 1]), t3 = hn::InterleaveUpper(d, r[i + 2], r[i + 3]);
+    u[i] = hn::BitCast(d, hn::InterleaveLower(d64, hn::BitCast(d64, t0), hn::BitCast(d64, t1)));
+    u[i + 1] = hn::BitCast(d, hn::InterleaveUpper(d64, hn::BitCast(d64, t0), hn::BitCast(d64, t1)));
+    u[i + 2] = hn::BitCast(d, hn::InterleaveLower(d64, hn::BitCast(d64, t2), hn::BitCast(d64, t3)));
+    u[i + 3] = hn::BitCast(d, hn::InterleaveUpper(d64, hn::BitCast(d64, t2), hn::BitCast(d64, t3)));
+  }
+  // u[4q + m], block k: column 4k + m of rows 4q..4q+3.
+  for (int m = 0; m < 4; ++m) {
+    const V a = u[m], b = u[4 + m], c = u[8 + m], e = u[12 + m];
+    const V ab02 = hn::OddEvenBlocks(hn::SwapAdjacentBlocks(b), a);  // a0 b0 a2 b2
+    const V ce02 = hn::OddEvenBlocks(hn::SwapAdjacentBlocks(e), c);
+    const V ab13 = hn::OddEvenBlocks(b, hn::SwapAdjacentBlocks(a));  // a1 b1 a3 b3
+    const V ce13 = hn::OddEvenBlocks(e, hn::SwapAdjacentBlocks(c));
+    out[m] = hn::ConcatLowerLower(d, ce02, ab02);
+    out[8 + m] = hn::ConcatUpperUpper(d, ce02, ab02);
+    out[4 + m] = hn::ConcatLowerLower(d, ce13, ab13);
+    out[12 + m] = hn::ConcatUpperUpper(d, ce13, ab13);
+  }
 }
 
 /// a . b of 3-vectors in lanes, as dot(): (a0 b0 + a1 b1) + a2 b2.

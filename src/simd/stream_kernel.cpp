@@ -121,9 +121,9 @@ void StreamLanes(const float* w, const float* u, int n, float* wSum, int32_t* ke
   }
 }
 
-/// The 24-bit numbers first(h) (hi) and second(h) (lo) of the hashes of the dimensions dim of
-/// streams key, as floats in [0, 1): dim and key for the lanes of one vector of DF.
-HWY_INLINE void DiscNumbers(VU dim, const uint64_t* key, VF& a, VF& b) {
+/// Sampler::first(h) and second(h), floats in [0, 1), of the hashes h of the dimensions dim of
+/// the streams key: dim and key for the lanes of one vector of DF.
+HWY_INLINE void LaneNumbers(VU dim, const uint64_t* key, VF& a, VF& b) {
   const DF d;
   const DU du;
   const hn::Repartition<uint64_t, DU> d64;
@@ -139,10 +139,52 @@ HWY_INLINE void DiscNumbers(VU dim, const uint64_t* key, VF& a, VF& b) {
       hn::Combine(du, hn::TruncateTo(d32, hn::ShiftRight<40>(hHi)), hn::TruncateTo(d32, hn::ShiftRight<40>(hLo)));
   const VU second = hn::Combine(du, hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(hHi), mask24)),
                                 hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(hLo), mask24)));
-  const VF scale = hn::Set(d, 0x1p-24f), two = hn::Set(d, 2.0f), one = hn::Set(d, 1.0f);
-  // 2 u - 1 of each (sampleDiscRejection's operations; 24-bit integers convert exactly).
-  a = hn::Sub(hn::Mul(two, hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), first)), scale)), one);
-  b = hn::Sub(hn::Mul(two, hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), second)), scale)), one);
+  const VF scale = hn::Set(d, 0x1p-24f);
+  // 24-bit integers convert exactly.
+  a = hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), first)), scale);
+  b = hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), second)), scale);
+}
+
+void ResampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
+                  int32_t slot, float* wSum, int32_t* kept, float* pHatY) {
+  const DF d;
+  const DI di;
+  const DU du;
+  const VF zero = hn::Zero(d);
+  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
+    const VF p = hn::LoadU(d, pHat + l0);
+    const VF wi = hn::Mul(hn::Mul(hn::LoadU(d, m + l0), p), hn::LoadU(d, W + l0));
+    const MF counts = hn::And(hn::RebindMask(d, hn::Ne(hn::LoadU(du, sample + l0), hn::Zero(du))), hn::Gt(p, zero));
+    const VF w = hn::IfThenElseZero(counts, wi);
+    const MF positive = hn::Gt(w, zero);
+    const VF sum = hn::Add(hn::LoadU(d, wSum + l0), hn::IfThenElseZero(positive, w));
+    hn::StoreU(sum, d, wSum + l0);
+    const MF keep = hn::And(positive, hn::Lt(hn::Mul(hn::LoadU(d, u + l0), sum), w));
+    hn::StoreU(hn::IfThenElse(hn::RebindMask(di, keep), hn::Set(di, slot), hn::LoadU(di, kept + l0)), di, kept + l0);
+    hn::StoreU(hn::IfThenElse(keep, p, hn::LoadU(d, pHatY + l0)), d, pHatY + l0);
+  }
+}
+
+void LaneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key) {
+  const hn::ScalableTag<uint64_t> d;
+  const size_t N = hn::Lanes(d);
+  static_assert(sizeof(size_t) == sizeof(uint64_t));
+  const auto f = hn::Set(d, frameKey), s = hn::Set(d, uint64_t(sample));
+  for (size_t l = 0; l < 16; l += N) {
+    // mix64(mix64(f ^ pixel) ^ sample), as Sampler::keyOf.
+    const auto p = hn::LoadU(d, reinterpret_cast<const uint64_t*>(pixel) + l);
+    hn::StoreU(Mix64(d, hn::Xor(Mix64(d, hn::Xor(f, p)), s)), d, key + l);
+  }
+}
+
+void LaneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offset, float* u) {
+  const DF d;
+  const DU du;
+  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
+    VF a, b;
+    LaneNumbers(hn::Add(hn::LoadU(du, dim + l0), hn::LoadU(du, offset + l0)), key + l0, a, b);
+    hn::StoreU(a, d, u + l0);
+  }
 }
 
 void DiscLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]) {
@@ -167,7 +209,10 @@ void DiscLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)
       if (hn::AllFalse(d, need)) break;
       const VU dt = hn::Add(d0, hn::Set(du, t));
       VF x, y;
-      DiscNumbers(dt, keys + l0, x, y);
+      LaneNumbers(dt, keys + l0, x, y);
+      // 2 u - 1 of each (sampleDiscRejection's operations).
+      x = hn::Sub(hn::Mul(hn::Set(d, 2.0f), x), hn::Set(d, 1.0f));
+      y = hn::Sub(hn::Mul(hn::Set(d, 2.0f), y), hn::Set(d, 1.0f));
       const VF r2 = hn::Add(hn::Mul(x, x), hn::Mul(y, y));
       const MF take = hn::AndNot(hn::Gt(r2, hn::Set(d, 1.0f)), need);  // !(r2 > 1)
       const hn::Mask<DI> takeI = hn::RebindMask(di, take);
@@ -207,6 +252,28 @@ bool risWeights(const float* pHat, const float* pmf, const float* area, float in
   return true;
 }
 HWY_EXPORT(DiscLanes);
+HWY_EXPORT(LaneUniforms);
+HWY_EXPORT(ResampleSlot);
+HWY_EXPORT(LaneKeys);
+
+bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(LaneKeys)(frameKey, pixel, sample, key);
+  return true;
+}
+
+bool resampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
+                  int32_t slot, float* wSum, int32_t* kept, float* pHatY) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(ResampleSlot)(m, pHat, W, sample, u, slot, wSum, kept, pHatY);
+  return true;
+}
+
+bool laneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offset, float* u) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(LaneUniforms)(key, dim, offset, u);
+  return true;
+}
 
 bool hashes(uint64_t key, uint32_t d0, int n, uint64_t* h) {
   if (scalarPinned()) return false;

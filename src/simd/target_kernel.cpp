@@ -19,13 +19,18 @@
 HWY_BEFORE_NAMESPACE();
 namespace restir::simd::HWY_NAMESPACE {
 
-/// The 16 fields (p0, e1, e2, n, Le, signed area) of the emitter records at record[l], one vector
-/// each, lane l from record[l].
-HWY_INLINE void LoadRecords(const Emitter* const* record, VF* f) {
-  const float* rows[16];
-  for (int q = 0; q < 4; ++q) {
-    for (size_t l = 0; l < hn::Lanes(DF()); ++l) rows[l] = reinterpret_cast<const float*>(record[l]) + 4 * q;
-    LoadQuadsTransposed(rows, f + 4 * q);
+/// The 16 fields (p0, e1, e2, n, Le, signed area) of the emitter records emitters[e[l]], one
+/// vector each, lane l from record e[l].
+template <class D = DF>
+HWY_INLINE void LoadRecords(const Emitter* emitters, const uint32_t* e, hn::Vec<D>* f) {
+  const float* base = reinterpret_cast<const float*>(emitters);
+  if constexpr (hn::MaxLanes(D()) == 16) {
+    // A record is one vector: 16 loads and a 16 x 16 transpose.
+    LoadRows16Transposed(
+        D(), [&](size_t l) { return base + size_t(e[l]) * 16; }, f);
+  } else {
+    for (int q = 0; q < 4; ++q)
+      LoadQuadsTransposed([&](size_t l) { return base + size_t(e[l]) * 16 + size_t(4 * q); }, f + 4 * q);
   }
 }
 
@@ -63,20 +68,22 @@ void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t*
   for (size_t j = 0; j < size_t(n); j += N) {
     // The last, partial vector: its other lanes repeat sample n - 1.
     const size_t rest = std::min(N, size_t(n) - j);
-    const Emitter* record[16];
-    HWY_ALIGN float bi[16], ci[16], outP[16], outA[16];
-    for (size_t l = 0; l < N; ++l) {
-      const size_t s = j + std::min(l, rest - 1);
-      record[l] = emitters + e[s], bi[l] = bx[s], ci[l] = by[s];
-    }
     VF f[16], ar;
-    LoadRecords(record, f);
-    const VF p = TargetOfFields(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar);
     if (rest == N) {
+      LoadRecords(emitters, e + j, f);
+      const VF p = TargetOfFields(f, hn::LoadU(d, bx + j), hn::LoadU(d, by + j), x, nx, a, ar);
       hn::StoreU(p, d, pHat + j);
       if (area) hn::StoreU(ar, d, area + j);
       continue;
     }
+    HWY_ALIGN uint32_t ei[16];
+    HWY_ALIGN float bi[16], ci[16], outP[16], outA[16];
+    for (size_t l = 0; l < N; ++l) {
+      const size_t s = j + std::min(l, rest - 1);
+      ei[l] = e[s], bi[l] = bx[s], ci[l] = by[s];
+    }
+    LoadRecords(emitters, ei, f);
+    const VF p = TargetOfFields(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar);
     hn::Store(p, d, outP);
     hn::Store(ar, d, outA);
     std::memcpy(pHat + j, outP, rest * sizeof(float));
@@ -91,10 +98,8 @@ void TargetPdfLanes(const Emitter* emitters, const uint32_t* e, const float* bx,
     const VF xv[3] = {hn::LoadU(d, x[0] + l0), hn::LoadU(d, x[1] + l0), hn::LoadU(d, x[2] + l0)};
     const VF nv[3] = {hn::LoadU(d, nrm[0] + l0), hn::LoadU(d, nrm[1] + l0), hn::LoadU(d, nrm[2] + l0)};
     const VF av[3] = {hn::LoadU(d, albedo[0] + l0), hn::LoadU(d, albedo[1] + l0), hn::LoadU(d, albedo[2] + l0)};
-    const Emitter* record[16];
-    for (size_t l = 0; l < hn::Lanes(d); ++l) record[l] = emitters + e[l0 + l];
     VF f[16], ar;
-    LoadRecords(record, f);
+    LoadRecords(emitters, e + l0, f);
     hn::StoreU(TargetOfFields(f, hn::LoadU(d, bx + l0), hn::LoadU(d, by + l0), xv, nv, av, ar), d, pHat + l0);
   }
 }

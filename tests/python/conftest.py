@@ -26,6 +26,10 @@ def study_args(out: Path, *extra: str) -> list[str]:
             "--no-progress", *extra]
 
 
+# The shared study renders every run with two seeds (1 and 2).
+SEEDS = ("--seeds", "2")
+
+
 @pytest.fixture(scope="session")
 def tiny_study() -> Path:
     """Runs the tiny study from scratch (its old output and reference cache removed); returns its out dir."""
@@ -36,7 +40,7 @@ def tiny_study() -> Path:
     base = Path(os.environ.get("RESTIR_STUDY_TEST_OUT") or ROOT / "results" / "pytest-tiny")
     shutil.rmtree(base, ignore_errors=True)
     out = base / "study"
-    assert cli.main(study_args(out)) == 0
+    assert cli.main(study_args(out, *SEEDS)) == 0
     return out
 
 

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import TINY_SCENES, read_stats, restir_bin, study_args
+from conftest import SEEDS, TINY_SCENES, read_stats, restir_bin, study_args
 from restir_study import cli, read_exr
 from restir_study.presets import VARIANTS, get_preset, slugify
-from restir_study.results import relative_bias, rmse
+from restir_study.results import bias_interval, flip_error, relative_bias, rmse
 from restir_study.runner import SceneInstance, Study
 
 FIGS_PER_SCENE = ("rmse_frames", "frame_time", "crops", "rmse_time")
@@ -61,22 +61,38 @@ def test_end_to_end_outputs(tiny_study: Path):
     assert html.count("<img") >= len(TINY_SCENES) * (len(FIGS_PER_SCENE) + 1 + 2 * len(VARIANTS)) + 1
     summ = json.loads((out / "summary.json").read_text())
     assert [s["scene"] for s in summ["scenes"]] == list(TINY_SCENES)
+    assert summ["seeds"] == [1, 2]
     for s in summ["scenes"]:
         assert set(s["bias"]) == {v.label for v in VARIANTS}
-        assert all(np.isfinite(b["rel_bias"]) for b in s["bias"].values())
+        for b in s["bias"].values():
+            assert np.isfinite(b["rel_bias"]) and b["seeds"] == 2 and len(b["per_seed"]) == 2
+            assert b["rel_bias"] == pytest.approx(np.mean(b["per_seed"]))
+            assert b["half_width"] > 0 and b["biased"] == (abs(b["rel_bias"]) > b["half_width"])
+        for r in s["runs"]:
+            assert r["seeds"] == [1, 2]
+            assert r["rmse_final_mean"] == pytest.approx(np.mean(r["rmse_final_per_seed"]))
+            assert r["relmse_final_mean"] > 0 and 0 < r["flip_final"] < 1 and 0 < r["flip_first"] < 1
+            assert set(r["equal_time"]) == {"0.01 s", "0.05 s", "0.2 s"}
+    # The second seed's runs: their own folder, --seed 2, another image.
+    for scene in TINY_SCENES:
+        for v in VARIANTS[:3]:
+            a = json.loads((out / "runs" / scene / "main" / f"{v.slug}.json").read_text())
+            b = json.loads((out / "runs" / scene / "main" / "seed2" / f"{v.slug}.json").read_text())
+            assert a["seed"] == 1 and b["seed"] == 2 and a["rmse"] != b["rmse"]
+    assert "Equal time" in html and html.index("Equal time") < html.index("Summary: error at the last frame")
 
 
 def test_resume_skips_completed_runs(tiny_study: Path):
     out = tiny_study
-    before = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/*/*.json")}
-    assert cli.main(study_args(out)) == 0
+    before = {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.json")}
+    assert cli.main(study_args(out, *SEEDS)) == 0
     stats = read_stats(out)
     assert stats["rendered"] == 0 and stats["skipped"] == len(before) + len(TINY_SCENES)
-    assert {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/*/*.json")} == before
+    assert {p: p.stat().st_mtime_ns for p in (out / "runs").rglob("*.json")} == before
     # A run whose JSON is gone (an interrupted run) is rendered again, and only that one.
-    victim = out / "runs" / TINY_SCENES[0] / "main" / "ris.json"
+    victim = out / "runs" / TINY_SCENES[0] / "main" / "seed2" / "ris.json"
     victim.unlink()
-    assert cli.main(study_args(out)) == 0
+    assert cli.main(study_args(out, *SEEDS)) == 0
     assert read_stats(out)["rendered"] == 1 and victim.is_file()
 
 
@@ -93,6 +109,28 @@ def test_rmse_from_images_matches_renderer(tiny_study: Path):
         assert j["frames"][-1]["rmse"] == pytest.approx(j["rmse"], rel=1e-9)
         checked += 1
     assert checked == len(TINY_SCENES) * len(VARIANTS)
+
+
+def test_bias_interval():
+    # Two seeds at +1% and +3%, reference error 0.1%: t(1 dof) = 12.706, s = 1.414%.
+    b = bias_interval([0.01, 0.03], 0.001)
+    assert b["rel_bias"] == pytest.approx(0.02)
+    assert b["half_width"] == pytest.approx(np.hypot(12.706 * 0.0141421356 / np.sqrt(2), 1.96 * 0.001), rel=1e-6)
+    assert b["biased"] is False  # the interval (about +-12.7%) holds zero
+    # Many seeds close together far from zero: biased.
+    assert bias_interval([0.05 + 0.001 * k for k in range(8)], 0.001)["biased"] is True
+    # One seed: only the reference's error.
+    one = bias_interval([0.004], 0.001)
+    assert one["half_width"] == pytest.approx(0.00196) and one["biased"] is True
+
+
+def test_flip_error():
+    rng = np.random.default_rng(3)
+    ref = rng.random((24, 32, 3)).astype(np.float32)
+    assert flip_error(ref, ref) == pytest.approx(0.0, abs=1e-6)
+    noisy = np.clip(ref + rng.normal(0, 0.2, ref.shape), 0, None).astype(np.float32)
+    worse = np.clip(ref + rng.normal(0, 0.6, ref.shape), 0, None).astype(np.float32)
+    assert 0 < flip_error(noisy, ref) < flip_error(worse, ref) < 1
 
 
 def test_relative_bias_definition():
