@@ -21,45 +21,51 @@ void BoxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
   const DU du;
   const size_t N = hn::Lanes(d);
   const VF p[3] = {hn::Set(d, x[0]), hn::Set(d, x[1]), hn::Set(d, x[2])};
+  const VU lane = hn::Iota(du, 0u), vN = hn::Set(du, n);
   uint32_t got = 0;
   for (size_t i = 0; i < n; i += N) {
     // Box::contains: x >= lo and x <= hi on every axis (ordered comparisons); the bounds rows
     // are padded to the stride, the ids of the last vector are not.
-    MF in = hn::RebindMask(d, hn::Lt(hn::Iota(du, uint32_t(i)), hn::Set(du, n)));
+    MF in = hn::RebindMask(d, hn::Lt(hn::Add(lane, hn::Set(du, uint32_t(i))), vN));
     for (int a = 0; a < 3; ++a)
       in = hn::And(in, hn::And(hn::Ge(p[a], hn::LoadU(d, bounds + a * stride + i)),
                                hn::Le(p[a], hn::LoadU(d, bounds + (3 + a) * stride + i))));
-    VU id;
-    if (i + N <= n) {
-      id = hn::LoadU(du, ids + i);
-    } else {
-      HWY_ALIGN uint32_t rest[16] = {};
-      std::memcpy(rest, ids + i, (n - i) * sizeof(uint32_t));
-      id = hn::Load(du, rest);
-    }
-    got += uint32_t(hn::CompressStore(id, hn::RebindMask(du, in), du, out + got));
+    // The few boxes that pass, in order, by their mask bits (cheaper than a compress where
+    // most lanes fail, and the same on every target).
+    for (uint32_t bits = BitsOf(in); bits != 0; bits &= bits - 1) out[got++] = ids[i + size_t(__builtin_ctz(bits))];
   }
   *count = got;
+}
+
+/// DrawFromList of one vector of numbers u (lanes whose u is 0 draw list[0], a valid index).
+HWY_INLINE void DrawVector(const int32_t* words, VF vCount, VI vLast, VF p, const float* u, uint32_t* emitter,
+                           float* pmf) {
+  const DF d;
+  const DI di;
+  // The same truncation and clamp as the scalar draw (u * count < 2^31), the list gathered.
+  const VI i = hn::Min(hn::ConvertTo(di, hn::Mul(hn::LoadU(d, u), vCount)), vLast);
+  hn::StoreU(hn::BitCast(DU(), hn::GatherIndex(di, words, i)), DU(), emitter);
+  hn::StoreU(p, d, pmf);
 }
 
 void DrawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf) {
   const DF d;
   const DI di;
   const size_t N = hn::Lanes(d);
-  const VF vCount = hn::Set(d, float(count));
+  const VF vCount = hn::Set(d, float(count)), vP = hn::Set(d, p);
   const VI vLast = hn::Set(di, int32_t(count - 1));
   const int32_t* words = reinterpret_cast<const int32_t*>(list);
-  for (size_t j = 0; j < size_t(n); j += N) {
-    const size_t rest = std::min(N, size_t(n) - j);
-    HWY_ALIGN float uj[16] = {};
-    std::memcpy(uj, u + j, rest * sizeof(float));
-    // The same truncation and clamp as the scalar draw (u * count < 2^31), the list gathered.
-    const VI i = hn::Min(hn::ConvertTo(di, hn::Mul(hn::Load(d, uj), vCount)), vLast);
-    HWY_ALIGN int32_t e[16];
-    hn::Store(hn::GatherIndex(di, words, i), di, e);
-    std::memcpy(emitter + j, e, rest * sizeof(uint32_t));
-    std::fill_n(pmf + j, rest, p);
-  }
+  size_t j = 0;
+  for (; j + N <= size_t(n); j += N) DrawVector(words, vCount, vLast, vP, u + j, emitter + j, pmf + j);
+  if (j == size_t(n)) return;
+  // The last, partial vector through buffers.
+  const size_t rest = size_t(n) - j;
+  HWY_ALIGN float uj[16] = {}, pj[16];
+  HWY_ALIGN uint32_t e[16];
+  std::memcpy(uj, u + j, rest * sizeof(float));
+  DrawVector(words, vCount, vLast, vP, uj, e, pj);
+  std::memcpy(emitter + j, e, rest * sizeof(uint32_t));
+  std::fill_n(pmf + j, rest, p);
 }
 
 }  // namespace restir::simd::HWY_NAMESPACE
