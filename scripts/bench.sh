@@ -7,6 +7,8 @@
 # Step "compare" (not in the default steps): `restir` biased and `restir-bvh` on city with
 # RESTIR_BIN_BASE (another build, e.g. an older commit's) and RESTIR_BIN, interleaved for
 # RESTIR_BENCH_ROUNDS (3) rounds, so that the machine's drift hits both alike.
+# Step "sources" (not in the default steps): `restir` and `restir-bvh` on city with every
+# candidate source (the study's variants, and tiles), for the per-source cost table.
 # Step "simd" (not in the default steps): the city methods once per SIMD target of the machine
 # (RESTIR_BENCH_TARGETS, default "avx512 avx2 sse4 scalar", those `restir --version` lists),
 # each pinned with RESTIR_SIMD, interleaved for RESTIR_BENCH_ROUNDS (1) rounds.
@@ -68,6 +70,16 @@ for step in $STEPS; do
         done
       done
       ;;
+    sources)
+      bench sources_restir_uniform city restir --set reuse.weights=biased
+      bench sources_restir-bvh_truncated city restir-bvh --set bvh.mode=truncated
+      bench sources_restir-bvh_defensive city restir-bvh --set bvh.mode=defensive --set reuse.weights=unbiased
+      bench sources_restir_tiles city restir --set candidates.source=tiles --set reuse.weights=pairwise
+      bench sources_restir_grid city restir --set candidates.source=grid --set reuse.weights=pairwise
+      bench sources_restir_tree city restir --set candidates.source=tree --set reuse.weights=pairwise
+      bench sources_restir-bvh_defensive_grid city restir-bvh --set bvh.mode=defensive --set bvh.fallback=grid --set reuse.weights=pairwise
+      bench sources_restir-bvh_truncated_bsdf city restir-bvh --set bvh.mode=truncated --set candidates.bsdf=4 --set reuse.weights=pairwise
+      ;;
     compare)
       BASE="${RESTIR_BIN_BASE:?compare: set RESTIR_BIN_BASE to the baseline restir binary}"
       [ -x "$BASE" ] || { echo "bench: $BASE is not executable" >&2; exit 1; }
@@ -79,7 +91,7 @@ for step in $STEPS; do
         done
       done
       ;;
-    *) echo "bench: unknown step '$step' (city, fairground, simd, compare)" >&2; exit 2 ;;
+    *) echo "bench: unknown step '$step' (city, fairground, simd, sources, compare)" >&2; exit 2 ;;
   esac
 done
 "$ROOT/.venv/bin/python" "$ROOT/scripts/bench_table.py" "$OUT"

@@ -67,6 +67,29 @@ def scaling_table(folder: Path) -> list[str]:
     return out
 
 
+def sources_table(folder: Path) -> list[str]:
+    """The "sources" step: each candidate source's frame, stages and build time."""
+    rows = (("`restir[biased]` (uniform)", "sources_restir_uniform"),
+            ("`restir-bvh[truncated]`", "sources_restir-bvh_truncated"),
+            ("`restir-bvh[defensive]` (generalized balance)", "sources_restir-bvh_defensive"),
+            ("`restir[tiles]` (pairwise)", "sources_restir_tiles"),
+            ("`restir[grid]` (pairwise)", "sources_restir_grid"),
+            ("`restir[tree]` (`tree.cut=32`, pairwise)", "sources_restir_tree"),
+            ("`restir-bvh[defensive,grid]` (pairwise)", "sources_restir-bvh_defensive_grid"),
+            ("`restir-bvh[truncated+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_truncated_bsdf"))
+    out = ["| variant | median frame ms | candidates / temporal / spatial ms | build ms (`bvh_build_ms` / `tree_build_ms`) |",
+           "| --- | --- | --- | --- |"]
+    for label, name in rows:
+        j = load(folder, name)
+        if j is None:
+            continue
+        s = j["stages_median_ms"]
+        builds = " / ".join(f"{j[k]:.1f}" for k in ("bvh_build_ms", "tree_build_ms") if k in j) or "-"
+        out.append(f"| {label} | {j['median_ms']:.0f} | {s['candidates']:.0f} / {s['temporal']:.0f} / "
+                   f"{s['spatial']:.0f} | {builds} |")
+    return out
+
+
 def compare_table(folder: Path) -> list[str]:
     """The "compare" step: per round, base and new median ms and new / base; then the median ratio."""
     out = ["| method | round | base median ms | new median ms | new / base | base stages: candidates / spatial / shading | new stages: candidates / spatial / shading |",
@@ -150,6 +173,10 @@ def main() -> int:
     if load(folder, "simd_avx512_power_1") or load(folder, "simd_avx2_power_1"):
         print("city 1920x1080 per SIMD target (one binary, the target pinned):\n")
         print("\n".join(simd_tables(folder)) + "\n")
+    src = load(folder, "sources_restir_uniform")
+    if src:
+        print(f"candidate sources, city {src['width']}x{src['height']}:\n")
+        print("\n".join(sources_table(folder)) + "\n")
     fg = load(folder, "fairground_1000")
     if fg:
         print(f"fairground {fg['width']}x{fg['height']}, restir-bvh truncated:\n")
