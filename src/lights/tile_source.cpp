@@ -16,15 +16,18 @@ TileSource::TileSource(const EmitterSet& set, EmitterSelector::Kind from, uint32
       entries_(size_t(tiles) * size),
       pmfs_(entries_.size()) {
   for (uint32_t e = 0; e < uint32_t(set.size()); ++e) full_ &= selector_.pmf(e) > 0;
+  hasEmitters_ = !set.empty();
   if (!(cell_ > 0)) {
     Box b;
     for (const Emitter& e : set.emitters) b.extend(e.p0), b.extend(e.p0 + e.e1), b.extend(e.p0 + e.e2);
     cell_ = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 16.0);
   }
+  beginFrame(FrameKey(0, 0));  // valid tiles before the first frame's
 }
 
 void TileSource::beginFrame(FrameKey frame) {
   frameKey_ = frame.key;
+  if (!hasEmitters_) return;  // nothing to draw (the estimator renders nothing)
   tbb::parallel_for(uint32_t(0), tiles_, [&](uint32_t t) {
     // Entries i.i.d. from p; a stream no pixel's draws use.
     Sampler rng(frame, t, streamSlot(0, Stream::Tiles));

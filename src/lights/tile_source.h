@@ -50,7 +50,7 @@ class TileSource {
 
  private:
   EmitterSelector selector_;
-  bool full_ = true;
+  bool full_ = true, hasEmitters_ = false;
   uint32_t tiles_, size_;
   double cell_;
   uint64_t frameKey_ = 0;
