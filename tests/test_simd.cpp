@@ -162,10 +162,11 @@ TEST(Simd, ImagesEqualScalarOnEveryTarget) {
       {"restir-bvh", {}},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased"}},
   };
-  for (const auto& [method, sets] : runs) {
+  for (const auto& run : runs) {
+    const std::string& method = run.first;  // not a structured binding: lambdas below capture it
     RenderSpec spec;
     spec.frames = 3;
-    spec.sets = sets;
+    spec.sets = run.second;
     spec.orbitDegPerFrame = 1.5f;
     simd::pin("scalar");
     const std::vector<Vec3> reference = renderWith(s, tracer, emitters, method, spec).mean.pixels;
