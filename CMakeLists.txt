@@ -33,7 +33,7 @@ endif()
 # No contraction into FMA: images are the same whatever instruction set the build targets.
 # No errno from math functions: lets sqrt vectorise.
 target_compile_options(restir_options INTERFACE -ffp-contract=off -fno-math-errno)
-# The baseline instruction set of Release builds. The default runs on any x86-64 CPU of the last
+# The baseline instruction set. The default runs on any x86-64 CPU of the last
 # fifteen years (x86-64-v2: SSE4.2, POPCNT); the SIMD kernels (src/simd) are compiled for every
 # Highway target besides and the best the CPU has runs, so a build made on one machine runs at full
 # speed on another. `native` builds for this machine's instruction set only.
@@ -42,16 +42,20 @@ if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
 else()
   set(RESTIR_ARCH_DEFAULT "")
 endif()
-set(RESTIR_ARCH "${RESTIR_ARCH_DEFAULT}" CACHE STRING "-march= of Release builds (x86-64-v2: portable; native: this machine only; empty: the compiler's default)")
+set(RESTIR_ARCH "${RESTIR_ARCH_DEFAULT}" CACHE STRING "-march= of every build (x86-64-v2: portable; native: this machine only; on x86-64 at least x86-64-v2)")
+# Every build type (the sanitizer and debug builds too): the kernels need a SIMD baseline.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64" AND (NOT RESTIR_ARCH OR RESTIR_ARCH STREQUAL "x86-64"))
+  message(FATAL_ERROR "RESTIR_ARCH=${RESTIR_ARCH}: the SIMD kernels need at least x86-64-v2 (SSE4) as the baseline")
+endif()
+if(RESTIR_ARCH)
+  target_compile_options(restir_options INTERFACE -march=${RESTIR_ARCH})
+endif()
+if(RESTIR_ARCH STREQUAL "native")
+  # This machine only: the kernels for its own instruction set, no dispatch.
+  target_compile_definitions(restir_options INTERFACE HWY_COMPILE_ONLY_STATIC=1)
+endif()
 if(CMAKE_BUILD_TYPE STREQUAL "Release")
   target_compile_options(restir_options INTERFACE -O3)
-  if(RESTIR_ARCH)
-    target_compile_options(restir_options INTERFACE -march=${RESTIR_ARCH})
-  endif()
-  if(RESTIR_ARCH STREQUAL "native")
-    # This machine only: the kernels for its own instruction set, no dispatch.
-    target_compile_definitions(restir_options INTERFACE HWY_COMPILE_ONLY_STATIC=1)
-  endif()
   # Loops that vectorise in the AVX-512 kernels use full 512-bit vectors (GCC's tuning for such
   # CPUs prefers 256 bits). No effect on other instruction sets; the same images.
   include(CheckCXXCompilerFlag)
