@@ -12,6 +12,22 @@ def load(folder: Path, name: str):
     return json.loads(p.read_text()) if p.exists() else None
 
 
+def loaded(folder: Path, rows):
+    """(label, JSON) of the rows (label, run name) whose JSON is there."""
+    for label, name in rows:
+        j = load(folder, name)
+        if j is not None:
+            yield label, j
+
+
+STAGE_KEYS = ("primary", "candidates", "temporal", "spatial", "shading")
+
+
+def stages(j: dict, keys=STAGE_KEYS) -> str:
+    """The run's median stage times, "a / b / c" in ms."""
+    return " / ".join(f"{j['stages_median_ms'][k]:.0f}" for k in keys)
+
+
 def city_table(folder: Path) -> list[str]:
     rows = [("power", "city_power"), ("ris", "city_ris"), ("restir biased", "city_restir_biased"),
             ("restir unbiased", "city_restir_unbiased"), ("restir pairwise", "city_restir_pairwise"),
@@ -22,10 +38,7 @@ def city_table(folder: Path) -> list[str]:
     out = ["| method | median ms (min-max) | primary | candidates | temporal | spatial | shading | "
            "limit ms | overhead | x restir biased | BVH build ms |",
            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for label, name in rows:
-        j = load(folder, name)
-        if j is None:
-            continue
+    for label, j in loaded(folder, rows):
         s = j["stages_median_ms"]
         f = j["frame_ms"]
         ratio = f"{j['median_ms'] / base['median_ms']:.2f}" if base else "-"
@@ -57,13 +70,11 @@ def scaling_table(folder: Path) -> list[str]:
     rows = (("restir-bvh truncated", "fairground_1000", "fairground_1000000"),
             ("restir, power", "fairground_restir_power_1000", "fairground_restir_power_1000000"),
             ("restir, tiles", "fairground_restir_tiles_1000", "fairground_restir_tiles_1000000"))
-    st = lambda j: " / ".join(f"{j['stages_median_ms'][k]:.0f}" for k in
-                              ("primary", "candidates", "temporal", "spatial", "shading"))
     for label, a, b in rows:
         ja, jb = load(folder, a), load(folder, b)
         if ja and jb:
             out.append(f"| {label} | {ja['median_ms']:.0f} | {jb['median_ms']:.0f} | "
-                       f"{jb['median_ms'] / ja['median_ms']:.2f} | {st(ja)} | {st(jb)} |")
+                       f"{jb['median_ms'] / ja['median_ms']:.2f} | {stages(ja)} | {stages(jb)} |")
     return out
 
 
@@ -79,10 +90,7 @@ def sources_table(folder: Path) -> list[str]:
             ("`restir-bvh[truncated+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_truncated_bsdf"))
     out = ["| variant | median frame ms | candidates / temporal / spatial ms | build ms (`bvh_build_ms` / `tree_build_ms`) |",
            "| --- | --- | --- | --- |"]
-    for label, name in rows:
-        j = load(folder, name)
-        if j is None:
-            continue
+    for label, j in loaded(folder, rows):
         s = j["stages_median_ms"]
         builds = " / ".join(f"{j[k]:.1f}" for k in ("bvh_build_ms", "tree_build_ms") if k in j) or "-"
         out.append(f"| {label} | {j['median_ms']:.0f} | {s['candidates']:.0f} / {s['temporal']:.0f} / "
@@ -100,8 +108,9 @@ def compare_table(folder: Path) -> list[str]:
         while (b := load(folder, f"compare_base_{method}_{round_}")) and (n := load(folder, f"compare_new_{method}_{round_}")):
             r = n["median_ms"] / b["median_ms"]
             ratios.append(r)
-            st = lambda j: " / ".join(f"{j['stages_median_ms'][k]:.0f}" for k in ("candidates", "spatial", "shading"))
-            out.append(f"| {label} | {round_} | {b['median_ms']:.0f} | {n['median_ms']:.0f} | {r:.2f} | {st(b)} | {st(n)} |")
+            keys = ("candidates", "spatial", "shading")
+            out.append(f"| {label} | {round_} | {b['median_ms']:.0f} | {n['median_ms']:.0f} | {r:.2f} | "
+                       f"{stages(b, keys)} | {stages(n, keys)} |")
             round_ += 1
         if ratios:
             ratios.sort()
@@ -140,9 +149,7 @@ def simd_tables(folder: Path) -> list[str]:
             j = simd_median(folder, t, method)
             if j is None:
                 continue
-            s = j["stages_median_ms"]
-            stages = " / ".join(f"{s[k]:.0f}" for k in ("primary", "candidates", "temporal", "spatial", "shading"))
-            out.append(f"| {label} | {j['median_ms']:.0f} | {stages} | {j['limit_ms']:.0f} | "
+            out.append(f"| {label} | {j['median_ms']:.0f} | {stages(j)} | {j['limit_ms']:.0f} | "
                        f"{j['overhead_ratio']:.2f} | {j['median_ms'] / power['median_ms']:.2f} |")
         out.append("")
     if targets:
