@@ -187,9 +187,13 @@ void LaneWeightContext::target(int j, int i, float* out) const {
     e[l] = on[l] ? si.emitter[l] : 0u;
     evals += on[l];
   }
+  if (j == 0) {
+    // Slot 0's domain is the receiver: pHat_0 = pHat_q, already evaluated.
+    for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? pHatQ[i][l] : 0.0f;
+    return;
+  }
   if (evals > 0) {
-    // Slot 0's domain is the receiver.
-    targetLanes(set, e, si.bx, si.by, j == 0 ? in.x : dj.x, j == 0 ? in.n : dj.n, j == 0 ? in.albedo : dj.albedo, out);
+    targetLanes(set, e, si.bx, si.by, dj.x, dj.n, dj.albedo, out);
     localCounters().targetEvals += evals;
   }
   for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? out[l] : 0.0f;

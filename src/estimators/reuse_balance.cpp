@@ -30,11 +30,7 @@ void balanceLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
     for (int l = 0; l < kLanes; ++l) own[l] = denom[l] = 0.0f;
     for (int j = 0; j < in.slots; ++j) {
       const CombineLanes::Slot& sj = in.slot[j];
-      if (j == 0) {  // slot 0's domain is the receiver: pHat_0 = pHat_q
-        for (int l = 0; l < kLanes; ++l) t[l] = (sj.use[l] & uint32_t(sj.M[l] > 0)) ? ctx.pHatQ[i][l] : 0.0f;
-      } else {
-        ctx.target(j, i, t);
-      }
+      ctx.target(j, i, t);
       for (int l = 0; l < kLanes; ++l) {
         const float a = sj.M[l] * t[l];
         denom[l] += sj.use[l] ? a : 0.0f;

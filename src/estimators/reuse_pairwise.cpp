@@ -38,11 +38,9 @@ void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
   alignas(64) float k[kLanes], c[kLanes], t[kLanes], sum[kLanes];
   for (int l = 0; l < kLanes; ++l) k[l] = ctx.count[l] - 1.0f;
   for (int i = 0; i < in.slots; ++i) {
-    // c = M_0 / k pHat_0(y_i): slot 0's domain is the receiver, pHat_0 = pHat_q.
-    for (int l = 0; l < kLanes; ++l) {
-      const float t0 = (s0.use[l] & uint32_t(s0.M[l] > 0)) ? ctx.pHatQ[i][l] : 0.0f;
-      c[l] = s0.M[l] / k[l] * t0;
-    }
+    // c = M_0 / k pHat_0(y_i).
+    ctx.target(0, i, t);
+    for (int l = 0; l < kLanes; ++l) c[l] = s0.M[l] / k[l] * t[l];
     if (i > 0) {
       ctx.target(i, i, t);
       for (int l = 0; l < kLanes; ++l) {

@@ -86,7 +86,8 @@ struct LaneWeightContext {
   const float (*pHatQ)[kLanes];      // [i][l]: pHat at the receiver of slot i's sample (0: none)
   const uint32_t (*sample)[kLanes];  // [i][l]: 1 where slot i's sample counts (a candidate or not)
   /// out[l] = pHat_j(y_i) as WeightContext::target gives it: slot j's domain, slot i's sample; 0
-  /// where slot j is not in use or M_j <= 0, or where slot i has no sample.
+  /// where slot j is not in use or M_j <= 0, or where slot i has no sample. For j = 0, the
+  /// receiver's own domain, it is pHatQ (evaluated once, in combineLanes).
   void target(int j, int i, float* out) const;
 };
 
