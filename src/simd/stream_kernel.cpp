@@ -16,16 +16,39 @@
 HWY_BEFORE_NAMESPACE();
 namespace restir::simd::HWY_NAMESPACE {
 
+/// Sampler::hash(key, dim) lane by lane, dim already widened to 64 bits.
+template <class D64>
+HWY_INLINE hn::Vec<D64> Hash(D64 d, hn::Vec<D64> key, hn::Vec<D64> dim) {
+  return Mix64(d, hn::Xor(key, MulLo64(d, dim, hn::Set(d, Sampler::kDimStep))));
+}
+
+/// The 24-bit integers of Sampler::first(h) (the high 24 of the upper 56 bits) and second(h)
+/// (the low 24), in 32-bit lanes, as many as D64 has.
+template <class D64>
+HWY_INLINE hn::Vec<hn::Rebind<uint32_t, D64>> First24(D64, hn::Vec<D64> h) {
+  return hn::TruncateTo(hn::Rebind<uint32_t, D64>(), hn::ShiftRight<40>(h));
+}
+template <class D64>
+HWY_INLINE hn::Vec<hn::Rebind<uint32_t, D64>> Second24(D64 d, hn::Vec<D64> h) {
+  return hn::TruncateTo(hn::Rebind<uint32_t, D64>(), hn::And(hn::ShiftRight<8>(h), hn::Set(d, 0xffffffull)));
+}
+
+/// A 24-bit integer as the float in [0, 1) it stands for (exactly).
+template <class DF32>
+HWY_INLINE hn::Vec<DF32> Unit24(DF32 d, hn::Vec<hn::RebindToUnsigned<DF32>> v) {
+  return hn::Mul(hn::ConvertTo(d, hn::BitCast(hn::RebindToSigned<DF32>(), v)), hn::Set(d, 0x1p-24f));
+}
+
 void Hashes(uint64_t key, uint32_t d0, int n, uint64_t* h) {
   const hn::ScalableTag<uint64_t> d;
   const size_t N = hn::Lanes(d);
-  const auto vKey = hn::Set(d, key), step = hn::Set(d, Sampler::kDimStep), low32 = hn::Set(d, 0xffffffffull);
+  const auto vKey = hn::Set(d, key), low32 = hn::Set(d, 0xffffffffull);
   const auto stride = hn::Set(d, uint64_t(N));
   auto dims = hn::Add(hn::Set(d, uint64_t(d0)), hn::Iota(d, 0));  // d0 + i of the vector's lanes
   for (size_t i = 0; i < size_t(n); i += N, dims = hn::Add(dims, stride)) {
     // The dimension d0 + i in 32 bits, as Sampler::hash takes it.
     const auto dim = hn::And(dims, low32);
-    const auto v = Mix64(d, hn::Xor(vKey, MulLo64(d, dim, step)));
+    const auto v = Hash(d, vKey, dim);
     if (i + N <= size_t(n)) {
       hn::StoreU(v, d, h + i);
     } else {
@@ -39,19 +62,9 @@ void Hashes(uint64_t key, uint32_t d0, int n, uint64_t* h) {
 /// CandidateNumbers of candidates j .. j + Lanes(d64) - 1 (words at h + 2 j).
 template <class D64>
 HWY_INLINE void CandidateNumbersOf(D64 d64, const uint64_t* h, float* uE, float* bx, float* by, float* uR) {
-  const hn::Rebind<uint32_t, D64> d32;  // as many lanes as d64
-  const hn::Rebind<int32_t, D64> di;
-  const hn::Rebind<float, D64> d;
-  const auto mask24 = hn::Set(d64, 0xffffffull);
-  const auto scale = hn::Set(d, 0x1p-24f);
-  // Sampler::first and second: the high and the low 24 of the upper 56 bits, exactly as floats.
-  auto first = [&](hn::Vec<D64> v) {
-    return hn::Mul(hn::ConvertTo(d, hn::BitCast(di, hn::TruncateTo(d32, hn::ShiftRight<40>(v)))), scale);
-  };
-  auto second = [&](hn::Vec<D64> v) {
-    return hn::Mul(hn::ConvertTo(d, hn::BitCast(di, hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(v), mask24)))),
-                   scale);
-  };
+  const hn::Rebind<float, D64> d;  // as many lanes as d64
+  auto first = [&](hn::Vec<D64> v) { return Unit24(d, First24(d64, v)); };
+  auto second = [&](hn::Vec<D64> v) { return Unit24(d, Second24(d64, v)); };
   hn::Vec<D64> even, odd;
   hn::LoadInterleaved2(d64, h, even, odd);
   const auto u1 = second(even), u2 = first(odd);
@@ -128,21 +141,10 @@ HWY_INLINE void LaneNumbers(VU dim, const uint64_t* key, VF& a, VF& b) {
   const DU du;
   const hn::Repartition<uint64_t, DU> d64;
   const hn::Half<DU> dh;
-  const hn::Rebind<uint32_t, decltype(d64)> d32;  // as many lanes as d64
-  const auto step = hn::Set(d64, Sampler::kDimStep);
-  const auto mask24 = hn::Set(d64, 0xffffffull);
-  const auto hLo =
-      Mix64(d64, hn::Xor(hn::LoadU(d64, key), MulLo64(d64, hn::PromoteTo(d64, hn::LowerHalf(dh, dim)), step)));
-  const auto hHi = Mix64(d64, hn::Xor(hn::LoadU(d64, key + hn::Lanes(d64)),
-                                      MulLo64(d64, hn::PromoteTo(d64, hn::UpperHalf(dh, dim)), step)));
-  const VU first =
-      hn::Combine(du, hn::TruncateTo(d32, hn::ShiftRight<40>(hHi)), hn::TruncateTo(d32, hn::ShiftRight<40>(hLo)));
-  const VU second = hn::Combine(du, hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(hHi), mask24)),
-                                hn::TruncateTo(d32, hn::And(hn::ShiftRight<8>(hLo), mask24)));
-  const VF scale = hn::Set(d, 0x1p-24f);
-  // 24-bit integers convert exactly.
-  a = hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), first)), scale);
-  b = hn::Mul(hn::ConvertTo(d, hn::BitCast(DI(), second)), scale);
+  const auto hLo = Hash(d64, hn::LoadU(d64, key), hn::PromoteTo(d64, hn::LowerHalf(dh, dim)));
+  const auto hHi = Hash(d64, hn::LoadU(d64, key + hn::Lanes(d64)), hn::PromoteTo(d64, hn::UpperHalf(dh, dim)));
+  a = Unit24(d, hn::Combine(du, First24(d64, hHi), First24(d64, hLo)));
+  b = Unit24(d, hn::Combine(du, Second24(d64, hHi), Second24(d64, hLo)));
 }
 
 void ResampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
