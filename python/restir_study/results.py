@@ -168,10 +168,12 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
         var = read_exr(var_path) if var_path.is_file() else None
         if var is not None:
             sr.noise_floor = float(np.sqrt(np.mean(var.astype(np.float64))))
+        jsons: dict[Path, dict] = {}      # each run's JSON, read once
+        biases: dict[Path, float] = {}    # relative bias of the final images already read
         for r in study.runs:
             if r.scene is not inst:
                 continue
-            j = load_json(r.json_path)
+            j = jsons[r.json_path] = load_json(r.json_path)
             if j is None:
                 raise FileNotFoundError(f"missing run output {r.json_path}")
             rr = RunResult(r, j)
@@ -180,9 +182,10 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
                 if r.seed == study.preset.seed:
                     sr.main.append(rr)
                     if compute_flip:
-                        first = r.frame_path(1)
+                        first, final = r.frame_path(1), read_exr(r.out)
+                        biases[r.out] = relative_bias(final, ref)
                         sr.flip[r.label] = {"first": flip_error(read_exr(first), ref) if first.is_file() else None,
-                                            "final": flip_error(read_exr(r.out), ref)}
+                                            "final": flip_error(final, ref)}
             elif r.kind == "bvh":
                 sr.bvh[r.sets.get("bvh.boxes", "simple")] = rr
         if compute_bias:
@@ -192,9 +195,10 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
                 brs = study.bias_runs(inst, v)
                 if not brs:
                     continue
-                b = bias_interval([relative_bias(read_exr(br.out), ref) for br in brs], ref_err)
+                rel = [biases[br.out] if br.out in biases else relative_bias(read_exr(br.out), ref) for br in brs]
+                b = bias_interval(rel, ref_err)
                 b.update({"ref_err": ref_err, "frames": brs[0].frames, "runs": [str(br.json_path) for br in brs],
-                          "nan_count": sum((load_json(br.json_path) or {}).get("nan_count") or 0 for br in brs)})
+                          "nan_count": sum(jsons[br.json_path].get("nan_count") or 0 for br in brs)})
                 sr.bias[v.label] = b
         out.append(sr)
     return out
