@@ -25,9 +25,8 @@ void BvhSource::fillBounds(Scratch::Cell& c) const {
 
 void BvhSource::containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const {
   const uint32_t n = uint32_t(c.overlapping.size());
-  out.clear();
   // Box::contains for many boxes at a time (simd::boxesContaining), the ids that pass in order.
-  out.resize(n + 16);
+  out.resize(n);
   uint32_t count = 0;
   if (simd::boxesContaining(c.bounds.data(), c.stride, c.overlapping.data(), n, &x.x, out.data(), &count)) {
     out.resize(count);

@@ -113,7 +113,7 @@ bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, const S
 
 // --- the influence-box source (bvh_kernel.cpp) ---
 
-/// The ids[i] (i < n) whose boxes contain x, in order, to out (room for n + 16); *count their
+/// The ids[i] (i < n) whose boxes contain x, in order, to out (room for n); *count their
 /// number. bounds: rows lo.x, lo.y, lo.z, hi.x, hi.y, hi.z of `stride` floats (a multiple of 16).
 bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, uint32_t n, const float* x, uint32_t* out,
                      uint32_t* count);
