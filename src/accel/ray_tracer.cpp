@@ -35,29 +35,96 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 
 struct RayTracer::Impl {
   RTCScene scene = nullptr;
+  // Animated scenes: geometry 0 holds the static triangles (staticTriangle[primID] is the
+  // scene's index), geometry 1 + k the instance of animation k (the scene's triangle
+  // firstTriangle[k] + primID), each over its own BVH in `meshes`.
+  bool instanced = false;
+  std::vector<uint32_t> staticTriangle, firstTriangle;
+  std::vector<RTCScene> meshes;
+  std::vector<RTCGeometry> instances;
+  /// The scene's triangle index of a hit.
+  uint32_t triangle(unsigned instID, unsigned primID) const {
+    if (!instanced) return primID;
+    return instID == RTC_INVALID_GEOMETRY_ID ? staticTriangle[primID] : firstTriangle[instID - 1] + primID;
+  }
 };
+
+namespace {
+/// A triangle geometry over vertices `positions` and the triangles `tris` (vertex indices less
+/// `firstVertex`), committed.
+template <class Tris>
+RTCGeometry triangleGeometry(RTCDevice device, const Vec3* positions, size_t vertexCount, const Tris& tris,
+                             size_t count, uint32_t firstVertex) {
+  RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  auto* vb = static_cast<float*>(
+      rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), vertexCount));
+  for (size_t i = 0; i < vertexCount; ++i) {
+    vb[3 * i] = positions[i].x;
+    vb[3 * i + 1] = positions[i].y;
+    vb[3 * i + 2] = positions[i].z;
+  }
+  auto* ib = static_cast<uint32_t*>(
+      rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), count));
+  for (size_t i = 0; i < count; ++i)
+    for (int k = 0; k < 3; ++k) ib[3 * i + k] = tris(i).v[k] - firstVertex;
+  rtcCommitGeometry(geom);
+  return geom;
+}
+
+void setTransform(RTCGeometry instance, const Affine& a) {
+  rtcSetGeometryTransform(instance, 0, RTC_FORMAT_FLOAT3X4_ROW_MAJOR, &a.m[0][0]);
+  rtcCommitGeometry(instance);
+}
+}  // namespace
 
 RayTracer::RayTracer(const Scene& s) : impl_(std::make_unique<Impl>()) {
   auto t0 = std::chrono::steady_clock::now();
   RTCDevice device = sharedDevice();
   impl_->scene = rtcNewScene(device);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);
-  if (!s.triangles.empty()) {
-    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                                           3 * sizeof(float), s.positions.size()));
-    for (size_t i = 0; i < s.positions.size(); ++i) {
-      vb[3 * i] = s.positions[i].x;
-      vb[3 * i + 1] = s.positions[i].y;
-      vb[3 * i + 2] = s.positions[i].z;
+  if (!s.animated()) {
+    if (!s.triangles.empty()) {
+      RTCGeometry geom =
+          triangleGeometry(device, s.positions.data(), s.positions.size(),
+                           [&](size_t i) -> const Triangle& { return s.triangles[i]; }, s.triangles.size(), 0);
+      rtcAttachGeometry(impl_->scene, geom);
+      rtcReleaseGeometry(geom);
     }
-    auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                              3 * sizeof(uint32_t), s.triangles.size()));
-    for (size_t i = 0; i < s.triangles.size(); ++i)
-      for (int k = 0; k < 3; ++k) ib[3 * i + k] = s.triangles[i].v[k];
-    rtcCommitGeometry(geom);
-    rtcAttachGeometry(impl_->scene, geom);
-    rtcReleaseGeometry(geom);
+  } else {
+    // 1. The static triangles, geometry 0 (possibly empty).
+    Impl& m = *impl_;
+    m.instanced = true;
+    rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_DYNAMIC);
+    std::vector<char> moving(s.triangles.size(), 0);
+    for (const Animation& a : s.animations)
+      std::fill(moving.begin() + a.firstTriangle, moving.begin() + a.firstTriangle + a.triangleCount, 1);
+    for (uint32_t t = 0; t < s.triangles.size(); ++t)
+      if (!moving[t]) m.staticTriangle.push_back(t);
+    RTCGeometry stat = triangleGeometry(
+        device, s.positions.data(), s.positions.size(),
+        [&](size_t i) -> const Triangle& { return s.triangles[m.staticTriangle[i]]; }, m.staticTriangle.size(), 0);
+    rtcAttachGeometryByID(m.scene, stat, 0);
+    rtcReleaseGeometry(stat);
+    // 2. Each animation's mesh in its own space, instanced with its current pose.
+    for (size_t k = 0; k < s.animations.size(); ++k) {
+      const Animation& a = s.animations[k];
+      RTCScene mesh = rtcNewScene(device);
+      rtcSetSceneBuildQuality(mesh, RTC_BUILD_QUALITY_MEDIUM);
+      RTCGeometry geom = triangleGeometry(
+          device, a.local.data(), a.local.size(),
+          [&](size_t i) -> const Triangle& { return s.triangles[a.firstTriangle + i]; }, a.triangleCount,
+          a.firstVertex);
+      rtcAttachGeometry(mesh, geom);
+      rtcReleaseGeometry(geom);
+      rtcCommitScene(mesh);
+      RTCGeometry inst = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
+      rtcSetGeometryInstancedScene(inst, mesh);
+      setTransform(inst, a.current);
+      rtcAttachGeometryByID(m.scene, inst, unsigned(k + 1));
+      m.meshes.push_back(mesh);
+      m.instances.push_back(inst);
+      m.firstTriangle.push_back(a.firstTriangle);
+    }
   }
   rtcCommitScene(impl_->scene);
   Box b = s.bounds();
@@ -68,7 +135,18 @@ RayTracer::RayTracer(const Scene& s) : impl_(std::make_unique<Impl>()) {
 }
 
 RayTracer::~RayTracer() {
-  if (impl_ && impl_->scene) rtcReleaseScene(impl_->scene);
+  if (!impl_) return;
+  for (RTCGeometry g : impl_->instances) rtcReleaseGeometry(g);
+  if (impl_->scene) rtcReleaseScene(impl_->scene);
+  for (RTCScene m : impl_->meshes) rtcReleaseScene(m);
+}
+
+double RayTracer::update(const Scene& s) {
+  if (!impl_->instanced) return 0.0;
+  auto t0 = std::chrono::steady_clock::now();
+  for (size_t k = 0; k < impl_->instances.size(); ++k) setTransform(impl_->instances[k], s.animations[k].current);
+  rtcCommitScene(impl_->scene);
+  return msSince(t0);
 }
 
 Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
@@ -89,12 +167,13 @@ Hit RayTracer::intersect(Vec3 o, Vec3 d, float tmin, float tmax) const {
   rh.ray.flags = 0;
   rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
   rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(impl_->scene, &ctx, &rh);
   ++localCounters().closestRays;
   Hit h;
   if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
     h.t = rh.ray.tfar;
-    h.prim = rh.hit.primID;
+    h.prim = impl_->triangle(rh.hit.instID[0], rh.hit.primID);
     h.u = rh.hit.u;
     h.v = rh.hit.v;
   }
@@ -127,6 +206,7 @@ void RayTracer::intersect16(Vec3 o, const Vec3* d, int count, Hit* out) const {
     setPacketRay(rh.ray, i, o, i < count ? d[i] : Vec3(0.0f, 0.0f, 1.0f), kInf);
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
   }
   rtcIntersect16(valid, impl_->scene, &ctx, &rh);
   localCounters().closestRays += uint64_t(count);
@@ -134,7 +214,7 @@ void RayTracer::intersect16(Vec3 o, const Vec3* d, int count, Hit* out) const {
     out[i] = Hit{};
     if (rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID) {
       out[i].t = rh.ray.tfar[i];
-      out[i].prim = rh.hit.primID[i];
+      out[i].prim = impl_->triangle(rh.hit.instID[0][i], rh.hit.primID[i]);
       out[i].u = rh.hit.u[i];
       out[i].v = rh.hit.v[i];
     }
@@ -201,19 +281,29 @@ void RayTracer::visible16(const Vec3* x, const Vec3* nx, const Vec3* y, const Ve
 
 struct BoxQuery::Impl {
   RTCScene scene = nullptr;
-  const std::vector<Box>* boxes = nullptr;
-  std::vector<Box> storage;
+  std::vector<Box> storage;  // the boxes in world space (the exact test)
+  RTCGeometry flat = nullptr;  // refittable flat geometry
+  // Two levels: the groups' scenes and instances, and group g's box ids.
+  std::vector<RTCScene> groups;
+  std::vector<RTCGeometry> instances;
+  std::vector<std::vector<uint32_t>> ids;
+  std::vector<std::vector<Box>> local;
+  /// The box id of a query hit.
+  uint32_t id(const RTCPointQueryFunctionArguments* args) const {
+    if (ids.empty()) return args->primID;
+    return ids[args->context->instID[0]][args->primID];
+  }
 };
 
 namespace {
 struct QueryState {
-  const std::vector<Box>* boxes;
+  const BoxQuery::Impl* impl;
   std::vector<uint32_t>* out;
   Vec3 p;
 };
 
 struct RegionQueryState {
-  const std::vector<Box>* boxes;
+  const BoxQuery::Impl* impl;
   std::vector<uint32_t>* out;
   Box region;
 };
@@ -231,41 +321,105 @@ void boxBounds(const RTCBoundsFunctionArguments* args) {
 
 bool boxPointQuery(RTCPointQueryFunctionArguments* args) {
   auto* st = static_cast<QueryState*>(args->userPtr);
-  // Embree reports candidates whose bounds may touch the query: re-test exactly.
-  if ((*st->boxes)[args->primID].contains(st->p)) st->out->push_back(args->primID);
+  // Embree reports candidates whose bounds may touch the query: re-test exactly, in world space.
+  const uint32_t e = st->impl->id(args);
+  if (st->impl->storage[e].contains(st->p)) st->out->push_back(e);
   return false;
 }
 bool boxRegionQuery(RTCPointQueryFunctionArguments* args) {
   auto* st = static_cast<RegionQueryState*>(args->userPtr);
   // The query sphere encloses the region; keep exactly the boxes that overlap the region.
-  if ((*st->boxes)[args->primID].overlaps(st->region)) st->out->push_back(args->primID);
+  const uint32_t e = st->impl->id(args);
+  if (st->impl->storage[e].overlaps(st->region)) st->out->push_back(e);
   return false;
+}
+
+/// A user geometry over `boxes` (bounds from boxBounds), committed.
+RTCGeometry boxGeometry(RTCDevice device, std::vector<Box>& boxes, RTCBuildQuality quality) {
+  RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
+  rtcSetGeometryUserPrimitiveCount(geom, unsigned(boxes.size()));
+  rtcSetGeometryUserData(geom, &boxes);
+  rtcSetGeometryBoundsFunction(geom, boxBounds, &boxes);
+  rtcSetGeometryBuildQuality(geom, quality);
+  // No geometry callback: each query passes its own (Embree would call both).
+  rtcCommitGeometry(geom);
+  return geom;
 }
 }  // namespace
 
-BoxQuery::BoxQuery(const std::vector<Box>& boxes) : impl_(std::make_unique<Impl>()) {
+BoxQuery::BoxQuery(const std::vector<Box>& boxes, bool refittable) : impl_(std::make_unique<Impl>()) {
   auto t0 = std::chrono::steady_clock::now();
   impl_->storage = boxes;
-  impl_->boxes = &impl_->storage;
   RTCDevice device = sharedDevice();
   impl_->scene = rtcNewScene(device);
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);
+  if (refittable) rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_DYNAMIC);
   if (!boxes.empty()) {
-    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_USER);
-    rtcSetGeometryUserPrimitiveCount(geom, unsigned(boxes.size()));
-    rtcSetGeometryUserData(geom, &impl_->storage);
-    rtcSetGeometryBoundsFunction(geom, boxBounds, &impl_->storage);
-    // No geometry callback: each query passes its own (Embree would call both).
-    rtcCommitGeometry(geom);
+    RTCGeometry geom =
+        boxGeometry(device, impl_->storage, refittable ? RTC_BUILD_QUALITY_REFIT : RTC_BUILD_QUALITY_MEDIUM);
     rtcAttachGeometry(impl_->scene, geom);
-    rtcReleaseGeometry(geom);
+    if (refittable)
+      impl_->flat = geom;
+    else
+      rtcReleaseGeometry(geom);
   }
   rtcCommitScene(impl_->scene);
   buildMs_ = msSince(t0);
 }
 
+BoxQuery::BoxQuery(const std::vector<Box>& boxes, const std::vector<std::vector<uint32_t>>& ids,
+                   const std::vector<std::vector<Box>>& local, const std::vector<Affine>& toWorld)
+    : impl_(std::make_unique<Impl>()) {
+  auto t0 = std::chrono::steady_clock::now();
+  Impl& m = *impl_;
+  m.storage = boxes;
+  m.ids = ids;
+  m.local = local;
+  RTCDevice device = sharedDevice();
+  m.scene = rtcNewScene(device);
+  rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_DYNAMIC);
+  rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_LOW);
+  for (size_t g = 0; g < ids.size(); ++g) {
+    RTCScene group = rtcNewScene(device);
+    rtcSetSceneBuildQuality(group, RTC_BUILD_QUALITY_MEDIUM);
+    if (!m.local[g].empty()) {
+      RTCGeometry geom = boxGeometry(device, m.local[g], RTC_BUILD_QUALITY_MEDIUM);
+      rtcAttachGeometry(group, geom);
+      rtcReleaseGeometry(geom);
+    }
+    rtcCommitScene(group);
+    RTCGeometry inst = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
+    rtcSetGeometryInstancedScene(inst, group);
+    setTransform(inst, toWorld[g]);
+    rtcAttachGeometryByID(m.scene, inst, unsigned(g));
+    m.groups.push_back(group);
+    m.instances.push_back(inst);
+  }
+  rtcCommitScene(m.scene);
+  buildMs_ = msSince(t0);
+}
+
+void BoxQuery::refit(const std::vector<Box>& boxes) {
+  if (!impl_->flat || boxes.size() != impl_->storage.size())
+    throw std::logic_error("BoxQuery::refit: not a refittable query over as many boxes");
+  impl_->storage = boxes;
+  rtcCommitGeometry(impl_->flat);
+  rtcCommitScene(impl_->scene);
+}
+
+void BoxQuery::move(const std::vector<Box>& boxes, const std::vector<Affine>& toWorld) {
+  if (impl_->ids.empty() && !impl_->storage.empty()) throw std::logic_error("BoxQuery::move: not a two-level query");
+  impl_->storage = boxes;
+  for (size_t g = 0; g < impl_->instances.size(); ++g) setTransform(impl_->instances[g], toWorld[g]);
+  rtcCommitScene(impl_->scene);
+}
+
 BoxQuery::~BoxQuery() {
-  if (impl_ && impl_->scene) rtcReleaseScene(impl_->scene);
+  if (!impl_) return;
+  if (impl_->flat) rtcReleaseGeometry(impl_->flat);
+  for (RTCGeometry g : impl_->instances) rtcReleaseGeometry(g);
+  if (impl_->scene) rtcReleaseScene(impl_->scene);
+  for (RTCScene g : impl_->groups) rtcReleaseScene(g);
 }
 
 void BoxQuery::query(Vec3 p, std::vector<uint32_t>& out) const {
@@ -278,7 +432,7 @@ void BoxQuery::query(Vec3 p, std::vector<uint32_t>& out) const {
   q.time = 0.0f;
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
-  QueryState st{impl_->boxes, &out, p};
+  QueryState st{impl_.get(), &out, p};
   rtcPointQuery(impl_->scene, &q, &ctx, boxPointQuery, &st);
 }
 
@@ -297,7 +451,7 @@ void BoxQuery::queryRegion(const Box& region, std::vector<uint32_t>& out) const 
   q.time = 0.0f;
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
-  RegionQueryState st{impl_->boxes, &out, region};
+  RegionQueryState st{impl_.get(), &out, region};
   rtcPointQuery(impl_->scene, &q, &ctx, boxRegionQuery, &st);
 }
 

@@ -21,7 +21,12 @@ struct Hit {
 class RayTracer {
  public:
   /// Builds Embree's BVH over every triangle of `scene` (the scene must outlive the tracer).
+  /// An animated scene's moving meshes are Embree instances of their own BVHs, over a static
+  /// one: update() moves them.
   explicit RayTracer(const Scene& scene);
+  /// Sets every instance's transform to its animation's current pose and recommits the top
+  /// level (nothing for a static scene). Returns the milliseconds spent.
+  double update(const Scene& scene);
   ~RayTracer();
   RayTracer(const RayTracer&) = delete;
   RayTracer& operator=(const RayTracer&) = delete;
@@ -49,10 +54,23 @@ class RayTracer {
   double buildMs_ = 0;
 };
 
-/// Embree point queries over a set of axis-aligned boxes (the light BVH).
+/// Embree point queries over a set of axis-aligned boxes (the light BVH), in one of three
+/// forms that give the same answers: built once (flat), flat and refittable (refit()), or two
+/// levels (move()): a BVH per group of boxes in the group's own space, built once, under a
+/// top level over the groups' instances.
 class BoxQuery {
  public:
-  explicit BoxQuery(const std::vector<Box>& boxes);
+  /// Flat; `refittable`: built so that refit() can move the boxes.
+  explicit BoxQuery(const std::vector<Box>& boxes, bool refittable = false);
+  /// Two levels: group g holds boxes ids[g][i], whose bounds in the group's own space are
+  /// local[g][i] (each must contain its world box mapped back, at every pose the group takes);
+  /// toWorld[g] is the group's pose, `boxes` the boxes in world space, the exact test.
+  BoxQuery(const std::vector<Box>& boxes, const std::vector<std::vector<uint32_t>>& ids,
+           const std::vector<std::vector<Box>>& local, const std::vector<Affine>& toWorld);
+  /// Flat and refittable: the same number of boxes at new places (Embree refits its BVH).
+  void refit(const std::vector<Box>& boxes);
+  /// Two levels: new world boxes and group poses (only the top level is rebuilt).
+  void move(const std::vector<Box>& boxes, const std::vector<Affine>& toWorld);
   ~BoxQuery();
   BoxQuery(const BoxQuery&) = delete;
   BoxQuery& operator=(const BoxQuery&) = delete;
@@ -63,8 +81,9 @@ class BoxQuery {
   void queryRegion(const Box& region, std::vector<uint32_t>& out) const;
   double buildMs() const { return buildMs_; }
 
+  struct Impl;  // public for the query callbacks
+
  private:
-  struct Impl;
   std::unique_ptr<Impl> impl_;
   double buildMs_ = 0;
 };

@@ -24,6 +24,18 @@ double msNow(std::chrono::steady_clock::time_point t0) {
 }
 
 /// Relative standard error of an accumulated image: sqrt(mean variance of the mean) / mean value.
+/// RMSE of (a - aPrev) - (ref - refPrev): how much more (or less) the image changes from one
+/// frame to the next than the true image does (flicker).
+double temporalRmse(const Image& a, const Image& aPrev, const Image& ref, const Image& refPrev) {
+  double s = 0;
+  for (size_t i = 0; i < a.pixels.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      const double d = (double(a.pixels[i][c]) - aPrev.pixels[i][c]) - (double(ref.pixels[i][c]) - refPrev.pixels[i][c]);
+      s += d * d;
+    }
+  return std::sqrt(s / double(3 * a.pixels.size()));
+}
+
 double relativeStandardError(const Film& film) {
   Image m = film.mean(), v = film.varianceOfMean();
   double sm = 0, sv = 0;
@@ -57,27 +69,52 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
     return dryRunDone(session, "render " + std::to_string(opt.frames) + " frame(s) with " + opt.method + ", writing " +
                                    session.stem() + ".exr/.png/.json");
   }
+  // The reference: one image, or with {frame} one per frame (read before rendering, so that a
+  // bad file fails first).
+  const bool perFrame = opt.reference.find("{frame}") != std::string::npos;
+  auto readReference = [&](const std::string& path) {
+    Image ref = readExr(path);
+    if (ref.width != session.width() || ref.height != session.height())
+      throw InputError(path + ": reference is " + std::to_string(ref.width) + "x" + std::to_string(ref.height) +
+                       ", the render " + std::to_string(session.width()) + "x" + std::to_string(session.height()));
+    return ref;
+  };
   Image reference;
-  if (!opt.reference.empty()) {
-    reference = readExr(opt.reference);
-    if (reference.width != session.width() || reference.height != session.height())
-      throw InputError(opt.reference + ": reference is " + std::to_string(reference.width) + "x" +
-                       std::to_string(reference.height) + ", the render " + std::to_string(session.width()) + "x" +
-                       std::to_string(session.height()));
+  std::vector<Image> frameReferences;  // [f]: frame f + 1's, empty where it has none
+  if (perFrame) {
+    size_t found = 0;
+    for (int f = 1; f <= opt.frames; ++f) {
+      std::string path = opt.reference;
+      path.replace(path.find("{frame}"), 7, std::to_string(f));
+      frameReferences.push_back(std::filesystem::exists(path) ? readReference(path) : Image{});
+      found += frameReferences.back().pixels.empty() ? 0 : 1;
+    }
+    if (found == 0) throw InputError("--reference " + opt.reference + ": no file for any of frames 1.." + std::to_string(opt.frames));
+  } else if (!opt.reference.empty()) {
+    reference = readReference(opt.reference);
   }
   session.checkMemory(kFrameBytesPerPixel);
 
   Film film(session.width(), session.height());
   nlohmann::json frames = nlohmann::json::array();
+  Image previousImage;          // the last frame's image (per-frame references)
+  std::vector<double> temporal;  // each frame's temporal_rmse
   auto t0 = std::chrono::steady_clock::now();
   runFrames(
       ctx, *estimator, uint32_t(opt.frames), uint32_t(opt.spp), [&](uint32_t f) { return session.cameraAt(f); }, film,
       [&](const FrameReport& r) {
         nlohmann::json fr = {{"frame", r.frame + 1}, {"ms", r.ms}, {"stages", r.stages.toJson()}};
         bool save = std::find(opt.saveFrames.begin(), opt.saveFrames.end(), int(r.frame + 1)) != opt.saveFrames.end();
-        if (!reference.pixels.empty() || save) {
+        const Image& ref = perFrame ? frameReferences[r.frame] : reference;
+        if (!ref.pixels.empty() || save) {
           Image acc = r.film.mean();
-          if (!reference.pixels.empty()) fr["rmse"] = rmse(acc, reference), fr["relmse"] = relMse(acc, reference);
+          if (!ref.pixels.empty()) fr["rmse"] = rmse(acc, ref), fr["relmse"] = relMse(acc, ref);
+          // Temporal stability: the frame-to-frame change against the references' change.
+          if (perFrame && !ref.pixels.empty() && r.frame > 0 && !frameReferences[r.frame - 1].pixels.empty()) {
+            fr["temporal_rmse"] = temporalRmse(acc, previousImage, ref, frameReferences[r.frame - 1]);
+            temporal.push_back(fr["temporal_rmse"].get<double>());
+          }
+          if (perFrame) previousImage = std::move(acc);
           if (save) {
             char suffix[32];
             std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
@@ -101,6 +138,16 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
     j["rmse"] = rmse(result, reference);
     j["relmse"] = relMse(result, reference);
   }
+  if (perFrame) {
+    j["reference"] = opt.reference;
+    const Image& last = frameReferences.back();
+    if (!last.pixels.empty()) j["rmse"] = rmse(result, last), j["relmse"] = relMse(result, last);
+    if (!temporal.empty()) {
+      double sum = 0;
+      for (double t : temporal) sum += t;
+      j["temporal_rmse"] = sum / double(temporal.size());
+    }
+  }
   const nlohmann::json stats = estimator->stats();
   for (const auto& [k, v] : stats.items()) j[k] = v;
   writeImages(session.stem(), result, common.exposure);
@@ -117,7 +164,10 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   if (maxSpp < 1 || maxSpp > (1 << 24))
     throw InputError("--spp " + std::to_string(maxSpp) + ": expected 1 to 16777216");
   if (opt.batch < 1) throw InputError("--batch must be at least 1");
+  if (opt.frame < 1 || opt.frame > 1000000) throw InputError("--frame " + std::to_string(opt.frame) + ": expected 1 to 1000000");
   Session session(common, argv);
+  const uint32_t frame = uint32_t(opt.frame - 1);
+  session.holdFrame(frame);  // its pose, kept for every sample
   RenderContext ctx = session.context();
   auto estimator = makeReference(ctx, session.params());
   session.checkParams();
@@ -130,7 +180,7 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   double relErr = 0;
   // Each "frame" of the loop is one independent sample per pixel (static camera).
   runFrames(
-      ctx, *estimator, uint32_t(maxSpp), 1, [&](uint32_t) { return session.cameraAt(0); }, film,
+      ctx, *estimator, uint32_t(maxSpp), 1, [&](uint32_t) { return session.cameraAt(frame); }, film,
       [&](const FrameReport& r) {
         uint64_t n = r.frame + 1;
         progress("reference", n, uint64_t(maxSpp), common.quiet);
@@ -151,6 +201,7 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   j["max_spp"] = maxSpp;
   j["rel_err_target"] = opt.relErr;
   j["rel_err"] = relErr;
+  j["frame"] = opt.frame;
   j["timings_ms"]["render"] = renderMs;
   j["nan_count"] = countNonFinite(mean);
   j["variance"] = std::filesystem::path(session.stem() + ".var.exr").filename().string();
@@ -244,8 +295,9 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   while (limit.size() < 3) limit.push_back(limitRun(perFrame));
 
   nlohmann::json j = session.baseJson(opt.method);
-  std::vector<double> primary, candidates, temporal, spatial, shading;
+  std::vector<double> primary, candidates, temporal, spatial, shading, update;
   for (const StageTimes& s : stages) {
+    update.push_back(s.update);
     primary.push_back(s.primary);
     candidates.push_back(s.candidates);
     temporal.push_back(s.temporal);
@@ -263,7 +315,8 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
                            {"candidates", percentile(candidates, 0.5)},
                            {"temporal", percentile(temporal, 0.5)},
                            {"spatial", percentile(spatial, 0.5)},
-                           {"shading", percentile(shading, 0.5)}};
+                           {"shading", percentile(shading, 0.5)},
+                           {"update", percentile(update, 0.5)}};
   j["per_frame"] = {{"closest_rays", perFrame.closestRays},
                     {"shadow_rays", perFrame.shadowRays},
                     {"target_evals", perFrame.targetEvals}};

@@ -11,7 +11,7 @@ struct RenderOptions {
   std::string method = "power";
   int spp = 1;
   int frames = 1;
-  std::string reference;        // REF.exr for per-frame RMSE
+  std::string reference;        // REF.exr for per-frame RMSE; with {frame}, one per 1-based frame
   std::vector<int> saveFrames;  // 1-based frames written as images
 };
 int runRender(const CommonOptions& common, const RenderOptions& opt, const std::vector<std::string>& argv);
@@ -20,6 +20,7 @@ struct ReferenceOptions {
   int spp = 0;        // maximum samples per pixel (0: 65536 when --rel-err is given, else 1024)
   double relErr = 0;  // stop when the image's relative standard error is below this
   int batch = 16;     // samples between convergence checks
+  int frame = 1;      // 1-based frame whose camera and pose are rendered
 };
 int runReference(const CommonOptions& common, const ReferenceOptions& opt, const std::vector<std::string>& argv);
 

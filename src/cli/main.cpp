@@ -29,6 +29,8 @@ void addCommon(CLI::App* app, CommonOptions& c, bool needOut) {
     app->add_option("--out", c.out, "output OUT.exr; OUT.png and OUT.json are written beside it")->required();
     app->add_option("--exposure", c.exposure, "exposure of the PNG preview in stops")->default_val(0.0f);
   }
+  app->add_option("--fps", c.fps, "animated scenes: frames per second (frame f is at time scene.time + f / fps)")
+      ->default_val(30);
   app->add_flag("--quiet", c.quiet, "no progress bar");
   app->add_flag("--dry-run", c.dryRun,
                 "check the command line, the scene and every --set key against the method, say what would run, "
@@ -54,8 +56,12 @@ int main(int argc, char** argv) {
   addCommon(r, common, true);
   r->add_option("--method", render.method, "light sampling method: " + methods)->default_val("power");
   r->add_option("--spp", render.spp, "samples per pixel per frame")->default_val(1);
-  r->add_option("--frames", render.frames, "frames; the image written is the mean of all frames")->default_val(1);
-  r->add_option("--reference", render.reference, "REF.exr: record the RMSE of the accumulated image per frame");
+  r->add_option("--frames", render.frames,
+                "frames; the image written is the mean of all frames (animated scenes: of the last frame's samples)")
+      ->default_val(1);
+  r->add_option("--reference", render.reference,
+                "REF.exr: record the RMSE of the accumulated image per frame; a path with {frame} (REF_{frame}.exr) "
+                "names one reference per 1-based frame, for animated scenes (frames without a file get none)");
   r->add_option("--save-frames", saveFrames,
                 "comma-separated 1-based frames whose accumulated image is also written (OUT_f0001.exr)");
 
@@ -66,6 +72,9 @@ int main(int argc, char** argv) {
   ref->add_option("--spp", reference.spp, "maximum samples per pixel (default 1024, or 65536 with --rel-err)");
   ref->add_option("--rel-err", reference.relErr, "stop once the image's relative standard error is below E");
   ref->add_option("--batch", reference.batch, "samples between convergence checks")->default_val(16);
+  ref->add_option("--frame", reference.frame,
+                  "1-based frame: its camera and, for animated scenes, its pose (time scene.time + (N - 1) / fps)")
+      ->default_val(1);
 
   BenchOptions bench;
   std::string benchOut;

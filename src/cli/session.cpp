@@ -55,6 +55,10 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv)
   loadMs_ = msSinceStart(t0);
   tracer_ = std::make_unique<RayTracer>(scene_);
   buildMs_ = tracer_->buildMs();
+  // scene.time: the time of frame 0 (read where it means something: a key nothing reads is an error).
+  const double time0 = scene_.animated() || sceneParams_.has("time") ? sceneParams_.getFloat("time", 0.0, -1e9, 1e9) : 0;
+  if (!(opt.fps > 0 && opt.fps <= 1e6)) throw InputError("--fps " + std::to_string(opt.fps) + ": expected 0 < fps <= 1e6");
+  if (scene_.animated()) motion_ = std::make_unique<SceneMotion>(scene_, *tracer_, emitters_, opt.fps, time0);
 
   base_ = scene_.camera;
   if (opt.width != -1) base_.width = opt.width;
@@ -78,6 +82,11 @@ Camera Session::cameraAt(uint32_t f) const {
     c.position = c.target + r.vector(c.position - c.target);
   }
   return c;
+}
+
+void Session::holdFrame(uint32_t f) {
+  if (motion_) motion_->pose(f);
+  held_ = true;
 }
 
 void Session::checkParams() const {
@@ -113,6 +122,12 @@ nlohmann::json Session::baseJson(const std::string& method) const {
   j["triangles"] = scene_.triangles.size();
   j["emitters"] = emitters_.size();
   j["emitters_skipped_zero_area"] = emitters_.skippedZeroArea;
+  if (scene_.animated()) {
+    j["animated"] = {{"meshes", scene_.animations.size()}, {"fps", opt_.fps}};
+    size_t moving = 0;
+    for (int32_t a : emitters_.animationOf) moving += a >= 0 ? 1 : 0;
+    j["animated"]["moving_emitters"] = moving;
+  }
   j["timings_ms"] = {{"load", loadMs_}, {"build", buildMs_}};
   return j;
 }

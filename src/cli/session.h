@@ -12,6 +12,7 @@
 #include "core/params.h"
 #include "lights/emitters.h"
 #include "render/frame_loop.h"
+#include "render/scene_motion.h"
 #include "scene/scene.h"
 
 namespace restir {
@@ -26,6 +27,7 @@ struct CommonOptions {
   float exposure = 0;
   bool quiet = false;
   bool dryRun = false;  // --dry-run: check everything, run and write nothing
+  double fps = 30;      // --fps: animated scenes, frame f at time scene.time + f / fps
 };
 
 class Session {
@@ -36,7 +38,11 @@ class Session {
   const Scene& scene() const { return scene_; }
   const RayTracer& tracer() const { return *tracer_; }
   const EmitterSet& emitters() const { return emitters_; }
-  RenderContext context() const { return RenderContext{scene_, *tracer_, emitters_, opt_.seed, jitter_}; }
+  RenderContext context() const {
+    return RenderContext{scene_, *tracer_, emitters_, opt_.seed, jitter_, held_ ? nullptr : motion_.get()};
+  }
+  /// An animated scene posed at frame f's time and held there: context() then has no motion.
+  void holdFrame(uint32_t f);
   /// Method keys (everything but scene.*).
   Params& params() { return params_; }
   /// Camera of frame f: the scene's path or orbit, at the requested resolution.
@@ -62,6 +68,8 @@ class Session {
   Scene scene_;
   EmitterSet emitters_;
   std::unique_ptr<RayTracer> tracer_;
+  std::unique_ptr<SceneMotion> motion_;  // animated scenes
+  bool held_ = false;
   Camera base_;
   double orbitDeg_ = 0;
   bool jitter_ = true;

@@ -10,7 +10,10 @@ namespace restir {
 namespace {
 class EmitterSampling final : public Estimator {
  public:
-  EmitterSampling(const RenderContext& ctx, EmitterSelector::Kind kind) : selector_(ctx.emitters, kind) {}
+  EmitterSampling(const RenderContext& ctx, EmitterSelector::Kind kind)
+      : set_(ctx.emitters), kind_(kind), selector_(ctx.emitters, kind) {}
+  /// Powers change where emitters scale: the table is made anew.
+  void sceneChanged(const SceneChange&) override { selector_ = EmitterSelector(set_, kind_); }
 
   void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
     const EmitterSet& set = in.ctx.emitters;
@@ -36,6 +39,8 @@ class EmitterSampling final : public Estimator {
   }
 
  private:
+  const EmitterSet& set_;
+  EmitterSelector::Kind kind_;
   EmitterSelector selector_;
 };
 }  // namespace

@@ -12,7 +12,9 @@ namespace restir {
 namespace {
 class Reference final : public Estimator {
  public:
-  explicit Reference(const RenderContext& ctx) : selector_(ctx.emitters, EmitterSelector::Kind::Power) {}
+  explicit Reference(const RenderContext& ctx) : set_(ctx.emitters), selector_(ctx.emitters, EmitterSelector::Kind::Power) {}
+  /// Powers change where emitters scale: the table is made anew.
+  void sceneChanged(const SceneChange&) override { selector_ = EmitterSelector(set_, EmitterSelector::Kind::Power); }
 
   void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
     const EmitterSet& set = in.ctx.emitters;
@@ -72,6 +74,7 @@ class Reference final : public Estimator {
   }
 
  private:
+  const EmitterSet& set_;
   EmitterSelector selector_;
 };
 }  // namespace

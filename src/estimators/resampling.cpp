@@ -113,7 +113,10 @@ void WeightContext::targets(int j, float* p) const {
   if (!full_) fillSupportRow(j);  // the whole row at once: one preparation of the domain
   for (int a = 0; a < c; ++a)
     if (inSupport(j, a)) ys[count] = y[a], at[count++] = a;
-  targetPdfMany(*in.sp, set_, ys, count, q);
+  if (in.set)
+    for (int b = 0; b < count; ++b) q[b] = shiftedTarget(*in.sp, *in.set, set_, ys[b]);
+  else
+    targetPdfMany(*in.sp, set_, ys, count, q);
   for (int b = 0; b < count; ++b) {
     if (q[b] > 0 && visibility_ && !sampleVisible(tracer_, *in.sp, set_, ys[b])) q[b] = 0.0f;
     p[at[b]] = q[b];

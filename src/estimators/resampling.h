@@ -124,7 +124,20 @@ struct StreamingLanes {
 struct ReuseInput {
   const Reservoir* r;
   const SurfacePoint* sp;  // the domain's shading point (for pHat_j, visibility and support)
+  /// The domain's emitters where they are not the combination's: the previous frame's, for a
+  /// history from before the emitters moved (null: the combination's).
+  const EmitterSet* set = nullptr;
 };
+
+/// pHat_j of a domain whose emitters were `domainSet`, for sample y of the combination's
+/// emitters `set`, in the combination's area measure: the sample (emitter, barycentrics) is at
+/// its emitter's old place there, and the shift between the two frames' emitters has the
+/// Jacobian A_old / A_new (area measure on the emitter).
+inline float shiftedTarget(const SurfacePoint& sp, const EmitterSet& domainSet, const EmitterSet& set,
+                           const LightSample& y) {
+  const float p = targetPdf(sp, domainSet, y);
+  return p > 0 ? p * (domainSet.emitters[y.emitter].area() / set.emitters[y.emitter].area()) : p;
+}
 
 /// Where the domains' candidate pdfs are positive: unbiased weights take pHat_j(y) = 0 outside
 /// domain j's support. Restir<Source> answers from its source's pmf (SourceSupport, restir.h),

@@ -16,6 +16,11 @@
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 
+#include <algorithm>
+#include <chrono>
+#include <functional>
+#include <optional>
+
 #include <memory>
 #include <span>
 #include <string>
@@ -165,14 +170,55 @@ class SourceSupport final : public SupportTest {
 template <CandidateSource Source>
 class Restir final : public Estimator {
  public:
-  Restir(const RenderContext& ctx, RestirOptions opt, Source source)
-      : set_(ctx.emitters), tracer_(ctx.tracer), opt_(opt), source_(std::move(source)) {}
+  /// `rebuild` makes the source anew from the emitters, for a moving scene where the source
+  /// has no update() of its own.
+  Restir(const RenderContext& ctx, RestirOptions opt, Source source, std::function<Source()> rebuild = {})
+      : set_(ctx.emitters), tracer_(ctx.tracer), opt_(opt), source_(std::move(source)), rebuild_(std::move(rebuild)) {
+    if (ctx.motion && opt_.combine.visibility && opt_.combine.weights->needsDomains)
+      throw InputError("reuse.visibility=true needs the previous frame's geometry, which an animated scene does "
+                       "not keep; use reuse.visibility=false");
+  }
+
+  /// The emitters moved: the source follows them (its update(), else rebuilt), and the history
+  /// moves into this frame's measure.
+  void sceneChanged(const SceneChange& change) override {
+    const auto t0 = std::chrono::steady_clock::now();
+    // 1. The source: its own update (e.g. a refit), or made anew; the per-thread caches of the
+    //    old structure go.
+    if constexpr (requires(Source& src) { src.update(); }) {
+      source_->update();
+    } else {
+      if (!rebuild_) throw std::logic_error("Restir: the candidate source cannot follow moving emitters");
+      source_.reset();
+      source_.emplace(rebuild_());
+    }
+    scratch_.clear();
+    updateMs_.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    // 2. The history's samples follow their emitters: their targets at the history's domains
+    //    come from the previous frame's emitters (ReuseInput::set), and their densities change
+    //    by the shift's Jacobian A_old / A_new, so W scales by A_new / A_old.
+    previous_ = &change.previous;
+    parallelFor(tbb::blocked_range<size_t>(0, prevFinal_.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+      for (size_t p = r.begin(); p < r.end(); ++p) {
+        Reservoir& h = prevFinal_[p];
+        if (!h.y.valid() || !(h.W > 0)) continue;
+        const float ratio = set_.emitters[h.y.emitter].area() / previous_->emitters[h.y.emitter].area();
+        if (ratio != 1.0f) h.W *= ratio;
+      }
+    });
+  }
 
   int maxSamplesPerFrame() const override { return 1; }
   nlohmann::json stats() const override {
     std::vector<const typename Source::Scratch*> scratches;
     for (const auto& s : scratch_) scratches.push_back(&s);
-    return sourceStats(source_, std::span<const typename Source::Scratch* const>(scratches));
+    nlohmann::json j = sourceStats(*source_, std::span<const typename Source::Scratch* const>(scratches));
+    if (!updateMs_.empty()) {
+      std::vector<double> ms = updateMs_;
+      std::nth_element(ms.begin(), ms.begin() + ms.size() / 2, ms.end());
+      j["light_update_ms"] = ms[ms.size() / 2];  // median over the frames that moved
+    }
+    return j;
   }
 
   void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) override {
@@ -186,7 +232,7 @@ class Restir final : public Estimator {
     final_.resize(n);
     prevFinal_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
-    const SourceSupport<Source> support(source_, scratch_, opt_.M, set_, tracer_, opt_.bsdf > 0);
+    const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, tracer_, opt_.bsdf > 0);
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
     const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
@@ -204,10 +250,11 @@ class Restir final : public Estimator {
     //    here too, on each block's reservoirs as they are made (temporalLanes).
     // BSDF candidates run pixel by pixel (candidatePixel), so does temporal reuse with them.
     const bool candidateLanes = opt_.lanes && opt_.bsdf == 0;
-    const bool fusedTemporal = lanes && candidateLanes && haveHistory;
+    // A history from before the emitters moved is weighted with its own emitters: pixel by pixel.
+    const bool fusedTemporal = lanes && candidateLanes && haveHistory && !(previous_ && weight.needsDomains);
     {
       SplitStageTimer t;
-      sourceBeginFrame(source_, frameKey);  // per-frame state (light tiles), timed with the candidates
+      sourceBeginFrame(*source_, frameKey);  // per-frame state (light tiles), timed with the candidates
       for (CandidateLanes& c : candidateLanes_) c.temporalCycles = 0;
       const uint32_t slot = streamSlot(in.sample, Stream::Candidates);
       if (candidateLanes) {
@@ -347,9 +394,9 @@ class Restir final : public Estimator {
       // their own (the next dimensions; uE goes unused).
       uint64_t words[kBlock] = {};
       rng.nextHashes(words, nb);
-      source_.sampleBlockWords(local, i0, opt_.M, words, nb, e, pmf);
+      source_->sampleBlockWords(local, i0, opt_.M, words, nb, e, pmf);
     } else {
-      source_.sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
+      source_->sampleBlock(local, i0, opt_.M, uE, nb, e, pmf);
     }
     for (int j = 0; j < nb; ++j) __builtin_prefetch(&set_.emitters[e[j]]);
   }
@@ -406,8 +453,8 @@ class Restir final : public Estimator {
         if (!sp.valid) {
           std::fill_n(&c.w[row], M, 0.0f);  // never kept
         } else {
-          const auto local = source_.prepare(sp, scratch);
-          recordPoint(source_, local, scratch);
+          const auto local = source_->prepare(sp, scratch);
+          recordPoint(*source_, local, scratch);
           Sampler rng(frameKey, p, slot);
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
@@ -476,8 +523,8 @@ class Restir final : public Estimator {
     Reservoir r;
     if (sp.valid) {
       typename Source::Scratch& scratch = scratch_.local();
-      const auto local = source_.prepare(sp, scratch);
-      recordPoint(source_, local, scratch);
+      const auto local = source_->prepare(sp, scratch);
+      recordPoint(*source_, local, scratch);
       Sampler rng(frameKey, p, slot);
       StreamingReservoir s;
       for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
@@ -499,7 +546,7 @@ class Restir final : public Estimator {
         LightSample y;
         float pHat = 0;
         if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), y, pHat))
-          s.update(y, pHat / candidateDensity(sp, source_.pmf(local, y.emitter, opt_.M), y.emitter, y.b), pHat,
+          s.update(y, pHat / candidateDensity(sp, source_->pmf(local, y.emitter, opt_.M), y.emitter, y.b), pHat,
                    Sampler::first(h[1]));
       }
       r = finishInitial(sp, s);
@@ -560,7 +607,7 @@ class Restir final : public Estimator {
         Reservoir history = prevFinal_[pp];
         history.M = std::min(history.M, opt_.cap * current_[p].M);
         Sampler rng(frameKey, p, slot);
-        ReuseInput inputs[2] = {{&current_[p], &sp}, {&history, &prev.points[pp]}};
+        ReuseInput inputs[2] = {{&current_[p], &sp}, {&history, &prev.points[pp], previous_}};
         current_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
       }
   }
@@ -678,7 +725,10 @@ class Restir final : public Estimator {
   const EmitterSet& set_;
   const RayTracer& tracer_;
   RestirOptions opt_;
-  Source source_;
+  std::optional<Source> source_;
+  std::function<Source()> rebuild_;
+  const EmitterSet* previous_ = nullptr;  // the previous frame's emitters, once the scene has moved
+  std::vector<double> updateMs_;          // sceneChanged's light-structure updates
   // current_: each pixel's initial reservoir, then (temporal reuse, in place) its temporal one;
   // final_: after spatial reuse; prevFinal_: the previous frame's final_.
   std::vector<Reservoir> current_, final_, prevFinal_;
@@ -693,7 +743,13 @@ class Restir final : public Estimator {
 template <auto MakeSource>
 std::unique_ptr<Estimator> restirWith(const RenderContext& ctx, const RestirOptions& opt, Params& params) {
   using Source = decltype(MakeSource(ctx.emitters, ctx.tracer, params));
-  return std::make_unique<Restir<Source>>(ctx, opt, MakeSource(ctx.emitters, ctx.tracer, params));
+  // The rebuild reads the keys again from a copy (the values are those read now).
+  std::function<Source()> rebuild;
+  if (ctx.motion)
+    rebuild = [&set = ctx.emitters, &tracer = ctx.tracer, keys = params]() mutable {
+      return MakeSource(set, tracer, keys);
+    };
+  return std::make_unique<Restir<Source>>(ctx, opt, MakeSource(ctx.emitters, ctx.tracer, params), std::move(rebuild));
 }
 
 }  // namespace restir

@@ -43,7 +43,7 @@ class WeightContext {
     const ReuseInput& in = inputs[j];
     if (!in.sp->valid || in.r->M <= 0) return 0.0f;
     if (!inSupport(j, a)) return 0.0f;
-    const float p = targetPdf(*in.sp, set_, y[a]);
+    const float p = in.set ? shiftedTarget(*in.sp, *in.set, set_, y[a]) : targetPdf(*in.sp, set_, y[a]);
     if (p > 0 && visibility_ && !sampleVisible(tracer_, *in.sp, set_, y[a])) return 0.0f;
     return p;
   }

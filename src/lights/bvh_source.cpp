@@ -7,6 +7,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "core/error.h"
 #include "core/sampling.h"
 #include "render/parallel.h"
 #include "simd/kernels.h"
@@ -91,7 +92,7 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
 
 BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
                      double defensiveFraction, bool cache)
-    : set_(set), n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
+    : set_(set), tracer_(tracer), opt_(opt), n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
   auto t0 = std::chrono::steady_clock::now();
   boxes_ = influenceBoxes(set, opt, tracer);
   auto t1 = std::chrono::steady_clock::now();
@@ -130,6 +131,76 @@ void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid)
   }
 }
 
+std::vector<Affine> BvhSource::groupPoses() const {
+  std::vector<Affine> poses = set_.animationPose;
+  poses.push_back(Affine());  // the static emitters
+  return poses;
+}
+
+std::unique_ptr<BoxQuery> BvhSource::twoLevelQuery() const {
+  const size_t statics = set_.animationPose.size();
+  std::vector<std::vector<uint32_t>> ids(statics + 1);
+  std::vector<std::vector<Box>> local(statics + 1);
+  double meanL = 0;
+  for (const Emitter& e : set_.emitters) meanL += luminance(e.Le);
+  meanL /= double(std::max<size_t>(1, set_.size()));
+  for (uint32_t e = 0; e < n_; ++e) {
+    const int32_t k = set_.animationOf[e];
+    const size_t g = k < 0 ? statics : size_t(k);
+    ids[g].push_back(e);
+    if (k < 0) {
+      local[g].push_back(boxes_[e]);  // static: the world box itself
+      continue;
+    }
+    // The world box (the triangle's box grown by r, perhaps clipped) lies in the ball about the
+    // moved centroid of radius sqrt(3) (hi rho + r_max), rho the local triangle's radius about
+    // its centroid and r_max = hi r_local the largest radius its area reaches; mapped back, in
+    // the ball of that radius / lo about the local centroid, lo <= hi the pose's stretch bounds.
+    const Emitter& l = set_.local[e];
+    const Vec3 c = l.point({1.0f / 3.0f, 1.0f / 3.0f});
+    const float rho = std::max({length(l.p0 - c), length(l.p0 + l.e1 - c), length(l.p0 + l.e2 - c)});
+    const double rLocal = std::sqrt(double(luminance(l.Le)) * l.area() / (opt_.threshold * meanL));
+    const double lo = set_.stretchLo[g], hi = set_.stretchHi[g];
+    const float R = float(std::sqrt(3.0) * (hi * rho + hi * rLocal) / lo * 1.001) + 1e-6f * (length(c) + 1.0f);
+    local[g].push_back(Box{c - Vec3(R), c + Vec3(R)});
+  }
+  return std::make_unique<BoxQuery>(boxes_, ids, local, groupPoses());
+}
+
+void BvhSource::setUpdate(Update update) {
+  update_ = update;
+  if (set_.animationOf.empty()) return;  // a static scene never updates
+  auto t0 = std::chrono::steady_clock::now();
+  if (update == Update::Refit) query_ = std::make_unique<BoxQuery>(boxes_, /*refittable=*/true);
+  if (update == Update::TwoLevel) query_ = twoLevelQuery();
+  if (update == Update::Rebuild) query_ = std::make_unique<BoxQuery>(boxes_);
+  buildMs_ = boxesMs_ + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void BvhSource::update() {
+  auto t0 = std::chrono::steady_clock::now();
+  boxes_ = influenceBoxes(set_, opt_, tracer_);
+  auto t1 = std::chrono::steady_clock::now();
+  switch (update_) {
+    case Update::Rebuild:
+      query_ = std::make_unique<BoxQuery>(boxes_);
+      break;
+    case Update::Refit:
+      query_->refit(boxes_);
+      break;
+    case Update::TwoLevel:
+      query_->move(boxes_, groupPoses());
+      break;
+  }
+  if (power_) power_ = std::make_unique<EmitterSelector>(set_, EmitterSelector::Kind::Power);
+  if (grid_) {
+    if (!remakeGrid) throw std::logic_error("BvhSource::update: the grid fallback cannot be remade");
+    grid_ = remakeGrid();
+  }
+  boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
 nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const {
   uint64_t points = 0, sum = 0, mx = 0, empty = 0;
   std::vector<const GridSource::Scratch*> grids;
@@ -159,10 +230,25 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
   const double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
   const bool cache = params.getBool("bvh.cache", true);
   const std::string fallback = params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid"});
+  const bool moving = !set.animationOf.empty();
+  if (moving && io.visibility)
+    throw InputError("bvh.boxes=visibility needs rays from every emitter each frame in an animated scene; use "
+                     "bvh.boxes=simple");
   BvhSource source(set, tracer, io, mode, fraction, cache);
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
-  if (fallback == "grid")
+  if (fallback == "grid") {
     source.setFallback(BvhSource::Fallback::Grid, std::make_unique<GridSource>(makeGridSource(set, tracer, params)));
+    if (moving)
+      source.remakeGrid = [&set, &tracer, keys = params]() mutable {
+        return std::make_unique<GridSource>(makeGridSource(set, tracer, keys));
+      };
+  }
+  if (moving || params.has("bvh.update")) {
+    const std::string u = params.getString("bvh.update", "two-level", {"rebuild", "refit", "two-level"});
+    source.setUpdate(u == "rebuild"  ? BvhSource::Update::Rebuild
+                     : u == "refit" ? BvhSource::Update::Refit
+                                    : BvhSource::Update::TwoLevel);
+  }
   return source;
 }
 

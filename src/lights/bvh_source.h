@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <vector>
@@ -76,6 +77,19 @@ class BvhSource {
   /// Candidates from outside R(x) from `fallback` (power: an alias table; grid: the grid source
   /// `grid`, which must be given) instead of uniformly.
   void setFallback(Fallback fallback, std::unique_ptr<GridSource> grid = nullptr);
+  /// How update() follows moving emitters (`bvh.update`): a new BVH each frame, Embree's refit
+  /// of one BVH, or two levels (a BVH per animated mesh over its boxes in the mesh's own space,
+  /// built once, one for the static emitters, and a top level over their instances). R(x) is
+  /// the same set each way: only the culling differs, the containment test is exact.
+  enum class Update { Rebuild, Refit, TwoLevel };
+  /// Builds the box query `update` needs (for an animated scene's emitters).
+  void setUpdate(Update update);
+  /// The emitters moved: every box anew from its own emitter (a radius depends on the emitter's
+  /// luminance and area and on the mean luminance, none of which moves), the query by `bvh.update`,
+  /// the fallback's tables anew.
+  void update();
+  /// `bvh.fallback=grid` with moving emitters: makes the grid anew for update().
+  std::function<std::unique_ptr<GridSource>()> remakeGrid;
   /// R(x) in increasing emitter order (so that candidates are a function of (seed, frame,
   /// pixel) only, whatever Embree's traversal order or the cache's state).
   Local prepare(const SurfacePoint& sp, Scratch& scratch) const {
@@ -214,7 +228,15 @@ class BvhSource {
   /// test 16 boxes at once and compress the ids that pass; the same list either way).
   void containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const;
 
+  /// The two-level query's groups: emitters by animation (the static ones last), with local
+  /// bounds that contain the world box at every pose of the animation.
+  std::unique_ptr<BoxQuery> twoLevelQuery() const;
+  std::vector<Affine> groupPoses() const;
+
   const EmitterSet& set_;
+  const RayTracer& tracer_;
+  InfluenceOptions opt_;
+  Update update_ = Update::Rebuild;
   uint32_t n_;
   Mode mode_;
   double fraction_;

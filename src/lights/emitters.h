@@ -8,10 +8,10 @@
 
 #include "core/math.h"
 #include "core/sampling.h"
+#include "scene/scene.h"
 
 namespace restir {
 
-struct Scene;
 
 /// One cache line per emitter: candidate loops fetch emitters at random.
 struct alignas(64) Emitter {
@@ -34,8 +34,23 @@ static_assert(sizeof(Emitter) == 64);
 struct EmitterSet {
   std::vector<Emitter> emitters;
   std::vector<int32_t> ofTriangle;  // triangle index -> emitter index, or -1
+  std::vector<uint32_t> triangle;   // emitter index -> triangle index
+  /// Animated scenes: emitter index -> the animation that moves it, -1 for static ones (empty
+  /// for a static scene).
+  std::vector<int32_t> animationOf;
+  /// Animated scenes: each emitter in its animation's own space, before the animation (static
+  /// ones as in `emitters`), and per animation this frame's pose and the bounds of its stretch
+  /// (Animation::stretchBounds): what a light structure in the meshes' own spaces needs.
+  std::vector<Emitter> local;
+  std::vector<Affine> animationPose;
+  std::vector<float> stretchLo, stretchHi;
   size_t skippedZeroArea = 0;
+  /// The emissive triangles of the scene's current pose; an animated emissive triangle of zero
+  /// area there is an InputError (ids must stay the same from frame to frame).
   explicit EmitterSet(const Scene& scene);
+  /// The records of the moving emitters from the scene's current vertices (the same ids, the
+  /// same emission). InputError where one's area is no longer positive.
+  void refresh(const Scene& scene);
   EmitterSet() = default;
   size_t size() const { return emitters.size(); }
   bool empty() const { return emitters.empty(); }

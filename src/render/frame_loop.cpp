@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "render/parallel.h"
+#include "render/scene_motion.h"
 
 namespace restir {
 
@@ -15,7 +16,8 @@ nlohmann::json StageTimes::toJson() const {
           {"candidates", candidates},
           {"temporal", temporal},
           {"spatial", spatial},
-          {"shading", shading}};
+          {"shading", shading},
+          {"update", update}};
 }
 
 void Film::add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted) {
@@ -71,6 +73,13 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
     auto t0 = std::chrono::steady_clock::now();
     StageTimes st;
     Camera cam = cameraAt(f);
+    if (ctx.motion) {
+      StageTimer timer(st.update);
+      if (ctx.motion->pose(f)) {
+        estimator.sceneChanged(SceneChange{f, ctx.motion->time(f), ctx.motion->previous()});
+        film.clear();
+      }
+    }
     for (uint32_t s = 0; s < spp; ++s) {
       if (s == 0 && havePrevious) std::swap(current, previous);
       {

@@ -25,8 +25,11 @@ namespace restir {
 /// Milliseconds per stage of one frame (the run JSON's `stages`).
 struct StageTimes {
   double primary = 0, candidates = 0, temporal = 0, spatial = 0, shading = 0;
+  double update = 0;  // animated scenes: moving the scene and the estimator's light structures
   nlohmann::json toJson() const;
 };
+
+class SceneMotion;  // render/scene_motion.h
 
 struct RenderContext {
   const Scene& scene;
@@ -34,6 +37,18 @@ struct RenderContext {
   const EmitterSet& emitters;
   uint64_t seed;
   bool jitter = true;  // `film.jitter`: uniform sub-pixel jitter (box filter); false = pixel centres
+  /// Animated scenes: moves scene, tracer and emitters before each frame (runFrames); null
+  /// for a static scene.
+  SceneMotion* motion = nullptr;
+};
+
+/// What an estimator is told when the scene has moved, before the frame's first sample.
+struct SceneChange {
+  uint32_t frame;
+  float time;
+  /// The previous frame's emitters (the same ids; ctx.emitters holds this frame's): temporal
+  /// reuse evaluates its history's target with them.
+  const EmitterSet& previous;
 };
 
 struct FrameInput {
@@ -53,6 +68,9 @@ class Estimator {
   virtual void render(const FrameInput& in, std::vector<Vec3>& out, StageTimes& times) = 0;
   /// Samples per pixel per frame this estimator supports (ReSTIR methods: 1).
   virtual int maxSamplesPerFrame() const { return 1 << 30; }
+  /// The scene has moved (ctx.emitters now holds this frame's records): update whatever was
+  /// built from the emitters. Timed as the frame's `update` stage.
+  virtual void sceneChanged(const SceneChange&) {}
   /// Method-specific figures for the run JSON (e.g. bvh_build_ms, influence statistics).
   virtual nlohmann::json stats() const { return nlohmann::json::object(); }
 };
@@ -86,7 +104,9 @@ struct FrameReport {
   const Film& film;  // accumulation up to and including this frame
 };
 
-/// Runs frames 0..frames-1 with `spp` samples each. Camera of frame f: cameraAt(f).
+/// Runs frames 0..frames-1 with `spp` samples each. Camera of frame f: cameraAt(f). With
+/// ctx.motion, each frame first poses the scene (Estimator::sceneChanged) and, where it moved,
+/// the film starts over: it then holds this frame's samples only.
 /// onFrame is called after each frame; returning false stops the loop early.
 void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, uint32_t spp,
                const std::function<Camera(uint32_t)>& cameraAt, Film& film,

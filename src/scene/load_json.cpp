@@ -15,7 +15,12 @@
 //         "albedo": [r, g, b],                    (also drops the albedo texture)
 //         "emission": [r, g, b],                  radiance, >= 0
 //         "two_sided": true | false },
-//       "emission_scale": s                       optional, >= 0, multiplies this mesh's emission
+//       "emission_scale": s,                      optional, >= 0, multiplies this mesh's emission
+//       "animation": {                            optional; the mesh moves (after its transform)
+//         "interpolation": "linear" | "step",     optional, default linear (rotations by slerp)
+//         "keyframes": [ {"time": t,              seconds, increasing
+//                         "scale": s | [sx, sy, sz], "rotate": {..} | [..], "translate": [x, y, z]},
+//                        ... ] }                  each optional (identity), scale > 0
 //     }, ... ],
 //   "emission_scale": s,                          optional, >= 0, multiplies all emission
 //   "camera": { "position": [x, y, z], "target": [x, y, z],   required in a camera
@@ -73,6 +78,7 @@ class JsonSceneReader {
       Scene part;
       Affine xf;
       readMesh(meshes[i], place, part, xf);
+      const uint32_t firstVertex = uint32_t(s.positions.size()), firstTriangle = uint32_t(s.triangles.size());
       if (part.hasCamera && !haveCamera) {
         haveCamera = true;
         inheritedCamera = moveCamera(part.camera, xf);
@@ -81,7 +87,17 @@ class JsonSceneReader {
       part.camera = Camera();
       part.cameraPath.clear();
       appendTransformed(s, part, xf);
+      if (meshes[i].contains("animation")) {
+        if (!part.animations.empty()) fail(place + ".animation", "the mesh has animations of its own (nesting is not supported)");
+        Animation a = animation(meshes[i]["animation"], place + ".animation");
+        a.name = place;
+        a.firstVertex = firstVertex, a.vertexCount = uint32_t(part.positions.size());
+        a.firstTriangle = firstTriangle, a.triangleCount = uint32_t(part.triangles.size());
+        a.local.assign(s.positions.begin() + firstVertex, s.positions.end());
+        s.animations.push_back(std::move(a));
+      }
     }
+    poseScene(s, 0.0f);
     if (doc.contains("emission_scale")) {
       float k = number(doc["emission_scale"], "emission_scale", 0.0, 1e30);
       for (Material& m : s.materials) m.emission *= k;
@@ -214,46 +230,87 @@ class JsonSceneReader {
     return c;
   }
 
+  /// Calls f(axis, deg) for {"axis": [x, y, z], "deg": d}, or for each of a list of them in order.
+  template <class F>
+  void forEachRotation(const json& r, const std::string& place, F&& f) const {
+    auto one = [&](const json& o, const std::string& p) {
+      if (!o.is_object()) fail(p, std::string("expected {\"axis\": [x, y, z], \"deg\": d}, got ") + typeName(o));
+      checkKeys(o, {"axis", "deg"}, p);
+      if (!o.contains("axis")) fail(p, "missing required key 'axis'");
+      if (!o.contains("deg")) fail(p, "missing required key 'deg'");
+      Vec3 axis = vec3(o["axis"], p + ".axis");
+      if (!(length(axis) > 0)) fail(p + ".axis", "axis must not be zero");
+      f(axis, number(o["deg"], p + ".deg"));
+    };
+    if (r.is_array()) {
+      for (size_t i = 0; i < r.size(); ++i) one(r[i], place + "[" + std::to_string(i) + "]");
+    } else {
+      one(r, place);
+    }
+  }
+
+  Vec3 scaleOf(const json& s, const std::string& place) const {
+    Vec3 k;
+    if (s.is_number())
+      k = Vec3(number(s, place));
+    else if (s.is_array())
+      k = vec3(s, place);
+    else
+      fail(place, std::string("expected a number or an array of 3 numbers, got ") + typeName(s));
+    return k;
+  }
+
+  Animation animation(const json& j, const std::string& place) const {
+    if (!j.is_object()) fail(place, std::string("expected an object, got ") + typeName(j));
+    checkKeys(j, {"interpolation", "keyframes"}, place);
+    Animation a;
+    if (j.contains("interpolation")) {
+      const json& i = j["interpolation"];
+      if (!i.is_string() || (i != "linear" && i != "step"))
+        fail(place + ".interpolation", "expected \"linear\" or \"step\", got " + i.dump());
+      a.interpolation = i == "step" ? Interpolation::Step : Interpolation::Linear;
+    }
+    if (!j.contains("keyframes")) fail(place, "missing required key 'keyframes'");
+    const json& ks = j["keyframes"];
+    if (!ks.is_array() || ks.empty()) fail(place + ".keyframes", "expected a non-empty array of keyframes");
+    for (size_t i = 0; i < ks.size(); ++i) {
+      const std::string kp = place + ".keyframes[" + std::to_string(i) + "]";
+      const json& k = ks[i];
+      if (!k.is_object()) fail(kp, std::string("expected an object, got ") + typeName(k));
+      checkKeys(k, {"time", "scale", "rotate", "translate"}, kp);
+      if (!k.contains("time")) fail(kp, "missing required key 'time'");
+      Keyframe key;
+      key.time = number(k["time"], kp + ".time");
+      if (k.contains("scale")) key.scale = scaleOf(k["scale"], kp + ".scale");
+      if (k.contains("rotate"))
+        forEachRotation(k["rotate"], kp + ".rotate",
+                        [&](Vec3 axis, float deg) { key.rotation = Quat::axisAngle(axis, deg) * key.rotation; });
+      if (k.contains("translate")) key.translation = vec3(k["translate"], kp + ".translate");
+      a.keys.push_back(key);
+    }
+    validateKeyframes(a.keys, path_ + ": " + place + ".keyframes");
+    return a;
+  }
+
   Affine transform(const json& j, const std::string& place) const {
     if (!j.is_object()) fail(place, std::string("expected an object, got ") + typeName(j));
     checkKeys(j, {"translate", "rotate", "scale"}, place);
     Affine xf;
     if (j.contains("scale")) {
-      const json& s = j["scale"];
-      Vec3 k;
-      if (s.is_number())
-        k = Vec3(number(s, place + ".scale"));
-      else if (s.is_array())
-        k = vec3(s, place + ".scale");
-      else
-        fail(place + ".scale", std::string("expected a number or an array of 3 numbers, got ") + typeName(s));
+      const Vec3 k = scaleOf(j["scale"], place + ".scale");
       if (k.x == 0 || k.y == 0 || k.z == 0) fail(place + ".scale", "scale must not be zero");
       xf = Affine::scale(k);
     }
-    if (j.contains("rotate")) {
-      const json& r = j["rotate"];
-      auto one = [&](const json& o, const std::string& p) {
-        if (!o.is_object()) fail(p, std::string("expected {\"axis\": [x, y, z], \"deg\": d}, got ") + typeName(o));
-        checkKeys(o, {"axis", "deg"}, p);
-        if (!o.contains("axis")) fail(p, "missing required key 'axis'");
-        if (!o.contains("deg")) fail(p, "missing required key 'deg'");
-        Vec3 axis = vec3(o["axis"], p + ".axis");
-        if (!(length(axis) > 0)) fail(p + ".axis", "axis must not be zero");
-        return Affine::rotate(axis, number(o["deg"], p + ".deg"));
-      };
-      if (r.is_array()) {
-        for (size_t i = 0; i < r.size(); ++i) xf = one(r[i], place + ".rotate[" + std::to_string(i) + "]") * xf;
-      } else {
-        xf = one(r, place + ".rotate") * xf;
-      }
-    }
+    if (j.contains("rotate"))
+      forEachRotation(j["rotate"], place + ".rotate",
+                      [&](Vec3 axis, float deg) { xf = Affine::rotate(axis, deg) * xf; });
     if (j.contains("translate")) xf = Affine::translate(vec3(j["translate"], place + ".translate")) * xf;
     return xf;
   }
 
   void readMesh(const json& m, const std::string& place, Scene& part, Affine& xf) {
     if (!m.is_object()) fail(place, std::string("expected a mesh object, got ") + typeName(m));
-    checkKeys(m, {"file", "builtin", "transform", "material", "emission_scale"}, place);
+    checkKeys(m, {"file", "builtin", "transform", "material", "emission_scale", "animation"}, place);
     bool hasFile = m.contains("file"), hasBuiltin = m.contains("builtin");
     if (hasFile == hasBuiltin) fail(place, "needs exactly one of 'file' or 'builtin'");
     if (hasBuiltin) {

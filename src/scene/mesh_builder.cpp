@@ -40,6 +40,7 @@ void addBox(Scene& s, const Box& bx, uint32_t m, bool bottom) {
 void appendTransformed(Scene& s, const Scene& mesh, const Affine& xf) {
   Scene t = mesh;
   for (Vec3& p : t.positions) p = xf.point(p);
+  for (Animation& a : t.animations) a.parent = xf * a.parent;  // the animated vertices move with the entry
   if (xf.determinant() < 0)
     for (Triangle& tri : t.triangles) std::swap(tri.v[1], tri.v[2]);
   s.append(t);

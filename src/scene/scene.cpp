@@ -91,6 +91,10 @@ uint64_t Scene::contentHash() const {
   h.camera(camera);
   h.pod(cameraPath.size());
   for (const Camera& c : cameraPath) h.camera(c);
+  for (const Animation& a : animations) {
+    h.pod(a.firstVertex), h.pod(a.vertexCount), h.pod(a.firstTriangle), h.pod(a.triangleCount);
+    h.vec(a.keys), h.pod(a.interpolation), h.pod(a.parent), h.vec(a.local);
+  }
   return h.h;
 }
 
@@ -130,6 +134,33 @@ void Scene::validate() const {
   };
   checkCamera(camera);
   for (const Camera& c : cameraPath) checkCamera(c);
+  // Animations: disjoint ranges, each mesh's triangles on its own vertices.
+  std::vector<int32_t> owner(positions.size(), -1);
+  std::vector<char> moving(triangles.size(), 0);
+  for (size_t k = 0; k < animations.size(); ++k) {
+    const Animation& a = animations[k];
+    const std::string at = "animation of " + a.name;
+    validateKeyframes(a.keys, where(at + ": keyframes"));
+    if (size_t(a.firstVertex) + a.vertexCount > positions.size() || a.local.size() != a.vertexCount ||
+        size_t(a.firstTriangle) + a.triangleCount > triangles.size())
+      throw InputError(where(at + ": its vertex or triangle range is out of bounds"));
+    for (uint32_t v = a.firstVertex; v < a.firstVertex + a.vertexCount; ++v) {
+      if (owner[v] >= 0) throw InputError(where(at + ": its vertices overlap another animation's"));
+      owner[v] = int32_t(k);
+    }
+    for (uint32_t t = a.firstTriangle; t < a.firstTriangle + a.triangleCount; ++t) {
+      moving[t] = 1;
+      for (uint32_t v : triangles[t].v)
+        if (owner[v] != int32_t(k))
+          throw InputError(where(at + ": triangle " + std::to_string(t) + " uses a vertex outside the mesh"));
+    }
+  }
+  if (animated())
+    for (size_t t = 0; t < triangles.size(); ++t)
+      for (uint32_t v : triangles[t].v)
+        if (!moving[t] && owner[v] >= 0)
+          throw InputError(where("static triangle " + std::to_string(t) + " uses a vertex of the animated " +
+                                 animations[size_t(owner[v])].name));
 }
 
 void Scene::append(const Scene& o) {
@@ -142,6 +173,11 @@ void Scene::append(const Scene& o) {
     uvs.insert(uvs.end(), o.uvs.begin(), o.uvs.end());
   else if (!uvs.empty())
     uvs.resize(positions.size(), Vec2{});
+  const uint32_t tri0 = uint32_t(triangles.size());
+  for (Animation a : o.animations) {
+    a.firstVertex += v0, a.firstTriangle += tri0;
+    animations.push_back(std::move(a));
+  }
   for (Triangle t : o.triangles) {
     for (uint32_t& v : t.v) v += v0;
     t.material += m0;

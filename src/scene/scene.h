@@ -7,6 +7,7 @@
 
 #include "core/math.h"
 #include "core/params.h"
+#include "scene/animation.h"
 
 namespace restir {
 
@@ -55,13 +56,17 @@ struct Scene {
   bool hasCamera = false;
   /// Optional per-frame cameras (frame i uses cameraPath[min(i, size-1)]); empty = static.
   std::vector<Camera> cameraPath;
+  /// Moving meshes (scene/animation.h), disjoint vertex and triangle ranges; positions hold
+  /// the pose of the scene's current time (poseScene). Empty: a static scene.
+  std::vector<Animation> animations;
+  bool animated() const { return !animations.empty(); }
 
   Box bounds() const;
   /// Hash of everything that changes the image (geometry, materials, textures, camera).
   uint64_t contentHash() const;
   /// Throws InputError (naming `source`) on out-of-range indices or non-finite values.
   void validate() const;
-  /// Appends another scene's geometry and materials (textures re-indexed). When `other` has
+  /// Appends another scene's geometry, materials (textures re-indexed) and animations. When `other` has
   /// no materials, its triangles' material indices refer to this scene's materials.
   void append(const Scene& other);
   size_t emissiveTriangleCount() const;
