@@ -4,6 +4,7 @@
 #include "estimators/estimators.h"
 #include "lights/emitters.h"
 #include "render/frame_loop.h"
+#include "render/scene_motion.h"
 
 namespace restir::test {
 
@@ -19,6 +20,7 @@ struct RenderSpec {
   float orbitDegPerFrame = 0;     // camera motion about the target
   bool lastFrameOnly = false;     // keep only the last frame's image
   bool jitter = true;
+  SceneMotion* motion = nullptr;  // an animated scene's motion (over the scene, tracer and emitters given)
 };
 
 /// Camera of frame f orbiting the scene camera's target.
@@ -31,7 +33,7 @@ inline Camera orbitCamera(const Camera& c0, float degPerFrame, uint32_t f) {
 /// Renders `method` on `scene` (its camera, orbiting when asked) as the CLI does.
 inline Rendered renderWith(const Scene& scene, const RayTracer& tracer, const EmitterSet& emitters,
                            const std::string& method, const RenderSpec& spec) {
-  RenderContext ctx{scene, tracer, emitters, spec.seed, spec.jitter};
+  RenderContext ctx{scene, tracer, emitters, spec.seed, spec.jitter, spec.motion};
   Params params;
   for (const auto& s : spec.sets) params.setFromString(s);
   std::unique_ptr<Estimator> est =

@@ -38,21 +38,29 @@ struct UnbiasedCase {
 };
 
 /// Runs `runs` independent renders (seeds 1..runs) of `frames` frames each and tests the
-/// per-pixel mean against a reference of the same camera. Returns the relative bias of the
+/// per-pixel mean against a reference of the same camera. An animated scene moves at `fps`
+/// frames per second (from time 0), and the last frame's image is tested against the
+/// reference of the last frame's pose (a static copy of it). Returns the relative bias of the
 /// image mean.
 inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames,
-                                   uint32_t refSpp, float orbit = 0) {
+                                   uint32_t refSpp, float orbit = 0, double fps = 30) {
   RayTracer tracer(scene);
   EmitterSet emitters(scene);
   Scene last = scene;
   last.camera = orbitCamera(scene.camera, orbit, frames - 1);
+  if (scene.animated()) {
+    poseScene(last, float(double(frames - 1) / fps));
+    last.animations.clear();  // the pose, as plain triangles
+  }
   RenderSpec refSpec;
   refSpec.spp = refSpp;
   refSpec.seed = 1000003;
   // Pixel centres: the light-transport estimators are compared, not the pixel-filter noise of
   // tiny directly seen emitters (rare, heavy-tailed events a t-test cannot handle).
   refSpec.jitter = false;
-  Rendered ref = renderWith(last, tracer, emitters, "reference", refSpec);
+  RayTracer lastTracer(last);
+  EmitterSet lastEmitters(last);
+  Rendered ref = renderWith(last, lastTracer, lastEmitters, "reference", refSpec);
   const size_t n = ref.mean.pixels.size();
   std::vector<double> sum(3 * n, 0), sumSq(3 * n, 0), nonZero(3 * n, 0);
   for (int r = 0; r < runs; ++r) {
@@ -61,9 +69,19 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
     spec.seed = uint64_t(r + 1);
     spec.sets = c.sets;
     spec.orbitDegPerFrame = orbit;
-    spec.lastFrameOnly = orbit != 0;
+    spec.lastFrameOnly = orbit != 0 || scene.animated();
     spec.jitter = false;
-    Rendered img = renderWith(scene, tracer, emitters, c.method, spec);
+    Rendered img;
+    if (scene.animated()) {  // each run moves its own copy
+      Scene moving = scene;
+      RayTracer movingTracer(moving);
+      EmitterSet movingEmitters(moving);
+      SceneMotion motion(moving, movingTracer, movingEmitters, fps, 0.0);
+      spec.motion = &motion;
+      img = renderWith(moving, movingTracer, movingEmitters, c.method, spec);
+    } else {
+      img = renderWith(scene, tracer, emitters, c.method, spec);
+    }
     for (size_t i = 0; i < n; ++i)
       for (int ch = 0; ch < 3; ++ch) {
         double v = img.mean.pixels[i][ch];

@@ -84,9 +84,9 @@ RayTracer::RayTracer(const Scene& s) : impl_(std::make_unique<Impl>()) {
   rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);
   if (!s.animated()) {
     if (!s.triangles.empty()) {
-      RTCGeometry geom =
-          triangleGeometry(device, s.positions.data(), s.positions.size(),
-                           [&](size_t i) -> const Triangle& { return s.triangles[i]; }, s.triangles.size(), 0);
+      RTCGeometry geom = triangleGeometry(
+          device, s.positions.data(), s.positions.size(), [&](size_t i) -> const Triangle& { return s.triangles[i]; },
+          s.triangles.size(), 0);
       rtcAttachGeometry(impl_->scene, geom);
       rtcReleaseGeometry(geom);
     }
@@ -281,7 +281,7 @@ void RayTracer::visible16(const Vec3* x, const Vec3* nx, const Vec3* y, const Ve
 
 struct BoxQuery::Impl {
   RTCScene scene = nullptr;
-  std::vector<Box> storage;  // the boxes in world space (the exact test)
+  std::vector<Box> storage;    // the boxes in world space (the exact test)
   RTCGeometry flat = nullptr;  // refittable flat geometry
   // Two levels: the groups' scenes and instances, and group g's box ids.
   std::vector<RTCScene> groups;

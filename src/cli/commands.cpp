@@ -30,7 +30,8 @@ double temporalRmse(const Image& a, const Image& aPrev, const Image& ref, const 
   double s = 0;
   for (size_t i = 0; i < a.pixels.size(); ++i)
     for (int c = 0; c < 3; ++c) {
-      const double d = (double(a.pixels[i][c]) - aPrev.pixels[i][c]) - (double(ref.pixels[i][c]) - refPrev.pixels[i][c]);
+      const double d =
+          (double(a.pixels[i][c]) - aPrev.pixels[i][c]) - (double(ref.pixels[i][c]) - refPrev.pixels[i][c]);
       s += d * d;
     }
   return std::sqrt(s / double(3 * a.pixels.size()));
@@ -89,7 +90,8 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
       frameReferences.push_back(std::filesystem::exists(path) ? readReference(path) : Image{});
       found += frameReferences.back().pixels.empty() ? 0 : 1;
     }
-    if (found == 0) throw InputError("--reference " + opt.reference + ": no file for any of frames 1.." + std::to_string(opt.frames));
+    if (found == 0)
+      throw InputError("--reference " + opt.reference + ": no file for any of frames 1.." + std::to_string(opt.frames));
   } else if (!opt.reference.empty()) {
     reference = readReference(opt.reference);
   }
@@ -97,7 +99,7 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
 
   Film film(session.width(), session.height());
   nlohmann::json frames = nlohmann::json::array();
-  Image previousImage;          // the last frame's image (per-frame references)
+  Image previousImage;           // the last frame's image (per-frame references)
   std::vector<double> temporal;  // each frame's temporal_rmse
   auto t0 = std::chrono::steady_clock::now();
   runFrames(
@@ -164,7 +166,8 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   if (maxSpp < 1 || maxSpp > (1 << 24))
     throw InputError("--spp " + std::to_string(maxSpp) + ": expected 1 to 16777216");
   if (opt.batch < 1) throw InputError("--batch must be at least 1");
-  if (opt.frame < 1 || opt.frame > 1000000) throw InputError("--frame " + std::to_string(opt.frame) + ": expected 1 to 1000000");
+  if (opt.frame < 1 || opt.frame > 1000000)
+    throw InputError("--frame " + std::to_string(opt.frame) + ": expected 1 to 1000000");
   Session session(common, argv);
   const uint32_t frame = uint32_t(opt.frame - 1);
   session.holdFrame(frame);  // its pose, kept for every sample
@@ -311,12 +314,9 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   j["frames_ms"] = ms;
   j["frame_ms"] = summary(ms);
   j["median_ms"] = median;
-  j["stages_median_ms"] = {{"primary", percentile(primary, 0.5)},
-                           {"candidates", percentile(candidates, 0.5)},
-                           {"temporal", percentile(temporal, 0.5)},
-                           {"spatial", percentile(spatial, 0.5)},
-                           {"shading", percentile(shading, 0.5)},
-                           {"update", percentile(update, 0.5)}};
+  j["stages_median_ms"] = {{"primary", percentile(primary, 0.5)},   {"candidates", percentile(candidates, 0.5)},
+                           {"temporal", percentile(temporal, 0.5)}, {"spatial", percentile(spatial, 0.5)},
+                           {"shading", percentile(shading, 0.5)},   {"update", percentile(update, 0.5)}};
   j["per_frame"] = {{"closest_rays", perFrame.closestRays},
                     {"shadow_rays", perFrame.shadowRays},
                     {"target_evals", perFrame.targetEvals}};

@@ -56,8 +56,10 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv)
   tracer_ = std::make_unique<RayTracer>(scene_);
   buildMs_ = tracer_->buildMs();
   // scene.time: the time of frame 0 (read where it means something: a key nothing reads is an error).
-  const double time0 = scene_.animated() || sceneParams_.has("time") ? sceneParams_.getFloat("time", 0.0, -1e9, 1e9) : 0;
-  if (!(opt.fps > 0 && opt.fps <= 1e6)) throw InputError("--fps " + std::to_string(opt.fps) + ": expected 0 < fps <= 1e6");
+  const double time0 =
+      scene_.animated() || sceneParams_.has("time") ? sceneParams_.getFloat("time", 0.0, -1e9, 1e9) : 0;
+  if (!(opt.fps > 0 && opt.fps <= 1e6))
+    throw InputError("--fps " + std::to_string(opt.fps) + ": expected 0 < fps <= 1e6");
   if (scene_.animated()) motion_ = std::make_unique<SceneMotion>(scene_, *tracer_, emitters_, opt.fps, time0);
 
   base_ = scene_.camera;

@@ -12,7 +12,8 @@ namespace restir {
 namespace {
 class Reference final : public Estimator {
  public:
-  explicit Reference(const RenderContext& ctx) : set_(ctx.emitters), selector_(ctx.emitters, EmitterSelector::Kind::Power) {}
+  explicit Reference(const RenderContext& ctx)
+      : set_(ctx.emitters), selector_(ctx.emitters, EmitterSelector::Kind::Power) {}
   /// Powers change where emitters scale: the table is made anew.
   void sceneChanged(const SceneChange&) override { selector_ = EmitterSelector(set_, EmitterSelector::Kind::Power); }
 

@@ -175,8 +175,9 @@ class Restir final : public Estimator {
   Restir(const RenderContext& ctx, RestirOptions opt, Source source, std::function<Source()> rebuild = {})
       : set_(ctx.emitters), tracer_(ctx.tracer), opt_(opt), source_(std::move(source)), rebuild_(std::move(rebuild)) {
     if (ctx.motion && opt_.combine.visibility && opt_.combine.weights->needsDomains)
-      throw InputError("reuse.visibility=true needs the previous frame's geometry, which an animated scene does "
-                       "not keep; use reuse.visibility=false");
+      throw InputError(
+          "reuse.visibility=true needs the previous frame's geometry, which an animated scene does "
+          "not keep; use reuse.visibility=false");
   }
 
   /// The emitters moved: the source follows them (its update(), else rebuilt), and the history
@@ -185,7 +186,7 @@ class Restir final : public Estimator {
     const auto t0 = std::chrono::steady_clock::now();
     // 1. The source: its own update (e.g. a refit), or made anew; the per-thread caches of the
     //    old structure go.
-    if constexpr (requires(Source& src) { src.update(); }) {
+    if constexpr (requires(Source & src) { src.update(); }) {
       source_->update();
     } else {
       if (!rebuild_) throw std::logic_error("Restir: the candidate source cannot follow moving emitters");

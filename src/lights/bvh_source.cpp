@@ -232,8 +232,9 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
   const std::string fallback = params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid"});
   const bool moving = !set.animationOf.empty();
   if (moving && io.visibility)
-    throw InputError("bvh.boxes=visibility needs rays from every emitter each frame in an animated scene; use "
-                     "bvh.boxes=simple");
+    throw InputError(
+        "bvh.boxes=visibility needs rays from every emitter each frame in an animated scene; use "
+        "bvh.boxes=simple");
   BvhSource source(set, tracer, io, mode, fraction, cache);
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
   if (fallback == "grid") {
@@ -245,7 +246,7 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
   }
   if (moving || params.has("bvh.update")) {
     const std::string u = params.getString("bvh.update", "two-level", {"rebuild", "refit", "two-level"});
-    source.setUpdate(u == "rebuild"  ? BvhSource::Update::Rebuild
+    source.setUpdate(u == "rebuild" ? BvhSource::Update::Rebuild
                      : u == "refit" ? BvhSource::Update::Refit
                                     : BvhSource::Update::TwoLevel);
   }

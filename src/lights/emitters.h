@@ -12,7 +12,6 @@
 
 namespace restir {
 
-
 /// One cache line per emitter: candidate loops fetch emitters at random.
 struct alignas(64) Emitter {
   Vec3 p0, e1, e2;  // vertex 0 and the edges to vertices 1 and 2

@@ -12,12 +12,8 @@ double msBetween(std::chrono::steady_clock::time_point a, std::chrono::steady_cl
 }
 
 nlohmann::json StageTimes::toJson() const {
-  return {{"primary", primary},
-          {"candidates", candidates},
-          {"temporal", temporal},
-          {"spatial", spatial},
-          {"shading", shading},
-          {"update", update}};
+  return {{"primary", primary}, {"candidates", candidates}, {"temporal", temporal},
+          {"spatial", spatial}, {"shading", shading},       {"update", update}};
 }
 
 void Film::add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted) {

@@ -42,6 +42,7 @@ struct Animation {
   uint32_t firstVertex = 0, vertexCount = 0, firstTriangle = 0, triangleCount = 0;
   std::vector<Keyframe> keys;  // times strictly increasing, at least one
   Interpolation interpolation = Interpolation::Linear;
+  bool loop = false;        // repeat: time wraps over [first key, last key)
   Affine parent;            // applied after the keyframes' transform (an enclosing entry's)
   std::vector<Vec3> local;  // the mesh's vertices before the animation (vertexCount)
   Affine current;           // the pose at the scene's current time (poseScene)
@@ -60,5 +61,12 @@ void validateKeyframes(const std::vector<Keyframe>& keys, const std::string& whe
 struct Scene;
 /// Sets every animation's `current` to its pose at `time` and moves its vertices there.
 void poseScene(Scene& scene, float time);
+
+/// For generated scenes: animates the triangles with group[t] = k >= 0 by motions[k] about
+/// pivots[k] (the animation's parent is a translation to the pivot, its vertices relative to
+/// it). Reorders the scene so that each group's triangles and vertices are contiguous (static
+/// ones first, in their order); a vertex must not be shared between groups. Poses time 0.
+void animateGroups(Scene& scene, const std::vector<int32_t>& group, std::vector<Animation> motions,
+                   const std::vector<Vec3>& pivots);
 
 }  // namespace restir

@@ -11,7 +11,9 @@
 // triangles, default 10000, range 1000..4000000), bulb ("tetrahedron": a tiny tetrahedron of
 // 4 one-sided outward triangles, the default, with the last bulb partial when emitters is not a
 // multiple of 4; or "triangle": one triangle facing down), radiance (scale, default 1; bulbs
-// have radiance 30).
+// have radiance 30), animate (default false: with true, the Ferris wheels turn, the carousels
+// spin and the cables with their bulbs swing between their poles; the same geometry and bulbs,
+// reordered so that each moving part is one mesh).
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -32,15 +34,59 @@ struct LightSeg {
   Vec3 a, b;
   uint32_t colour;  // palette index (the first of 4 when cycling)
   Pattern pattern;
+  int32_t group;  // the moving part it belongs to (-1: static)
 };
+
+/// A turn about `axis` through the pivot: keys every 60 degrees over one period, looping.
+Animation turning(Vec3 axis, float period) {
+  Animation a;
+  a.loop = true;
+  for (int k = 0; k <= 6; ++k) {
+    Keyframe key;
+    key.time = period * float(k) / 6.0f;
+    key.rotation = Quat::axisAngle(axis, 60.0f * float(k));
+    a.keys.push_back(key);
+  }
+  return a;
+}
+/// A swing of +-deg about `axis` through the pivot, looping with `period`.
+Animation swinging(Vec3 axis, float deg, float period) {
+  Animation a;
+  a.loop = true;
+  const float angle[5] = {0, deg, 0, -deg, 0};
+  for (int k = 0; k < 5; ++k) {
+    Keyframe key;
+    key.time = period * float(k) / 4.0f;
+    key.rotation = Quat::axisAngle(axis, angle[k]);
+    a.keys.push_back(key);
+  }
+  return a;
+}
 
 struct Park {
   Scene& s;
   shapes::Rng& rng;
+  bool animate;
   std::vector<LightSeg> segs;
+  // Moving parts: the group new triangles and segments join (-1: static), each triangle's
+  // group, and each group's motion and pivot.
+  int32_t group = -1;
+  std::vector<int32_t> triangleGroup;
+  std::vector<Animation> motions;
+  std::vector<Vec3> pivots;
 
+  /// Triangles made so far belong to the current group; later ones to `g`.
+  void setGroup(int32_t g) {
+    triangleGroup.resize(s.triangles.size(), group);
+    group = g;
+  }
+  int32_t newGroup(Animation motion, Vec3 pivot) {
+    motions.push_back(std::move(motion));
+    pivots.push_back(pivot);
+    return int32_t(motions.size()) - 1;
+  }
   void path(const std::vector<Vec3>& pts, uint32_t colour, Pattern pat) {
-    for (size_t i = 0; i + 1 < pts.size(); ++i) segs.push_back({pts[i], pts[i + 1], colour, pat});
+    for (size_t i = 0; i + 1 < pts.size(); ++i) segs.push_back({pts[i], pts[i + 1], colour, pat, group});
   }
   /// Sagging cable from a to b (parabola approximating a catenary), 12 segments.
   void cable(Vec3 a, Vec3 b, float sag, uint32_t colour, Pattern pat) {
@@ -65,8 +111,10 @@ struct Park {
     const float R = 12.0f, H = R + 2.5f;
     const int rim = 48, spokes = 16;
     Vec3 hub{c.x, H, c.z};
+    const int32_t wheel = animate ? newGroup(turning({0, 0, 1}, 60.0f), hub) : -1;  // one turn a minute
     for (float dz : {-1.5f, 1.5f}) {
       Vec3 h = hub + Vec3(0, 0, dz);
+      setGroup(wheel);
       std::vector<Vec3> ring = circle(h, R, rim, true);
       for (int i = 0; i < rim; ++i) shapes::addBeam(s, ring[i], ring[i + 1], 0.12f, steel, false);
       path(ring, colour, kCycle);
@@ -75,6 +123,7 @@ struct Park {
         shapes::addBeam(s, h, e, 0.06f, steel, false);
         path({h, e}, colour + uint32_t(k % 2), kSolid);
       }
+      setGroup(-1);
       for (float dx : {-6.5f, 6.5f}) {  // A-frame legs
         Vec3 foot{c.x + dx, 0, c.z + dz * 1.8f};
         shapes::addBeam(s, foot, h, 0.2f, steel);
@@ -82,15 +131,18 @@ struct Park {
       }
     }
     shapes::addBeam(s, hub + Vec3(0, 0, -2.0f), hub + Vec3(0, 0, 2.0f), 0.35f, steel);
+    setGroup(wheel);
     for (int k = 0; k < spokes; ++k) {  // gondolas hang below the rim points
       float a = 2 * kPi * float(k) / float(spokes);
       Vec3 p = hub + Vec3(R * std::cos(a), R * std::sin(a) - 1.3f, 0);
       addBox(s, Box{p - Vec3(0.8f, 0.7f, 1.1f), p + Vec3(0.8f, 0.7f, 1.1f)}, cabin);
     }
+    setGroup(-1);
   }
 
   void carousel(Vec3 c, uint32_t wood, uint32_t roofA, uint32_t roofB, uint32_t gold, uint32_t colour,
                 const std::vector<Vec3>& poleTops) {
+    setGroup(animate ? newGroup(turning({0, 1, 0}, 20.0f), c) : -1);  // a turn every 20 s
     shapes::addFrustum(s, c, 0.6f, 7.0f, 7.0f, 24, wood, true);
     shapes::addFrustum(s, c + Vec3(0, 0.6f, 0), 5.2f, 1.2f, 1.2f, 12, gold, false);
     for (int i = 0; i < 16; ++i) {
@@ -110,6 +162,7 @@ struct Park {
       float a = 2 * kPi * float(i) / 24.0f;
       path({c + Vec3(7.65f * std::cos(a), 5.0f, 7.65f * std::sin(a)), apex + Vec3(0, 0.05f, 0)}, colour + 1, kSolid);
     }
+    setGroup(-1);  // the cables to the poles stay
     for (Vec3 t : poleTops) cable(apex, t, 1.5f, colour, kCycle);
   }
 
@@ -143,6 +196,7 @@ Scene makeFairground(Params& p) {
   size_t emitters = size_t(p.getInt("emitters", 10000, 1000, 4000000));
   bool tetra = p.getString("bulb", "tetrahedron", {"tetrahedron", "triangle"}) == "tetrahedron";
   float radiance = float(p.getFloat("radiance", 1.0, 0.0, 1e6));
+  const bool animate = p.getBool("animate", false);
   shapes::Rng rng(seed, 0xFA12);
 
   Scene s;
@@ -169,7 +223,7 @@ Scene makeFairground(Params& p) {
   for (int i = 0; i < 16; ++i)
     addMaterial(s, "bulb_" + std::to_string(i), {0.8f, 0.8f, 0.8f}, bulbColours[i] * (30.0f * radiance));
 
-  Park park{s, rng, {}};
+  Park park{s, rng, animate, {}};
   park.segs.reserve(size_t(g * g) * 1200 + 1024);
   float E = 0.5f * kCell * float(g);
   // Ground and paths along the cell boundaries (front up).
@@ -189,10 +243,20 @@ Scene makeFairground(Params& p) {
       Vec3 t = poleTop(i, j);
       shapes::addBeam(s, {t.x, 0, t.z}, t, 0.1f, wood);
       uint32_t col = 4 * rng.index(4);
-      if (i < n && j % 2 == 0)
+      // Animated: each cable swings +-12 degrees about the line between its poles.
+      auto swing = [&](Vec3 b) {
+        const float period = 3.0f + 0.4f * float(park.motions.size() % 5);
+        park.group = animate ? park.newGroup(swinging(b - t, 12.0f, period), t) : -1;
+      };
+      if (i < n && j % 2 == 0) {
+        swing(poleTop(i + 1, j));
         park.cable(t, poleTop(i + 1, j), rng.uniform(0.6f, 1.4f), col, col == 0 ? kSolid : kCycle);
-      if (j < n && i % 2 == 0)
+      }
+      if (j < n && i % 2 == 0) {
+        swing(poleTop(i, j + 1));
         park.cable(t, poleTop(i, j + 1), rng.uniform(0.6f, 1.4f), col, col == 0 ? kSolid : kCycle);
+      }
+      park.group = -1;
     }
   // Rides: a Ferris wheel in the back middle cell, the rest drawn at random.
   for (int ci = 0; ci < g; ++ci)
@@ -250,12 +314,16 @@ Scene makeFairground(Params& p) {
     while (next < start + len && placed < bulbs) {
       float t = float((next - start) / len);
       uint32_t m = bulb0 + (l.pattern == kCycle ? l.colour + (k++ % 4) : l.colour) % 16;
+      park.setGroup(l.group);  // the bulb moves with its segment's part
       put(l.a + (l.b - l.a) * t, m);
       next += spacing;
     }
     start += len;
   }
+  park.setGroup(park.segs.back().group);
   while (placed < bulbs) put(park.segs.back().b, bulb0 + park.segs.back().colour % 16);  // rounding leftovers
+  park.setGroup(-1);
+  if (animate) animateGroups(s, park.triangleGroup, std::move(park.motions), park.pivots);
 
   // Elevated view from the south-west, over the park towards the Ferris wheel at the back.
   s.camera.position = {-0.25f * E, 10.0f + 0.15f * E, E + 18.0f + 0.2f * E};

@@ -18,6 +18,7 @@
 //       "emission_scale": s,                      optional, >= 0, multiplies this mesh's emission
 //       "animation": {                            optional; the mesh moves (after its transform)
 //         "interpolation": "linear" | "step",     optional, default linear (rotations by slerp)
+//         "loop": true | false,                   optional, default false (hold the last pose)
 //         "keyframes": [ {"time": t,              seconds, increasing
 //                         "scale": s | [sx, sy, sz], "rotate": {..} | [..], "translate": [x, y, z]},
 //                        ... ] }                  each optional (identity), scale > 0
@@ -88,7 +89,8 @@ class JsonSceneReader {
       part.cameraPath.clear();
       appendTransformed(s, part, xf);
       if (meshes[i].contains("animation")) {
-        if (!part.animations.empty()) fail(place + ".animation", "the mesh has animations of its own (nesting is not supported)");
+        if (!part.animations.empty())
+          fail(place + ".animation", "the mesh has animations of its own (nesting is not supported)");
         Animation a = animation(meshes[i]["animation"], place + ".animation");
         a.name = place;
         a.firstVertex = firstVertex, a.vertexCount = uint32_t(part.positions.size());
@@ -262,8 +264,13 @@ class JsonSceneReader {
 
   Animation animation(const json& j, const std::string& place) const {
     if (!j.is_object()) fail(place, std::string("expected an object, got ") + typeName(j));
-    checkKeys(j, {"interpolation", "keyframes"}, place);
+    checkKeys(j, {"interpolation", "loop", "keyframes"}, place);
     Animation a;
+    if (j.contains("loop")) {
+      if (!j["loop"].is_boolean())
+        fail(place + ".loop", std::string("expected true or false, got ") + typeName(j["loop"]));
+      a.loop = j["loop"].get<bool>();
+    }
     if (j.contains("interpolation")) {
       const json& i = j["interpolation"];
       if (!i.is_string() || (i != "linear" && i != "step"))

@@ -93,7 +93,7 @@ uint64_t Scene::contentHash() const {
   for (const Camera& c : cameraPath) h.camera(c);
   for (const Animation& a : animations) {
     h.pod(a.firstVertex), h.pod(a.vertexCount), h.pod(a.firstTriangle), h.pod(a.triangleCount);
-    h.vec(a.keys), h.pod(a.interpolation), h.pod(a.parent), h.vec(a.local);
+    h.vec(a.keys), h.pod(a.interpolation), h.pod(a.loop), h.pod(a.parent), h.vec(a.local);
   }
   return h.h;
 }
