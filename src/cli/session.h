@@ -41,6 +41,8 @@ class Session {
   RenderContext context() const {
     return RenderContext{scene_, *tracer_, emitters_, opt_.seed, jitter_, held_ ? nullptr : motion_.get()};
   }
+  /// The scene's motion (null for a static scene).
+  const SceneMotion* motion() const { return motion_.get(); }
   /// An animated scene posed at frame f's time and held there: context() then has no motion.
   void holdFrame(uint32_t f);
   /// Method keys (everything but scene.*).

@@ -199,6 +199,10 @@ class Restir final : public Estimator {
     //    come from the previous frame's emitters (ReuseInput::set), and their densities change
     //    by the shift's Jacobian A_old / A_new, so W scales by A_new / A_old.
     previous_ = &change.previous;
+    bool resized = false;  // only scaled emitters change area (a pass over the emitters, not the pixels)
+    for (size_t e = 0; e < set_.size() && !resized; ++e)
+      resized = set_.emitters[e].area() != previous_->emitters[e].area();
+    if (!resized) return;
     parallelFor(tbb::blocked_range<size_t>(0, prevFinal_.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
       for (size_t p = r.begin(); p < r.end(); ++p) {
         Reservoir& h = prevFinal_[p];

@@ -18,13 +18,17 @@ nlohmann::json StageTimes::toJson() const {
 
 void Film::add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted) {
   const size_t n = reflected.size();
+  // The first sample after clear() overwrites the sums (0 + v: the same bits as adding to 0).
+  const bool first = count_ == 0;
   parallelFor(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i < r.end(); ++i) {
       const Vec3 s = reflected[i] + emitted[i];
       for (int c = 0; c < 3; ++c) {
         double v = s[c];
-        sum_[3 * i + c] += v;
-        sumSq_[3 * i + c] += v * v;
+        double& sum = sum_[3 * i + c];
+        double& sumSq = sumSq_[3 * i + c];
+        sum = (first ? 0.0 : sum) + v;
+        sumSq = (first ? 0.0 : sumSq) + v * v;
       }
       reflected[i] = Vec3(0.0f);
     }
@@ -32,14 +36,11 @@ void Film::add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted) {
   ++count_;
 }
 
-void Film::clear() {
-  std::fill(sum_.begin(), sum_.end(), 0.0);
-  std::fill(sumSq_.begin(), sumSq_.end(), 0.0);
-  count_ = 0;
-}
+void Film::clear() { count_ = 0; }  // add() overwrites the sums next (no pass over them here)
 
 Image Film::mean() const {
   Image img{width_, height_, std::vector<Vec3>(size_t(width_) * height_)};
+  if (count_ == 0) return img;  // the sums may hold an earlier accumulation
   double inv = count_ ? 1.0 / double(count_) : 0.0;
   for (size_t i = 0; i < img.pixels.size(); ++i)
     img.pixels[i] = {float(sum_[3 * i] * inv), float(sum_[3 * i + 1] * inv), float(sum_[3 * i + 2] * inv)};

@@ -3,6 +3,7 @@
 // temporal reuse. Emitter ids never change. A static scene has no SceneMotion.
 #pragma once
 #include <cstdint>
+#include <vector>
 
 #include "accel/ray_tracer.h"
 #include "lights/emitters.h"
@@ -21,6 +22,11 @@ class SceneMotion {
   /// The emitters of the pose before the current one (the current ones before the first move).
   const EmitterSet& previous() const { return previous_; }
   double fps() const { return fps_; }
+  /// Milliseconds of each pose() that moved the scene: the vertices, the tracer, the emitters.
+  struct Timing {
+    double vertices, tracer, emitters;
+  };
+  const std::vector<Timing>& timings() const { return timings_; }
 
  private:
   Scene& scene_;
@@ -29,6 +35,7 @@ class SceneMotion {
   EmitterSet previous_;
   double fps_, time0_;
   float posed_;
+  std::vector<Timing> timings_;
 };
 
 }  // namespace restir

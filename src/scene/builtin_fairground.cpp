@@ -223,7 +223,7 @@ Scene makeFairground(Params& p) {
   for (int i = 0; i < 16; ++i)
     addMaterial(s, "bulb_" + std::to_string(i), {0.8f, 0.8f, 0.8f}, bulbColours[i] * (30.0f * radiance));
 
-  Park park{s, rng, animate, {}};
+  Park park{s, rng, animate, {}, -1, {}, {}, {}};
   park.segs.reserve(size_t(g * g) * 1200 + 1024);
   float E = 0.5f * kCell * float(g);
   // Ground and paths along the cell boundaries (front up).
