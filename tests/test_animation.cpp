@@ -304,6 +304,7 @@ TEST(Unbiased, MovingLights) {
            {"restir", {"reuse.weights=unbiased"}, true},
            {"restir", {"reuse.weights=pairwise"}, true},
            {"restir", {"reuse.weights=pairwise", "candidates.source=tree"}, true},
+           {"restir", {"reuse.weights=pairwise", "candidates.source=power"}, true},  // areas change: a new table
            {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.update=two-level"}, true},
            {"ris", {}, true},
            {"restir", {"reuse.weights=biased"}, false},  // measured and printed
