@@ -149,6 +149,32 @@ TEST(Animation, JsonSceneMovesTheMeshAfterItsTransform) {
   EXPECT_EQ(e0.triangle, e1.triangle);
 }
 
+TEST(Animation, GltfNodeAnimationMovesTheMeshesBelowTheNode) {
+  // tests/data/loaders/animated.gltf: node 1 moves (translation (0, 1, 0) -> (1, 1, 0) over
+  // 0..1 s, rotation 0 -> 90 degrees about y over 0..2 s); its child offsets the lamp by
+  // (0, 0.5, 0); the floor stays.
+  Scene s = loadGltf(std::string(RESTIR_SOURCE_DIR) + "/tests/data/loaders/animated.gltf");
+  ASSERT_EQ(s.animations.size(), 1u);
+  const Animation& a = s.animations[0];
+  EXPECT_EQ(a.triangleCount, 1u);
+  EXPECT_EQ(a.keys.size(), 3u);          // the union of the channels' times: 0, 1, 2
+  const uint32_t v = a.firstVertex + 1;  // the lamp's vertex (0.5, 0, 0)
+  expectPoint(s.positions[v], {0.5f, 1.5f, 0});
+  const float c = std::sqrt(0.5f);
+  poseScene(s, 1.0f);  // 45 degrees, at (1, 1, 0)
+  expectPoint(s.positions[v], {1 + 0.5f * c, 1.5f, -0.5f * c});
+  poseScene(s, 2.0f);  // 90 degrees, the translation held
+  expectPoint(s.positions[v], {1, 1.5f, -0.5f});
+  poseScene(s, 0.5f);  // 22.5 degrees, halfway along the translation
+  const float r = 22.5f * kPi / 180;
+  expectPoint(s.positions[v], {0.5f + 0.5f * std::cos(r), 1.5f, -0.5f * std::sin(r)});
+  // The floor did not move.
+  expectPoint(s.positions[0], {-2, 0, -2});
+  EmitterSet e(s);
+  EXPECT_EQ(e.size(), 1u);
+  EXPECT_EQ(e.animationOf[0], 0);
+}
+
 TEST(Animation, BadAnimationDataIsAClearError) {
   const std::string head = R"({"meshes": [{"file": "quad.obj", "animation": )";
   struct Case {

@@ -137,18 +137,22 @@ TEST(Cli, BadInputMessages) {
   // Animated scenes.
   expectBadInput("render cornell --fps 0", "--fps 0");
   expectBadInput("reference cornell --frame 0", "--frame 0");
-  expectBadInput("render fairground --set scene.emitters=1000 --set scene.animate=true --frames 2 --reference "
-                 "/nonexistent_{frame}.exr",
-                 "no file for any of frames 1..2");
-  expectBadInput("render fairground --set scene.emitters=1000 --set scene.animate=true --method restir-bvh --set "
-                 "bvh.boxes=visibility",
-                 "bvh.boxes=visibility needs rays");
-  expectBadInput("render fairground --set scene.emitters=1000 --set scene.animate=true --method restir --set "
-                 "reuse.weights=unbiased --set reuse.visibility=true",
-                 "reuse.visibility=true needs the previous frame's geometry");
-  expectBadInput("render fairground --set scene.emitters=1000 --set scene.animate=true --method restir-bvh --set "
-                 "bvh.update=sometimes",
-                 "bvh.update");
+  expectBadInput(
+      "render fairground --set scene.emitters=1000 --set scene.animate=true --frames 2 --reference "
+      "/nonexistent_{frame}.exr",
+      "no file for any of frames 1..2");
+  expectBadInput(
+      "render fairground --set scene.emitters=1000 --set scene.animate=true --method restir-bvh --set "
+      "bvh.boxes=visibility",
+      "bvh.boxes=visibility needs rays");
+  expectBadInput(
+      "render fairground --set scene.emitters=1000 --set scene.animate=true --method restir --set "
+      "reuse.weights=unbiased --set reuse.visibility=true",
+      "reuse.visibility=true needs the previous frame's geometry");
+  expectBadInput(
+      "render fairground --set scene.emitters=1000 --set scene.animate=true --method restir-bvh --set "
+      "bvh.update=sometimes",
+      "bvh.update");
   expectBadInput("render cornell --width 100 --reference " + data("../../tests/data/nonexistent.exr"), "no such file");
   // Bad scene files name the file (the loader tests check lines and keys in detail).
   for (const auto& entry : fs::directory_iterator(data("bad"))) {

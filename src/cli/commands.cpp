@@ -331,8 +331,10 @@ int runBench(const CommonOptions& common, const BenchOptions& opt, const std::st
   j["threads_used"] = threadCount();
   if (const SceneMotion* m = session.motion(); m && !m->timings().empty()) {
     std::vector<double> v, t, e;
-    for (const SceneMotion::Timing& x : m->timings()) v.push_back(x.vertices), t.push_back(x.tracer), e.push_back(x.emitters);
-    j["motion_median_ms"] = {{"vertices", percentile(v, 0.5)}, {"tracer", percentile(t, 0.5)}, {"emitters", percentile(e, 0.5)}};
+    for (const SceneMotion::Timing& x : m->timings())
+      v.push_back(x.vertices), t.push_back(x.tracer), e.push_back(x.emitters);
+    j["motion_median_ms"] = {
+        {"vertices", percentile(v, 0.5)}, {"tracer", percentile(t, 0.5)}, {"emitters", percentile(e, 0.5)}};
   }
   const nlohmann::json stats = estimator->stats();
   for (const auto& [k, v] : stats.items()) j[k] = v;

@@ -10,7 +10,13 @@
 // looks down its node's -Z with +Y up; the image is round(360 * aspectRatio) x 360, or 640x360.
 // Every accessor, buffer view and index is range-checked; errors name the file and the
 // mesh/primitive/accessor.
+// Animation: the first animation's translation, rotation and scale channels (LINEAR or STEP,
+// float output) move their nodes' meshes (scene/animation.h: keys at the union of the
+// channels' times, exact for LINEAR); CUBICSPLINE, a node whose channels mix interpolations,
+// and an animated node under another are refused with a message; morph-target weights are
+// ignored with a warning, and so are animations after the first.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -81,21 +87,158 @@ class GltfReader {
       for (size_t i = 0; i < child.size(); ++i)
         if (!child[i]) roots.push_back(int(i));
     }
+    readAnimation();
     std::vector<int> stack;
-    for (int r : roots) visit(r, Mat4(), stack);
+    for (int r : roots) visit(r, Mat4(), stack, Motion{});
     if (bestCamera_ >= 0) {
       scene_.camera = camera_;
       scene_.hasCamera = true;
     }
     if (!anyUv_) scene_.uvs.clear();
     if (scene_.triangles.empty()) fail("no triangle primitives in the scene");
+    poseScene(scene_, 0.0f);
     return std::move(scene_);
   }
 
  private:
   [[noreturn]] void fail(const std::string& what) const { throw InputError(path_ + ": " + what); }
 
-  void visit(int ni, const Mat4& parent, std::vector<int>& stack) {
+  // ---- Animation ----
+  /// One node's channels: times and values per path (translation, rotation, scale).
+  struct Track {
+    std::vector<float> time[3];
+    std::vector<std::array<double, 4>> value[3];
+    int interpolation = -1;  // 0 linear, 1 step; -1 none yet
+  };
+  /// Where a visit stands in an animated node's subtree: the animated node (-1: none), the
+  /// world transform above it and the static chain below it.
+  struct Motion {
+    int node = -1;
+    Mat4 above, below;
+  };
+
+  void readAnimation() {
+    if (model_.animations.empty()) return;
+    if (model_.animations.size() > 1)
+      warn(path_ + ": " + std::to_string(model_.animations.size()) + " animations; only the first (animation 0) plays");
+    const tinygltf::Animation& an = model_.animations[0];
+    for (size_t ci = 0; ci < an.channels.size(); ++ci) {
+      const tinygltf::AnimationChannel& ch = an.channels[ci];
+      const std::string where = "animation 0 channel " + std::to_string(ci);
+      const int path = ch.target_path == "translation" ? 0
+                       : ch.target_path == "rotation"  ? 1
+                       : ch.target_path == "scale"     ? 2
+                                                       : -1;
+      if (path < 0) {
+        warn(path_ + ": " + where + ": path '" + ch.target_path + "' is not supported; ignored");
+        continue;
+      }
+      if (ch.target_node < 0 || size_t(ch.target_node) >= model_.nodes.size())
+        fail(where + ": target node " + std::to_string(ch.target_node) + " out of range");
+      if (ch.sampler < 0 || size_t(ch.sampler) >= an.samplers.size())
+        fail(where + ": sampler " + std::to_string(ch.sampler) + " out of range");
+      const tinygltf::AnimationSampler& sm = an.samplers[size_t(ch.sampler)];
+      const std::string interp = sm.interpolation.empty() ? "LINEAR" : sm.interpolation;
+      if (interp == "CUBICSPLINE")
+        fail(where + ": CUBICSPLINE interpolation is not supported (re-export with LINEAR or STEP)");
+      if (interp != "LINEAR" && interp != "STEP") fail(where + ": unknown interpolation '" + interp + "'");
+      Track& tr = tracks_[ch.target_node];
+      const int mode = interp == "STEP" ? 1 : 0;
+      if (tr.interpolation >= 0 && tr.interpolation != mode)
+        fail(where + ": node " + std::to_string(ch.target_node) + "'s channels mix LINEAR and STEP (not supported)");
+      tr.interpolation = mode;
+      if (!tr.time[path].empty())
+        fail(where + ": node " + std::to_string(ch.target_node) + " has two " + ch.target_path + " channels");
+      const View in = accessor(sm.input, TINYGLTF_TYPE_SCALAR, where + " input");
+      const View out = accessor(sm.output, path == 1 ? TINYGLTF_TYPE_VEC4 : TINYGLTF_TYPE_VEC3, where + " output");
+      if (in.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT) fail(where + ": input times must be float");
+      if (out.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT)
+        fail(where + ": output must be float (quantized animation data is not supported)");
+      if (in.count == 0 || out.count != in.count)
+        fail(where + ": " + std::to_string(in.count) + " times but " + std::to_string(out.count) + " values");
+      for (size_t k = 0; k < in.count; ++k) {
+        const float t = float(component(in, k, 0));
+        if (!std::isfinite(t) || (k > 0 && !(t > tr.time[path].back())))
+          fail(where + ": input time " + std::to_string(k) + " is not finite or does not increase");
+        tr.time[path].push_back(t);
+        std::array<double, 4> v{};
+        for (int c = 0; c < out.components; ++c) v[size_t(c)] = component(out, k, c);
+        for (double x : v)
+          if (!std::isfinite(x)) fail(where + ": output value " + std::to_string(k) + " is not finite");
+        tr.value[path].push_back(v);
+      }
+    }
+  }
+
+  /// The node's static TRS (the defaults for paths without a channel).
+  void nodeTrs(const tinygltf::Node& n, Vec3& t, Quat& r, Vec3& s) const {
+    t = Vec3(0.0f), r = Quat(), s = Vec3(1.0f);
+    if (n.translation.size() == 3) t = {float(n.translation[0]), float(n.translation[1]), float(n.translation[2])};
+    if (n.rotation.size() == 4)
+      r = {float(n.rotation[3]), float(n.rotation[0]), float(n.rotation[1]), float(n.rotation[2])};
+    if (n.scale.size() == 3) s = {float(n.scale[0]), float(n.scale[1]), float(n.scale[2])};
+  }
+
+  /// Keyframes of node ni at the union of its channels' times; each path interpolated as its
+  /// channel says (rotations by slerp), the node's own value where it has no channel.
+  Animation animationOf(int ni, const std::string& where) const {
+    const Track& tr = tracks_.at(ni);
+    const tinygltf::Node& n = model_.nodes[size_t(ni)];
+    if (n.matrix.size() == 16) fail(where + ": an animated node must use TRS, not a matrix");
+    Animation a;
+    a.name = where;
+    a.interpolation = tr.interpolation == 1 ? Interpolation::Step : Interpolation::Linear;
+    std::vector<float> times;
+    for (const auto& ts : tr.time) times.insert(times.end(), ts.begin(), ts.end());
+    std::sort(times.begin(), times.end());
+    times.erase(std::unique(times.begin(), times.end()), times.end());
+    Vec3 t0, s0;
+    Quat r0;
+    nodeTrs(n, t0, r0, s0);
+    auto sample = [&](int path, float time, std::array<double, 4>& out) {
+      const auto& ts = tr.time[path];
+      const auto& vs = tr.value[path];
+      size_t hi = size_t(std::upper_bound(ts.begin(), ts.end(), time) - ts.begin());
+      if (hi == 0) return out = vs.front(), void();
+      if (hi == ts.size() || tr.interpolation == 1) return out = vs[hi - 1], void();
+      const double u = (double(time) - ts[hi - 1]) / (double(ts[hi]) - ts[hi - 1]);
+      if (path == 1) {
+        const auto &p = vs[hi - 1], &q = vs[hi];
+        const Quat x = slerp({float(p[3]), float(p[0]), float(p[1]), float(p[2])},
+                             {float(q[3]), float(q[0]), float(q[1]), float(q[2])}, float(u));
+        out = {x.x, x.y, x.z, x.w};
+        return;
+      }
+      for (int c = 0; c < 3; ++c)
+        out[size_t(c)] = vs[hi - 1][size_t(c)] + u * (vs[hi][size_t(c)] - vs[hi - 1][size_t(c)]);
+    };
+    for (float time : times) {
+      Keyframe k;
+      k.time = time;
+      k.translation = t0, k.rotation = r0, k.scale = s0;
+      std::array<double, 4> v;
+      if (!tr.time[0].empty()) sample(0, time, v), k.translation = {float(v[0]), float(v[1]), float(v[2])};
+      if (!tr.time[1].empty()) {
+        sample(1, time, v);
+        const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3]);
+        if (!(len > 0)) fail(where + ": a rotation key is the zero quaternion");
+        k.rotation = {float(v[3] / len), float(v[0] / len), float(v[1] / len), float(v[2] / len)};
+      }
+      if (!tr.time[2].empty()) sample(2, time, v), k.scale = {float(v[0]), float(v[1]), float(v[2])};
+      a.keys.push_back(k);
+    }
+    validateKeyframes(a.keys, path_ + ": " + where + ": keyframes");
+    return a;
+  }
+
+  static Affine affineOf(const Mat4& m) {
+    Affine a;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) a.m[r][c] = float(m.at(r, c));
+    return a;
+  }
+
+  void visit(int ni, const Mat4& parent, std::vector<int>& stack, Motion motion) {
     if (ni < 0 || size_t(ni) >= model_.nodes.size()) fail("node index " + std::to_string(ni) + " out of range");
     for (int s : stack)
       if (s == ni) fail("node " + std::to_string(ni) + " is its own ancestor (cycle in the node hierarchy)");
@@ -139,10 +282,39 @@ class GltfReader {
     for (double v : local.m)
       if (!std::isfinite(v)) fail(where + ": transform is not finite");
     Mat4 world = parent * local;
-    if (n.mesh >= 0) addMesh(n.mesh, world, where);
+    // An animated node starts a moving subtree: its meshes move by above * TRS(t) * below.
+    if (tracks_.count(ni)) {
+      if (motion.node >= 0)
+        fail(where + ": an animated node under the animated node " + std::to_string(motion.node) +
+             " (nested animated nodes are not supported)");
+      motion.node = ni, motion.above = parent, motion.below = Mat4();
+    } else if (motion.node >= 0 && motion.node != ni) {
+      motion.below = motion.below * local;
+    }
+    if (n.mesh >= 0) {
+      const uint32_t v0 = uint32_t(scene_.positions.size()), t0 = uint32_t(scene_.triangles.size());
+      addMesh(n.mesh, world, where);
+      if (motion.node >= 0 && scene_.triangles.size() > t0) {
+        const std::string animated = "node " + std::to_string(motion.node);
+        Animation a = animationOf(motion.node, animated);
+        a.parent = affineOf(motion.above);
+        a.firstVertex = v0, a.vertexCount = uint32_t(scene_.positions.size()) - v0;
+        a.firstTriangle = t0, a.triangleCount = uint32_t(scene_.triangles.size()) - t0;
+        // The winding addMesh chose for the static pose must hold at every pose (whose scale
+        // keys are positive): the animated node's own static transform must not mirror.
+        if ((motion.above.det3() * motion.below.det3() < 0) != (world.det3() < 0))
+          fail(animated + ": a mirroring static transform on an animated node is not supported");
+        // The vertices in the animated node's space: the static chain below it applied.
+        for (const Vec3& p : meshLocal_) {
+          const double q[3] = {p.x, p.y, p.z};
+          a.local.push_back(motion.below.point(q));
+        }
+        scene_.animations.push_back(std::move(a));
+      }
+    }
     if (n.camera >= 0) addCamera(n.camera, world, where);
     stack.push_back(ni);
-    for (int c : n.children) visit(c, world, stack);
+    for (int c : n.children) visit(c, world, stack, motion);
     stack.pop_back();
   }
 
@@ -400,6 +572,7 @@ class GltfReader {
   void addMesh(int mi, const Mat4& world, const std::string& nodeWhere) {
     if (size_t(mi) >= model_.meshes.size()) fail(nodeWhere + ": mesh " + std::to_string(mi) + " out of range");
     const tinygltf::Mesh& mesh = model_.meshes[size_t(mi)];
+    meshLocal_.clear();
     bool flip = world.det3() < 0;
     for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       const tinygltf::Primitive& prim = mesh.primitives[pi];
@@ -434,6 +607,7 @@ class GltfReader {
           fail(where + ": POSITION accessor " + std::to_string(pos->second) + " element " + std::to_string(i) +
                " is not finite");
         scene_.positions.push_back(world.point(p));
+        meshLocal_.push_back({float(p[0]), float(p[1]), float(p[2])});
         if (anyUv_) {
           Vec2 uv{};
           if (hasUv) {
@@ -484,6 +658,8 @@ class GltfReader {
   std::map<int, int> textureMap_;
   int bestCamera_ = -1;
   Camera camera_;
+  std::map<int, Track> tracks_;  // animated nodes
+  std::vector<Vec3> meshLocal_;  // the last addMesh's vertices in the mesh's own space
 };
 
 /// tinygltf's image loader behind a range check. tinygltf 2.7 hands the loader an image's

@@ -185,3 +185,44 @@ sdoc = {
 }
 write("sponza_like/sponza_like.bin", sb.data)
 write("sponza_like/sponza_like.gltf", json.dumps(sdoc, indent=1))
+
+# ---- loaders/animated.gltf: a static floor and a lamp that moves (translation LINEAR over
+# 0..1 s, rotation LINEAR about y over 0..2 s); the lamp's mesh is on a child of the animated
+# node, offset by (0, 0.5, 0). Expected poses: tests/test_animation.cpp.
+ab = Buf()
+floor = positions(ab, [(-2, 0, -2), (2, 0, -2), (2, 0, 2), (-2, 0, 2)])
+floor_idx = ab.add("H", [0, 2, 1, 0, 3, 2], 5123, "SCALAR", 6, 34963)
+lamp = positions(ab, [(0, 0, 0), (0.5, 0, 0), (0, 0, 0.5)])
+t_in = ab.add("f", [0.0, 1.0], 5126, "SCALAR", 2, None, ([0.0], [1.0]))
+t_out = ab.add("f", [0, 1, 0, 1, 1, 0], 5126, "VEC3", 2)
+r_in = ab.add("f", [0.0, 2.0], 5126, "SCALAR", 2, None, ([0.0], [2.0]))
+r_out = ab.add("f", [0, 0, 0, 1, 0, 0.7071067811865476, 0, 0.7071067811865476], 5126, "VEC4", 2)
+adoc = {
+    "asset": {"version": "2.0", "generator": "restir make_test_data.py"},
+    "scene": 0,
+    "scenes": [{"nodes": [0, 1]}],
+    "nodes": [
+        {"name": "floor", "mesh": 0},
+        {"name": "mover", "translation": [0, 1, 0], "children": [2]},
+        {"name": "lamp", "mesh": 1, "translation": [0, 0.5, 0]},
+    ],
+    "meshes": [
+        {"name": "floor", "primitives": [{"attributes": {"POSITION": floor}, "indices": floor_idx, "material": 0}]},
+        {"name": "lamp", "primitives": [{"attributes": {"POSITION": lamp}, "material": 1}]},
+    ],
+    "materials": [{"name": "grey"}, {"name": "lamp", "emissiveFactor": [1.0, 1.0, 1.0], "doubleSided": True}],
+    "animations": [{"name": "move", "channels": [{"sampler": 0, "target": {"node": 1, "path": "translation"}},
+                                                 {"sampler": 1, "target": {"node": 1, "path": "rotation"}}],
+                    "samplers": [{"input": t_in, "output": t_out, "interpolation": "LINEAR"},
+                                 {"input": r_in, "output": r_out, "interpolation": "LINEAR"}]}],
+    "buffers": [{"byteLength": len(ab.data), "uri": "data:application/octet-stream;base64," + base64.b64encode(ab.data).decode()}],
+    "bufferViews": ab.views,
+    "accessors": ab.accessors,
+}
+write("loaders/animated.gltf", json.dumps(adoc, indent=1))
+cubic = json.loads(json.dumps(adoc))
+cubic["animations"][0]["samplers"][0]["interpolation"] = "CUBICSPLINE"
+write("bad/gltf_anim_cubic.gltf", json.dumps(cubic, indent=1))
+nested = json.loads(json.dumps(adoc))
+nested["animations"][0]["channels"][1]["target"]["node"] = 2  # the lamp under the moving node
+write("bad/gltf_anim_nested.gltf", json.dumps(nested, indent=1))
