@@ -175,6 +175,31 @@ TEST(Animation, GltfNodeAnimationMovesTheMeshesBelowTheNode) {
   EXPECT_EQ(e.animationOf[0], 0);
 }
 
+TEST(Animation, CityCarsDriveAlongTheStreetsWithTheirLights) {
+  Params keys;
+  keys.set("emitters", "500");
+  keys.set("cars", "3");
+  Scene s = loadScene("city", keys);
+  ASSERT_EQ(s.animations.size(), 3u);
+  EmitterSet e0(s);
+  EXPECT_EQ(e0.size(), 500u + 3 * 8);
+  Scene later = s;
+  poseScene(later, 0.5f);
+  EmitterSet e1(later);
+  for (size_t e = 0; e < e0.size(); ++e) {
+    const Vec3 d = e1.emitters[e].p0 - e0.emitters[e].p0;
+    if (e0.animationOf[e] < 0) {
+      EXPECT_EQ(length(d), 0.0f);
+      continue;
+    }
+    // Half a second at 10-16 m/s along one axis (or a wrap back to the start of the street).
+    EXPECT_EQ(d.y, 0.0f);
+    EXPECT_TRUE((d.x == 0) != (d.z == 0)) << "emitter " << e;
+    const float dist = std::fabs(d.x + d.z);
+    EXPECT_TRUE((dist > 4.9f && dist < 8.1f) || dist > 100.0f) << "emitter " << e << " moved " << dist;
+  }
+}
+
 TEST(Animation, BadAnimationDataIsAClearError) {
   const std::string head = R"({"meshes": [{"file": "quad.obj", "animation": )";
   struct Case {

@@ -5,7 +5,9 @@
 // Keys: seed (default 1), emitters (exact number of emissive triangles, default 24000, range
 // 1..4000000; blocks are added from the centre outwards until the count is reached), lit
 // (mean fraction of lit windows, default 0.4, range 0.05..1), radiance (window radiance scale,
-// default 1; windows have radiance 5..20, lamps 40).
+// default 1; windows have radiance 5..20, lamps 40), cars (default 0: N cars drive along the
+// streets, looping over the city, with two headlights (radiance 60) and two tail lights (red,
+// 15), 8 emissive triangles each on top of `emitters`; scene/animation.h).
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -138,6 +140,52 @@ struct CityBuilder {
 
 }  // namespace
 
+namespace {
+/// Cars on the streets' centre lines (right-hand traffic, lanes 3 m off the line), each driving
+/// from -extent to +extent along its street at 10-16 m/s and looping; the car's body and lights
+/// are one moving mesh.
+void addCars(Scene& s, int cars, uint64_t seed, float extent, int maxRing, float radiance) {
+  const uint32_t head = addMaterial(s, "headlight", {0.8f, 0.8f, 0.8f}, Vec3(1.0f, 0.95f, 0.85f) * (60.0f * radiance));
+  const uint32_t tail = addMaterial(s, "taillight", {0.5f, 0.1f, 0.1f}, Vec3(1.0f, 0.05f, 0.02f) * (15.0f * radiance));
+  uint32_t paint[3] = {addMaterial(s, "car_red", {0.4f, 0.05f, 0.04f}), addMaterial(s, "car_grey", {0.3f, 0.3f, 0.32f}),
+                       addMaterial(s, "car_blue", {0.05f, 0.1f, 0.35f})};
+  Rng rng(seed, 0xCA75);
+  std::vector<int32_t> group(s.triangles.size(), -1);
+  std::vector<Animation> motions;
+  std::vector<Vec3> pivots;
+  const Vec3 up{0, 1, 0};
+  for (int c = 0; c < cars; ++c) {
+    const bool alongZ = rng.index(2) == 0;
+    const float dir = rng.index(2) == 0 ? 1.0f : -1.0f;
+    const float line = (float(int(rng.index(uint32_t(2 * maxRing + 2))) - maxRing - 1) + 0.5f) * kPitch;
+    const Vec3 forward = alongZ ? Vec3(0, 0, dir) : Vec3(dir, 0, 0), side = cross(up, forward);
+    // Built at the start of its path; its lane is to the right of the centre line.
+    const Vec3 start = (alongZ ? Vec3(line, 0, 0) : Vec3(0, 0, line)) - side * 3.0f - forward * extent;
+    const Vec3 half = (alongZ ? Vec3(0.9f, 0.7f, 2.1f) : Vec3(2.1f, 0.7f, 0.9f));
+    addBox(s,
+           Box{start + Vec3(0, kKerb, 0) - Vec3(half.x, 0, half.z), start + Vec3(half.x, kKerb + 2 * half.y, half.z)},
+           paint[rng.index(3)], false);
+    for (float k : {-1.0f, 1.0f}) {
+      const Vec3 lamp = start + Vec3(0, kKerb + 0.6f, 0) + side * (0.6f * k);
+      shapes::addRect(s, lamp + forward * 2.11f, side * 0.14f, up * 0.07f, head);   // faces forward
+      shapes::addRect(s, lamp - forward * 2.11f, -side * 0.14f, up * 0.06f, tail);  // faces back
+    }
+    group.resize(s.triangles.size(), int32_t(c));
+    Animation a;
+    a.loop = true;
+    const float speed = rng.uniform(10.0f, 16.0f), period = 2 * extent / speed, phase = rng.uniform(0.0f, period);
+    Keyframe k0, k1;
+    k0.time = -phase;
+    k1.time = period - phase;
+    k1.translation = forward * (2 * extent);
+    a.keys = {k0, k1};
+    motions.push_back(a);
+    pivots.push_back(start);
+  }
+  animateGroups(s, group, std::move(motions), pivots);
+}
+}  // namespace
+
 Scene makeCity(Params& p) {
   uint64_t seed = uint64_t(p.getInt("seed", 1));
   size_t emitters = size_t(p.getInt("emitters", 24000, 1, 4000000));
@@ -194,6 +242,8 @@ Scene makeCity(Params& p) {
 
   // Elevated view down the avenue at x = pitch/2 from beyond the south edge, looking north.
   float edge = (float(maxRing) + 0.5f) * kPitch;
+  if (const int cars = int(p.getInt("cars", 0, 0, 100000)); cars > 0)
+    addCars(s, cars, seed, edge + 20.0f, maxRing, radiance);
   s.camera.position = {0.5f * kPitch, 32.0f, edge + 10.0f};
   s.camera.target = {0.5f * kPitch, 12.0f, -0.3f * edge};
   s.camera.up = {0, 1, 0};
