@@ -162,6 +162,35 @@ TEST(Cli, BadInputMessages) {
   }
 }
 
+TEST(Cli, AnimatedSceneWithPerFrameReferences) {
+  // References of frames 1 and 2 of an animated scene (reference --frame N), then a render
+  // against REF_{frame}.exr that also saves frame 1: per-frame RMSE, temporal_rmse, and none
+  // for frame 3 (no file).
+  fs::path d = tempDir("anim");
+  const std::string scene = "fairground --set scene.emitters=1000 --set scene.animate=true --width 48 --height 27";
+  for (int f : {1, 2}) {
+    Result r = run("reference " + scene + " --frame " + std::to_string(f) + " --spp 8 --quiet --out " +
+                   (d / ("ref_" + std::to_string(f) + ".exr")).string());
+    ASSERT_EQ(r.code, 0) << r.output;
+  }
+  Result r = run("render " + scene + " --method restir --frames 3 --save-frames 1 --quiet --reference " +
+                 (d / "ref_{frame}.exr").string() + " --out " + (d / "out.exr").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_TRUE(fs::exists(d / "out_f0001.exr"));
+  std::ifstream in(d / "out.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  ASSERT_EQ(j["frames"].size(), 3u);
+  EXPECT_TRUE(j["frames"][0].contains("rmse"));
+  EXPECT_FALSE(j["frames"][0].contains("temporal_rmse"));  // no frame before it
+  EXPECT_TRUE(j["frames"][1].contains("temporal_rmse"));
+  EXPECT_FALSE(j["frames"][2].contains("rmse"));  // no reference of frame 3
+  EXPECT_GT(j["frames"][1]["stages"]["update"].get<double>(), 0.0);
+  EXPECT_EQ(j["animated"]["moving_emitters"].get<int>() > 0, true);
+  std::ifstream rin(d / "ref_2.json");
+  EXPECT_EQ(nlohmann::json::parse(rin)["frame"].get<int>(), 2);
+  fs::remove_all(d);
+}
+
 TEST(Cli, OutputPathMustBeExr) {
   Result r = run("render cornell --out /tmp/x.png");
   EXPECT_EQ(r.code, 2);

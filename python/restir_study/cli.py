@@ -65,7 +65,7 @@ def main(argv=None) -> int:
             raise ValueError("--ref-spp, --ref-rel-err, --bias-frames and --seeds must be positive")
         if overrides:
             preset = dataclasses.replace(preset, **overrides)
-        variants = select_variants(_csv(args.methods))
+        variants = select_variants(_csv(args.methods), preset.variants)
         user_sets = parse_user_sets(args.set)
         out = Path(args.out) if args.out else repo_root() / "results" / preset.name
         study = Study(preset, out, binary, user_sets, variants, refcache=Path(args.refcache) if args.refcache else None,

@@ -67,6 +67,33 @@ def seed_curves(sr: SceneResult, rr) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return f, curves.mean(axis=0), curves.min(axis=0), curves.max(axis=0), walls.mean(axis=0)
 
 
+def _finish_curves(ax, xlabel: str, ylabel: str, title: str) -> None:
+    """The curve figures' common axes: log error axis, labels, grid, legend."""
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def fig_temporal(sr: SceneResult, figdir: Path) -> dict:
+    """Moving lights: each frame's temporal_rmse, the seeds' mean with a min..max band."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colors = _colors([r.label for r in sr.main])
+    for rr in sr.main:
+        f, _ = rr.temporal_curve
+        runs = [r for r in sr.seeded.get(rr.label, [rr]) if len(r.temporal_curve[1]) == len(f)]
+        if not len(f) or not runs:
+            continue
+        c = np.array([r.temporal_curve[1] for r in runs])
+        ax.plot(f, c.mean(axis=0), marker="o", ms=3, label=rr.label, color=colors[rr.label])
+        if len(runs) > 1:
+            ax.fill_between(f, c.min(axis=0), c.max(axis=0), color=colors[rr.label], alpha=0.18, lw=0)
+    _finish_curves(ax, "frame", "temporal RMSE: (frame - last) - (ref - last ref)", f"{sr.label}: temporal stability")
+    return _save(fig, figdir, f"temporal_{slugify(sr.label)}")
+
+
 def fig_rmse_frames(sr: SceneResult, figdir: Path) -> dict:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     colors = _colors([r.label for r in sr.main])
@@ -79,12 +106,9 @@ def fig_rmse_frames(sr: SceneResult, figdir: Path) -> dict:
             ax.fill_between(f, lo, hi, color=colors[rr.label], alpha=0.18, lw=0)
     if np.isfinite(sr.noise_floor) and sr.noise_floor > 0:
         ax.axhline(sr.noise_floor, ls="--", color="gray", lw=1, label="reference noise floor")
-    ax.set_yscale("log")
-    ax.set_xlabel("frame")
-    ax.set_ylabel("RMSE of the accumulated image" + (f" (mean of {seeds} seeds, band min..max)" if seeds > 1 else ""))
-    ax.set_title(f"{sr.label}: RMSE vs frame")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    moving = sr.inst.frames > 1
+    _finish_curves(ax, "frame", ("RMSE of the frame's own image" if moving else "RMSE of the accumulated image") +
+                   (f" (mean of {seeds} seeds, band min..max)" if seeds > 1 else ""), f"{sr.label}: RMSE vs frame")
     return _save(fig, figdir, f"rmse_frames_{slugify(sr.label)}")
 
 
@@ -99,12 +123,7 @@ def fig_rmse_time(sr: SceneResult, figdir: Path) -> dict:
     if np.isfinite(sr.noise_floor) and sr.noise_floor > 0:
         ax.axhline(sr.noise_floor, ls="--", color="gray", lw=1, label="reference noise floor")
     ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall-clock seconds (build + light BVH build + frames)")
-    ax.set_ylabel("RMSE")
-    ax.set_title(f"{sr.label}: RMSE vs time")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
+    _finish_curves(ax, "wall-clock seconds (build + light BVH build + frames)", "RMSE", f"{sr.label}: RMSE vs time")
     return _save(fig, figdir, f"rmse_time_{slugify(sr.label)}")
 
 
@@ -159,14 +178,15 @@ def error_map(img: np.ndarray, ref: np.ndarray) -> np.ndarray:
 
 
 def fig_crops(sr: SceneResult, figdir: Path, crop: tuple[int, int]) -> dict:
-    ref = read_exr(sr.ref_path)
+    ref_path = sr.inst.ref_of(1)  # the first frame's (moving lights: one reference per frame)
+    ref = read_exr(ref_path)
     h, w = ref.shape[:2]
     box = crop_box(w, h, crop)
     x0, y0, x1, y1 = box
     n = len(sr.main) + 1
     aspect = (y1 - y0) / max(1, x1 - x0)
     fig, axes = plt.subplots(2, n, figsize=(2.2 * n, 2.2 * 2 * aspect + 1.0), squeeze=False)
-    ref_png = sr.ref_path.with_suffix(".png")
+    ref_png = ref_path.with_suffix(".png")
     axes[0][0].imshow(crop_png(ref_png, box) if ref_png.is_file() else np.clip(ref[y0:y1, x0:x1], 0, 1))
     axes[0][0].set_title("reference", fontsize=8)
     axes[1][0].axis("off")
@@ -239,6 +259,8 @@ def make_figures(scenes: list[SceneResult], out: Path, crop: tuple[int, int], la
     for sr in tqdm(scenes, desc="figures", unit="scene", disable=not progress):
         res["scenes"][sr.label] = [fig_rmse_frames(sr, figdir), fig_frame_time(sr, figdir), fig_crops(sr, figdir, crop),
                                    fig_rmse_time(sr, figdir)]
+        if sr.inst.frames > 1:  # moving lights
+            res["scenes"][sr.label].insert(1, fig_temporal(sr, figdir))
     b = fig_bvh_build(scenes, figdir)
     if b:
         res["global"].append(b)

@@ -14,6 +14,13 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
   runs (20 frames: no extra bias runs, to stay within 10 minutes on 2 cores);
   reference `--rel-err 0.01` capped at 256 spp (docs/usage.md, and the report).
 * ``tiny``: 64x36, 3 frames, bias runs of 6 frames, 32 spp reference: for the tests only.
+* ``dynamic``: moving lights (docs/usage.md, "Animated scenes"): `fairground` with
+  `scene.animate=true` (20,000 emitters) and `city` with `scene.cars=80` (6,000 emitters and 640
+  moving ones), 320x180, 12 frames, 2 seeds, one reference per frame (128 spp, `restir reference
+  --frame N`). Each frame's image is its own (nothing accumulates while the lights move): the
+  curves are per-frame RMSE and the temporal stability (`temporal_rmse`: the frame-to-frame
+  change against the references' change), the bias is that of the last frame's image.
+* ``dynamic-tiny``: the same at 64x36 over 3 frames with 16 spp references: for the tests only.
 
 Seeds: the quick preset renders every run with 2 independent seeds, the poster preset with 4
 (``--seeds N`` overrides); curves show the seeds' mean with their min..max band, and the bias
@@ -26,7 +33,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-__all__ = ["Variant", "Preset", "VARIANTS", "PRESETS", "STUDY_SCENES", "get_preset", "select_variants"]
+__all__ = ["Variant", "Preset", "VARIANTS", "DYNAMIC_VARIANTS", "PRESETS", "STUDY_SCENES", "get_preset",
+           "select_variants"]
 
 STUDY_SCENES = ("city", "atrium", "mess", "monkey", "fairground")
 
@@ -61,6 +69,14 @@ VARIANTS: tuple[Variant, ...] = (
 )
 
 
+# Moving lights: the methods whose light structures follow the emitters (docs/usage.md).
+DYNAMIC_VARIANTS: tuple[Variant, ...] = tuple(v for v in VARIANTS if v.label in (
+    "power", "ris", "restir[biased]", "restir[unbiased]", "restir-bvh[truncated]", "restir-bvh[defensive]",
+    "restir[tree]"))
+DYNAMIC_SCENE_SETS = (("fairground", (("scene.animate", "true"), ("scene.emitters", "20000"))),
+                      ("city", (("scene.cars", "80"), ("scene.emitters", "6000"))))
+
+
 @dataclass(frozen=True)
 class Preset:
     name: str
@@ -82,6 +98,13 @@ class Preset:
     variants: tuple[Variant, ...] = VARIANTS
     crop: tuple[int, int] = (480, 270)  # size of the image viewer's / crop figure's crop
     extra_sets: tuple[tuple[str, str], ...] = field(default=(("film.jitter", "false"),))
+    # Scene keys per scene name (scene.* keys, applied where that scene is in the study).
+    scene_sets: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
+    # Moving lights: one reference per frame, per-frame curves and temporal stability.
+    dynamic: bool = False
+
+    def sets_of_scene(self, scene: str) -> dict:
+        return dict(next((sets for name, sets in self.scene_sets if name == scene), ()))
 
     def method_sets(self) -> tuple[tuple[str, str], ...]:
         """The preset's method parameters (applied where the method knows the key)."""
@@ -98,6 +121,14 @@ PRESETS: dict[str, Preset] = {
     "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2),
     "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36),
                    budgets_s=(0.01, 0.05, 0.2)),
+    "dynamic": Preset("dynamic", 320, 180, frames=12, bias_frames=12, ref_spp=128, ref_rel_err=None, seeds=2,
+                      crop=(320, 180), scenes=("fairground", "city"), variants=DYNAMIC_VARIANTS,
+                      scene_sets=DYNAMIC_SCENE_SETS, dynamic=True),
+    "dynamic-tiny": Preset("dynamic-tiny", 64, 36, frames=3, bias_frames=3, ref_spp=16, ref_rel_err=None, seeds=2,
+                           crop=(64, 36), scenes=("fairground", "city"), variants=DYNAMIC_VARIANTS,
+                           scene_sets=(("fairground", (("scene.animate", "true"), ("scene.emitters", "2000"))),
+                                       ("city", (("scene.cars", "20"), ("scene.emitters", "1000")))),
+                           budgets_s=(0.01, 0.05, 0.2), dynamic=True),
 }
 
 
@@ -110,16 +141,16 @@ def get_preset(name: str, scenes=None) -> Preset:
     return p
 
 
-def select_variants(names) -> tuple[Variant, ...]:
-    """Variants whose base method or exact label is in `names` (all when `names` is empty)."""
+def select_variants(names, variants: tuple[Variant, ...] = VARIANTS) -> tuple[Variant, ...]:
+    """Variants of `variants` whose base method or exact label is in `names` (all when `names` is empty)."""
     if not names:
-        return VARIANTS
+        return variants
     out = []
-    known = {v.method for v in VARIANTS} | {v.label for v in VARIANTS}
+    known = {v.method for v in variants} | {v.label for v in variants}
     for n in names:
         if n not in known:
             raise ValueError(f"unknown method {n!r} (expected one of {', '.join(sorted(known))})")
-    for v in VARIANTS:
+    for v in variants:
         if v.method in names or v.label in names:
             out.append(v)
     return tuple(out)

@@ -202,6 +202,8 @@ CAPTIONS = {
     "frame_time": "Median time per stage over the run's frames, stacked; whiskers: min..max of the frame time.",
     "crops": "First frame of every method beside the reference; bottom row: |img - ref| / mean(ref) (log scale).",
     "rmse_time": "RMSE against wall-clock: timings_ms.build + bvh_build_ms + tree_build_ms + cumulative frame ms.",
+    "temporal": "Temporal stability: RMSE of (this frame - the last) - (its reference - the last one's), per frame: "
+                "flicker beyond what the true image does as the lights move.",
 }
 
 
@@ -235,10 +237,30 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
     labels = list(dict.fromkeys(rr.label for s in scenes for rr in s.main))
     n_seeds = len(summary.get("seeds", [1]))
     seeds_note = f"the mean of {n_seeds} seeds" if n_seeds > 1 else "one seed"
+    if preset.dynamic:
+        # Moving lights: each frame's image is its own; the error per frame and the flicker.
+        parts.append("<h2 id='moving'>Moving lights: error per frame and temporal stability</h2><p>The lights (and "
+                     "the meshes that carry them) move every frame; each frame is measured against the reference of "
+                     f"its own pose ({seeds_note}). <i>RMSE per frame</i>: the mean over the frames of each frame's "
+                     "RMSE; <i>temporal RMSE</i>: the mean over frames 2.. of the RMSE of (frame - last frame) - "
+                     "(reference - last reference); <i>update ms</i>: the median time to move the scene and the "
+                     "light structures (<code>stages.update</code>), included in the frame time. <b>Bold</b>: the "
+                     "lowest of the column.</p>")
+        cols = [("rmse_per_frame_mean", "RMSE per frame"), ("temporal_rmse_mean", "temporal RMSE"),
+                ("median_frame_ms", "median ms/frame"), ("median_update_ms", "update ms"),
+                ("light_update_ms", "light structure ms")]
+        for s in summary["scenes"]:
+            best = {k: min((r[k] for r in s["runs"] if r.get(k) is not None), default=None) for k, _ in cols[:3]}
+            rows = [[html.escape(r["label"])] + [("–" if r.get(k) is None else
+                                                  (f"<b>{fmt(r[k])}</b>" if best.get(k) == r[k] else fmt(r[k])))
+                                                 for k, _ in cols] for r in s["runs"]]
+            parts.append(f"<h3>{html.escape(s['scene'])}</h3>")
+            parts.append(_table(["method"] + [c for _, c in cols], rows))
     parts.append("<h2 id='equal-time'>Equal time: RMSE after a wall-clock budget</h2><p>Each method's RMSE after "
                  "the last frame it finished within the budget on this machine, scene and light-structure builds "
                  f"included ({seeds_note}); <b>bold</b>: the lowest of the column; &ndash;: not even one frame "
-                 "within the budget.</p>")
+                 "within the budget." + (" With moving lights that is the error of the frame on screen at that "
+                 "time, not of an accumulation." if preset.dynamic else "") + "</p>")
     budgets = [f"{t:g} s" for t in summary.get("budgets_s", [])]
     for s in summary["scenes"]:
         rows = []

@@ -123,6 +123,12 @@ class RunResult:
         return self.frames[done[-1]].get("rmse") if done else None
 
     @property
+    def temporal_curve(self) -> tuple[np.ndarray, np.ndarray]:
+        """Frames and their temporal_rmse (moving lights: per-frame references)."""
+        fr = [f for f in self.frames if "temporal_rmse" in f]
+        return np.array([f["frame"] for f in fr]), np.array([f["temporal_rmse"] for f in fr], dtype=float)
+
+    @property
     def frame_ms(self) -> np.ndarray:
         return np.array([f["ms"] for f in self.frames], dtype=float)
 
@@ -161,10 +167,13 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
     """Loads every planned run's JSON (runs must be complete)."""
     out: list[SceneResult] = []
     for inst in study.scenes:
-        ref_json = load_json(inst.ref_path.with_suffix(".json")) or {}
-        sr = SceneResult(inst, ref_json, inst.ref_path)
-        ref = read_exr(inst.ref_path)
-        var_path = inst.ref_path.with_name(inst.ref_path.stem + ".var.exr")
+        # The final image's reference (moving lights: the last frame's); frame 1's for the first.
+        final_ref = inst.final_ref_path
+        ref_json = load_json(final_ref.with_suffix(".json")) or {}
+        sr = SceneResult(inst, ref_json, final_ref)
+        ref = read_exr(final_ref)
+        first_ref = read_exr(inst.ref_of(1)) if inst.frames > 1 else ref
+        var_path = final_ref.with_name(final_ref.stem + ".var.exr")
         var = read_exr(var_path) if var_path.is_file() else None
         if var is not None:
             sr.noise_floor = float(np.sqrt(np.mean(var.astype(np.float64))))
@@ -184,7 +193,7 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
                     if compute_flip:
                         first, final = r.frame_path(1), read_exr(r.out)
                         biases[r.out] = relative_bias(final, ref)
-                        sr.flip[r.label] = {"first": flip_error(read_exr(first), ref) if first.is_file() else None,
+                        sr.flip[r.label] = {"first": flip_error(read_exr(first), first_ref) if first.is_file() else None,
                                             "final": flip_error(final, ref)}
             elif r.kind == "bvh":
                 sr.bvh[r.sets.get("bvh.boxes", "simple")] = rr
@@ -211,7 +220,8 @@ def fmt_budget(seconds: float) -> str:
 def summary(study: Study, scenes: list[SceneResult]) -> dict:
     """Every derived number of the study, for summary.json and the report."""
     p = study.preset
-    res = {"preset": p.name, "width": p.width, "height": p.height, "frames": p.frames, "bias_frames": p.bias_frames,
+    res = {"preset": p.name, "dynamic": p.dynamic, "width": p.width, "height": p.height, "frames": p.frames,
+           "bias_frames": p.bias_frames,
            "seeds": study.seeds(), "budgets_s": list(p.budgets_s), "binary": str(study.binary), "scenes": []}
     for sr in scenes:
         s = {"scene": sr.label, "hash": sr.ref_json.get("scene", {}).get("hash"), "reference": {
@@ -235,6 +245,11 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
                 "flip_final": sr.flip.get(rr.label, {}).get("final"),
                 "equal_time": {fmt_budget(t): mean([x.rmse_within(t) for x in seeds]) for t in p.budgets_s},
                 "median_frame_ms": float(np.median(rr.frame_ms)) if len(rr.frame_ms) else None,
+                "median_update_ms": float(np.median(rr.stage_ms("update"))) if len(rr.frame_ms) else None,
+                "light_update_ms": j.get("light_update_ms"),
+                "rmse_per_frame_mean": mean([float(np.mean(x.rmse_curve[1])) if len(x.rmse_curve[1]) else None
+                                             for x in seeds]),
+                "temporal_rmse_mean": mean([x.json.get("temporal_rmse") for x in seeds]),
                 "min_frame_ms": float(rr.frame_ms.min()) if len(rr.frame_ms) else None,
                 "max_frame_ms": float(rr.frame_ms.max()) if len(rr.frame_ms) else None,
                 "build_ms": j.get("timings_ms", {}).get("build"), "bvh_build_ms": j.get("bvh_build_ms"),

@@ -73,7 +73,17 @@ class SceneInstance:
     label: str
     probe: dict = field(default_factory=dict)
     ref_key: str = ""
-    ref_path: Path | None = None     # absolute REF.exr
+    ref_path: Path | None = None     # absolute REF.exr; dynamic presets: REF_{frame}.exr, one per frame
+    frames: int = 1                  # dynamic presets: the frames with a reference each
+
+    def ref_of(self, frame: int) -> Path:
+        """The reference of a 1-based frame (the one reference of a static scene)."""
+        return Path(str(self.ref_path).replace("{frame}", str(frame)))
+
+    @property
+    def final_ref_path(self) -> Path:
+        """The reference the final image is measured against: the last frame's when moving."""
+        return self.ref_of(self.frames)
 
     @property
     def slug(self) -> str:
@@ -214,13 +224,14 @@ class Study:
             defaults = self.scene_defaults(s)
             skeys = [k for k in self.user_sets if k in defaults]
             base = {k: v for k, v in p.extra_sets if k in defaults}
+            base.update(p.sets_of_scene(s))
             combos = itertools.product(*[self.user_sets[k] for k in skeys]) if skeys else [()]
             for combo in combos:
                 sets = dict(base)
                 sets.update(zip(skeys, combo))
                 swept = [f"{k}={v}" for k, v in zip(skeys, combo) if len(self.user_sets[k]) > 1]
                 label = s + (f"[{','.join(swept)}]" if swept else "")
-                self.scenes.append(SceneInstance(s, sets, label))
+                self.scenes.append(SceneInstance(s, sets, label, frames=p.frames if p.dynamic else 1))
         # Method sweeps: product over the user's method keys with several values.
         runs: list[Run] = []
         for inst in self.scenes:
@@ -268,7 +279,8 @@ class Study:
         return d if seed == self.preset.seed else d / f"seed{seed}"
 
     def wants_bvh(self) -> bool:
-        return any(v.method == "restir-bvh" for v in self.variants)
+        # Not with moving lights: visibility boxes need rays from every emitter each frame.
+        return not self.preset.dynamic and any(v.method == "restir-bvh" for v in self.variants)
 
     def _method_sets(self, v: Variant, keys: set) -> dict:
         """Preset method keys, the variant's keys and the user's single-valued keys the method knows."""
@@ -302,34 +314,40 @@ class Study:
                    "sets": {k: str(v) for k, v in sorted(inst.sets.items())},
                    "params": {k: probe["params"][k] for k in sorted(probe["params"])},
                    "reference": p.reference_params()}
+        if p.dynamic:
+            key_obj["frames"] = inst.frames
         inst.ref_key = sha(key_obj)
         d = self.refcache / inst.ref_key
         d.mkdir(parents=True, exist_ok=True)
         (d / "key.json").write_text(json.dumps(key_obj, indent=2, sort_keys=True) + "\n")
-        inst.ref_path = d / "ref.exr"
+        inst.ref_path = d / ("ref_{frame}.exr" if p.dynamic else "ref.exr")
         return inst.ref_key
 
-    def reference_command(self, inst: SceneInstance) -> list[str]:
+    def reference_command(self, inst: SceneInstance, frame: int = 1) -> list[str]:
         p = self.preset
         rp = p.reference_params()
         cmd = [str(self.binary), "reference", inst.name, "--width", str(p.width), "--height", str(p.height),
                "--seed", str(rp["seed"]), *self.set_args(inst.sets), "--spp", str(rp["spp"])]
         if rp["rel_err"]:
             cmd += ["--rel-err", fmt_value(rp["rel_err"]), "--batch", str(rp["batch"])]
-        cmd += ["--out", self.rel(inst.ref_path), "--quiet"]
+        if p.dynamic:
+            cmd += ["--frame", str(frame)]
+        cmd += ["--out", self.rel(inst.ref_of(frame)), "--quiet"]
         return cmd
 
     def ensure_reference(self, inst: SceneInstance) -> None:
         if not inst.ref_key:
             self.reference_key(inst)
-        cmd = self.reference_command(inst)
-        jp = inst.ref_path.with_suffix(".json")
-        if self.is_complete(jp, cmd) and inst.ref_path.is_file():
-            self.skipped += 1
-            return
-        jp.unlink(missing_ok=True)
-        self.log(f"reference {inst.label} -> {inst.ref_path}")
-        self.execute(cmd, f"reference {inst.label}")
+        for frame in range(1, inst.frames + 1):  # one per frame when the lights move
+            cmd = self.reference_command(inst, frame)
+            path = inst.ref_of(frame)
+            jp = path.with_suffix(".json")
+            if self.is_complete(jp, cmd) and path.is_file():
+                self.skipped += 1
+                continue
+            jp.unlink(missing_ok=True)
+            self.log(f"reference {inst.label} -> {path}")
+            self.execute(cmd, f"reference {inst.label}" + (f" frame {frame}" if self.preset.dynamic else ""))
 
     # ---- runs -------------------------------------------------------------------------------
     def render_command(self, r: Run) -> list[str]:

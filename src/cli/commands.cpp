@@ -116,12 +116,12 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
             fr["temporal_rmse"] = temporalRmse(acc, previousImage, ref, frameReferences[r.frame - 1]);
             temporal.push_back(fr["temporal_rmse"].get<double>());
           }
-          if (perFrame) previousImage = std::move(acc);
           if (save) {
             char suffix[32];
             std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
             writeImages(session.stem() + suffix, acc, common.exposure);
           }
+          if (perFrame) previousImage = std::move(acc);  // last: acc is not used after this
         }
         frames.push_back(fr);
         progress("render " + opt.method, r.frame + 1, uint64_t(opt.frames), common.quiet);

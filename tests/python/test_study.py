@@ -210,3 +210,28 @@ def test_console_script_help():
         pytest.skip("restir-study console script not installed in this environment")
     r = subprocess.run([str(exe), "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "--preset" in r.stdout and "poster" in r.stdout
+
+
+def test_dynamic_preset_measures_each_frame(tmp_path: Path):
+    """The moving-lights preset: one reference per frame, per-frame RMSE and temporal stability."""
+    out = tmp_path / "dyn"
+    rc = cli.main(["--preset", "dynamic-tiny", "--methods", "restir[unbiased],power", "--scenes", "fairground",
+                   "--out", str(out), "--restir", str(restir_bin()), "--no-progress"])
+    assert rc == 0
+    refs = sorted(p for p in (tmp_path / "refcache").glob("*/ref_*.exr") if not p.name.endswith(".var.exr"))
+    assert [p.name for p in refs] == ["ref_1.exr", "ref_2.exr", "ref_3.exr"]
+    assert json.loads(refs[1].with_suffix(".json").read_text())["frame"] == 2
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["dynamic"] is True
+    runs = {r["label"]: r for r in summ["scenes"][0]["runs"]}
+    for label in ("restir[unbiased]", "power"):
+        r = runs[label]
+        assert r["temporal_rmse_mean"] is not None and r["temporal_rmse_mean"] > 0
+        assert r["rmse_per_frame_mean"] is not None and r["rmse_per_frame_mean"] > 0
+        assert r["median_update_ms"] > 0
+    assert runs["restir[unbiased]"]["light_update_ms"] is not None
+    # Each frame is measured against its own pose's reference: frame 3's RMSE is its JSON's.
+    j = json.loads((out / "runs" / "fairground" / "main" / "restir_unbiased.json").read_text())
+    assert [f["frame"] for f in j["frames"] if "temporal_rmse" in f] == [2, 3]
+    html_text = (out / "report.html").read_text()
+    assert "id='moving'" in html_text and "temporal_fairground" in html_text
