@@ -9,6 +9,7 @@
 #include "lights/grid_source.h"
 #include "lights/tile_source.h"
 #include "lights/tree_source.h"
+#include "render/scene_motion.h"
 #include "unbiased_harness.h"
 
 using namespace restir;
@@ -45,12 +46,10 @@ const std::vector<SceneCase>& sourceScenes() {
 }
 }  // namespace
 
+namespace {
 // Every node bounds the emitters below it: their vertices in its box, their normals in its cone
 // (with rounding), two-sided if one of them is, its power their sum; every emitter in one leaf.
-TEST(TreeSource, NodesBoundTheirEmitters) {
-  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 8, 8);
-  EmitterSet set(s);
-  LightTree tree(set);
+void expectNodesBoundTheirEmitters(const LightTree& tree, const EmitterSet& set) {
   const auto& nodes = tree.nodes();
   ASSERT_EQ(nodes.size(), 2 * set.size() - 1);
   std::vector<int> seen(set.size(), 0);
@@ -78,6 +77,13 @@ TEST(TreeSource, NodesBoundTheirEmitters) {
     EXPECT_EQ(nodes[i + 1].parent, i);
     EXPECT_EQ(nodes[nodes[i].second].parent, i);
   }
+}
+}  // namespace
+
+TEST(TreeSource, NodesBoundTheirEmitters) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 8, 8);
+  EmitterSet set(s);
+  expectNodesBoundTheirEmitters(LightTree(set), set);
 }
 
 TEST(TreeSource, PmfMatchesFrequencies) {
@@ -138,6 +144,31 @@ TEST(TreeSource, ZeroOnlyWhereNoEmitterPointLights) {
         EXPECT_GT(cut, 0) << c.name << ": the tree should cut some emitters that cannot light";
       }
     }
+  }
+}
+
+// Moving lights: the refit tree (tree.update=refit) bounds the emitters at their new places,
+// samples as its pmf says, and cuts only what cannot light.
+TEST(TreeSource, RefitFollowsMovingEmitters) {
+  Params keys;
+  keys.set("animate", "true");
+  keys.set("emitters", "2000");
+  Scene s = loadScene("fairground", keys);
+  RayTracer tracer(s);
+  EmitterSet set(s);
+  SceneMotion motion(s, tracer, set, 2.0, 0.0);
+  for (int cut : {0, 32}) {
+    TreeSource tree(set, cut, TreeSource::Update::Refit);
+    ASSERT_TRUE(motion.pose(uint32_t(7 + cut)));  // 3.5 s, 19.5 s: every part has moved
+    tree.update();
+    expectNodesBoundTheirEmitters(tree.tree(), set);
+    int k = 0;
+    for (const SurfacePoint& sp : pointsNear(set, 3, 29, 3.0f)) {
+      SCOPED_TRACE("cut " + std::to_string(cut) + " point " + std::to_string(k));
+      checkSourcePmf(tree, set.size(), sp, 32, 200000, sidak(kAlpha, 6), 900 + uint64_t(k++));
+    }
+    const int cutAway = expectPositiveWhereLight(tree, set, pointsNear(set, 200, 31, 3.0f), "refit");
+    EXPECT_GT(cutAway, 0);
   }
 }
 

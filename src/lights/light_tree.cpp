@@ -225,17 +225,25 @@ float lightTreeImportance(const LightTreeNode& nd, const TreeQuery& q) {
   return nd.phi * std::max(cosP, kFloor) * std::max(cosIp, kFloor) / (dist * dist);
 }
 
+namespace {
+/// The bounds of one emitter: its triangle's box, the cone of its one normal, its power.
+Bounds emitterBounds(const Emitter& e) {
+  Bounds b;
+  b.box.extend(e.p0), b.box.extend(e.p0 + e.e1), b.box.extend(e.p0 + e.e2);
+  b.cone.w = e.n, b.cone.theta = 0, b.cone.empty = false;
+  b.phi = e.power();
+  b.twoSided = e.twoSided();
+  return b;
+}
+}  // namespace
+
 LightTree::LightTree(const EmitterSet& set) {
   const auto t0 = std::chrono::steady_clock::now();
   const size_t n = set.size();
   std::vector<Item> items(n);
   for (size_t i = 0; i < n; ++i) {
-    const Emitter& e = set.emitters[i];
     Item& it = items[i];
-    it.b.box.extend(e.p0), it.b.box.extend(e.p0 + e.e1), it.b.box.extend(e.p0 + e.e2);
-    it.b.cone.w = e.n, it.b.cone.theta = 0, it.b.cone.empty = false;
-    it.b.phi = e.power();
-    it.b.twoSided = e.twoSided();
+    it.b = emitterBounds(set.emitters[i]);
     it.centroid = (it.b.box.lo + it.b.box.hi) * 0.5f;
     it.emitter = uint32_t(i);
   }
@@ -251,6 +259,28 @@ LightTree::LightTree(const EmitterSet& set) {
   leafEmitter_.assign(n, 0);
   for (const LightTreeNode& nd : nodes_)
     if (nd.leaf()) leafPos_[nd.second] = nd.firstLeaf, leafEmitter_[nd.firstLeaf] = nd.second;
+  buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void LightTree::refit(const EmitterSet& set) {
+  const auto t0 = std::chrono::steady_clock::now();
+  // Children come after their parents (depth-first order): from the last node back, a leaf
+  // takes its emitter's bounds, an interior node the union of its two children's.
+  std::vector<Bounds> b(nodes_.size());
+  for (size_t k = nodes_.size(); k-- > 0;) {
+    LightTreeNode& nd = nodes_[k];
+    if (nd.leaf()) {
+      b[k] = emitterBounds(set.emitters[nd.second]);
+    } else {
+      b[k] = b[k + 1];
+      b[k].add(b[nd.second]);
+    }
+    nd.lo = b[k].box.lo, nd.hi = b[k].box.hi;
+    nd.w = b[k].cone.w;
+    nd.cosO = b[k].cone.theta >= kPiD ? -1.0f : float(std::cos(b[k].cone.theta));
+    nd.phi = float(b[k].phi);
+    nd.flags = (nd.flags & LightTreeNode::kLeaf) | (b[k].twoSided ? LightTreeNode::kTwoSided : 0);
+  }
   buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 

@@ -65,6 +65,11 @@ struct LightCut {
 class LightTree {
  public:
   explicit LightTree(const EmitterSet& set);
+  /// The same tree over the emitters' new places (moving lights): every node's bounds, cone and
+  /// power anew from its leaves up, the topology kept. The bounds stay exact unions, so the
+  /// importance keeps its zero-only-where-no-light property; only the split quality can age.
+  /// buildMs() then gives the refit's time.
+  void refit(const EmitterSet& set);
   const std::vector<LightTreeNode>& nodes() const { return nodes_; }
   size_t emitters() const { return leafOf_.size(); }
   double buildMs() const { return buildMs_; }

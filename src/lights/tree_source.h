@@ -28,7 +28,17 @@ class TreeSource {
     LightCut cut;
     std::vector<std::pair<float, uint32_t>> heap;
   };
-  TreeSource(const EmitterSet& set, int cut) : tree_(set), cutSize_(cut) {}
+  /// How update() follows moving emitters (`tree.update`): a new tree, or the refit of this one.
+  enum class Update { Rebuild, Refit };
+  TreeSource(const EmitterSet& set, int cut, Update update = Update::Refit)
+      : set_(&set), tree_(set), cutSize_(cut), update_(update) {}
+  /// The emitters moved (Restir::sceneChanged).
+  void update() {
+    if (update_ == Update::Refit)
+      tree_.refit(*set_);
+    else
+      tree_ = LightTree(*set_);
+  }
 
   Local prepare(const SurfacePoint& sp, Scratch& s) const {
     Local l{{sp.x, sp.n}, nullptr};
@@ -59,19 +69,28 @@ class TreeSource {
     return l.cut ? pmf(l, e, M) > 0 : tree_.descentReaches(l.q, e);
   }
   nlohmann::json stats(std::span<const Scratch* const>) const {
-    return {{"tree_build_ms", tree_.buildMs()}, {"tree_nodes", tree_.nodes().size()}, {"tree_depth", tree_.depth()}};
+    return {{"tree_build_ms", tree_.buildMs()},
+            {"tree_nodes", tree_.nodes().size()},
+            {"tree_depth", tree_.depth()}};  // build or last update
   }
   const LightTree& tree() const { return tree_; }
 
  private:
+  const EmitterSet* set_;
   LightTree tree_;
   int cutSize_;
+  Update update_;
 };
 static_assert(CandidateSource<TreeSource>);
 
 /// The source `candidates.source=tree` names, from its keys.
 inline TreeSource makeTreeSource(const EmitterSet& set, const RayTracer&, Params& params) {
-  return TreeSource(set, int(params.getInt("tree.cut", 32, 0, 4096)));
+  const int cut = int(params.getInt("tree.cut", 32, 0, 4096));
+  // tree.update: read where emitters move (or where given: a key nothing reads is an error).
+  const bool refit = set.animationOf.empty() && !params.has("tree.update")
+                         ? true
+                         : params.getString("tree.update", "refit", {"rebuild", "refit"}) == "refit";
+  return TreeSource(set, cut, refit ? TreeSource::Update::Refit : TreeSource::Update::Rebuild);
 }
 
 }  // namespace restir
