@@ -16,6 +16,7 @@ import html
 import io
 import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -114,15 +115,32 @@ JS_BODY = """
 """
 
 
+# Image previews in the page (the full-resolution EXR files are linked beside them): renders
+# and references as JPEG at this quality, figures as 256-colour PNG (plots have few colours).
+JPEG_QUALITY = 82
+
+
 def _uri_file(path: Path) -> str:
-    mime = "image/svg+xml" if path.suffix == ".svg" else "image/png"
-    return f"data:{mime};base64," + base64.b64encode(Path(path).read_bytes()).decode("ascii")
+    """A figure as a data URI: its PNG reduced to a 256-colour palette."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    with Image.open(path) as im:
+        im.convert("RGB").quantize(256).save(buf, format="PNG", optimize=True)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def _uri_image(im) -> str:
+    """A render's or reference's preview as a JPEG data URI."""
     buf = io.BytesIO()
-    im.save(buf, format="PNG", optimize=False)
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+    im.convert("RGB").save(buf, format="JPEG", quality=JPEG_QUALITY)
+    return "data:image/jpeg;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _exr_link(path: Path, report_dir: Path, label: str) -> str:
+    """A relative link to a full-resolution EXR (it opens with the files beside the report)."""
+    rel = os.path.relpath(Path(path).with_suffix(".exr"), report_dir)
+    return f"<a href='{html.escape(rel)}'>{html.escape(label)}</a>"
 
 
 def fmt(x, digits: int = 4) -> str:
@@ -155,7 +173,7 @@ def _table(headers, rows, left=1) -> str:
     return f"<table><tr>{h}</tr>{''.join(body)}</table>"
 
 
-def _viewer(sr: SceneResult, crop, last_frame: int) -> str:
+def _viewer(sr: SceneResult, crop, last_frame: int, report_dir: Path) -> str:
     ref_png = sr.ref_path.with_suffix(".png")
     with open(ref_png, "rb") as f:
         from PIL import Image
@@ -181,13 +199,18 @@ def _viewer(sr: SceneResult, crop, last_frame: int) -> str:
             imgs.append(f"<img data-idx='{i}' data-frame='{frame}' width='{cw * up}' height='{ch * up}' "
                         f"alt='{html.escape(alt)}' src='{_uri_image(crop_png(path, box))}'>")
     crop_note = f"crop x {box[0]}..{box[2]}, y {box[1]}..{box[3]} of {w}x{h}" if (cw, ch) != (w, h) else f"{w}x{h}"
+    links = [_exr_link(sr.ref_path, report_dir, "reference")]
+    for rr in sr.main:
+        links.append(f"{html.escape(rr.label)} ({_exr_link(rr.run.frame_path(1), report_dir, 'frame 1')}, "
+                     f"{_exr_link(rr.run.out, report_dir, f'frame {last_frame}')})")
     return (f"<div class='viewer'><div class='controls'>frame <button data-frame='first'>1</button>"
             f"<button data-frame='final'>{last_frame}</button> | {''.join(btns)} | zoom "
             f"<button data-zoom='in'>+</button><button data-zoom='out'>&minus;</button>"
             f"<button data-zoom='reset'>1:1</button><span class='caption'></span></div>"
             f"<div class='stage' style='width:{cw * up}px;height:{ch * up}px'><div class='pan'>{''.join(imgs)}</div></div>"
             f"<div class='muted'>{crop_note}; click the image for the next method (shift-click: previous), "
-            f"wheel to zoom about the cursor; images are the renderer's PNG previews.</div></div>")
+            f"wheel to zoom about the cursor; images are JPEG previews of the renderer's PNGs.</div>"
+            f"<div class='muted exr'>Full-resolution EXR: {'; '.join(links)}</div></div>")
 
 
 def _fig(fig: dict, caption: str) -> str:
@@ -332,7 +355,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         parts.append(f"<p class='muted'>scene hash {html.escape(str(s['hash']))}; reference {fmt(ref['spp'])} spp, "
                      f"relative standard error {fmt(ref['rel_err'])}, {fmt((ref['render_ms'] or 0) / 1000)} s, "
                      f"noise floor {fmt(ref['noise_floor'])}; cache <code>{html.escape(sr.inst.ref_key)}</code></p>")
-        parts.append(_viewer(sr, preset.crop, last))
+        parts.append(_viewer(sr, preset.crop, last, path.parent))
         rows = []
         for r in s["runs"]:
             rows.append([html.escape(r["label"]), fmt(r["rmse_first_mean"]), fmt(r["rmse_final_mean"]),

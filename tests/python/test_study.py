@@ -235,3 +235,26 @@ def test_dynamic_preset_measures_each_frame(tmp_path: Path):
     assert [f["frame"] for f in j["frames"] if "temporal_rmse" in f] == [2, 3]
     html_text = (out / "report.html").read_text()
     assert "id='moving'" in html_text and "temporal_fairground" in html_text
+
+
+def test_report_is_light_with_exr_links(tiny_study: Path):
+    """Previews in the page (JPEG renders, 256-colour PNG figures), full-resolution EXRs linked."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    out = tiny_study
+    text = (out / "report.html").read_text()
+    uris = re.findall(r"src='data:(image/[a-z+]+);base64,([A-Za-z0-9+/=]+)'", text)
+    kinds = {k for k, _ in uris}
+    assert kinds == {"image/jpeg", "image/png"}, kinds
+    for kind, data in uris:
+        im = Image.open(io.BytesIO(base64.b64decode(data)))
+        assert im.format == ("JPEG" if kind == "image/jpeg" else "PNG")
+        if kind == "image/png":
+            assert im.mode == "P", "figures are palette PNGs"
+    links = re.findall(r"<a href='([^']+\.exr)'>", text)
+    assert len(links) >= len(TINY_SCENES) * (1 + 2 * len(VARIANTS))
+    for rel in links:
+        assert (out / rel).resolve().is_file(), rel
