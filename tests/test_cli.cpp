@@ -136,6 +136,7 @@ TEST(Cli, BadInputMessages) {
   expectBadInput("reference cornell --rel-err 2", "--rel-err");
   // Animated scenes.
   expectBadInput("render cornell --fps 0", "--fps 0");
+  expectBadInput("render cornell --aov depth", "--aov depth: expected full or reflected");
   expectBadInput("reference cornell --frame 0", "--frame 0");
   expectBadInput(
       "render fairground --set scene.emitters=1000 --set scene.animate=true --frames 2 --reference "
@@ -188,6 +189,31 @@ TEST(Cli, AnimatedSceneWithPerFrameReferences) {
   EXPECT_EQ(j["animated"]["moving_emitters"].get<int>() > 0, true);
   std::ifstream rin(d / "ref_2.json");
   EXPECT_EQ(nlohmann::json::parse(rin)["frame"].get<int>(), 2);
+  fs::remove_all(d);
+}
+
+TEST(Cli, AovReflectedLeavesOutDirectlySeenEmission) {
+  // Same seed, same samples: full - reflected is exactly the emission of the pixels that see the
+  // light (cornell's light: radiance (17, 12, 4)), zero elsewhere.
+  fs::path d = tempDir("aov");
+  for (const char* aov : {"full", "reflected"}) {
+    Result r = run(std::string("render cornell --width 64 --height 64 --spp 2 --quiet --aov ") + aov + " --out " +
+                   (d / (std::string(aov) + ".exr")).string());
+    ASSERT_EQ(r.code, 0) << r.output;
+  }
+  const restir::Image full = restir::readExr((d / "full.exr").string()),
+                      refl = restir::readExr((d / "reflected.exr").string());
+  int lightPixels = 0;
+  for (size_t i = 0; i < full.pixels.size(); ++i) {
+    const restir::Vec3 e = full.pixels[i] - refl.pixels[i];
+    const bool light = e.x > 1.0f;
+    lightPixels += light;
+    const restir::Vec3 want = light ? restir::Vec3(17.0f, 12.0f, 4.0f) * (e.x / 17.0f) : restir::Vec3(0.0f);
+    for (int c = 0; c < 3; ++c) ASSERT_NEAR(e[c], want[c], 1e-3f * (1.0f + want[c])) << "pixel " << i;
+  }
+  EXPECT_GT(lightPixels, 0);
+  std::ifstream in(d / "reflected.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["aov"], "reflected");
   fs::remove_all(d);
 }
 

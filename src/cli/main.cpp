@@ -29,6 +29,10 @@ void addCommon(CLI::App* app, CommonOptions& c, bool needOut) {
     app->add_option("--out", c.out, "output OUT.exr; OUT.png and OUT.json are written beside it")->required();
     app->add_option("--exposure", c.exposure, "exposure of the PNG preview in stops")->default_val(0.0f);
   }
+  app->add_option("--aov", c.aov,
+                  "what the image holds: full (reflected light and directly seen emission) or reflected (reflected "
+                  "light only, as a renderer with hidden emitters writes it)")
+      ->default_val("full");
   app->add_option("--fps", c.fps, "animated scenes: frames per second (frame f is at time scene.time + f / fps)")
       ->default_val(30);
   app->add_flag("--quiet", c.quiet, "no progress bar");

@@ -49,6 +49,8 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv)
       params_.set(key, value);
     }
   }
+  if (opt.aov != "full" && opt.aov != "reflected")
+    throw InputError("--aov " + opt.aov + ": expected full or reflected");
   auto t0 = std::chrono::steady_clock::now();
   scene_ = loadScene(opt.scene, sceneParams_);
   emitters_ = EmitterSet(scene_);
@@ -118,6 +120,7 @@ nlohmann::json Session::baseJson(const std::string& method) const {
   for (const auto& [k, v] : sceneUsed.items()) params["scene." + k] = v;
   j["params"] = params;
   j["seed"] = opt_.seed;
+  j["aov"] = opt_.aov;
   j["width"] = base_.width;
   j["height"] = base_.height;
   j["threads"] = opt_.threads;

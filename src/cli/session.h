@@ -28,6 +28,7 @@ struct CommonOptions {
   bool quiet = false;
   bool dryRun = false;  // --dry-run: check everything, run and write nothing
   double fps = 30;      // --fps: animated scenes, frame f at time scene.time + f / fps
+  std::string aov = "full";  // --aov: full (reflected + directly seen emission) or reflected
 };
 
 class Session {
@@ -39,7 +40,8 @@ class Session {
   const RayTracer& tracer() const { return *tracer_; }
   const EmitterSet& emitters() const { return emitters_; }
   RenderContext context() const {
-    return RenderContext{scene_, *tracer_, emitters_, opt_.seed, jitter_, held_ ? nullptr : motion_.get()};
+    return RenderContext{scene_, *tracer_, emitters_, opt_.seed, jitter_, held_ ? nullptr : motion_.get(),
+                         opt_.aov == "reflected"};
   }
   /// The scene's motion (null for a static scene).
   const SceneMotion* motion() const { return motion_.get(); }

@@ -16,13 +16,13 @@ nlohmann::json StageTimes::toJson() const {
           {"spatial", spatial}, {"shading", shading},       {"update", update}};
 }
 
-void Film::add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted) {
+void Film::add(std::vector<Vec3>& reflected, const std::vector<Vec3>* emitted) {
   const size_t n = reflected.size();
   // The first sample after clear() overwrites the sums (0 + v: the same bits as adding to 0).
   const bool first = count_ == 0;
   parallelFor(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i < r.end(); ++i) {
-      const Vec3 s = reflected[i] + emitted[i];
+      const Vec3 s = emitted ? reflected[i] + (*emitted)[i] : reflected[i];
       for (int c = 0; c < 3; ++c) {
         double v = s[c];
         double& sum = sum_[3 * i + c];
@@ -91,7 +91,7 @@ void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, 
       FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};
       estimator.render(in, out, st);
       // Directly seen emitters show their radiance.
-      film.add(out, current.emitted);
+      film.add(out, ctx.reflectedOnly ? nullptr : &current.emitted);
     }
     havePrevious = true;
     FrameReport rep{f, msBetween(t0, std::chrono::steady_clock::now()), st, film};

@@ -40,6 +40,8 @@ struct RenderContext {
   /// Animated scenes: moves scene, tracer and emitters before each frame (runFrames); null
   /// for a static scene.
   SceneMotion* motion = nullptr;
+  /// `--aov reflected`: the film gets reflected light only (directly seen emission left out).
+  bool reflectedOnly = false;
 };
 
 /// What an estimator is told when the scene has moved, before the frame's first sample.
@@ -79,9 +81,9 @@ class Estimator {
 class Film {
  public:
   Film(int w, int h) : width_(w), height_(h), sum_(size_t(w) * h * 3, 0.0), sumSq_(size_t(w) * h * 3, 0.0) {}
-  /// Adds one sample, reflected + emitted per pixel, and leaves `reflected` zero for the next
-  /// one: a single pass over the arrays.
-  void add(std::vector<Vec3>& reflected, const std::vector<Vec3>& emitted);
+  /// Adds one sample, reflected + emitted per pixel (reflected alone where emitted is null),
+  /// and leaves `reflected` zero for the next one: a single pass over the arrays.
+  void add(std::vector<Vec3>& reflected, const std::vector<Vec3>* emitted);
   /// Forgets everything accumulated so far.
   void clear();
   Image mean() const;
