@@ -14,6 +14,11 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
   runs (20 frames: no extra bias runs, to stay within 10 minutes on 2 cores);
   reference `--rel-err 0.01` capped at 256 spp (docs/usage.md, and the report).
 * ``tiny``: 64x36, 3 frames, bias runs of 6 frames, 32 spp reference: for the tests only.
+* ``peer``: "is this better than what I would use instead?": the quick preset's size and scenes,
+  the methods against Mitsuba 3's `direct` integrator (`mitsuba[direct]`, pip `mitsuba`; its
+  llvm variant where an LLVM 19+ library is installed, else scalar), on what both compute the same
+  way: reflected light only (`--aov reflected` here, `hide_emitters` there) and jittered pixels
+  (`film.jitter=true`), the reference of reflected light only. ``peer-tiny``: for the tests.
 * ``dynamic``: moving lights (docs/usage.md, "Animated scenes"): `fairground` with
   `scene.animate=true` (20,000 emitters) and `city` with `scene.cars=80` (6,000 emitters and 640
   moving ones), 320x180, 12 frames, 2 seeds, one reference per frame (128 spp, `restir reference
@@ -33,7 +38,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-__all__ = ["Variant", "Preset", "VARIANTS", "DYNAMIC_VARIANTS", "PRESETS", "STUDY_SCENES", "get_preset",
+__all__ = ["Variant", "Preset", "VARIANTS", "DYNAMIC_VARIANTS", "PEER_VARIANTS", "MITSUBA", "PRESETS", "STUDY_SCENES", "get_preset",
            "select_variants"]
 
 STUDY_SCENES = ("city", "atrium", "mess", "monkey", "fairground")
@@ -69,6 +74,12 @@ VARIANTS: tuple[Variant, ...] = (
 )
 
 
+# The peer renderer (python/restir_study/mitsuba_peer.py): Mitsuba 3's direct integrator.
+MITSUBA = Variant("mitsuba[direct]", "mitsuba")
+PEER_VARIANTS: tuple[Variant, ...] = tuple(v for v in VARIANTS if v.label in (
+    "power", "ris", "restir[biased]", "restir[unbiased]", "restir-bvh[truncated]", "restir-bvh[defensive]",
+    "restir[tree]")) + (MITSUBA,)
+
 # Moving lights: the methods whose light structures follow the emitters (docs/usage.md).
 DYNAMIC_VARIANTS: tuple[Variant, ...] = tuple(v for v in VARIANTS if v.label in (
     "power", "ris", "restir[biased]", "restir[unbiased]", "restir-bvh[truncated]", "restir-bvh[defensive]",
@@ -102,6 +113,9 @@ class Preset:
     scene_sets: tuple[tuple[str, tuple[tuple[str, str], ...]], ...] = ()
     # Moving lights: one reference per frame, per-frame curves and temporal stability.
     dynamic: bool = False
+    # What the images hold (`restir --aov`): "full", or "reflected" (no directly seen emission:
+    # what the Mitsuba peer renders with hide_emitters).
+    aov: str = "full"
 
     def sets_of_scene(self, scene: str) -> dict:
         return dict(next((sets for name, sets in self.scene_sets if name == scene), ()))
@@ -121,6 +135,11 @@ PRESETS: dict[str, Preset] = {
     "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2),
     "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36),
                    budgets_s=(0.01, 0.05, 0.2)),
+    "peer": Preset("peer", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2,
+                   variants=PEER_VARIANTS, aov="reflected", extra_sets=(("film.jitter", "true"),)),
+    "peer-tiny": Preset("peer-tiny", 64, 36, frames=3, bias_frames=3, ref_spp=32, ref_rel_err=None, crop=(64, 36),
+                        budgets_s=(0.01, 0.05, 0.2), variants=PEER_VARIANTS, aov="reflected",
+                        extra_sets=(("film.jitter", "true"),)),
     "dynamic": Preset("dynamic", 320, 180, frames=12, bias_frames=12, ref_spp=128, ref_rel_err=None, seeds=2,
                       crop=(320, 180), scenes=("fairground", "city"), variants=DYNAMIC_VARIANTS,
                       scene_sets=DYNAMIC_SCENE_SETS, dynamic=True),

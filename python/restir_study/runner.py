@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .presets import Preset, Variant, fmt_value, slugify
+from .presets import MITSUBA, Preset, Variant, fmt_value, slugify
 
 __all__ = ["StudyError", "Run", "SceneInstance", "Study", "find_binary", "repo_root", "load_json"]
 
@@ -209,8 +209,13 @@ class Study:
     # ---- planning ---------------------------------------------------------------------------
     def plan(self) -> list[Run]:
         p = self.preset
-        methods = sorted({v.method for v in self.variants} | ({"restir-bvh"} if self.wants_bvh() else set()))
+        if any(v.method == MITSUBA.method for v in self.variants) and p.aov != "reflected":
+            raise StudyError(f"{MITSUBA.label} renders reflected light only (hide_emitters): use --preset peer "
+                             "(or peer-tiny), whose renders and references are reflected light only too")
+        methods = sorted({v.method for v in self.variants if v.method != MITSUBA.method} |
+                         ({"restir-bvh"} if self.wants_bvh() else set()))
         mkeys = {m: self.method_keys(m) for m in methods}
+        mkeys[MITSUBA.method] = set()  # the peer takes no renderer keys
         all_method_keys = set().union(*mkeys.values()) if mkeys else set()
         scene_level_keys = set()
         for s in p.scenes:
@@ -314,6 +319,8 @@ class Study:
                    "sets": {k: str(v) for k, v in sorted(inst.sets.items())},
                    "params": {k: probe["params"][k] for k in sorted(probe["params"])},
                    "reference": p.reference_params()}
+        if p.aov != "full":
+            key_obj["aov"] = p.aov
         if p.dynamic:
             key_obj["frames"] = inst.frames
         inst.ref_key = sha(key_obj)
@@ -332,8 +339,28 @@ class Study:
             cmd += ["--rel-err", fmt_value(rp["rel_err"]), "--batch", str(rp["batch"])]
         if p.dynamic:
             cmd += ["--frame", str(frame)]
-        cmd += ["--out", self.rel(inst.ref_of(frame)), "--quiet"]
+        cmd += self.aov_args() + ["--out", self.rel(inst.ref_of(frame)), "--quiet"]
         return cmd
+
+    def aov_args(self) -> list[str]:
+        return ["--aov", self.preset.aov] if self.preset.aov != "full" else []
+
+    # ---- the peer renderer ------------------------------------------------------------------
+    def export_dir(self, inst: SceneInstance) -> Path:
+        return inst.final_ref_path.parent / "export"
+
+    def ensure_export(self, inst: SceneInstance) -> None:
+        """`restir export` of the scene instance at the preset's size, for the Mitsuba peer."""
+        p = self.preset
+        d = self.export_dir(inst)
+        cmd = [str(self.binary), "export", inst.name, "--width", str(p.width), "--height", str(p.height),
+               *self.set_args(inst.sets), "--out", self.rel(d), "--quiet"]
+        stamp = d / "command.json"
+        if (d / "scene.json").is_file() and load_json(stamp) == [str(c) for c in cmd[1:]]:
+            self.skipped += 1
+            return
+        self.execute(cmd, f"export {inst.label}")
+        stamp.write_text(json.dumps([str(c) for c in cmd[1:]]) + "\n")
 
     def ensure_reference(self, inst: SceneInstance) -> None:
         if not inst.ref_key:
@@ -352,9 +379,15 @@ class Study:
     # ---- runs -------------------------------------------------------------------------------
     def render_command(self, r: Run) -> list[str]:
         p = self.preset
+        if r.variant.method == MITSUBA.method:
+            cmd = [sys.executable, "-m", "restir_study.mitsuba_peer", self.rel(self.export_dir(r.scene)), "--frames",
+                   str(r.frames), "--seed", str(r.seed), "--reference", self.rel(r.scene.final_ref_path)]
+            if r.save_frames:
+                cmd += ["--save-frames", ",".join(str(f) for f in r.save_frames)]
+            return cmd + ["--out", self.rel(r.out)]
         cmd = [str(self.binary), "render", r.scene.name, "--method", r.variant.method, "--frames", str(r.frames),
                "--width", str(p.width), "--height", str(p.height), "--seed", str(r.seed), *self.set_args(r.sets),
-               "--reference", self.rel(r.scene.ref_path)]
+               "--reference", self.rel(r.scene.ref_path), *self.aov_args()]
         if r.save_frames:
             cmd += ["--save-frames", ",".join(str(f) for f in r.save_frames)]
         cmd += ["--out", self.rel(r.out), "--quiet"]
@@ -386,6 +419,8 @@ class Study:
             scenes_bar.set_postfix_str(inst.label)
             self.ensure_reference(inst)
             mine = [r for r in self.runs if r.scene is inst]
+            if any(r.variant.method == MITSUBA.method for r in mine):
+                self.ensure_export(inst)
             bar = tqdm(mine, desc=f"runs {inst.label}", unit="run", leave=False, disable=not self.progress,
                        position=1)
             for r in bar:

@@ -88,95 +88,14 @@ def _run(cmd: list) -> None:
         pytest.fail(f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
 
 
-def parse_obj_mtl(obj_path: Path):
-    """Positions, faces grouped by material (triangulated as fans, 0-based) and materials
-    {name: {"Kd": [..], "Ke": [..], "two_sided": bool}} of an exported OBJ/MTL pair."""
-    verts, faces, mtllibs, cur = [], {}, [], None
-    for lineno, line in enumerate(obj_path.read_text().splitlines(), 1):
-        tok = line.split("#", 1)[0].split()
-        if not tok:
-            continue
-        if tok[0] == "v":
-            verts.append([float(x) for x in tok[1:4]])
-        elif tok[0] == "usemtl":
-            cur = tok[1]
-        elif tok[0] == "mtllib":
-            mtllibs.append(" ".join(tok[1:]))
-        elif tok[0] == "f":
-            idx = []
-            for t in tok[1:]:
-                i = int(t.split("/")[0])
-                idx.append(i - 1 if i > 0 else len(verts) + i)
-            for k in range(1, len(idx) - 1):
-                faces.setdefault(cur, []).append((idx[0], idx[k], idx[k + 1]))
-        elif tok[0] in ("vt", "vn", "o", "g", "s"):
-            pass
-        else:
-            raise ValueError(f"{obj_path}:{lineno}: unexpected OBJ statement {tok[0]!r}")
-    mats, cur = {}, None
-    for lib in mtllibs:
-        for line in (obj_path.parent / lib).read_text().splitlines():
-            tok = line.split("#", 1)[0].split()
-            if not tok:
-                continue
-            if tok[0] == "newmtl":
-                cur = tok[1]
-                mats[cur] = {"Kd": [0.8, 0.8, 0.8], "Ke": None, "two_sided": False}
-            elif tok[0] in ("Kd", "Ke"):
-                mats[cur][tok[0]] = [float(x) for x in tok[1:4]]
-            elif tok[0] == "two_sided":
-                mats[cur]["two_sided"] = tok[1] != "0"
-            elif tok[0].startswith("map_"):
-                raise ValueError(f"textures are not supported by this cross-check ({tok[0]})")
-    for m in faces:
-        if m not in mats:  # faces without a material are grey 0.8 in the renderer
-            mats[m] = {"Kd": [0.8, 0.8, 0.8], "Ke": None, "two_sided": False}
-    return np.asarray(verts, dtype=np.float64), faces, mats
-
-
-def build_mitsuba_scene(mi, export_dir: Path, tmp_dir: Path):
-    """A Mitsuba scene dict for an exported scene: one OBJ (face normals) per material."""
-    cam = json.loads((export_dir / "camera.json").read_text())
-    verts, faces, mats = parse_obj_mtl(export_dir / "scene.obj")
-    scene = {
-        "type": "scene",
-        "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 1},
-        "sensor": {
-            "type": "perspective",
-            "fov_axis": "y",
-            "fov": float(cam["fov_y_deg"]),
-            "to_world": mi.ScalarTransform4f().look_at(
-                origin=cam["position"], target=cam["target"], up=cam["up"]),
-            "film": {"type": "hdrfilm", "width": int(cam["width"]), "height": int(cam["height"]),
-                     "rfilter": {"type": "box"}, "pixel_format": "rgb",
-                     "component_format": "float32"},
-            "sampler": {"type": "independent", "sample_count": MI_SPP},
-        },
-    }
-    n_emitters = 0
-    for k, (name, tris) in enumerate(faces.items()):
-        used = sorted({i for t in tris for i in t})
-        remap = {old: new for new, old in enumerate(used)}
-        path = tmp_dir / f"mesh_{k}.obj"
-        with open(path, "w") as f:
-            for i in used:
-                f.write("v %.9g %.9g %.9g\n" % tuple(verts[i]))
-            for t in tris:
-                f.write("f %d %d %d\n" % tuple(remap[i] + 1 for i in t))
-        mat = mats[name]
-        shape = {
-            "type": "obj", "filename": str(path), "face_normals": True,
-            "bsdf": {"type": "twosided", "bsdf": {
-                "type": "diffuse", "reflectance": {"type": "rgb", "value": mat["Kd"]}}},
-        }
-        ke = mat["Ke"]
-        if ke is not None and max(ke) > 0:
-            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": ke}}
-            n_emitters += 1
-            assert not mat["two_sided"], "two-sided emitters would need a mirrored copy here"
-        scene[f"shape_{k}_{name}"] = shape
-    assert n_emitters > 0
-    return scene, cam
+def _peer():
+    """The study's Mitsuba peer module (scene mapping shared with `mitsuba[direct]`)."""
+    try:
+        from restir_study import mitsuba_peer
+    except ImportError:  # the package is not installed (pip install -e python): use the tree
+        sys.path.insert(0, str(ROOT / "python"))
+        from restir_study import mitsuba_peer
+    return mitsuba_peer
 
 
 def sidak_z(n_tests: int, alpha: float) -> float:
@@ -213,7 +132,7 @@ def test_mitsuba_crosscheck_cornell(tmp_path):
     assert np.isfinite(a).all() and np.isfinite(var_a).all() and (var_a >= 0).all()
 
     # Mitsuba 3: K independent renders (widely spaced seeds).
-    scene_dict, cam = build_mitsuba_scene(mi, export_dir, tmp_path)
+    scene_dict, cam = _peer().build_mitsuba_scene(mi, export_dir, tmp_path, spp=MI_SPP)
     assert (cam["width"], cam["height"]) == (WIDTH, HEIGHT)
     scene = mi.load_dict(scene_dict)
     t0 = time.perf_counter()

@@ -258,3 +258,38 @@ def test_report_is_light_with_exr_links(tiny_study: Path):
     assert len(links) >= len(TINY_SCENES) * (1 + 2 * len(VARIANTS))
     for rel in links:
         assert (out / rel).resolve().is_file(), rel
+
+
+def test_peer_preset_runs_mitsuba_beside_the_renderer(tmp_path: Path):
+    """`mitsuba[direct]` (Mitsuba 3, hide_emitters) against reflected-only renders and references;
+    resumes like the renderer's runs; refused outside the peer presets."""
+    pytest.importorskip("mitsuba")
+    out = tmp_path / "peer"
+    args = ["--preset", "peer-tiny", "--scenes", "cornell", "--methods", "restir[biased],mitsuba[direct]",
+            "--out", str(out), "--restir", str(restir_bin()), "--no-progress"]
+    assert cli.main(args) == 0
+    summ = json.loads((out / "summary.json").read_text())
+    runs = {r["label"]: r for r in summ["scenes"][0]["runs"]}
+    assert set(runs) == {"restir[biased]", "mitsuba[direct]"}
+    for r in runs.values():
+        assert r["rmse_final_mean"] is not None and np.isfinite(r["rmse_final_mean"]) and r["rmse_final_mean"] > 0
+    mj = json.loads((out / "runs" / "cornell" / "main" / "mitsuba_direct.json").read_text())
+    assert mj["mitsuba"]["integrator"] == "direct" and mj["mitsuba"]["hide_emitters"] is True
+    assert mj["aov"] == "reflected" and len(mj["frames"]) == 3
+    rj = json.loads((out / "runs" / "cornell" / "main" / "restir_biased.json").read_text())
+    assert rj["aov"] == "reflected" and rj["params"]["film.jitter"] is True
+    # The reference is of reflected light only: the light (radiance 17, 12, 4) does not show in it,
+    # where a full image has it.
+    ref = read_exr(out / mj["reference"])
+    assert ref[..., 0].max() < 5
+    full_ref = sorted((tmp_path / "refcache").glob("*/ref.exr"))
+    assert len(full_ref) == 1 and ref.shape == read_exr(full_ref[0]).shape
+    commands = (out / "commands.txt").read_text()
+    assert "-m restir_study.mitsuba_peer" in commands and "--aov reflected" in commands
+    # Resume: nothing runs again.
+    assert cli.main(args) == 0
+    assert read_stats(out)["rendered"] == 0
+    # Outside the peer presets the peer is refused (its images hold reflected light only).
+    bad = ["--preset", "tiny", "--scenes", "cornell", "--methods", "mitsuba[direct]", "--out", str(tmp_path / "bad"),
+           "--restir", str(restir_bin()), "--no-progress"]
+    assert cli.main(bad) == 2
