@@ -48,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--ref-rel-err", type=float, help="override the preset's reference relative error target")
     ap.add_argument("--bias-frames", type=int, help="override the preset's bias-run frame count")
     ap.add_argument("--seeds", type=int, help="independent seeds per run (default: the preset's; quick 2, poster 4)")
+    ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                    help="run the references and renders as tasks on a Ray cluster (ADDRESS, e.g. head:6379; "
+                         "without one: a local cluster); the binary and scene files must exist on every node")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--report-only", action="store_true", help="do not render; fail if a run is missing")
     return ap
@@ -69,7 +72,7 @@ def main(argv=None) -> int:
         user_sets = parse_user_sets(args.set)
         out = Path(args.out) if args.out else repo_root() / "results" / preset.name
         study = Study(preset, out, binary, user_sets, variants, refcache=Path(args.refcache) if args.refcache else None,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, ray=args.ray)
         study.plan()
         if args.report_only:
             for inst in study.scenes:

@@ -133,7 +133,7 @@ def parse_user_sets(items) -> dict[str, list[str]]:
 class Study:
     def __init__(self, preset: Preset, out: Path, binary: Path, user_sets: dict[str, list[str]] | None = None,
                  variants: tuple[Variant, ...] | None = None, refcache: Path | None = None,
-                 progress: bool = True, log=None):
+                 progress: bool = True, log=None, ray: str | None = None):
         self.preset = preset
         self.out = Path(out).resolve()
         self.binary = Path(binary).resolve()
@@ -143,6 +143,7 @@ class Study:
         self.progress = progress
         self.log = log or (lambda msg: print(msg, file=sys.stderr))
         self.executed: list[list[str]] = []
+        self.ray_address = ray  # None: run here; "" or an address: on a Ray cluster (cluster.py)
         self.skipped = 0
         self._method_keys: dict[str, set] = {}
         self._scene_defaults: dict[str, dict] = {}
@@ -362,10 +363,13 @@ class Study:
         self.execute(cmd, f"export {inst.label}")
         stamp.write_text(json.dumps([str(c) for c in cmd[1:]]) + "\n")
 
-    def ensure_reference(self, inst: SceneInstance) -> None:
+    def pending_references(self, inst: SceneInstance) -> list[tuple[list[str], str]]:
+        """The reference commands of the scene instance still to run (one per frame when the
+        lights move), with what they are; the complete ones count as skipped."""
         if not inst.ref_key:
             self.reference_key(inst)
-        for frame in range(1, inst.frames + 1):  # one per frame when the lights move
+        out = []
+        for frame in range(1, inst.frames + 1):
             cmd = self.reference_command(inst, frame)
             path = inst.ref_of(frame)
             jp = path.with_suffix(".json")
@@ -374,7 +378,12 @@ class Study:
                 continue
             jp.unlink(missing_ok=True)
             self.log(f"reference {inst.label} -> {path}")
-            self.execute(cmd, f"reference {inst.label}" + (f" frame {frame}" if self.preset.dynamic else ""))
+            out.append((cmd, f"reference {inst.label}" + (f" frame {frame}" if self.preset.dynamic else "")))
+        return out
+
+    def ensure_reference(self, inst: SceneInstance) -> None:
+        for cmd, what in self.pending_references(inst):
+            self.execute(cmd, what)
 
     # ---- runs -------------------------------------------------------------------------------
     def render_command(self, r: Run) -> list[str]:
@@ -393,26 +402,96 @@ class Study:
         cmd += ["--out", self.rel(r.out), "--quiet"]
         return cmd
 
-    def run_one(self, r: Run) -> bool:
-        """Renders `r` unless complete; True when it ran."""
+    def pending_run(self, r: Run) -> list[str] | None:
+        """The command of `r` when it is still to run (None, counted as skipped, when complete)."""
         cmd = self.render_command(r)
         if self.is_complete(r.json_path, cmd) and r.out.is_file():
             self.skipped += 1
-            return False
+            return None
         r.out.parent.mkdir(parents=True, exist_ok=True)
         r.json_path.unlink(missing_ok=True)
+        return cmd
+
+    def run_one(self, r: Run) -> bool:
+        """Renders `r` unless complete; True when it ran."""
+        cmd = self.pending_run(r)
+        if cmd is None:
+            return False
         self.execute(cmd, f"{r.scene.label} {r.kind} {r.label}")
         return True
 
     def run(self) -> dict:
-        from tqdm import tqdm
-
         t0 = time.perf_counter()
         with open(self.out / "commands.txt", "a") as f:
             f.write(f"# restir-study preset={self.preset.name} {time.strftime('%Y-%m-%d %H:%M:%S')}; "
-                    f"commands run in {self.out}\n")
+                    f"commands run in {self.out}" + (" (on Ray)" if self.ray_address is not None else "") + "\n")
         if not self.runs:
             self.plan()
+        rendered = self._run_ray() if self.ray_address is not None else self._run_here()
+        stats = {"rendered": rendered, "skipped": self.skipped, "commands": len(self.executed),
+                 "seconds": time.perf_counter() - t0}
+        return stats
+
+    def _run_ray(self) -> int:
+        """References first (every scene's at once), then the renders, as Ray tasks; exports and
+        the Mitsuba peer here."""
+        from tqdm import tqdm
+
+        from .cluster import RayPool
+
+        pool = RayPool(self.ray_address or None)
+
+        def finish(cmd, what):
+            def done(res):
+                if res["returncode"] != 0:
+                    raise StudyError(f"{what} failed on {res['node']} (exit {res['returncode']}): "
+                                     f"{shlex.join(cmd)}\n{res['stderr'].strip()}")
+                for rel, data in res["outputs"].items():
+                    p = (self.out / rel).resolve()
+                    p.parent.mkdir(parents=True, exist_ok=True)
+                    tmp = p.with_name(p.name + ".ray-tmp")
+                    tmp.write_bytes(data)
+                    tmp.replace(p)
+            return done
+
+        def send(cmd, what, inputs=()):
+            with open(self.out / "commands.txt", "a") as f:
+                f.write(shlex.join([str(c) for c in cmd]) + "\n")
+            self.executed.append(cmd)
+            pool.submit(cmd, self.out, list(inputs), finish([str(c) for c in cmd], what))
+
+        refs = [(inst, pending) for inst in self.scenes for pending in self.pending_references(inst)]
+        for inst, (cmd, what) in refs:
+            send(cmd, what)
+        bar = tqdm(total=len(refs), desc="references (Ray)", unit="ref", disable=not self.progress)
+        pool.wait_all(bar.update)
+        bar.close()
+        rendered, local = 0, []
+        for inst in self.scenes:
+            mine = [r for r in self.runs if r.scene is inst]
+            if any(r.variant.method == MITSUBA.method for r in mine):
+                self.ensure_export(inst)
+            for r in mine:
+                cmd = self.pending_run(r)
+                if cmd is None:
+                    continue
+                rendered += 1
+                what = f"{r.scene.label} {r.kind} {r.label}"
+                if r.variant.method == MITSUBA.method:
+                    local.append((cmd, what))
+                else:
+                    send(cmd, what, [inst.ref_of(f) for f in range(1, inst.frames + 1)])
+        bar = tqdm(total=rendered, desc="runs (Ray)", unit="run", disable=not self.progress)
+        for cmd, what in local:  # the peer runs here while the cluster renders
+            self.execute(cmd, what)
+            bar.update()
+        pool.wait_all(bar.update)
+        bar.close()
+        return rendered
+
+    def _run_here(self) -> int:
+        from tqdm import tqdm
+
         rendered = 0
         scenes_bar = tqdm(self.scenes, desc="scenes", unit="scene", disable=not self.progress, position=0)
         for inst in scenes_bar:
@@ -427,6 +506,4 @@ class Study:
                 bar.set_postfix_str(f"{r.kind} {r.label}")
                 rendered += self.run_one(r)
             bar.close()
-        stats = {"rendered": rendered, "skipped": self.skipped, "commands": len(self.executed),
-                 "seconds": time.perf_counter() - t0}
-        return stats
+        return rendered

@@ -293,3 +293,33 @@ def test_peer_preset_runs_mitsuba_beside_the_renderer(tmp_path: Path):
     bad = ["--preset", "tiny", "--scenes", "cornell", "--methods", "mitsuba[direct]", "--out", str(tmp_path / "bad"),
            "--restir", str(restir_bin()), "--no-progress"]
     assert cli.main(bad) == 2
+
+
+def test_ray_study_gives_the_local_summary(tmp_path: Path):
+    """`--ray` on a local Ray cluster: the references and renders run as Ray tasks in scratch
+    folders and come back; every error figure equals the local study's; resume skips."""
+    ray = pytest.importorskip("ray")
+    base = ["--preset", "tiny", "--scenes", "cornell,mess", "--methods", "power,restir[biased]",
+            "--restir", str(restir_bin()), "--no-progress"]
+    assert cli.main(base + ["--out", str(tmp_path / "local" / "out")]) == 0
+    try:
+        assert cli.main(base + ["--out", str(tmp_path / "ray" / "out"), "--ray"]) == 0
+        assert read_stats(tmp_path / "ray" / "out")["rendered"] > 0
+        assert cli.main(base + ["--out", str(tmp_path / "ray" / "out"), "--ray"]) == 0  # resume
+        assert read_stats(tmp_path / "ray" / "out")["rendered"] == 0
+    finally:
+        ray.shutdown()
+    a = json.loads((tmp_path / "local" / "out" / "summary.json").read_text())
+    b = json.loads((tmp_path / "ray" / "out" / "summary.json").read_text())
+    keys = ("rmse_first_mean", "rmse_final_mean", "relmse_first_mean", "relmse_final_mean", "flip_first", "flip_final",
+            "nan_count")
+    assert [s["scene"] for s in a["scenes"]] == [s["scene"] for s in b["scenes"]]
+    for sa, sb in zip(a["scenes"], b["scenes"]):
+        assert sa["hash"] == sb["hash"] and sa["reference"]["noise_floor"] == sb["reference"]["noise_floor"]
+        assert [r["label"] for r in sa["runs"]] == [r["label"] for r in sb["runs"]]
+        for ra, rb in zip(sa["runs"], sb["runs"]):
+            assert {k: ra[k] for k in keys} == {k: rb[k] for k in keys}, ra["label"]
+        for label in sa["bias"]:
+            assert sa["bias"][label]["rel_bias"] == sb["bias"][label]["rel_bias"]
+            assert sa["bias"][label]["per_seed"] == sb["bias"][label]["per_seed"]
+    assert "(on Ray)" in (tmp_path / "ray" / "out" / "commands.txt").read_text()
