@@ -58,12 +58,15 @@ def _colors(labels):
     return {lab: cmap(i % n) for i, lab in enumerate(labels)}
 
 
-def seed_curves(sr: SceneResult, rr) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Frames, the seeds' mean RMSE, their min and max, and the mean wall-clock seconds per frame."""
+def seed_curves(sr: SceneResult, rr, metric: str = "rmse") -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                                     np.ndarray]:
+    """Frames, the seeds' mean of a metric (rmse, relmse), their min and max, and the mean
+    wall-clock seconds per frame."""
     runs = sr.seeded.get(rr.label, [rr])
-    f, _ = rr.rmse_curve
-    curves = np.array([r.rmse_curve[1] for r in runs if len(r.rmse_curve[1]) == len(f)])
-    walls = np.array([r.wall_s[[int(x) - 1 for x in f]] for r in runs if len(r.rmse_curve[1]) == len(f)])
+    f, _ = rr.curve(metric)
+    same = [r for r in runs if len(r.curve(metric)[1]) == len(f)]
+    curves = np.array([r.curve(metric)[1] for r in same])
+    walls = np.array([r.wall_s[[int(x) - 1 for x in f]] for r in same])
     return f, curves.mean(axis=0), curves.min(axis=0), curves.max(axis=0), walls.mean(axis=0)
 
 
@@ -94,22 +97,41 @@ def fig_temporal(sr: SceneResult, figdir: Path) -> dict:
     return _save(fig, figdir, f"temporal_{slugify(sr.label)}")
 
 
-def fig_rmse_frames(sr: SceneResult, figdir: Path) -> dict:
+def fig_rmse_frames(sr: SceneResult, figdir: Path, metric: str = "rmse") -> dict:
+    """RMSE (or relMSE) against the frame, the seeds' mean with their min..max band."""
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     colors = _colors([r.label for r in sr.main])
     seeds = 1
+    name = "relMSE" if metric == "relmse" else "RMSE"
     for rr in sr.main:
-        f, e, lo, hi, _ = seed_curves(sr, rr)
+        f, e, lo, hi, _ = seed_curves(sr, rr, metric)
         seeds = max(seeds, len(sr.seeded.get(rr.label, [rr])))
         ax.plot(f, e, marker="o", ms=3, label=rr.label, color=colors[rr.label])
         if np.any(hi > lo):
             ax.fill_between(f, lo, hi, color=colors[rr.label], alpha=0.18, lw=0)
-    if np.isfinite(sr.noise_floor) and sr.noise_floor > 0:
+    if metric == "rmse" and np.isfinite(sr.noise_floor) and sr.noise_floor > 0:
         ax.axhline(sr.noise_floor, ls="--", color="gray", lw=1, label="reference noise floor")
     moving = sr.inst.frames > 1
-    _finish_curves(ax, "frame", ("RMSE of the frame's own image" if moving else "RMSE of the accumulated image") +
-                   (f" (mean of {seeds} seeds, band min..max)" if seeds > 1 else ""), f"{sr.label}: RMSE vs frame")
-    return _save(fig, figdir, f"rmse_frames_{slugify(sr.label)}")
+    _finish_curves(ax, "frame", (f"{name} of the frame's own image" if moving else f"{name} of the accumulated image") +
+                   (f" (mean of {seeds} seeds, band min..max)" if seeds > 1 else ""), f"{sr.label}: {name} vs frame")
+    return _save(fig, figdir, f"{metric}_frames_{slugify(sr.label)}")
+
+
+def fig_flip(sr: SceneResult, figdir: Path) -> dict:
+    """Mean HDR-FLIP of the first and the last frame per method (the first seed's images)."""
+    labels = [r.label for r in sr.main]
+    fig, ax = plt.subplots(figsize=(max(6.4, 0.9 * len(labels) + 2), 4.2))
+    x = np.arange(len(labels))
+    for k, (which, shade) in enumerate((("first", 0.45), ("final", 0.85))):
+        vals = [sr.flip.get(lab, {}).get(which) for lab in labels]
+        ax.bar(x + (k - 0.5) * 0.38, [v if v is not None else 0 for v in vals], width=0.38, color=str(1 - shade),
+               label="frame 1" if which == "first" else "last frame")
+    ax.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("mean HDR-FLIP (ACES tone map)")
+    ax.set_title(f"{sr.label}: FLIP, first and last frame")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, figdir, f"flip_{slugify(sr.label)}")
 
 
 def fig_rmse_time(sr: SceneResult, figdir: Path) -> dict:
@@ -258,7 +280,9 @@ def make_figures(scenes: list[SceneResult], out: Path, crop: tuple[int, int], la
     res = {"scenes": {}, "global": []}
     for sr in tqdm(scenes, desc="figures", unit="scene", disable=not progress):
         res["scenes"][sr.label] = [fig_rmse_frames(sr, figdir), fig_frame_time(sr, figdir), fig_crops(sr, figdir, crop),
-                                   fig_rmse_time(sr, figdir)]
+                                   fig_rmse_time(sr, figdir), fig_rmse_frames(sr, figdir, "relmse")]
+        if sr.flip:
+            res["scenes"][sr.label].append(fig_flip(sr, figdir))
         if sr.inst.frames > 1:  # moving lights
             res["scenes"][sr.label].insert(1, fig_temporal(sr, figdir))
     b = fig_bvh_build(scenes, figdir)

@@ -103,10 +103,14 @@ class RunResult:
     def frames(self) -> list[dict]:
         return self.json.get("frames", [])
 
+    def curve(self, metric: str) -> tuple[np.ndarray, np.ndarray]:
+        """Frames and the per-frame values of a metric of the run JSON's frames (rmse, relmse)."""
+        fr = [f for f in self.frames if metric in f]
+        return np.array([f["frame"] for f in fr]), np.array([f[metric] for f in fr], dtype=float)
+
     @property
     def rmse_curve(self) -> tuple[np.ndarray, np.ndarray]:
-        fr = [f for f in self.frames if "rmse" in f]
-        return np.array([f["frame"] for f in fr]), np.array([f["rmse"] for f in fr], dtype=float)
+        return self.curve("rmse")
 
     def rmse_at(self, frame: int) -> float | None:
         return self.metric_at("rmse", frame)

@@ -18,7 +18,7 @@ from restir_study.presets import VARIANTS, get_preset, slugify
 from restir_study.results import bias_interval, flip_error, relative_bias, rmse
 from restir_study.runner import SceneInstance, Study
 
-FIGS_PER_SCENE = ("rmse_frames", "frame_time", "crops", "rmse_time")
+FIGS_PER_SCENE = ("rmse_frames", "frame_time", "crops", "rmse_time", "relmse_frames", "flip")
 
 
 def main_jsons(out: Path):
