@@ -217,6 +217,13 @@ TEST(Cli, AovReflectedLeavesOutDirectlySeenEmission) {
   fs::remove_all(d);
 }
 
+TEST(Cli, OptionalGltfExtensionIsOneWarning) {
+  Result r = run("render " + data("loaders/ext_optional.gltf") + " --dry-run --out /tmp/unused.exr");
+  EXPECT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("optional extensions not implemented, ignored: EXT_made_up_optional"), std::string::npos)
+      << r.output;
+}
+
 TEST(Cli, OutputPathMustBeExr) {
   Result r = run("render cornell --out /tmp/x.png");
   EXPECT_EQ(r.code, 2);

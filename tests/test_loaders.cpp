@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "core/error.h"
+#include "render/gbuffer.h"
 #include "scene/mesh_builder.h"
 #include "scene/scene.h"
 
@@ -379,6 +380,9 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"gltf_negative_emission.gltf", {"material 1 ('lamp')", "negative emission"}},
         BadCase{"gltf_missing_texture.gltf", {"no_such_texture.png"}}, BadCase{"glb_truncated.glb", {}},
         BadCase{"gltf_anim_cubic.gltf", {"animation 0 channel 0", "CUBICSPLINE"}},
+        BadCase{"gltf_ext_required.gltf", {"requires the extension EXT_made_up_required"}},
+        BadCase{"gltf_quantized_undeclared.gltf", {"POSITION must be float", "KHR_mesh_quantization"}},
+        BadCase{"gltf_bad_base_image.gltf", {"image 1", "cannot be decoded"}},
         BadCase{"gltf_anim_nested.gltf", {"node 2", "nested animated nodes"}}, BadCase{"glb_garbled.glb", {}},
         BadCase{"fuzz_glb_image_view_range.glb", {"image 0", "buffer view 4", "runs past its buffer of 174 bytes"}},
         BadCase{"json_truncated.json", {":4:1:", "syntax error"}},
@@ -412,4 +416,72 @@ TEST(BadInputMisc, MissingFilesAndUnknownFormats) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("nope.obj"), std::string::npos);
   }
+}
+
+// KHR_mesh_quantization: normalized SHORT positions (32767 = 1) under a node scale of 2, and
+// normalized UNSIGNED_BYTE texture coordinates (255 = 1; v flipped to the scene's v up).
+TEST(Gltf, QuantizedAttributes) {
+  Scene s = loadGltf(data("loaders/quantized.gltf"));
+  ASSERT_EQ(s.positions.size(), 4u);
+  const Vec3 want[4] = {{0, 0, 0}, {2, 0, 0}, {2, 2, 0}, {0, 2, 0}};
+  for (int i = 0; i < 4; ++i)
+    for (int c = 0; c < 3; ++c) EXPECT_NEAR(s.positions[size_t(i)][c], want[i][c], 1e-6f) << i;
+  ASSERT_EQ(s.uvs.size(), 4u);
+  EXPECT_NEAR(s.uvs[1].x, 1.0f, 1e-6f);
+  EXPECT_NEAR(s.uvs[1].y, 0.0f, 1e-6f);  // glTF v = 1
+  EXPECT_NEAR(s.uvs[3].y, 1.0f, 1e-6f);  // glTF v = 0
+}
+
+// Sparse accessors: a base buffer view with one element replaced, and no buffer view (zeros)
+// with every element given.
+TEST(Gltf, SparseAccessors) {
+  Scene s = loadGltf(data("loaders/sparse.gltf"));
+  ASSERT_EQ(s.positions.size(), 6u);
+  const Vec3 want[6] = {{0, 0, 0}, {3, 0, 0}, {0, 1, 0}, {0, 0, 5}, {1, 0, 5}, {0, 1, 5}};
+  for (int i = 0; i < 6; ++i)
+    for (int c = 0; c < 3; ++c) EXPECT_EQ(s.positions[size_t(i)][c], want[i][c]) << i;
+}
+
+// KHR_texture_transform: the base colour texture is looked up at T(offset) R(rotation) S(scale)
+// of its TEXCOORD_1 coordinate, computed here from the extension's GLSL (column-major mat3).
+TEST(Gltf, TextureTransformAndTexCoordSet) {
+  Scene s = loadGltf(data("loaders/texture_transform.gltf"));
+  ASSERT_EQ(s.materials.size(), 1u);
+  const Material& m = s.materials[0];
+  ASSERT_TRUE(m.hasUvTransform);
+  ASSERT_GE(m.albedoTexture, 0);
+  ASSERT_EQ(s.textures.size(), 1u) << "only the base colour image is decoded";
+  // TEXCOORD_1, not the decoy TEXCOORD_0 (all 0.5): vertex 1 is glTF (1, 1), scene (1, 0).
+  EXPECT_EQ(s.uvs[1].x, 1.0f);
+  EXPECT_EQ(s.uvs[1].y, 0.0f);
+  const double r = 0.3, ox = 0.25, oy = 0.5, sx = 4, sy = 2;
+  // Column-major mat3s as in the extension: translation * rotation * scale.
+  const double T[9] = {1, 0, 0, 0, 1, 0, ox, oy, 1};
+  const double R[9] = {std::cos(r), std::sin(r), 0, -std::sin(r), std::cos(r), 0, 0, 0, 1};
+  const double S[9] = {sx, 0, 0, 0, sy, 0, 0, 0, 1};
+  auto mul = [](const double* a, const double* b, double* o) {
+    for (int c = 0; c < 3; ++c)
+      for (int rr = 0; rr < 3; ++rr) {
+        double v = 0;
+        for (int k = 0; k < 3; ++k) v += a[k * 3 + rr] * b[c * 3 + k];
+        o[c * 3 + rr] = v;
+      }
+  };
+  double TR[9], M[9];
+  mul(T, R, TR);
+  mul(TR, S, M);
+  for (const Vec2 g : {Vec2{0, 0}, Vec2{1, 0}, Vec2{0.3f, 0.7f}, Vec2{1, 1}}) {
+    const double gx = M[0] * g.x + M[3] * g.y + M[6], gy = M[1] * g.x + M[4] * g.y + M[7];
+    const Vec2 got = m.textureUv(Vec2{g.x, 1 - g.y});  // the scene's uv of glTF g
+    EXPECT_NEAR(got.x, gx, 1e-5) << g.x << "," << g.y;
+    EXPECT_NEAR(got.y, 1 - gy, 1e-5) << g.x << "," << g.y;
+  }
+  // The shading point's albedo comes from the transformed coordinate.
+  const Triangle& t = s.triangles[0];
+  const float bu = 0.3f, bv = 0.2f;
+  const Vec2 t0 = s.uvs[t.v[0]], t1 = s.uvs[t.v[1]], t2 = s.uvs[t.v[2]];
+  const Vec2 uv{t0.x + (t1.x - t0.x) * bu + (t2.x - t0.x) * bv, t0.y + (t1.y - t0.y) * bu + (t2.y - t0.y) * bv};
+  const SurfacePoint sp = surfaceAt(s, 0, bu, bv, Vec3(0.5f, 0.5f, 2), Vec3(0, 0, -1), 2.0f, nullptr);
+  const Vec3 want = m.albedo * s.textures[0].lookup(m.textureUv(uv));
+  for (int c = 0; c < 3; ++c) EXPECT_EQ(sp.albedo[c], want[c]);
 }

@@ -28,7 +28,7 @@ SurfacePoint surfaceAt(const Scene& s, uint32_t prim, float u, float v, Vec3 org
   if (m.albedoTexture >= 0 && !s.uvs.empty()) {
     Vec2 t0 = s.uvs[tri.v[0]], t1 = s.uvs[tri.v[1]], t2 = s.uvs[tri.v[2]];
     Vec2 uv{t0.x + (t1.x - t0.x) * u + (t2.x - t0.x) * v, t0.y + (t1.y - t0.y) * u + (t2.y - t0.y) * v};
-    sp.albedo = sp.albedo * s.textures[size_t(m.albedoTexture)].lookup(uv);
+    sp.albedo = sp.albedo * s.textures[size_t(m.albedoTexture)].lookup(m.textureUv(uv));
   }
   if (Le && m.emissive() && (front || m.twoSided)) *Le = m.emission;
   sp.depth = t * length(dir);

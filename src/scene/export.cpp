@@ -153,8 +153,24 @@ void exportScene(const Scene& scene, const std::string& dirName) {
   obj << "mtllib scene.mtl\n";
   for (const Vec3& p : scene.positions) obj << "v " << vec(p) << "\n";
   bool uv = !scene.uvs.empty() && scene.uvs.size() == scene.positions.size();
-  if (uv)
-    for (const Vec2& t : scene.uvs) obj << "vt " << g(t.x) << " " << g(t.y) << "\n";
+  if (uv) {
+    // Texture transforms (glTF KHR_texture_transform) go into the coordinates: each vertex takes
+    // its material's, which must be the only one it is used with.
+    std::vector<int64_t> materialOf(scene.positions.size(), -1);
+    for (const Triangle& t : scene.triangles)
+      for (uint32_t v : t.v) {
+        const int64_t m = int64_t(t.material);
+        if (materialOf[v] >= 0 && materialOf[v] != m &&
+            (scene.materials[size_t(materialOf[v])].hasUvTransform || scene.materials[size_t(m)].hasUvTransform))
+          throw InputError(scene.source + ": vertex " + std::to_string(v) +
+                           " is shared by materials with different texture transforms; OBJ cannot hold that");
+        materialOf[v] = m;
+      }
+    for (size_t v = 0; v < scene.uvs.size(); ++v) {
+      const Vec2 t = materialOf[v] >= 0 ? scene.materials[size_t(materialOf[v])].textureUv(scene.uvs[v]) : scene.uvs[v];
+      obj << "vt " << g(t.x) << " " << g(t.y) << "\n";
+    }
+  }
   int64_t current = -1;
   for (const Triangle& t : scene.triangles) {
     if (int64_t(t.material) != current) {

@@ -9,7 +9,10 @@
 // The first camera (lowest camera index referenced by a node) becomes the scene camera: it
 // looks down its node's -Z with +Y up; the image is round(360 * aspectRatio) x 360, or 640x360.
 // Every accessor, buffer view and index is range-checked; errors name the file and the
-// mesh/primitive/accessor.
+// mesh/primitive/accessor. Sparse accessors are read (materialized); KHR_mesh_quantization
+// allows integer and normalized POSITION and TEXCOORD; KHR_texture_transform and the texCoord
+// set apply to the base colour texture; a required extension not implemented is an error, an
+// optional one a warning; only the images of base colour textures are decoded.
 // Animation: the first animation's translation, rotation and scale channels (LINEAR or STEP,
 // float output) move their nodes' meshes (scene/animation.h: keys at the union of the
 // channels' times, exact for LINEAR); CUBICSPLINE, a node whose channels mix interpolations,
@@ -22,6 +25,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 
 #include <tiny_gltf.h>
 
@@ -69,7 +73,9 @@ struct Mat4 {
 
 class GltfReader {
  public:
-  GltfReader(const std::string& path, const tinygltf::Model& model) : path_(path), model_(model) {}
+  GltfReader(const std::string& path, const tinygltf::Model& model,
+             const std::map<int, std::vector<unsigned char>>& encoded)
+      : path_(path), model_(model), encoded_(encoded) {}
 
   Scene read() {
     scene_.source = path_;
@@ -87,6 +93,7 @@ class GltfReader {
       for (size_t i = 0; i < child.size(); ++i)
         if (!child[i]) roots.push_back(int(i));
     }
+    checkExtensions();
     readAnimation();
     std::vector<int> stack;
     for (int r : roots) visit(r, Mat4(), stack, Motion{});
@@ -102,6 +109,30 @@ class GltfReader {
 
  private:
   [[noreturn]] void fail(const std::string& what) const { throw InputError(path_ + ": " + what); }
+
+  // ---- Extensions ----
+  /// The extensions this loader implements.
+  static bool supported(const std::string& e) {
+    return e == "KHR_materials_emissive_strength" || e == "KHR_mesh_quantization" || e == "KHR_texture_transform";
+  }
+  bool uses(const std::string& e) const {
+    return std::find(model_.extensionsUsed.begin(), model_.extensionsUsed.end(), e) != model_.extensionsUsed.end() ||
+           std::find(model_.extensionsRequired.begin(), model_.extensionsRequired.end(), e) !=
+               model_.extensionsRequired.end();
+  }
+  /// A required extension the loader does not implement is an error naming it; unimplemented
+  /// optional ones are one warning.
+  void checkExtensions() const {
+    for (const std::string& e : model_.extensionsRequired)
+      if (!supported(e))
+        fail("requires the extension " + e +
+             ", which this loader does not implement (it implements KHR_materials_emissive_strength, "
+             "KHR_mesh_quantization, KHR_texture_transform)");
+    std::string ignored;
+    for (const std::string& e : model_.extensionsUsed)
+      if (!supported(e)) ignored += (ignored.empty() ? "" : ", ") + e;
+    if (!ignored.empty()) warn(path_ + ": optional extensions not implemented, ignored: " + ignored);
+  }
 
   // ---- Animation ----
   /// One node's channels: times and values per path (translation, rotation, scale).
@@ -357,45 +388,84 @@ class GltfReader {
     int componentType = 0;
     int components = 0;
     bool normalized = false;
+    std::shared_ptr<const std::vector<double>> dense;  // a sparse accessor's elements, materialized
   };
 
   View accessor(int ai, int wantType, const std::string& where) {
     std::string aw = where + ": accessor " + std::to_string(ai);
     if (ai < 0 || size_t(ai) >= model_.accessors.size()) fail(aw + " out of range");
     const tinygltf::Accessor& a = model_.accessors[size_t(ai)];
-    if (a.sparse.isSparse) fail(aw + ": sparse accessors are not supported");
     if (a.type != wantType) fail(aw + ": unexpected element type " + std::to_string(a.type));
     View v;
     v.count = size_t(a.count);
     v.componentType = a.componentType;
     v.components = tinygltf::GetNumComponentsInType(uint32_t(a.type));
     v.normalized = a.normalized;
-    int csize = tinygltf::GetComponentSizeInBytes(uint32_t(a.componentType));
-    if (csize <= 0 || v.components <= 0) fail(aw + ": invalid component type " + std::to_string(a.componentType));
+    viewBytes(v, a.bufferView, a.byteOffset, aw);
+    if (a.sparse.isSparse) densify(v, a, aw);
+    return v;
+  }
+
+  /// Points v (count, componentType, components set) at its elements in buffer view `bvi` from
+  /// byteOffset, range-checked; no buffer view (-1): all zeros.
+  void viewBytes(View& v, int bvi, size_t byteOffset, const std::string& aw) const {
+    int csize = tinygltf::GetComponentSizeInBytes(uint32_t(v.componentType));
+    if (csize <= 0 || v.components <= 0) fail(aw + ": invalid component type " + std::to_string(v.componentType));
     size_t elem = size_t(csize) * size_t(v.components);
-    if (a.bufferView < 0) return v;
-    if (size_t(a.bufferView) >= model_.bufferViews.size())
-      fail(aw + ": buffer view " + std::to_string(a.bufferView) + " out of range");
-    const tinygltf::BufferView& bv = model_.bufferViews[size_t(a.bufferView)];
+    if (bvi < 0) return;
+    if (size_t(bvi) >= model_.bufferViews.size()) fail(aw + ": buffer view " + std::to_string(bvi) + " out of range");
+    const tinygltf::BufferView& bv = model_.bufferViews[size_t(bvi)];
     if (bv.buffer < 0 || size_t(bv.buffer) >= model_.buffers.size())
       fail(aw + ": buffer " + std::to_string(bv.buffer) + " out of range");
     const tinygltf::Buffer& b = model_.buffers[size_t(bv.buffer)];
     if (bv.byteOffset > b.data.size() || bv.byteLength > b.data.size() - bv.byteOffset)
-      fail(aw + ": buffer view " + std::to_string(a.bufferView) + " lies outside buffer " + std::to_string(bv.buffer) +
-           " (" + std::to_string(b.data.size()) + " bytes)");
+      fail(aw + ": buffer view " + std::to_string(bvi) + " lies outside buffer " + std::to_string(bv.buffer) + " (" +
+           std::to_string(b.data.size()) + " bytes)");
     v.stride = bv.byteStride ? bv.byteStride : elem;
     if (v.stride < elem) fail(aw + ": byteStride is smaller than an element");
     if (v.count > 0) {
-      size_t need = a.byteOffset + v.stride * (v.count - 1) + elem;
-      if (a.byteOffset > bv.byteLength || need > bv.byteLength || v.count > bv.byteLength)
-        fail(aw + ": " + std::to_string(v.count) + " elements do not fit in buffer view " +
-             std::to_string(a.bufferView) + " (" + std::to_string(bv.byteLength) + " bytes)");
+      size_t need = byteOffset + v.stride * (v.count - 1) + elem;
+      if (byteOffset > bv.byteLength || need > bv.byteLength || v.count > bv.byteLength)
+        fail(aw + ": " + std::to_string(v.count) + " elements do not fit in buffer view " + std::to_string(bvi) + " (" +
+             std::to_string(bv.byteLength) + " bytes)");
     }
-    v.base = b.data.data() + bv.byteOffset + a.byteOffset;
-    return v;
+    v.base = b.data.data() + bv.byteOffset + byteOffset;
+  }
+
+  /// A sparse accessor's elements: the base (its buffer view, or zeros) with the sparse values
+  /// written at the sparse indices, as doubles (View::dense).
+  void densify(View& v, const tinygltf::Accessor& a, const std::string& aw) const {
+    const std::string sw = aw + " (sparse)";
+    auto dense = std::make_shared<std::vector<double>>(v.count * size_t(v.components));
+    for (size_t i = 0; i < v.count; ++i)
+      for (int c = 0; c < v.components; ++c) (*dense)[i * size_t(v.components) + size_t(c)] = component(v, i, c);
+    const size_t n = size_t(a.sparse.count);
+    if (n > v.count) fail(sw + ": " + std::to_string(n) + " sparse elements for " + std::to_string(v.count));
+    View iv, vv;
+    iv.count = vv.count = n;
+    iv.componentType = a.sparse.indices.componentType;
+    iv.components = 1;
+    if (iv.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
+        iv.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+        iv.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT)
+      fail(sw + ": indices must be unsigned integers");
+    if (a.sparse.indices.bufferView < 0 || a.sparse.values.bufferView < 0)
+      fail(sw + ": indices and values need buffer views");
+    viewBytes(iv, a.sparse.indices.bufferView, size_t(a.sparse.indices.byteOffset), sw + " indices");
+    vv.componentType = v.componentType, vv.components = v.components, vv.normalized = v.normalized;
+    viewBytes(vv, a.sparse.values.bufferView, size_t(a.sparse.values.byteOffset), sw + " values");
+    for (size_t k = 0; k < n; ++k) {
+      const uint64_t i = index(iv, k);
+      if (i >= v.count)
+        fail(sw + ": index " + std::to_string(k) + " = " + std::to_string(i) + " is out of range (" +
+             std::to_string(v.count) + " elements)");
+      for (int c = 0; c < v.components; ++c) (*dense)[i * size_t(v.components) + size_t(c)] = component(vv, k, c);
+    }
+    v.dense = std::move(dense);
   }
 
   static double component(const View& v, size_t i, int c) {
+    if (v.dense) return (*v.dense)[i * size_t(v.components) + size_t(c)];
     if (!v.base) return 0.0;
     const unsigned char* p = v.base + v.stride * i;
     switch (v.componentType) {
@@ -443,6 +513,10 @@ class GltfReader {
   }
 
   static uint64_t index(const View& v, size_t i) {
+    if (v.dense) {
+      const double x = (*v.dense)[i];
+      return x < 0 ? UINT64_MAX : uint64_t(x);
+    }
     if (!v.base) return 0;
     const unsigned char* p = v.base + v.stride * i;
     switch (v.componentType) {
@@ -497,12 +571,15 @@ class GltfReader {
     const auto& bc = gm.pbrMetallicRoughness.baseColorFactor;
     if (bc.size() != 4) fail(mw + ": baseColorFactor must have 4 numbers");
     m.albedo = {float(bc[0]), float(bc[1]), float(bc[2])};
+    int texCoord = 0;
     if (gm.pbrMetallicRoughness.baseColorTexture.index >= 0) {
-      if (gm.pbrMetallicRoughness.baseColorTexture.texCoord != 0)
-        warn(path_ + ": " + mw + ": baseColorTexture uses TEXCOORD_" +
-             std::to_string(gm.pbrMetallicRoughness.baseColorTexture.texCoord) + "; TEXCOORD_0 is used instead");
-      m.albedoTexture = texture(gm.pbrMetallicRoughness.baseColorTexture.index, mw);
+      const tinygltf::TextureInfo& ti = gm.pbrMetallicRoughness.baseColorTexture;
+      texCoord = ti.texCoord;
+      m.albedoTexture = texture(ti.index, mw);
+      auto tt = ti.extensions.find("KHR_texture_transform");
+      if (tt != ti.extensions.end()) textureTransform(tt->second, mw + ": baseColorTexture", m, texCoord);
     }
+    if (texCoord < 0 || texCoord > 15) fail(mw + ": texCoord " + std::to_string(texCoord) + " is out of range");
     const auto& ef = gm.emissiveFactor;
     if (ef.size() != 3) fail(mw + ": emissiveFactor must have 3 numbers");
     double strength = 1.0;
@@ -522,7 +599,40 @@ class GltfReader {
     uint32_t idx = uint32_t(scene_.materials.size());
     scene_.materials.push_back(m);
     materialMap_[mi] = idx;
+    if (texCoord != 0) texCoordOf_[idx] = texCoord;
     return idx;
+  }
+
+  /// KHR_texture_transform: uv' = T(offset) R(rotation) S(scale) uv in glTF's coordinates (v
+  /// down), composed with the flips to and from the scene's (v up) into m.uvTransform; its
+  /// texCoord replaces the texture's.
+  void textureTransform(const tinygltf::Value& v, const std::string& where, Material& m, int& texCoord) const {
+    auto numbers = [&](const char* key, int n, std::array<double, 2> def) {
+      if (!v.Has(key)) return def;
+      const tinygltf::Value& a = v.Get(key);
+      if (n == 1) {
+        if (!a.IsNumber()) fail(where + ": KHR_texture_transform." + key + " must be a number");
+        return std::array<double, 2>{a.GetNumberAsDouble(), 0};
+      }
+      if (!a.IsArray() || a.ArrayLen() != 2 || !a.Get(0).IsNumber() || !a.Get(1).IsNumber())
+        fail(where + ": KHR_texture_transform." + key + " must be an array of 2 numbers");
+      return std::array<double, 2>{a.Get(0).GetNumberAsDouble(), a.Get(1).GetNumberAsDouble()};
+    };
+    const auto off = numbers("offset", 2, {0, 0}), sc = numbers("scale", 2, {1, 1});
+    const double r = numbers("rotation", 1, {0, 0})[0], c = std::cos(r), sn = std::sin(r);
+    for (double x : {off[0], off[1], sc[0], sc[1], r})
+      if (!std::isfinite(x)) fail(where + ": KHR_texture_transform is not finite");
+    if (v.Has("texCoord")) {
+      if (!v.Get("texCoord").IsInt()) fail(where + ": KHR_texture_transform.texCoord must be an integer");
+      texCoord = v.Get("texCoord").GetNumberAsInt();
+    }
+    // glTF: g' = A g + b with A = R S, R = [[c, -s], [s, c]] (the extension's column-major
+    // mat3(c, s, 0, -s, c, 0, ...)), b = offset. The scene's uv is (g.x, 1 - g.y); so
+    // uv' = F(A F(uv) + b), F(u, v) = (u, 1 - v).
+    const double a00 = c * sc[0], a01 = -sn * sc[1], a10 = sn * sc[0], a11 = c * sc[1];
+    m.hasUvTransform = true;
+    m.uvTransform[0] = float(a00), m.uvTransform[1] = float(-a01), m.uvTransform[2] = float(a01 + off[0]);
+    m.uvTransform[3] = float(-a10), m.uvTransform[4] = float(a11), m.uvTransform[5] = float(1 - a11 - off[1]);
   }
 
   int texture(int ti, const std::string& where) {
@@ -532,9 +642,17 @@ class GltfReader {
       fail(where + ": texture " + std::to_string(ti) + " has no image (source " + std::to_string(src) + ")");
     auto found = textureMap_.find(src);
     if (found != textureMap_.end()) return found->second;
-    const tinygltf::Image& img = model_.images[size_t(src)];
+    // Decoded here, for the textures the renderer reads only (the loader kept the bytes).
+    tinygltf::Image img = model_.images[size_t(src)];
     std::string iw = "image " + std::to_string(src) +
                      (img.uri.empty() || img.uri.rfind("data:", 0) == 0 ? "" : " ('" + img.uri + "')");
+    auto enc = encoded_.find(src);
+    std::string err, wrn;
+    if (enc == encoded_.end() || enc->second.empty() ||
+        !tinygltf::LoadImageData(&img, src, &err, &wrn, 0, 0, enc->second.data(), int(enc->second.size()), nullptr)) {
+      while (!err.empty() && (err.back() == '\n' || err.back() == ' ' || err.back() == '.')) err.pop_back();
+      fail(iw + ": image cannot be decoded (missing or unsupported file" + (err.empty() ? "" : ": " + err) + ")");
+    }
     if (img.width <= 0 || img.height <= 0 || img.image.empty())
       fail(iw + ": image was not decoded (missing or unsupported file)");
     int bytes = img.bits == 16 ? 2 : (img.bits == 8 || img.bits <= 0 ? 1 : 0);
@@ -586,20 +704,29 @@ class GltfReader {
       auto pos = prim.attributes.find("POSITION");
       if (pos == prim.attributes.end()) fail(where + ": no POSITION attribute");
       View pv = accessor(pos->second, TINYGLTF_TYPE_VEC3, where);
-      if (pv.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT) fail(where + ": POSITION must be float");
+      // KHR_mesh_quantization: integer and normalized POSITION and TEXCOORD components.
+      const bool quantized = uses("KHR_mesh_quantization");
+      if (pv.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT && !quantized)
+        fail(where + ": POSITION must be float (integer positions need KHR_mesh_quantization)");
+      uint32_t mat = material(prim.material, where);
+      const int set = texCoordOf_.count(mat) ? texCoordOf_[mat] : 0;  // the texture's TEXCOORD set
+      const std::string uvName = "TEXCOORD_" + std::to_string(set);
       View tv;
       bool hasUv = false;
-      auto tc = prim.attributes.find("TEXCOORD_0");
+      auto tc = prim.attributes.find(uvName);
+      if (tc == prim.attributes.end() && set != 0)
+        warn(path_ + ": " + where + ": no " + uvName + " for its material's texture; the texture is not applied");
       if (tc != prim.attributes.end()) {
         tv = accessor(tc->second, TINYGLTF_TYPE_VEC2, where);
-        if (tv.count != pv.count) fail(where + ": TEXCOORD_0 count differs from POSITION count");
+        if (tv.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT && !quantized)
+          fail(where + ": " + uvName + " must be float (integer coordinates need KHR_mesh_quantization)");
+        if (tv.count != pv.count) fail(where + ": " + uvName + " count differs from POSITION count");
         hasUv = true;
         if (!anyUv_) {
           scene_.uvs.assign(scene_.positions.size(), Vec2{});
           anyUv_ = true;
         }
       }
-      uint32_t mat = material(prim.material, where);
       size_t base = scene_.positions.size();
       for (size_t i = 0; i < pv.count; ++i) {
         double p[3] = {component(pv, i, 0), component(pv, i, 1), component(pv, i, 2)};
@@ -614,7 +741,7 @@ class GltfReader {
             uv.x = float(component(tv, i, 0));
             uv.y = 1.0f - float(component(tv, i, 1));  // glTF v runs downwards
             if (!std::isfinite(uv.x) || !std::isfinite(uv.y))
-              fail(where + ": TEXCOORD_0 element " + std::to_string(i) + " is not finite");
+              fail(where + ": " + uvName + " element " + std::to_string(i) + " is not finite");
           }
           scene_.uvs.push_back(uv);
         }
@@ -658,8 +785,10 @@ class GltfReader {
   std::map<int, int> textureMap_;
   int bestCamera_ = -1;
   Camera camera_;
-  std::map<int, Track> tracks_;  // animated nodes
-  std::vector<Vec3> meshLocal_;  // the last addMesh's vertices in the mesh's own space
+  const std::map<int, std::vector<unsigned char>>& encoded_;  // images' encoded bytes
+  std::map<uint32_t, int> texCoordOf_;                        // scene material -> its TEXCOORD set
+  std::map<int, Track> tracks_;                               // animated nodes
+  std::vector<Vec3> meshLocal_;                               // the last addMesh's vertices in the mesh's own space
 };
 
 /// tinygltf's image loader behind a range check. tinygltf 2.7 hands the loader an image's
@@ -668,9 +797,18 @@ class GltfReader {
 /// the call; images from URIs (bufferView -1) come from tinygltf's own decoded bytes. `user`:
 /// the model being loaded. The image is then decoded by tinygltf's own loader with its
 /// default options (user data null).
+/// What the image loader keeps: the model (for its range check) and each image's encoded bytes,
+/// decoded only when a material the renderer reads uses the image (GltfReader::texture).
+struct EncodedImages {
+  const tinygltf::Model* model;
+  std::map<int, std::vector<unsigned char>> bytes;
+};
+
 bool loadImageInRange(tinygltf::Image* image, const int index, std::string* err, std::string* warn, int width,
                       int height, const unsigned char* bytes, int size, void* user) {
-  const auto& model = *static_cast<const tinygltf::Model*>(user);
+  (void)warn, (void)width, (void)height;
+  auto& images = *static_cast<EncodedImages*>(user);
+  const auto& model = *images.model;
   if (image->bufferView >= 0) {
     const tinygltf::BufferView& view = model.bufferViews[size_t(image->bufferView)];
     const size_t have = model.buffers[size_t(view.buffer)].data.size();
@@ -682,7 +820,8 @@ bool loadImageInRange(tinygltf::Image* image, const int index, std::string* err,
       return false;
     }
   }
-  return tinygltf::LoadImageData(image, index, err, warn, width, height, bytes, size, nullptr);
+  images.bytes[index].assign(bytes, bytes + std::max(size, 0));
+  return true;
 }
 
 }  // namespace
@@ -702,7 +841,8 @@ Scene loadGltf(const std::string& path) {
   if (ext == ".glb" && !binary) throw InputError(path + ": not a binary glTF file (no 'glTF' magic)");
   tinygltf::TinyGLTF loader;
   tinygltf::Model model;
-  loader.SetImageLoader(loadImageInRange, &model);
+  EncodedImages images{&model, {}};
+  loader.SetImageLoader(loadImageInRange, &images);
   std::string err, wrn;
   bool ok = false;
   try {
@@ -718,7 +858,7 @@ Scene loadGltf(const std::string& path) {
   if (!ok || !err.empty())
     throw InputError(path + ": " + (err.empty() ? std::string("tinygltf failed to load the file") : trimmed(err)));
   if (!wrn.empty()) warn(path + ": " + trimmed(wrn));
-  GltfReader reader(path, model);
+  GltfReader reader(path, model, images.bytes);
   return reader.read();
 }
 

@@ -81,6 +81,7 @@ uint64_t Scene::contentHash() const {
     h.pod(m.albedoTexture);
     h.pod(m.emission);
     h.pod(m.twoSided);
+    if (m.hasUvTransform) h.pod(m.uvTransform);  // (static scenes without one keep their hash)
   }
   h.pod(textures.size());
   for (const Texture& t : textures) {

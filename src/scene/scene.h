@@ -25,6 +25,15 @@ struct Material {
   int albedoTexture = -1;         // index into Scene::textures, -1 for none
   Vec3 emission{0, 0, 0};         // emitted radiance (linear RGB) on the front side
   bool twoSided = false;          // emits on both sides when true
+  /// The albedo texture's coordinate transform (glTF KHR_texture_transform): the texture is
+  /// looked up at (m[0] u + m[1] v + m[2], m[3] u + m[4] v + m[5]); none when !hasUvTransform.
+  bool hasUvTransform = false;
+  float uvTransform[6] = {1, 0, 0, 0, 1, 0};
+  Vec2 textureUv(Vec2 uv) const {
+    if (!hasUvTransform) return uv;
+    const float* m = uvTransform;
+    return {m[0] * uv.x + m[1] * uv.y + m[2], m[3] * uv.x + m[4] * uv.y + m[5]};
+  }
   bool emissive() const { return emission.x > 0 || emission.y > 0 || emission.z > 0; }
 };
 

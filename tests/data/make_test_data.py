@@ -226,3 +226,88 @@ write("bad/gltf_anim_cubic.gltf", json.dumps(cubic, indent=1))
 nested = json.loads(json.dumps(adoc))
 nested["animations"][0]["channels"][1]["target"]["node"] = 2  # the lamp under the moving node
 write("bad/gltf_anim_nested.gltf", json.dumps(nested, indent=1))
+
+# ---- glTF extensions, quantization, sparse accessors, texture transforms (tests/test_loaders.cpp)
+opt = json.loads(json.dumps(doc))
+opt["extensionsUsed"] = ["KHR_materials_emissive_strength", "EXT_made_up_optional"]
+write("loaders/ext_optional.gltf", json.dumps(opt, indent=1))
+req = json.loads(json.dumps(doc))
+req["extensionsUsed"] = ["KHR_materials_emissive_strength", "EXT_made_up_required"]
+req["extensionsRequired"] = ["EXT_made_up_required"]
+write("bad/gltf_ext_required.gltf", json.dumps(req, indent=1))
+
+
+def gltf_doc(b, nodes, meshes, materials, extra=None):
+    d = {"asset": {"version": "2.0", "generator": "restir make_test_data.py"}, "scene": 0,
+         "scenes": [{"nodes": list(range(len(nodes)))}], "nodes": nodes, "meshes": meshes, "materials": materials,
+         "buffers": [{"byteLength": len(b.data),
+                      "uri": "data:application/octet-stream;base64," + base64.b64encode(b.data).decode()}],
+         "bufferViews": b.views, "accessors": b.accessors}
+    d.update(extra or {})
+    return d
+
+
+# Quantized: POSITION as normalized SHORT (32767 = 1), under a node scale of 2; TEXCOORD_0 as
+# normalized UNSIGNED_BYTE (255 = 1).
+qb = Buf()
+# Vertex attributes padded to 4-byte strides, as glTF requires (a short VEC3 takes 8 bytes).
+qpos = qb.add("h", [0, 0, 0, 0, 32767, 0, 0, 0, 32767, 32767, 0, 0, 0, 32767, 0, 0], 5122, "VEC3", 4, 34962,
+              ([0, 0, 0], [32767, 32767, 0]))
+qb.accessors[qpos]["normalized"] = True
+qb.views[qb.accessors[qpos]["bufferView"]]["byteStride"] = 8
+quv = qb.add("B", [0, 255, 0, 0, 255, 255, 0, 0, 255, 0, 0, 0, 0, 0, 0, 0], 5121, "VEC2", 4, 34962)
+qb.accessors[quv]["normalized"] = True
+qb.views[qb.accessors[quv]["bufferView"]]["byteStride"] = 4
+qidx = qb.add("H", [0, 1, 2, 0, 2, 3], 5123, "SCALAR", 6, 34963)
+write("loaders/quantized.gltf", json.dumps(gltf_doc(
+    qb, [{"name": "q", "mesh": 0, "scale": [2, 2, 2]}],
+    [{"primitives": [{"attributes": {"POSITION": qpos, "TEXCOORD_0": quv}, "indices": qidx, "material": 0}]}],
+    [{"name": "lamp", "emissiveFactor": [1, 1, 1]}],
+    {"extensionsUsed": ["KHR_mesh_quantization"], "extensionsRequired": ["KHR_mesh_quantization"]}), indent=1))
+unq = json.loads(open(os.path.join(HERE, "loaders/quantized.gltf")).read())
+del unq["extensionsUsed"], unq["extensionsRequired"]
+write("bad/gltf_quantized_undeclared.gltf", json.dumps(unq, indent=1))
+
+# Sparse: a triangle whose vertex 1 is replaced by (3, 0, 0); a second one with no buffer view
+# (zeros) and every vertex sparse.
+sb2 = Buf()
+spos = positions(sb2, [(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+sidx = sb2.add("B", [1], 5121, "SCALAR", 1)
+sval = sb2.add("f", [3, 0, 0], 5126, "VEC3", 1)
+zidx = sb2.add("H", [0, 1, 2], 5123, "SCALAR", 3)
+zval = sb2.add("f", [0, 0, 5, 1, 0, 5, 0, 1, 5], 5126, "VEC3", 3)
+sb2.accessors[spos]["sparse"] = {"count": 1, "indices": {"bufferView": sb2.accessors[sidx]["bufferView"], "componentType": 5121},
+                                 "values": {"bufferView": sb2.accessors[sval]["bufferView"]}}
+sb2.accessors.append({"componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 5], "max": [1, 1, 5],
+                      "sparse": {"count": 3, "indices": {"bufferView": sb2.accessors[zidx]["bufferView"], "componentType": 5123},
+                                 "values": {"bufferView": sb2.accessors[zval]["bufferView"]}}})
+zpos = len(sb2.accessors) - 1
+write("loaders/sparse.gltf", json.dumps(gltf_doc(
+    sb2, [{"name": "s", "mesh": 0}],
+    [{"primitives": [{"attributes": {"POSITION": spos}, "material": 0}, {"attributes": {"POSITION": zpos}, "material": 0}]}],
+    [{"name": "lamp", "emissiveFactor": [1, 1, 1]}]), indent=1))
+
+# Texture transform: TEXCOORD_1 holds the quad's coordinates (TEXCOORD_0 is a decoy), the base
+# colour texture's KHR_texture_transform says offset, rotation, scale and texCoord 1; the
+# normal texture's image is not an image (it must not be decoded: only base colour is used).
+tb = Buf()
+tpos = positions(tb, [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
+tuv0 = tb.add("f", [0.5] * 8, 5126, "VEC2", 4, 34962)
+tuv1 = tb.add("f", [0, 1, 1, 1, 1, 0, 0, 0], 5126, "VEC2", 4, 34962)
+tidx = tb.add("H", [0, 1, 2, 0, 2, 3], 5123, "SCALAR", 6, 34963)
+checker4 = png(4, 4, checker((255, 0, 0), (0, 0, 255), n=4))
+tdoc = gltf_doc(
+    tb, [{"name": "t", "mesh": 0}],
+    [{"primitives": [{"attributes": {"POSITION": tpos, "TEXCOORD_0": tuv0, "TEXCOORD_1": tuv1}, "indices": tidx,
+                      "material": 0}]}],
+    [{"name": "tiled", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0, "extensions": {
+        "KHR_texture_transform": {"offset": [0.25, 0.5], "rotation": 0.3, "scale": [4, 2], "texCoord": 1}}}},
+      "normalTexture": {"index": 1}}],
+    {"extensionsUsed": ["KHR_texture_transform"], "extensionsRequired": ["KHR_texture_transform"],
+     "textures": [{"source": 0}, {"source": 1}],
+     "images": [{"uri": "data:image/png;base64," + base64.b64encode(checker4).decode()},
+                {"uri": "data:image/png;base64," + base64.b64encode(b"not an image at all").decode()}]})
+write("loaders/texture_transform.gltf", json.dumps(tdoc, indent=1))
+bad_base = json.loads(json.dumps(tdoc))
+bad_base["textures"] = [{"source": 1}, {"source": 0}]
+write("bad/gltf_bad_base_image.gltf", json.dumps(bad_base, indent=1))
