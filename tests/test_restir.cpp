@@ -408,7 +408,7 @@ void checkBvhPmf(BvhSource::Mode mode) {
       obs[e] += 1;
     }
     EXPECT_GT(chiSquarePValue(obs, prob, n), sidak(kAlpha, points * 2)) << "point " << k << " |R| " << local.count;
-    if (mode == BvhSource::Mode::Defensive) {
+    if (mode != BvhSource::Mode::Truncated) {
       for (double p : prob) EXPECT_GT(p, 0.0);  // full support
     }
   }
@@ -417,12 +417,43 @@ void checkBvhPmf(BvhSource::Mode mode) {
 
 TEST(Candidates, BvhTruncatedPmf) { checkBvhPmf(BvhSource::Mode::Truncated); }
 TEST(Candidates, BvhDefensivePmf) { checkBvhPmf(BvhSource::Mode::Defensive); }
+TEST(Candidates, BvhAdaptivePmf) { checkBvhPmf(BvhSource::Mode::Adaptive); }
+
+// Adaptive mode: the fallback's share follows the light R(x) holds (all of it where no box holds
+// the cube's centre, little deep inside boxes), is the same whatever the cache holds, and is
+// never below 1/64.
+TEST(Candidates, BvhAdaptiveShare) {
+  BvhScene b(400, 9);
+  BvhSource src(b.set, b.tracer, b.io, BvhSource::Mode::Adaptive, 0.125);
+  BvhSource::Scratch s1, s2;
+  double lo = 1, hi = 0;
+  for (int k = 0; k < 200; ++k) {
+    Sampler rng(5, 0, uint64_t(k), 0);
+    SurfacePoint sp;
+    sp.valid = true;
+    sp.n = {0, 1, 0};
+    sp.x = Vec3(rng.next(), rng.next(), rng.next()) * 12.0f - Vec3(1.0f);
+    const auto a = src.prepare(sp, s1);
+    const auto b2 = src.prepare(sp, s2);
+    EXPECT_EQ(a.share, b2.share);
+    EXPECT_GE(a.share, 1.0 / 64);
+    EXPECT_LE(a.share, 1.0);
+    lo = std::min(lo, a.share), hi = std::max(hi, a.share);
+  }
+  BvhSource::Scratch fresh;  // a cold cache gives the same share
+  SurfacePoint sp;
+  sp.valid = true;
+  sp.x = {5, 5, 5};
+  EXPECT_EQ(src.prepare(sp, fresh).share, src.prepare(sp, s1).share);
+  EXPECT_LT(lo, 0.5) << "somewhere R(x) should hold most of the bound";
+  EXPECT_EQ(hi, 1.0);
+}
 
 // sampleBlock equals sample() candidate by candidate (emitter and pmf, bit for bit) in both
 // modes, for points with and without relevant emitters, over blocks that start anywhere.
 TEST(Candidates, BvhBlockEqualsOneAtATime) {
   BvhScene b(400, 9);
-  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive}) {
+  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive, BvhSource::Mode::Adaptive}) {
     BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
     int empty = 0;
     for (Vec3 x : {Vec3(4.0f, 5.0f, 5.0f), Vec3(6.0f, 5.0f, 5.0f), Vec3(100.0f, 100.0f, 100.0f)}) {
@@ -463,11 +494,11 @@ TEST(Candidates, BvhBlockEqualsOneAtATime) {
 // every emitter.
 TEST(Candidates, SourceSupportIsWherePmfIsPositive) {
   BvhScene b(400, 9);
-  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive}) {
+  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive, BvhSource::Mode::Adaptive}) {
     BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
     tbb::enumerable_thread_specific<BvhSource::Scratch> scratch;
     const SourceSupport<BvhSource> support(src, scratch, 32, b.set, b.tracer, false);
-    EXPECT_EQ(support.full(), mode == BvhSource::Mode::Defensive);
+    EXPECT_EQ(support.full(), mode != BvhSource::Mode::Truncated);
     std::vector<uint32_t> all(b.set.size());
     for (uint32_t e = 0; e < all.size(); ++e) all[e] = e;
     int outside = 0, emptyPoints = 0;
@@ -488,7 +519,7 @@ TEST(Candidates, SourceSupportIsWherePmfIsPositive) {
         support.reaches(sp, y, n, &reached[a0]);
       }
       for (uint32_t e = 0; e < all.size(); ++e) {
-        const bool expect = mode == BvhSource::Mode::Defensive || inBox.empty() || src.boxes()[e].contains(sp.x);
+        const bool expect = mode != BvhSource::Mode::Truncated || inBox.empty() || src.boxes()[e].contains(sp.x);
         ASSERT_EQ(reached[e], expect) << "point " << k << " emitter " << e;
         outside += expect ? 0 : 1;
       }
@@ -533,6 +564,8 @@ const std::vector<UnbiasedCase>& cases() {
       {"restir", {"candidates.source=tiles", "tiles.size=64", "reuse.weights=pairwise"}, true},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=pairwise", "bvh.threshold=0.01"}, true},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"}, true},
+      {"restir-bvh", {"bvh.mode=adaptive", "reuse.weights=pairwise", "bvh.threshold=0.01"}, true},
+      {"ris", {"candidates.source=bvh", "bvh.mode=adaptive"}, true},
       {"restir", {}, false},
       {"restir-bvh", {"bvh.threshold=0.01"}, false},
   };
@@ -618,7 +651,7 @@ TEST(Restir, BvhCacheGivesTheSameImage) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 48, 27);
   RenderSpec spec;
   spec.frames = 3;
-  for (const char* mode : {"bvh.mode=truncated", "bvh.mode=defensive"}) {
+  for (const char* mode : {"bvh.mode=truncated", "bvh.mode=defensive", "bvh.mode=adaptive"}) {
     spec.sets = {mode};
     expectSameImage(s, "restir-bvh", spec, "bvh.cache=true", "bvh.cache=false", mode);
   }

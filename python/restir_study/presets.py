@@ -66,6 +66,8 @@ VARIANTS: tuple[Variant, ...] = (
     # Unbiased candidate sources built on the light tree (docs/results.md), with pairwise reuse.
     Variant("restir[tree]", "restir", (("candidates.source", "tree"), ("reuse.weights", "pairwise"))),
     Variant("restir[grid]", "restir", (("candidates.source", "grid"), ("reuse.weights", "pairwise"))),
+    # Defensive with a share that follows how much of the light the boxes hold (bvh.mode=adaptive).
+    Variant("restir-bvh[adaptive]", "restir-bvh", (("bvh.mode", "adaptive"), ("reuse.weights", "pairwise"))),
     Variant("restir-bvh[defensive,grid]", "restir-bvh",
             (("bvh.mode", "defensive"), ("bvh.fallback", "grid"), ("reuse.weights", "pairwise"))),
     # The poster's truncated boxes plus 4 BSDF candidates: unbiased, the best unbiased variant.

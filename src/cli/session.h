@@ -26,8 +26,8 @@ struct CommonOptions {
   std::string out;  // OUT.exr
   float exposure = 0;
   bool quiet = false;
-  bool dryRun = false;  // --dry-run: check everything, run and write nothing
-  double fps = 30;      // --fps: animated scenes, frame f at time scene.time + f / fps
+  bool dryRun = false;       // --dry-run: check everything, run and write nothing
+  double fps = 30;           // --fps: animated scenes, frame f at time scene.time + f / fps
   std::string aov = "full";  // --aov: full (reflected + directly seen emission) or reflected
 };
 
@@ -40,8 +40,8 @@ class Session {
   const RayTracer& tracer() const { return *tracer_; }
   const EmitterSet& emitters() const { return emitters_; }
   RenderContext context() const {
-    return RenderContext{scene_, *tracer_, emitters_, opt_.seed, jitter_, held_ ? nullptr : motion_.get(),
-                         opt_.aov == "reflected"};
+    return RenderContext{
+        scene_, *tracer_, emitters_, opt_.seed, jitter_, held_ ? nullptr : motion_.get(), opt_.aov == "reflected"};
   }
   /// The scene's motion (null for a static scene).
   const SceneMotion* motion() const { return motion_.get(); }

@@ -97,9 +97,11 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
   boxes_ = influenceBoxes(set, opt, tracer);
   auto t1 = std::chrono::steady_clock::now();
   query_ = std::make_unique<BoxQuery>(boxes_);
+  if (mode == Mode::Adaptive) shareTree_ = std::make_unique<LightTree>(set);
   // Cache cubes a quarter of the median box's smallest side: small enough that a cube
   // overlaps few more boxes than a point inside it, large enough for many pixels to share it.
-  if (cache && !boxes_.empty()) {
+  // The adaptive share's cubes are the same size, with the cache or without.
+  if (!boxes_.empty()) {
     std::vector<float> sides;
     sides.reserve(boxes_.size());
     for (const Box& b : boxes_) {
@@ -112,9 +114,33 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
       cell_ = 0.25f * sides[sides.size() / 2];
       if (!(cell_ > 0) || !std::isfinite(cell_)) cell_ = 0;
     }
+    shareCell_ = cell_ > 0 ? cell_ : 1.0f;
+    if (!cache) cell_ = 0;
   }
   boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
-  buildMs_ = boxesMs_ + query_->buildMs();
+  buildMs_ = boxesMs_ + query_->buildMs() + (shareTree_ ? shareTree_->buildMs() : 0.0);
+}
+
+double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
+  const double h = shareCell_;
+  const int32_t i = gridCell(x.x, h), j = gridCell(x.y, h), k = gridCell(x.z, h);
+  Scratch::Share& cached = scratch.shares[gridHash(i, j, k, 1) & (Scratch::kShareCells - 1)];
+  if (cached.s >= 0 && cached.i == i && cached.j == j && cached.k == k) return cached.s;
+  // B_in over the boxes holding the cube's centre, B_all over a cut of the tree, both for the
+  // ball around the centre that holds the cube, every normal.
+  const Vec3 c(float((i + 0.5) * h), float((j + 0.5) * h), float((k + 0.5) * h));
+  const TreeQuery q{c, Vec3(0, 0, 1), float(0.8661 * h), -1.0f};
+  scratch.centre.clear();
+  query_->query(c, scratch.centre);
+  std::sort(scratch.centre.begin(), scratch.centre.end());  // the sum's order, whatever Embree's
+  const auto& nodes = shareTree_->nodes();
+  double in = 0, all = 0;
+  for (uint32_t e : scratch.centre) in += lightTreeImportance(nodes[shareTree_->leafOf(e)], q);
+  shareTree_->buildCut(q, 32, scratch.cut, scratch.heap);
+  for (const LightCut::Entry& en : scratch.cut.entries) all += lightTreeImportance(nodes[en.node], q);
+  const double share = all > 0 ? 1.0 - std::min(in / all, 1.0) : 1.0;
+  cached = {i, j, k, std::max(share, 1.0 / 64.0)};
+  return cached.s;
 }
 
 void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid) {
@@ -193,6 +219,7 @@ void BvhSource::update() {
       break;
   }
   if (power_) power_ = std::make_unique<EmitterSelector>(set_, EmitterSelector::Kind::Power);
+  if (shareTree_) shareTree_->refit(set_);
   if (grid_) {
     if (!remakeGrid) throw std::logic_error("BvhSource::update: the grid fallback cannot be remade");
     grid_ = remakeGrid();
@@ -224,9 +251,10 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
   io.clip = params.getBool("bvh.clip", io.clip);
   io.visibility = params.getString("bvh.boxes", "simple", {"simple", "visibility"}) == "visibility";
   io.visRays = int(params.getInt("bvh.vis_rays", io.visRays, 1, 1 << 16));
-  const auto mode = params.getString("bvh.mode", "truncated", {"truncated", "defensive"}) == "truncated"
-                        ? BvhSource::Mode::Truncated
-                        : BvhSource::Mode::Defensive;
+  const std::string modeName = params.getString("bvh.mode", "truncated", {"truncated", "defensive", "adaptive"});
+  const auto mode = modeName == "truncated"   ? BvhSource::Mode::Truncated
+                    : modeName == "defensive" ? BvhSource::Mode::Defensive
+                                              : BvhSource::Mode::Adaptive;
   const double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
   const bool cache = params.getBool("bvh.cache", true);
   const std::string fallback = params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid"});

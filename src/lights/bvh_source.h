@@ -16,6 +16,7 @@
 #include "lights/candidate_source.h"
 #include "lights/emitters.h"
 #include "lights/grid_source.h"
+#include "lights/light_tree.h"
 #include "simd/kernels.h"
 
 namespace restir {
@@ -36,9 +37,16 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
 /// whose box contains x (R(x)), uniform over all emitters when R(x) is empty.
 /// Defensive mode draws n_uni = round(fraction * M) candidates uniformly over all emitters and
 /// evaluates the mixture pmf (n_bvh p_bvh + n_uni p_uni) / M for every candidate.
+/// Adaptive mode (`bvh.mode=adaptive`) is defensive with a share s(x) that follows how much of
+/// the emitters' light R(x) holds, measured with a light tree's importance (light_tree.h) for
+/// the ball around the centre c of x's cube of a fixed grid, every normal: B_in = the sum of
+/// the leaf importances of the emitters whose boxes hold c, B_all = the sum over a 32-node cut
+/// of the tree (each node's importance bounds its emitters'), s = 1 - B_in / B_all, at least
+/// 1/64; n_uni = round(s M), at least 1. Any s in (0, 1] keeps the pmf exact and the support
+/// full; s is a function of the cube alone, so of x alone.
 class BvhSource {
  public:
-  enum class Mode { Truncated, Defensive };
+  enum class Mode { Truncated, Defensive, Adaptive };
   /// What candidates come from outside R(x) (`bvh.fallback`): the defensive share, and all of
   /// them where R(x) is empty.
   enum class Fallback { Uniform, Power, Grid };
@@ -47,6 +55,7 @@ class BvhSource {
     uint32_t count = 0;
     Vec3 x;
     GridSource::Local grid;  // with the grid fallback
+    double share = 0;        // defensive and adaptive: the fallback's share of the candidates
   };
   /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
   static constexpr uint32_t kCacheCells = 128;
@@ -66,6 +75,16 @@ class BvhSource {
     };
     std::vector<uint32_t> relevant;
     std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
+    // Adaptive mode: the share s of recently seen grid cubes (direct-mapped by coordinates).
+    struct Share {
+      int32_t i = 0, j = 0, k = 0;
+      double s = -1;  // -1: empty
+    };
+    static constexpr uint32_t kShareCells = 4096;
+    std::vector<Share> shares = std::vector<Share>(kShareCells);
+    std::vector<uint32_t> centre;  // R(c) of a cube's centre
+    LightCut cut;                  // the cut of B_all
+    std::vector<std::pair<float, uint32_t>> heap;
     uint64_t misses = 0;  // region queries run
     // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
     uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
@@ -94,6 +113,8 @@ class BvhSource {
   /// pixel) only, whatever Embree's traversal order or the cache's state).
   Local prepare(const SurfacePoint& sp, Scratch& scratch) const {
     Local l = prepareBoxes(sp, scratch);
+    if (mode_ == Mode::Defensive) l.share = fraction_;
+    if (mode_ == Mode::Adaptive && sp.valid) l.share = adaptiveShare(sp.x, scratch);
     if (grid_ && sp.valid) {
       if (!scratch.grid) scratch.grid = std::make_unique<GridSource::Scratch>();
       l.grid = grid_->prepare(sp, *scratch.grid);
@@ -130,19 +151,19 @@ class BvhSource {
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
     if (fallback_ != Fallback::Uniform) {
-      const uint32_t e = i < uniformCount(M) || l.count == 0
+      const uint32_t e = i < uniformCount(l, M) || l.count == 0
                              ? sampleFallback(l, u)
                              : l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
       pmf = this->pmf(l, e, M);
       return e;
     }
-    if (i < uniformCount(M) || l.count == 0) {
+    if (i < uniformCount(l, M) || l.count == 0) {
       uint32_t e = std::min(uint32_t(u * float(n_)), n_ - 1);
       pmf = this->pmf(l, e, M);
       return e;
     }
     // Drawn from R(x): its box contains x, so p_bvh = 1/|R(x)| without the box test.
-    pmf = mixture(1.0f / float(l.count), M);
+    pmf = mixture(l, 1.0f / float(l.count), M);
     return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
   }
   /// sample() for candidates i0, i0 + 1, ... with u[0..n): with R(x) empty all in one loop
@@ -155,15 +176,15 @@ class BvhSource {
       return;
     }
     if (l.count == 0) {
-      const float p = mixture(1.0f / float(n_), M), count = float(n_);
+      const float p = mixture(l, 1.0f / float(n_), M), count = float(n_);
       for (int j = 0; j < n; ++j) emitter[j] = std::min(uint32_t(u[j] * count), n_ - 1), pmf[j] = p;
       return;
     }
-    const uint32_t nUni = uniformCount(M);
+    const uint32_t nUni = uniformCount(l, M);
     int j = 0;
     for (; j < n && i0 + uint32_t(j) < nUni; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
     if (j == n) return;
-    const float p = mixture(1.0f / float(l.count), M);
+    const float p = mixture(l, 1.0f / float(l.count), M);
     const float count = float(l.count);
     if (simd::drawFromList(l.relevant, l.count, p, u + j, n - j, emitter + j, pmf + j)) return;
     for (; j < n; ++j) {
@@ -178,25 +199,26 @@ class BvhSource {
       const float pF = fallbackPmf(l, e);
       const float pR = l.count == 0 ? pF : (boxes_[e].contains(l.x) ? 1.0f / float(l.count) : 0.0f);
       if (mode_ == Mode::Truncated) return pR;
-      const float nUni = float(uniformCount(M));
+      const float nUni = float(uniformCount(l, M));
       return ((float(M) - nUni) * pR + nUni * pF) / float(M);
     }
     float pBvh = l.count == 0 ? 1.0f / float(n_) : (boxes_[e].contains(l.x) ? 1.0f / float(l.count) : 0.0f);
-    return mixture(pBvh, M);
+    return mixture(l, pBvh, M);
   }
-  /// (n_bvh p_bvh + n_uni / N) / M in defensive mode, p_bvh when truncated.
-  float mixture(float pBvh, uint32_t M) const {
+  /// (n_bvh p_bvh + n_uni / N) / M in defensive and adaptive mode, p_bvh when truncated.
+  float mixture(const Local& l, float pBvh, uint32_t M) const {
     if (mode_ == Mode::Truncated) return pBvh;
-    float nUni = float(uniformCount(M));
+    float nUni = float(uniformCount(l, M));
     return ((float(M) - nUni) * pBvh + nUni / float(n_)) / float(M);
   }
-  uint32_t uniformCount(uint32_t M) const {
+  /// The candidates (the first ones of M) drawn from the fallback at l: round(share M), at least 1.
+  uint32_t uniformCount(const Local& l, uint32_t M) const {
     if (mode_ == Mode::Truncated) return 0;
-    return std::clamp(uint32_t(std::lround(fraction_ * M)), 1u, M);
+    return std::clamp(uint32_t(std::lround(l.share * M)), 1u, M);
   }
   /// Defensive candidates reach every emitter that can light the point (where the fallback
   /// does); truncated ones only R(x) (or the fallback's when R(x) is empty).
-  bool fullSupport() const { return mode_ == Mode::Defensive && fallbackFull_; }
+  bool fullSupport() const { return mode_ != Mode::Truncated && fallbackFull_; }
   /// |R(x)| of one shading point into the scratch's statistics.
   void recordPoint(const Local& l, Scratch& s) const {
     ++s.points, s.relevantSum += l.count, s.empty += l.count == 0 ? 1 : 0;
@@ -209,6 +231,8 @@ class BvhSource {
  private:
   /// c.bounds and c.stride from c.overlapping.
   void fillBounds(Scratch::Cell& c) const;
+  /// Adaptive mode: the fallback share s of x's grid cube (cached in the scratch).
+  double adaptiveShare(Vec3 x, Scratch& scratch) const;
   uint32_t sampleFallback(const Local& l, float u) const {
     if (fallback_ == Fallback::Power) return power_->sample(u);
     if (fallback_ == Fallback::Grid) {
@@ -242,12 +266,14 @@ class BvhSource {
   double fraction_;
   std::vector<Box> boxes_;
   std::unique_ptr<BoxQuery> query_;
-  float cell_ = 0;  // side of the cache's cubes (0: no cache)
+  float cell_ = 0;       // side of the cache's cubes (0: no cache)
+  float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)
   double boxesMs_ = 0, buildMs_ = 0;
   Fallback fallback_ = Fallback::Uniform;
   bool fallbackFull_ = true;  // the fallback reaches every emitter
   std::unique_ptr<EmitterSelector> power_;
   std::unique_ptr<GridSource> grid_;
+  std::unique_ptr<LightTree> shareTree_;  // adaptive mode: the importance behind s(x)
 };
 static_assert(CandidateSource<BvhSource>);
 

@@ -74,6 +74,8 @@ class LightTree {
   size_t emitters() const { return leafOf_.size(); }
   double buildMs() const { return buildMs_; }
   uint32_t depth() const { return depth_; }
+  /// The leaf node of emitter e.
+  uint32_t leafOf(uint32_t e) const { return leafOf_[e]; }
 
   /// The probabilities of node's two children for q (in proportion to importance, or power).
   void childProbabilities(uint32_t node, const TreeQuery& q, float& p0, float& p1) const;
