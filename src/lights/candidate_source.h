@@ -56,7 +56,10 @@ namespace restir {
 /// - `bool reaches(const Local&, uint32_t e, uint32_t M) const` (default: pmf > 0): the support
 ///   test, where the source can answer it faster than pmf();
 /// - `void beginFrame(FrameKey)`: called once before each frame's candidates, for sources with
-///   per-frame state (light tiles), its randomness from the frame key alone.
+///   per-frame state (light tiles), its randomness from the frame key alone;
+/// - `void update()`: the emitters moved (an animated scene; the EmitterSet the source was made
+///   with holds their new records): follow them (a refit, a two-level move). Without it,
+///   Restir::sceneChanged makes the source anew from its keys.
 template <class S>
 concept CandidateSource = std::move_constructible<S> && std::default_initializable<typename S::Scratch> &&
     requires(const S& s, const SurfacePoint& x, typename S::Scratch& scratch, const typename S::Local& l, uint32_t i0,
