@@ -68,6 +68,7 @@ endif()
 # The library: everything but the CLI entry point.
 file(GLOB_RECURSE RESTIR_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp)
 list(FILTER RESTIR_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
+list(FILTER RESTIR_SOURCES EXCLUDE REGEX ".*/src/python/.*")
 add_library(restir_lib STATIC ${RESTIR_SOURCES})
 target_include_directories(restir_lib PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include/stb)
 target_link_libraries(restir_lib PUBLIC restir_options embree TBB::tbb OpenEXR::OpenEXR
@@ -77,6 +78,23 @@ target_compile_definitions(restir_lib PUBLIC RESTIR_SOURCE_DIR="${CMAKE_SOURCE_D
 
 add_executable(restir src/cli/main.cpp)
 target_link_libraries(restir PRIVATE restir_lib)
+
+# The Python API (restirlab._core, nanobind). On when scikit-build-core builds the wheel (the
+# README's set-up does, into .venv) or with -DRESTIR_PYTHON=ON and nanobind importable.
+option(RESTIR_PYTHON "Build the Python module restirlab._core (nanobind)" ${SKBUILD})
+if(RESTIR_PYTHON)
+  set_target_properties(restir_lib PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+  if(NOT nanobind_DIR)
+    execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir OUTPUT_STRIP_TRAILING_WHITESPACE
+                    OUTPUT_VARIABLE nanobind_DIR)
+  endif()
+  find_package(nanobind CONFIG REQUIRED)
+  nanobind_add_module(_core NB_STATIC src/python/restirlab_module.cpp)
+  target_link_libraries(_core PRIVATE restir_lib)
+  set_target_properties(_core PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/restirlab)
+  install(TARGETS _core LIBRARY DESTINATION restirlab COMPONENT python)
+endif()
 
 # Tests: one GoogleTest binary over tests/*.cpp.
 enable_testing()

@@ -6,7 +6,7 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BUILD="${RESTIR_BUILD_DIR:-$ROOT/build}"
 DEB_PACKAGES=(build-essential cmake ninja-build pkg-config libembree-dev libhwy-dev libtbb-dev libopenexr-dev
   libtinyobjloader-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libcli11-dev libfmt-dev
-  libgtest-dev python3-venv chromium clang-format)
+  libgtest-dev python3-venv python3-dev chromium chromium-driver clang-format)
 
 missing=()
 for p in "${DEB_PACKAGES[@]}" ${RESTIR_EXTRA_DEB:-}; do
@@ -40,8 +40,14 @@ if [ -f "$REQ" ] && [ "$(sha1sum "$REQ" | cut -d' ' -f1)" != "$(cat "$STAMP" 2>/
   sha1sum "$REQ" | cut -d' ' -f1 > "$STAMP"
 fi
 
-# Build.
+# Build (with the Python module restirlab._core, whose build tools come from the venv).
 if [ ! -f "$BUILD/build.ninja" ]; then
-  cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release ${RESTIR_CMAKE_ARGS:-}
+  cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DRESTIR_PYTHON=ON \
+    -DPython_EXECUTABLE="$VENV/bin/python" ${RESTIR_CMAKE_ARGS:-}
 fi
 cmake --build "$BUILD"
+
+# The Python API and restir-view into the venv: scikit-build-core over the same build folder
+# (nothing is compiled twice; a few seconds when the build is up to date).
+"$VENV/bin/pip" install -q --disable-pip-version-check --no-build-isolation --no-deps \
+  --config-settings=build-dir="$BUILD" "$ROOT"

@@ -1,5 +1,7 @@
 #include "cli/commands.h"
 
+#include "cli/renderer.h"
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -13,17 +15,10 @@
 namespace restir {
 
 namespace {
-/// Memory a frame loop holds per pixel, about: two G-buffers (points, keys, emitted radiance),
-/// the frame's estimate, the film's sums, and 60 bytes for an estimator's buffers (ReSTIR's
-/// three reservoir buffers).
-constexpr size_t kFrameBytesPerPixel =
-    2 * (sizeof(SurfacePoint) + sizeof(NeighbourKey) + sizeof(Vec3)) + sizeof(Vec3) + 6 * sizeof(double) + 60;
-
 double msNow(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-/// Relative standard error of an accumulated image: sqrt(mean variance of the mean) / mean value.
 /// RMSE of (a - aPrev) - (ref - refPrev): how much more (or less) the image changes from one
 /// frame to the next than the true image does (flicker).
 double temporalRmse(const Image& a, const Image& aPrev, const Image& ref, const Image& refPrev) {
@@ -37,36 +32,18 @@ double temporalRmse(const Image& a, const Image& aPrev, const Image& ref, const 
   return std::sqrt(s / double(3 * a.pixels.size()));
 }
 
-double relativeStandardError(const Film& film) {
-  Image m = film.mean(), v = film.varianceOfMean();
-  double sm = 0, sv = 0;
-  for (size_t i = 0; i < m.pixels.size(); ++i)
-    for (int c = 0; c < 3; ++c) {
-      sm += m.pixels[i][c];
-      sv += v.pixels[i][c];
-    }
-  return sm > 0 ? std::sqrt(sv / double(3 * m.pixels.size())) / (sm / double(3 * m.pixels.size())) : 0.0;
-}
 }  // namespace
 
 int runRender(const CommonOptions& common, const RenderOptions& opt, const std::vector<std::string>& argv) {
-  if (opt.spp < 1 || opt.spp > (1 << 20))
-    throw InputError("--spp " + std::to_string(opt.spp) + ": expected 1 to 1048576");
   if (opt.frames < 1 || opt.frames > 1000000)
     throw InputError("--frames " + std::to_string(opt.frames) + ": expected 1 to 1000000");
   for (int f : opt.saveFrames)
     if (f < 1 || f > opt.frames)
       throw InputError("--save-frames " + std::to_string(f) + ": not in 1.." + std::to_string(opt.frames));
-  Session session(common, argv);
-  RenderContext ctx = session.context();
-  auto estimator = makeEstimator(opt.method, ctx, session.params());
-  session.checkParams();
-  if (opt.spp > estimator->maxSamplesPerFrame())
-    throw InputError("--spp " + std::to_string(opt.spp) + ": method " + opt.method + " renders " +
-                     std::to_string(estimator->maxSamplesPerFrame()) + " sample per pixel per frame; use --frames");
+  Renderer renderer(common, opt.method, opt.spp, argv);
+  Session& session = renderer.session();
   if (common.dryRun) {
     // The reference image is not read: an earlier command of a script may be what writes it.
-    session.checkMemory(kFrameBytesPerPixel);
     return dryRunDone(session, "render " + std::to_string(opt.frames) + " frame(s) with " + opt.method + ", writing " +
                                    session.stem() + ".exr/.png/.json");
   }
@@ -95,43 +72,37 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
   } else if (!opt.reference.empty()) {
     reference = readReference(opt.reference);
   }
-  session.checkMemory(kFrameBytesPerPixel);
 
-  Film film(session.width(), session.height());
   nlohmann::json frames = nlohmann::json::array();
   Image previousImage;           // the last frame's image (per-frame references)
   std::vector<double> temporal;  // each frame's temporal_rmse
   auto t0 = std::chrono::steady_clock::now();
-  runFrames(
-      ctx, *estimator, uint32_t(opt.frames), uint32_t(opt.spp), [&](uint32_t f) { return session.cameraAt(f); }, film,
-      [&](const FrameReport& r) {
-        nlohmann::json fr = {{"frame", r.frame + 1}, {"ms", r.ms}, {"stages", r.stages.toJson()}};
-        bool save = std::find(opt.saveFrames.begin(), opt.saveFrames.end(), int(r.frame + 1)) != opt.saveFrames.end();
-        const Image& ref = perFrame ? frameReferences[r.frame] : reference;
-        if (!ref.pixels.empty() || save) {
-          Image acc = r.film.mean();
-          if (!ref.pixels.empty()) fr["rmse"] = rmse(acc, ref), fr["relmse"] = relMse(acc, ref);
-          // Temporal stability: the frame-to-frame change against the references' change.
-          if (perFrame && !ref.pixels.empty() && r.frame > 0 && !frameReferences[r.frame - 1].pixels.empty()) {
-            fr["temporal_rmse"] = temporalRmse(acc, previousImage, ref, frameReferences[r.frame - 1]);
-            temporal.push_back(fr["temporal_rmse"].get<double>());
-          }
-          if (save) {
-            char suffix[32];
-            std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
-            writeImages(session.stem() + suffix, acc, common.exposure);
-          }
-          if (perFrame) previousImage = std::move(acc);  // last: acc is not used after this
-        }
-        frames.push_back(fr);
-        progress("render " + opt.method, r.frame + 1, uint64_t(opt.frames), common.quiet);
-        return true;
-      });
+  for (int f = 0; f < opt.frames; ++f) {
+    const FrameReport r = renderer.step();
+    nlohmann::json fr = {{"frame", r.frame + 1}, {"ms", r.ms}, {"stages", r.stages.toJson()}};
+    bool save = std::find(opt.saveFrames.begin(), opt.saveFrames.end(), int(r.frame + 1)) != opt.saveFrames.end();
+    const Image& ref = perFrame ? frameReferences[r.frame] : reference;
+    if (!ref.pixels.empty() || save) {
+      Image acc = r.film.mean();
+      if (!ref.pixels.empty()) fr["rmse"] = rmse(acc, ref), fr["relmse"] = relMse(acc, ref);
+      // Temporal stability: the frame-to-frame change against the references' change.
+      if (perFrame && !ref.pixels.empty() && r.frame > 0 && !frameReferences[r.frame - 1].pixels.empty()) {
+        fr["temporal_rmse"] = temporalRmse(acc, previousImage, ref, frameReferences[r.frame - 1]);
+        temporal.push_back(fr["temporal_rmse"].get<double>());
+      }
+      if (save) {
+        char suffix[32];
+        std::snprintf(suffix, sizeof suffix, "_f%04u", r.frame + 1);
+        writeImages(session.stem() + suffix, acc, common.exposure);
+      }
+      if (perFrame) previousImage = std::move(acc);  // last: acc is not used after this
+    }
+    frames.push_back(fr);
+    progress("render " + opt.method, r.frame + 1, uint64_t(opt.frames), common.quiet);
+  }
   double renderMs = msNow(t0);
-  Image result = film.mean();
-  nlohmann::json j = session.baseJson(opt.method);
-  j["spp"] = opt.spp;
-  j["frame_count"] = opt.frames;
+  Image result = renderer.film().mean();
+  nlohmann::json j = renderer.json();
   j["frames"] = frames;
   j["timings_ms"]["render"] = renderMs;
   j["nan_count"] = countNonFinite(result);
@@ -150,8 +121,6 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
       j["temporal_rmse"] = sum / double(temporal.size());
     }
   }
-  const nlohmann::json stats = estimator->stats();
-  for (const auto& [k, v] : stats.items()) j[k] = v;
   writeImages(session.stem(), result, common.exposure);
   writeTextAtomic(session.stem() + ".json", j.dump(2) + "\n");
   if (j["nan_count"].get<size_t>() > 0)
@@ -171,33 +140,23 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   Session session(common, argv);
   const uint32_t frame = uint32_t(opt.frame - 1);
   session.holdFrame(frame);  // its pose, kept for every sample
-  RenderContext ctx = session.context();
-  auto estimator = makeReference(ctx, session.params());
-  session.checkParams();
-  session.checkMemory(kFrameBytesPerPixel);
-  if (common.dryRun)
+  if (common.dryRun) {
+    makeReference(session.context(), session.params());
+    session.checkParams();
+    session.checkMemory(kFrameBytesPerPixel);
     return dryRunDone(session,
                       "reference of up to " + std::to_string(maxSpp) + " spp, writing " + session.stem() + ".exr");
+  }
   Film film(session.width(), session.height());
   auto t0 = std::chrono::steady_clock::now();
-  double relErr = 0;
-  // Each "frame" of the loop is one independent sample per pixel (static camera).
-  runFrames(
-      ctx, *estimator, uint32_t(maxSpp), 1, [&](uint32_t) { return session.cameraAt(frame); }, film,
-      [&](const FrameReport& r) {
-        uint64_t n = r.frame + 1;
-        progress("reference", n, uint64_t(maxSpp), common.quiet);
-        if (opt.relErr > 0 && n >= 2 && n % uint64_t(opt.batch) == 0) {
-          relErr = relativeStandardError(r.film);
-          if (relErr <= opt.relErr) {
-            progress("reference", uint64_t(maxSpp), uint64_t(maxSpp), common.quiet);
-            return false;
-          }
-        }
-        return true;
-      });
+  const double relErr =
+      renderReference(session, session.cameraAt(frame), ReferenceRequest{uint32_t(maxSpp), opt.relErr, opt.batch}, film,
+                      [&](uint64_t n) {
+                        progress("reference", n, uint64_t(maxSpp), common.quiet);
+                        return true;
+                      });
+  if (film.count() < uint64_t(maxSpp)) progress("reference", uint64_t(maxSpp), uint64_t(maxSpp), common.quiet);
   double renderMs = msNow(t0);
-  relErr = relativeStandardError(film);
   Image mean = film.mean(), var = film.varianceOfMean();
   nlohmann::json j = session.baseJson("reference");
   j["spp"] = film.count();

@@ -24,9 +24,39 @@ std::string hex(uint64_t v) {
   std::snprintf(buf, sizeof buf, "%016llx", (unsigned long long)v);
   return buf;
 }
+/// Splits `--set` entries into scene.* keys (prefix removed) and method keys.
+void splitSets(const std::vector<std::string>& sets, Params& scene, Params& method) {
+  for (const std::string& s : sets) {
+    Params tmp;
+    tmp.setFromString(s);
+    auto eq = s.find('=');
+    std::string key = s.substr(0, eq), value = s.substr(eq + 1);
+    const bool isScene = key.rfind("scene.", 0) == 0;
+    Params& into = isScene ? scene : method;
+    const std::string name = isScene ? key.substr(6) : key;
+    if (into.has(name)) throw InputError("--set key '" + key + "' given twice");
+    into.set(name, value);
+  }
+}
 }  // namespace
 
-Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv) : opt_(opt), argv_(argv) {
+std::shared_ptr<const LoadedScene> loadSceneOnce(const std::string& scene, const std::vector<std::string>& sets) {
+  auto loaded = std::make_shared<LoadedScene>();
+  for (const std::string& s : sets)
+    if (s.rfind("scene.", 0) != 0)
+      throw InputError("key '" + s.substr(0, s.find('=')) + "': a scene takes scene.* keys only");
+  Params method;
+  splitSets(sets, loaded->keys, method);
+  auto t0 = std::chrono::steady_clock::now();
+  loaded->scene = loadScene(scene, loaded->keys);
+  loaded->keys.checkAllUsed();
+  loaded->loadMs = msSinceStart(t0);
+  return loaded;
+}
+
+Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv,
+                 std::shared_ptr<const LoadedScene> loaded)
+    : opt_(opt), argv_(argv) {
   // Output path first: a bad --out must fail before any work.
   if (!opt.out.empty()) {
     std::filesystem::path p(opt.out);
@@ -36,25 +66,21 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv)
       throw InputError("--out " + opt.out + ": directory " + dir.string() + " does not exist");
     stem_ = (p.parent_path() / p.stem()).string();
   }
-  for (const std::string& s : opt.sets) {
-    Params tmp;
-    tmp.setFromString(s);
-    auto eq = s.find('=');
-    std::string key = s.substr(0, eq), value = s.substr(eq + 1);
-    if (key.rfind("scene.", 0) == 0) {
-      if (sceneParams_.has(key.substr(6))) throw InputError("--set key '" + key + "' given twice");
-      sceneParams_.set(key.substr(6), value);
-    } else {
-      if (params_.has(key)) throw InputError("--set key '" + key + "' given twice");
-      params_.set(key, value);
-    }
-  }
+  splitSets(opt.sets, sceneParams_, params_);
   if (opt.aov != "full" && opt.aov != "reflected")
     throw InputError("--aov " + opt.aov + ": expected full or reflected");
   auto t0 = std::chrono::steady_clock::now();
-  scene_ = loadScene(opt.scene, sceneParams_);
+  if (loaded) {
+    for (const std::string& s : opt.sets)
+      if (s.rfind("scene.", 0) == 0)
+        throw InputError("key '" + s.substr(0, s.find('=')) + "': scene keys belong to the loaded scene");
+    scene_ = loaded->scene;
+    sceneParams_ = loaded->keys;
+  } else {
+    scene_ = loadScene(opt.scene, sceneParams_);
+  }
   emitters_ = EmitterSet(scene_);
-  loadMs_ = msSinceStart(t0);
+  loadMs_ = (loaded ? loaded->loadMs : 0.0) + msSinceStart(t0);
   tracer_ = std::make_unique<RayTracer>(scene_);
   buildMs_ = tracer_->buildMs();
   // scene.time: the time of frame 0 (read where it means something: a key nothing reads is an error).

@@ -31,10 +31,23 @@ struct CommonOptions {
   std::string aov = "full";  // --aov: full (reflected + directly seen emission) or reflected
 };
 
+/// A scene loaded once with its scene.* keys (the Python API's Scene): sessions made from it
+/// copy it instead of loading it again.
+struct LoadedScene {
+  Scene scene;
+  Params keys;  // the scene.* keys, without the prefix, as the loader read them
+  double loadMs = 0;
+};
+/// Loads `scene` (a built-in name, a file, or JSON text) with `--set`-style scene.* entries.
+/// Throws InputError on bad input or on a key the scene did not read.
+std::shared_ptr<const LoadedScene> loadSceneOnce(const std::string& scene, const std::vector<std::string>& sets);
+
 class Session {
  public:
-  /// Loads and validates the scene and builds the tracer. Throws InputError on bad input.
-  explicit Session(const CommonOptions& opt, const std::vector<std::string>& argv);
+  /// Loads and validates the scene (or, with `loaded`, copies it: opt.sets then holds method
+  /// keys only) and builds the tracer. Throws InputError on bad input.
+  explicit Session(const CommonOptions& opt, const std::vector<std::string>& argv,
+                   std::shared_ptr<const LoadedScene> loaded = nullptr);
 
   const Scene& scene() const { return scene_; }
   const RayTracer& tracer() const { return *tracer_; }

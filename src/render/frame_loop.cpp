@@ -60,43 +60,50 @@ Image Film::varianceOfMean() const {
   return img;
 }
 
+FrameReport FrameLoop::step(const Camera& cam, Film& film, std::vector<Vec3>* frameImage) {
+  const uint32_t f = frame_;
+  const bool havePrevious = f > 0;
+  auto t0 = std::chrono::steady_clock::now();
+  StageTimes st;
+  // Pose the scene at this frame's time.
+  if (ctx_.motion) {
+    StageTimer timer(st.update);
+    if (ctx_.motion->pose(f)) {
+      estimator_.sceneChanged(SceneChange{f, ctx_.motion->time(f), ctx_.motion->previous()});
+      film.clear();
+    }
+  }
+  if (frameImage) frameImage->assign(size_t(cam.width) * size_t(cam.height), Vec3(0.0f));
+  for (uint32_t s = 0; s < spp_; ++s) {
+    if (s == 0 && havePrevious) std::swap(current_, previous_);
+    {
+      StageTimer timer(st.primary);
+      tracePrimary(ctx_.scene, ctx_.tracer, cam, ctx_.seed, f, s, ctx_.jitter, current_);
+    }
+    // The second G-buffer is allocated with the first, so that the first frame after one
+    // warm-up frame does not spend its time faulting in new pages.
+    if (f == 0 && s == 0) previous_.resize(current_.width, current_.height);
+    // film.add leaves `out` zero for the next sample.
+    if (out_.size() != current_.points.size()) out_.assign(current_.points.size(), Vec3(0.0f));
+    FrameInput in{ctx_, f, s, current_, havePrevious ? &previous_ : nullptr};
+    estimator_.render(in, out_, st);
+    const std::vector<Vec3>* emitted = ctx_.reflectedOnly ? nullptr : &current_.emitted;
+    if (frameImage)
+      for (size_t i = 0; i < out_.size(); ++i)
+        (*frameImage)[i] += (out_[i] + (emitted ? (*emitted)[i] : Vec3(0.0f))) * (1.0f / float(spp_));
+    // Directly seen emitters show their radiance.
+    film.add(out_, emitted);
+  }
+  ++frame_;
+  return FrameReport{f, msBetween(t0, std::chrono::steady_clock::now()), st, film};
+}
+
 void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, uint32_t spp,
                const std::function<Camera(uint32_t)>& cameraAt, Film& film,
                const std::function<bool(const FrameReport&)>& onFrame) {
-  GBuffer current, previous;
-  std::vector<Vec3> out;
-  bool havePrevious = false;
-  for (uint32_t f = 0; f < frames; ++f) {
-    auto t0 = std::chrono::steady_clock::now();
-    StageTimes st;
-    Camera cam = cameraAt(f);
-    if (ctx.motion) {
-      StageTimer timer(st.update);
-      if (ctx.motion->pose(f)) {
-        estimator.sceneChanged(SceneChange{f, ctx.motion->time(f), ctx.motion->previous()});
-        film.clear();
-      }
-    }
-    for (uint32_t s = 0; s < spp; ++s) {
-      if (s == 0 && havePrevious) std::swap(current, previous);
-      {
-        StageTimer timer(st.primary);
-        tracePrimary(ctx.scene, ctx.tracer, cam, ctx.seed, f, s, ctx.jitter, current);
-      }
-      // The second G-buffer is allocated with the first, so that the first frame after one
-      // warm-up frame does not spend its time faulting in new pages.
-      if (f == 0 && s == 0) previous.resize(current.width, current.height);
-      // film.add leaves `out` zero for the next sample.
-      if (out.size() != current.points.size()) out.assign(current.points.size(), Vec3(0.0f));
-      FrameInput in{ctx, f, s, current, havePrevious ? &previous : nullptr};
-      estimator.render(in, out, st);
-      // Directly seen emitters show their radiance.
-      film.add(out, ctx.reflectedOnly ? nullptr : &current.emitted);
-    }
-    havePrevious = true;
-    FrameReport rep{f, msBetween(t0, std::chrono::steady_clock::now()), st, film};
-    if (!onFrame(rep)) break;
-  }
+  FrameLoop loop(ctx, estimator, spp);
+  for (uint32_t f = 0; f < frames; ++f)
+    if (!onFrame(loop.step(cameraAt(f), film))) break;
 }
 
 }  // namespace restir

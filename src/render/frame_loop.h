@@ -106,10 +106,34 @@ struct FrameReport {
   const Film& film;  // accumulation up to and including this frame
 };
 
-/// Runs frames 0..frames-1 with `spp` samples each. Camera of frame f: cameraAt(f). With
-/// ctx.motion, each frame first poses the scene (Estimator::sceneChanged) and, where it moved,
-/// the film starts over: it then holds this frame's samples only.
-/// onFrame is called after each frame; returning false stops the loop early.
+/// The frame loop, one frame per step(): poses an animated scene, traces the primary rays into
+/// the current G-buffer (the last one kept as the previous), lets the estimator shade each
+/// sample, and adds it to the film. `restir render`, the reference, the benchmark and the Python
+/// API (cli/renderer.h) all step this one loop.
+class FrameLoop {
+ public:
+  FrameLoop(const RenderContext& ctx, Estimator& estimator, uint32_t spp)
+      : ctx_(ctx), estimator_(estimator), spp_(spp) {}
+  /// Renders the next frame (0, 1, ...) seen through `camera` and adds its samples to `film`.
+  /// With ctx.motion, the scene is first posed at the frame's time and, where it moved, the film
+  /// starts over. With `frameImage`, it is set to this frame's own image (mean of its samples).
+  FrameReport step(const Camera& camera, Film& film, std::vector<Vec3>* frameImage = nullptr);
+  /// Frames rendered so far.
+  uint32_t frames() const { return frame_; }
+
+ private:
+  const RenderContext& ctx_;
+  Estimator& estimator_;
+  uint32_t spp_;
+  uint32_t frame_ = 0;
+  GBuffer current_, previous_;
+  std::vector<Vec3> out_;
+};
+
+/// Runs frames 0..frames-1 with `spp` samples each (a FrameLoop stepped `frames` times). Camera of frame f:
+/// cameraAt(f). With ctx.motion, each frame first poses the scene (Estimator::sceneChanged) and, where it moved, the
+/// film starts over: it then holds this frame's samples only. onFrame is called after each frame; returning false stops
+/// the loop early.
 void runFrames(const RenderContext& ctx, Estimator& estimator, uint32_t frames, uint32_t spp,
                const std::function<Camera(uint32_t)>& cameraAt, Film& film,
                const std::function<bool(const FrameReport&)>& onFrame);

@@ -57,7 +57,10 @@ const char* typeName(const json& j) { return j.type_name(); }
 
 class JsonSceneReader {
  public:
-  JsonSceneReader(const std::string& path, std::vector<std::string>& stack) : path_(path), stack_(stack) {}
+  /// Reads the file `path`, or with `text` that text (`path` then names it in messages; its
+  /// folder, empty for the working directory, resolves relative mesh paths).
+  JsonSceneReader(const std::string& path, std::vector<std::string>& stack, const std::string* text = nullptr)
+      : path_(path), stack_(stack), text_(text) {}
 
   Scene read() {
     json doc = parse();
@@ -130,11 +133,16 @@ class JsonSceneReader {
   }
 
   json parse() {
-    std::ifstream in(path_, std::ios::binary);
-    if (!in) throw InputError(path_ + ": cannot open file");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    std::string text = ss.str();
+    std::string text;
+    if (text_) {
+      text = *text_;
+    } else {
+      std::ifstream in(path_, std::ios::binary);
+      if (!in) throw InputError(path_ + ": cannot open file");
+      std::stringstream ss;
+      ss << in.rdbuf();
+      text = ss.str();
+    }
     try {
       return json::parse(text);
     } catch (const json::parse_error& e) {
@@ -398,6 +406,7 @@ class JsonSceneReader {
 
   std::string path_;
   std::vector<std::string>& stack_;
+  const std::string* text_;
 };
 
 }  // namespace
@@ -407,6 +416,14 @@ Scene loadSceneJson(const std::string& path, Params& sceneParams) {
   std::vector<std::string> stack{fs::weakly_canonical(path).string()};
   JsonSceneReader reader(path, stack);
   return reader.read();
+}
+
+Scene loadSceneJsonText(const std::string& text, Params& sceneParams) {
+  std::vector<std::string> stack{"<scene text>"};
+  JsonSceneReader reader("<scene text>", stack, &text);
+  Scene s = reader.read();
+  s.name = "scene_text";
+  return s;
 }
 
 }  // namespace restir

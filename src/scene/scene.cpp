@@ -214,7 +214,11 @@ Camera frameBounds(const Box& b) {
 
 Scene loadScene(const std::string& nameOrPath, Params& sceneParams) {
   Scene s;
-  if (!makeBuiltinScene(nameOrPath, sceneParams, s)) {
+  const size_t first = nameOrPath.find_first_not_of(" \t\r\n");
+  if (first != std::string::npos && nameOrPath[first] == '{') {
+    s = loadSceneJsonText(nameOrPath, sceneParams);
+    s.source = "<scene text>";
+  } else if (!makeBuiltinScene(nameOrPath, sceneParams, s)) {
     namespace fs = std::filesystem;
     std::string ext = fs::path(nameOrPath).extension().string();
     for (char& ch : ext) ch = char(std::tolower(ch));

@@ -84,7 +84,8 @@ struct Scene {
 /// A camera that frames `bounds` from the front (+z side, slightly above), 16:9.
 Camera frameBounds(const Box& bounds);
 
-/// Loads a built-in scene by name, or a file by extension (.obj, .gltf, .glb, .json).
+/// Loads a built-in scene by name, a file by extension (.obj, .gltf, .glb, .json), or JSON scene
+/// text (a string that starts with '{'; relative mesh paths are taken from the working folder).
 /// `sceneParams` holds the `scene.*` keys with the prefix removed. Validates the result.
 Scene loadScene(const std::string& nameOrPath, Params& sceneParams);
 
@@ -92,6 +93,8 @@ Scene loadScene(const std::string& nameOrPath, Params& sceneParams);
 Scene loadObj(const std::string& path);
 Scene loadGltf(const std::string& path);
 Scene loadSceneJson(const std::string& path, Params& sceneParams);
+/// The JSON scene format given as text; messages name it "<scene text>".
+Scene loadSceneJsonText(const std::string& text, Params& sceneParams);
 
 /// Built-in scenes (scene/builtin_*.cpp); returns false when `name` is not a built-in.
 bool makeBuiltinScene(const std::string& name, Params& sceneParams, Scene& out);
