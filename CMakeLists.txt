@@ -20,6 +20,8 @@ find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(GTest REQUIRED)
 find_package(hwy REQUIRED)
+find_package(draco REQUIRED)
+find_package(meshoptimizer REQUIRED)
 find_library(STB_LIBRARY NAMES stb REQUIRED)
 
 # Warnings and options shared by every target.
@@ -73,7 +75,7 @@ add_library(restir_lib STATIC ${RESTIR_SOURCES})
 target_include_directories(restir_lib PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include/stb)
 target_link_libraries(restir_lib PUBLIC restir_options embree TBB::tbb OpenEXR::OpenEXR
   tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json CLI11::CLI11
-  fmt::fmt hwy::hwy ${STB_LIBRARY})
+  fmt::fmt hwy::hwy draco::draco meshoptimizer::meshoptimizer ${STB_LIBRARY})
 target_compile_definitions(restir_lib PUBLIC RESTIR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 add_executable(restir src/cli/main.cpp)

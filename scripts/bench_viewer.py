@@ -37,7 +37,7 @@ def browser(chromium: str, driver: str):
     from selenium.webdriver.chrome.service import Service
     opts = webdriver.ChromeOptions()
     opts.binary_location = chromium
-    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1300,760"):
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1300,1000"):
         opts.add_argument(flag)
     return webdriver.Chrome(service=Service(driver), options=opts)
 
@@ -47,9 +47,10 @@ def body(d, name: str) -> str:
     return d.find_element(By.TAG_NAME, "body").get_attribute("data-" + name) or ""
 
 
-def with_page(scene, method: str, keys: dict, frames: int, warmup: int, d) -> dict:
+def with_page(scene, method: str, keys: dict, frames: int, warmup: int, d, display_fps: float) -> dict:
     viewer = rv.Viewer(scene, [rv.View(method, keys), rv.View(method, keys)], Path("out/view"))
     viewer.split = False
+    viewer.display_fps = display_fps
     httpd = rv.serve(viewer, "127.0.0.1", 0)
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
     try:
@@ -57,11 +58,11 @@ def with_page(scene, method: str, keys: dict, frames: int, warmup: int, d) -> di
         v = viewer.views[0]
         while len(v.times) < warmup or not body(d, "frames0"):
             time.sleep(0.01)
-        shown0, n0, t0 = int(body(d, "frames0")), len(v.times), time.perf_counter()
+        shown0, n0, t0 = int(body(d, "shown0") or 0), len(v.times), time.perf_counter()
         while len(v.times) < n0 + frames:
             time.sleep(0.01)
         wall = time.perf_counter() - t0
-        shown = int(body(d, "frames0")) - shown0
+        shown = int(body(d, "shown0") or 0) - shown0
         ms = v.times[n0:n0 + frames]
         return {"median_ms": statistics.median(ms), "fps": frames / wall, "page_fps": shown / wall}
     finally:
@@ -82,7 +83,7 @@ def screenshot(scene, left: tuple, right: tuple, path: Path, d) -> None:
         d.get(f"http://127.0.0.1:{httpd.server_address[1]}/")
         viewer.compute_reference(64)
         Select(d.find_element(By.ID, "overlay")).select_by_value("none")
-        while int(body(d, "accumulated1") or 0) < 8 or body(d, "reference") != "1":
+        while int(body(d, "accumulated1") or 0) < 30 or body(d, "reference") != "1":
             time.sleep(0.05)
         path.parent.mkdir(parents=True, exist_ok=True)
         d.save_screenshot(str(path))
@@ -102,6 +103,7 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=40, help="timed frames per round")
     ap.add_argument("--warmup", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=3, help="rounds of (API alone, with the page)")
+    ap.add_argument("--display-fps", type=float, default=10, help="the page display cap, as restir-view --display-fps (default 10, as there; 0: every frame)")
     ap.add_argument("--out", default="out/bench_viewer.json")
     ap.add_argument("--screenshot", help="PNG of the split view (restir | restir-bvh defensive) with a reference")
     a = ap.parse_args()
@@ -113,7 +115,7 @@ def main() -> int:
         rounds = []
         for i in range(a.rounds):
             alone = api_alone(scene, a.method, {}, a.frames, a.warmup)
-            page = with_page(scene, a.method, {}, a.frames, a.warmup, d)
+            page = with_page(scene, a.method, {}, a.frames, a.warmup, d, a.display_fps)
             rounds.append({"api": alone, "viewer": page})
             print(f"round {i + 1}: API {alone['median_ms']:.1f} ms, with the page {page['median_ms']:.1f} ms, "
                   f"page shows {page['page_fps']:.1f} fps", file=sys.stderr)
@@ -124,8 +126,10 @@ def main() -> int:
     api_ms = statistics.median(r["api"]["median_ms"] for r in rounds)
     view_ms = statistics.median(r["viewer"]["median_ms"] for r in rounds)
     result = {"scene": a.scene, "width": a.width, "height": a.height, "method": a.method, "simd": restirlab.simd_target(),
-              "cpus": os.cpu_count(), "rounds": rounds, "api_median_ms": api_ms, "viewer_median_ms": view_ms,
-              "overhead_ratio": view_ms / api_ms,
+              "cpus": os.cpu_count(), "display_fps": a.display_fps, "rounds": rounds, "api_median_ms": api_ms, "viewer_median_ms": view_ms,
+              # Per round (its two halves ran back to back), then the median: robust to a shared
+              # machine's drift between rounds.
+              "overhead_ratio": statistics.median(r["viewer"]["median_ms"] / r["api"]["median_ms"] for r in rounds),
               "page_fps": statistics.median(r["viewer"]["page_fps"] for r in rounds)}
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(result, indent=2) + "\n")

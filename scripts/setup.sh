@@ -5,7 +5,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BUILD="${RESTIR_BUILD_DIR:-$ROOT/build}"
 DEB_PACKAGES=(build-essential cmake ninja-build pkg-config libembree-dev libhwy-dev libtbb-dev libopenexr-dev
-  libtinyobjloader-dev libtinygltf-dev libstb-dev nlohmann-json3-dev libcli11-dev libfmt-dev
+  libtinyobjloader-dev libtinygltf-dev libdraco-dev libmeshoptimizer-dev libstb-dev nlohmann-json3-dev libcli11-dev libfmt-dev
   libgtest-dev python3-venv python3-dev chromium chromium-driver clang-format)
 
 missing=()

@@ -384,6 +384,11 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"gltf_quantized_undeclared.gltf", {"POSITION must be float", "KHR_mesh_quantization"}},
         BadCase{"gltf_bad_base_image.gltf", {"image 1", "cannot be decoded"}},
         BadCase{"gltf_anim_nested.gltf", {"node 2", "nested animated nodes"}}, BadCase{"glb_garbled.glb", {}},
+        BadCase{"glb_draco_corrupt.glb",
+                {"meshes[0].primitives[0] (KHR_draco_mesh_compression)", "the data does not decode"}},
+        BadCase{"glb_meshopt_corrupt.glb",
+                {"bufferViews[1] (EXT_meshopt_compression)", "the data does not decode (meshoptimizer error"}},
+        BadCase{"glb_meshopt_range.glb", {"bufferViews[2] (EXT_meshopt_compression)", "run past buffer 0"}},
         BadCase{"fuzz_glb_image_view_range.glb", {"image 0", "buffer view 4", "runs past its buffer of 174 bytes"}},
         BadCase{"json_truncated.json", {":4:1:", "syntax error"}},
         BadCase{"json_garbled.json", {":3:28:", "syntax error"}},
@@ -430,6 +435,47 @@ TEST(Gltf, QuantizedAttributes) {
   EXPECT_NEAR(s.uvs[1].x, 1.0f, 1e-6f);
   EXPECT_NEAR(s.uvs[1].y, 0.0f, 1e-6f);  // glTF v = 1
   EXPECT_NEAR(s.uvs[3].y, 1.0f, 1e-6f);  // glTF v = 0
+}
+
+// KHR_draco_mesh_compression and EXT_meshopt_compression (files made by glTF-Transform from
+// loaders/ico.glb, tests/data/make_compressed.sh): every triangle of the compressed file is a
+// triangle of the original, vertex for vertex, its texture coordinates and its material the
+// same, within the encoders' quantization: 14 bits over the largest extent (6), so at most
+// 6 / (2^14 - 1) per coordinate, sqrt(3) times that per point; coordinates 12 bits over [0, 1].
+TEST(Gltf, DracoAndMeshoptDecodeToTheUncompressedMesh) {
+  const Scene original = loadGltf(data("loaders/ico.glb"));
+  const float tol = 6.0f / 16383.0f * std::sqrt(3.0f), uvTol = std::sqrt(2.0f) / 4095.0f;
+  for (const char* file : {"loaders/ico_draco.glb", "loaders/ico_meshopt.glb"}) {
+    SCOPED_TRACE(file);
+    const Scene s = loadGltf(data(file));
+    ASSERT_EQ(s.triangles.size(), original.triangles.size());
+    ASSERT_EQ(s.emissiveTriangleCount(), original.emissiveTriangleCount());
+    ASSERT_EQ(s.uvs.empty(), original.uvs.empty());
+    for (const Triangle& t : s.triangles) {
+      // The original triangle with the nearest centroid.
+      auto centroid = [](const Scene& sc, const Triangle& tr) {
+        return (sc.positions[tr.v[0]] + sc.positions[tr.v[1]] + sc.positions[tr.v[2]]) * (1.0f / 3.0f);
+      };
+      const Vec3 c = centroid(s, t);
+      const Triangle* best = nullptr;
+      float bestD = 1e30f;
+      for (const Triangle& o : original.triangles)
+        if (float d = length(centroid(original, o) - c); d < bestD) bestD = d, best = &o;
+      ASSERT_LT(bestD, tol);
+      EXPECT_EQ(s.materials[t.material].emission[0] > 0, original.materials[best->material].emission[0] > 0);
+      // Its corners, in the same order up to rotation (the winding kept).
+      int shift = -1;
+      for (int k = 0; k < 3 && shift < 0; ++k)
+        if (length(s.positions[t.v[0]] - original.positions[best->v[k]]) < tol) shift = k;
+      ASSERT_GE(shift, 0);
+      for (int i = 0; i < 3; ++i) {
+        const uint32_t a = t.v[i], b = best->v[(i + shift) % 3];
+        EXPECT_LT(length(s.positions[a] - original.positions[b]), tol);
+        if (!s.uvs.empty())
+          EXPECT_LT(std::hypot(s.uvs[a].x - original.uvs[b].x, s.uvs[a].y - original.uvs[b].y), uvTol) << i;
+      }
+    }
+  }
 }
 
 // Sparse accessors: a base buffer view with one element replaced, and no buffer view (zeros)

@@ -156,6 +156,11 @@ class Renderer:
         """The mean of the frames since the last restart, (height, width, 3) float32."""
         return self._r.accumulated()
 
+    def display(self, exposure: float = 0.0) -> np.ndarray:
+        """The accumulated image for display: (height, width, 3) uint8 sRGB after `exposure` stops
+        (a fast preview encoding; saved PNGs use the exact one)."""
+        return self._r.display(float(exposure))
+
     def json(self) -> dict:
         """The run JSON of what has been rendered (the keys `restir render` writes, less frames)."""
         return json.loads(self._r.json())

@@ -129,13 +129,6 @@ def replay(scene: restirlab.Scene, saved: dict) -> restirlab.Renderer:
 
 # --- views --------------------------------------------------------------------------------------
 
-def tonemap(img: np.ndarray, exposure: float) -> np.ndarray:
-    """Linear radiance to 8-bit sRGB (clamped), as the PNG previews."""
-    x = np.clip(np.nan_to_num(img, nan=0.0, posinf=1.0) * (2.0 ** exposure), 0.0, 1.0)
-    x = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
-    return (x * 255 + 0.5).astype(np.uint8)
-
-
 def false_colour(err: np.ndarray, scale: float) -> np.ndarray:
     """|error| per pixel (mean over channels) through a colour ramp, `scale` mapping to the top."""
     e = np.clip(err.mean(axis=2) / max(scale, 1e-12), 0.0, 1.0)
@@ -164,7 +157,12 @@ class View:
     renderer: restirlab.Renderer | None = None
     cam_version: int = -1
     frame_id: int = 0
-    image: np.ndarray | None = None  # accumulated, linear
+    # The accumulated image, 8-bit sRGB, of frame display_id: made only when a page asks
+    # (`wanted`), so frames nobody shows cost nothing to convert.
+    display: np.ndarray | None = None
+    display_id: int = -1
+    wanted: bool = False
+    image: np.ndarray | None = None  # accumulated, linear: only while a reference matches the camera
     report: dict | None = None
     rmse: float | None = None
     error: str = ""
@@ -202,6 +200,7 @@ class Viewer:
         self.reference = reference  # linear image, for the camera below
         self.reference_camera = self.home.as_dict() if reference is not None else None
         self.status = ""
+        self.display_fps = 10.0  # the most frames a second the page shows (0: every frame)
         self.lock = threading.Condition()
         self.tasks: queue.Queue = queue.Queue()
         self.stop = threading.Event()
@@ -243,9 +242,9 @@ class Viewer:
                     fut.set_exception(e)
             with self.lock:
                 version, cam = self.cam_version, self.cam.camera()
-                shown = self.views[:2] if self.split else self.views[:1]
+                active = self.views[:2] if self.split else self.views[:1]
             drew = False
-            for v in shown:
+            for v in active:
                 if v.renderer is None:
                     continue
                 if v.cam_version != version:
@@ -254,14 +253,17 @@ class Viewer:
                     v.cam_version = version
                     v.history.append({"frame": v.renderer.frames, **camera_dict(cam)})
                 rep = v.renderer.render(1)
-                img = v.renderer.accumulated()
-                rmse = None
+                shown = v.renderer.display(self.exposure) if v.wanted else None
+                img, rmse = None, None
                 if self._reference_matches():
+                    img = v.renderer.accumulated()
                     rmse = float(np.sqrt(np.mean((img.astype(np.float64) - self.reference) ** 2)))
                 with self.lock:
                     v.image, v.report, v.rmse = img, rep, rmse
                     v.times.append(rep["ms"])
                     v.frame_id += 1
+                    if shown is not None:
+                        v.display, v.display_id, v.wanted = shown, v.frame_id, False
                     self.lock.notify_all()
                 drew = True
             if not drew:
@@ -284,7 +286,7 @@ class Viewer:
                     "split": self.split, "divider": self.divider, "overlay": self.overlay,
                     "camera": self.cam.as_dict(), "camera_version": self.cam_version,
                     "reference": self.reference is not None, "reference_matches": self._reference_matches(),
-                    "exposure": self.exposure, "status": self.status}
+                    "exposure": self.exposure, "status": self.status, "display_fps": self.display_fps}
 
     def move(self, m: dict) -> dict:
         with self.lock:
@@ -302,20 +304,23 @@ class Viewer:
             raise restirlab.InputError(f"view {i}: there are {len(self.views)}")
         v = self.views[i]
         with self.lock:
-            self.lock.wait_for(lambda: v.frame_id > after and v.image is not None, timeout)
-            fid, img = v.frame_id, v.image
-            if img is None:
-                return None
             if kind == "error":
-                if not self._reference_matches():
+                self.lock.wait_for(lambda: v.frame_id > after and v.image is not None, timeout)
+                fid, img, ref = v.frame_id, v.image, self.reference
+                if fid <= after or img is None or not self._reference_matches():
                     return None
-                ref = self.reference
-            elif v.jpeg[0] == fid:
-                return fid, v.jpeg[1]
+            else:
+                v.wanted = True  # the render thread converts its next frame
+                self.lock.wait_for(lambda: v.display_id > after, timeout)
+                fid, shown = v.display_id, v.display
+                if fid <= after or shown is None:
+                    return None
+                if v.jpeg[0] == fid:
+                    return fid, v.jpeg[1]
         if kind == "error":
             err = np.abs(img - ref)
             return fid, encode(false_colour(err, float(np.percentile(err, 99)) or 1.0), "png")
-        data = encode(tonemap(img, self.exposure), "jpeg")
+        data = encode(shown, "jpeg")
         with self.lock:
             v.jpeg = (fid, data)
         return fid, data
@@ -331,9 +336,7 @@ class Viewer:
                     raise restirlab.InputError(f"overlay {body['overlay']}: expected none or error")
                 self.overlay = body["overlay"]
             if "exposure" in body:
-                self.exposure = float(body["exposure"])
-                for v in self.views:
-                    v.jpeg = (-1, b"")
+                self.exposure = float(body["exposure"])  # from the next frame on
         if "view" in body:
             i = int(body["view"])
             if not 0 <= i < 2:
@@ -349,7 +352,8 @@ class Viewer:
                 with self.lock:
                     v = self.views[i]
                     v.method, v.keys, v.renderer, v.error = method, keys, renderer, ""
-                    v.cam_version, v.image, v.report, v.rmse, v.history, v.times = -1, None, None, None, [], []
+                    v.cam_version, v.display, v.display_id, v.image, v.report, v.rmse = -1, None, -1, None, None, None
+                    v.history, v.times = [], []
 
             self.call(remake)
         return self.state()
@@ -470,7 +474,7 @@ def serve(viewer: Viewer, host: str = "127.0.0.1", port: int = 8123) -> Threadin
     return httpd
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="restir-view",
         description="Watch a method render live in the browser (one page, served on this machine): orbit with "
@@ -487,21 +491,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--threads", type=int, default=0, help="render threads (0: all cores)")
     ap.add_argument("--exposure", type=float, default=0.0, help="display exposure in stops")
+    ap.add_argument("--display-fps", type=float, default=10.0,
+                    help="the most frames a second the page shows (default 10; 0: every frame rendered). Rendering "
+                         "goes on at full speed; showing every frame costs the browser more of the CPU")
     ap.add_argument("--reference", metavar="REF.exr", help="a reference of the scene's camera (restir reference)")
     ap.add_argument("--out", default="out/view", help="folder the page's Save writes to (default out/view)")
     ap.add_argument("--host", default="127.0.0.1",
                     help="address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 opens it to the network)")
     ap.add_argument("--port", type=int, default=8123, help="port (default 8123; 0 picks a free one)")
     ap.add_argument("--open", action="store_true", help="open the page in the default browser")
-    a = ap.parse_args(argv)
+    return ap
+
+
+def split_sets(items: list[str]) -> tuple[dict, dict]:
+    """--set KEY=VALUE items to (scene.* keys, method keys)."""
+    scene, method = {}, {}
+    for item in items:
+        for k, v in parse_keys(item).items():
+            (scene if k.startswith("scene.") else method)[k] = v
+    return scene, method
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = build_parser().parse_args(argv)
     try:
-        scene_sets = {}
-        method_keys = {}
-        for s in a.set:
-            k, v = parse_keys(s).popitem() if "=" in s else (s, None)
-            if v is None:
-                raise restirlab.InputError(f"--set {s}: expected KEY=VALUE")
-            (scene_sets if k.startswith("scene.") else method_keys)[k] = v
+        scene_sets, method_keys = split_sets(a.set)
         restirlab.set_threads(a.threads)
         print(f"restir-view: loading {a.scene}", file=sys.stderr)
         scene = restirlab.Scene(a.scene, keys=scene_sets, width=a.width, height=a.height)
@@ -519,6 +533,7 @@ def main(argv: list[str] | None = None) -> int:
             restirlab.Renderer(scene, v.method, keys=v.keys, seed=a.seed)
         viewer = Viewer(scene, views, Path(a.out), a.exposure, a.seed, reference)
         viewer.split = a.split is not None
+        viewer.display_fps = max(0.0, a.display_fps)
         httpd = serve(viewer, a.host, a.port)
     except (restirlab.InputError, OSError) as e:
         print(f"restir-view: error: {e}", file=sys.stderr)

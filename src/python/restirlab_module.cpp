@@ -9,11 +9,15 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <optional>
 
 #include "cli/renderer.h"
 #include "core/error.h"
 #include "estimators/estimators.h"
+#include "render/image_io.h"
 #include "render/parallel.h"
 #include "scene/builtin.h"
 #include "simd/targets.h"
@@ -29,6 +33,28 @@ Array3 toArray(Vec3 v) { return {v.x, v.y, v.z}; }
 Vec3 toVec(const Array3& a) { return {a[0], a[1], a[2]}; }
 
 using ImageArray = nb::ndarray<nb::numpy, float, nb::shape<-1, -1, 3>>;
+using DisplayArray = nb::ndarray<nb::numpy, uint8_t, nb::shape<-1, -1, 3>>;
+
+/// The accumulated image for display: 8-bit sRGB after `exposure` stops, through a table of
+/// 4096 steps over [0, 1] (the PNG previews' encoding at each step; a viewer's preview, not an
+/// output file). Returns new[]'d bytes (the caller wraps them with the GIL held).
+uint8_t* toDisplay(const Image& img, float exposure) {
+  static const std::array<uint8_t, 4097> table = [] {
+    std::array<uint8_t, 4097> t{};
+    for (size_t i = 0; i <= 4096; ++i) t[i] = srgb8(float(i) / 4096.0f);
+    return t;
+  }();
+  const float scale = std::exp2(exposure) * 4096.0f;
+  auto* data = new uint8_t[img.pixels.size() * 3];
+  parallelFor(tbb::blocked_range<size_t>(0, img.pixels.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i < r.end(); ++i)
+      for (int c = 0; c < 3; ++c) {
+        const float v = img.pixels[i][c] * scale;
+        data[3 * i + size_t(c)] = table[std::isfinite(v) ? size_t(std::clamp(v + 0.5f, 0.0f, 4096.0f)) : 0];
+      }
+  });
+  return data;
+}
 
 /// A (height, width, 3) float32 array holding a copy of `pixels`.
 ImageArray toNumpy(const std::vector<Vec3>& pixels, int width, int height) {
@@ -166,6 +192,19 @@ NB_MODULE(_core, m) {
              Image m = r.renderer.film().mean();
              return toNumpy(m.pixels, m.width, m.height);
            })
+      .def(
+          "display",
+          [](PyRenderer& r, float exposure) {
+            uint8_t* data = nullptr;
+            {
+              nb::gil_scoped_release release;
+              data = toDisplay(r.renderer.film().mean(), exposure);
+            }
+            nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<uint8_t*>(p); });
+            auto& s = r.renderer.session();
+            return DisplayArray(data, {size_t(s.height()), size_t(s.width()), 3}, owner);
+          },
+          "exposure"_a = 0.0f, "The accumulated image as (height, width, 3) 8-bit sRGB, for display.")
       .def("json", [](const PyRenderer& r) { return r.renderer.json().dump(); })
       .def(
           "save",

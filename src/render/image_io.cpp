@@ -93,18 +93,19 @@ Image readExr(const std::string& path) {
   }
 }
 
+unsigned char srgb8(float v) {
+  v = std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f;
+  float s = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+  return (unsigned char)std::lround(s * 255.0f);
+}
+
 void writePng(const std::string& path, const Image& img, float exposure) {
   std::vector<unsigned char> px(img.pixels.size() * 3);
   float scale = std::exp2(exposure);
-  auto encode = [](float v) {
-    v = std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f;
-    float s = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-    return (unsigned char)std::lround(s * 255.0f);
-  };
   for (size_t i = 0; i < img.pixels.size(); ++i) {
-    px[3 * i] = encode(img.pixels[i].x * scale);
-    px[3 * i + 1] = encode(img.pixels[i].y * scale);
-    px[3 * i + 2] = encode(img.pixels[i].z * scale);
+    px[3 * i] = srgb8(img.pixels[i].x * scale);
+    px[3 * i + 1] = srgb8(img.pixels[i].y * scale);
+    px[3 * i + 2] = srgb8(img.pixels[i].z * scale);
   }
   std::string tmp = tempName(path);
   if (!stbi_write_png(tmp.c_str(), img.width, img.height, 3, px.data(), img.width * 3))

@@ -18,6 +18,9 @@ void writeExr(const std::string& path, const Image& img);
 Image readExr(const std::string& path);
 /// sRGB-encoded 8-bit PNG of img * 2^exposure.
 void writePng(const std::string& path, const Image& img, float exposure = 0.0f);
+/// Linear radiance to an 8-bit sRGB value (clamped to [0, 1]; non-finite values 0), as the PNG
+/// previews encode it.
+unsigned char srgb8(float linear);
 /// Writes `text` to path atomically.
 void writeTextAtomic(const std::string& path, const std::string& text);
 

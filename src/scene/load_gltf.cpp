@@ -30,6 +30,7 @@
 #include <tiny_gltf.h>
 
 #include "core/error.h"
+#include "scene/gltf_decompress.h"
 #include "scene/scene.h"
 
 namespace restir {
@@ -113,7 +114,8 @@ class GltfReader {
   // ---- Extensions ----
   /// The extensions this loader implements.
   static bool supported(const std::string& e) {
-    return e == "KHR_materials_emissive_strength" || e == "KHR_mesh_quantization" || e == "KHR_texture_transform";
+    return e == "KHR_materials_emissive_strength" || e == "KHR_mesh_quantization" || e == "KHR_texture_transform" ||
+           isGltfCompressionExtension(e);
   }
   bool uses(const std::string& e) const {
     return std::find(model_.extensionsUsed.begin(), model_.extensionsUsed.end(), e) != model_.extensionsUsed.end() ||
@@ -126,8 +128,9 @@ class GltfReader {
     for (const std::string& e : model_.extensionsRequired)
       if (!supported(e))
         fail("requires the extension " + e +
-             ", which this loader does not implement (it implements KHR_materials_emissive_strength, "
-             "KHR_mesh_quantization, KHR_texture_transform)");
+             ", which this loader does not implement (it implements KHR_draco_mesh_compression, "
+             "EXT_meshopt_compression, KHR_materials_emissive_strength, KHR_mesh_quantization, "
+             "KHR_texture_transform)");
     std::string ignored;
     for (const std::string& e : model_.extensionsUsed)
       if (!supported(e)) ignored += (ignored.empty() ? "" : ", ") + e;
@@ -846,8 +849,15 @@ Scene loadGltf(const std::string& path) {
   std::string err, wrn;
   bool ok = false;
   try {
-    ok = binary ? loader.LoadBinaryFromFile(&model, &err, &wrn, path)
-                : loader.LoadASCIIFromFile(&model, &err, &wrn, path);
+    // Compressed geometry is decoded first, into a GLB in memory (scene/gltf_decompress.h).
+    if (const auto decoded = decodeCompressedGltf(path, binary))
+      ok = loader.LoadBinaryFromMemory(&model, &err, &wrn, decoded->data(), unsigned(decoded->size()),
+                                       fs::path(path).parent_path().string());
+    else
+      ok = binary ? loader.LoadBinaryFromFile(&model, &err, &wrn, path)
+                  : loader.LoadASCIIFromFile(&model, &err, &wrn, path);
+  } catch (const InputError&) {  // the decoder's own message
+    throw;
   } catch (const std::exception& e) {  // e.g. a vector's at() on an index tinygltf did not check
     throw InputError(path + ": tinygltf failed on the file (" + e.what() + ")");
   }

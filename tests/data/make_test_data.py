@@ -311,3 +311,56 @@ write("loaders/texture_transform.gltf", json.dumps(tdoc, indent=1))
 bad_base = json.loads(json.dumps(tdoc))
 bad_base["textures"] = [{"source": 1}, {"source": 0}]
 write("bad/gltf_bad_base_image.gltf", json.dumps(bad_base, indent=1))
+
+# Compression (KHR_draco_mesh_compression, EXT_meshopt_compression): loaders/ico.glb, an
+# icosphere (two subdivisions: 162 vertices, 320 triangles) with normals and coordinates over a
+# floor, lit by an emissive triangle; tests/data/make_compressed.sh makes ico_draco.glb and
+# ico_meshopt.glb from it with glTF-Transform.
+def icosphere(levels):
+    t = (1 + 5 ** 0.5) / 2
+    v = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
+         (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
+    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2), (10, 7, 6),
+         (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10),
+         (8, 6, 7), (9, 8, 1)]
+    v = [tuple(c / sum(x * x for x in p) ** 0.5 for c in p) for p in v]
+    for _ in range(levels):
+        mid, nf = {}, []
+        def m(a, b):
+            k = (min(a, b), max(a, b))
+            if k not in mid:
+                p = [(v[a][i] + v[b][i]) / 2 for i in range(3)]
+                n = sum(x * x for x in p) ** 0.5
+                v.append(tuple(c / n for c in p))
+                mid[k] = len(v) - 1
+            return mid[k]
+        for a, b, c in f:
+            ab, bc, ca = m(a, b), m(b, c), m(c, a)
+            nf += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
+        f = nf
+    return v, f
+
+
+import math  # noqa: E402
+iv, ifaces = icosphere(2)
+ib = Buf()
+ipos = positions(ib, [(x, y + 1.2, z) for x, y, z in iv])
+inrm = ib.add("f", [c for p in iv for c in p], 5126, "VEC3", len(iv), 34962)
+iuv = ib.add("f", [c for x, y, z in iv for c in (0.5 + math.atan2(z, x) / (2 * math.pi), 0.5 - math.asin(y) / math.pi)],
+             5126, "VEC2", len(iv), 34962)
+iidx = ib.add("H", [i for tri in ifaces for i in tri], 5123, "SCALAR", 3 * len(ifaces), 34963)
+fpos = positions(ib, [(-3, 0, -3), (3, 0, -3), (3, 0, 3), (-3, 0, 3)])
+fidx = ib.add("H", [0, 2, 1, 0, 3, 2], 5123, "SCALAR", 6, 34963)
+lpos = positions(ib, [(-1, 3.5, -1), (1, 3.5, -1), (0, 3.5, 1)])
+idoc = gltf_doc(
+    ib, [{"name": "ball", "mesh": 0}, {"name": "floor", "mesh": 1}, {"name": "lamp", "mesh": 2}],
+    [{"primitives": [{"attributes": {"POSITION": ipos, "NORMAL": inrm, "TEXCOORD_0": iuv}, "indices": iidx,
+                      "material": 0}]},
+     {"primitives": [{"attributes": {"POSITION": fpos}, "indices": fidx, "material": 0}]},
+     {"primitives": [{"attributes": {"POSITION": lpos}, "material": 1}]}],
+    [{"name": "grey", "pbrMetallicRoughness": {"baseColorFactor": [0.7, 0.7, 0.7, 1]}},
+     {"name": "lamp", "emissiveFactor": [1, 1, 1], "extensions": {"KHR_materials_emissive_strength": {
+         "emissiveStrength": 20}}}],
+    {"extensionsUsed": ["KHR_materials_emissive_strength"]})
+idoc["buffers"] = [{"byteLength": len(ib.data)}]
+write("loaders/ico.glb", glb(idoc, ib.data))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -190,3 +191,16 @@ def test_render_releases_the_gil():
         t.join(0.001)
     assert r.frames == 151
     assert ticks > 20, ticks
+
+
+def test_the_documented_example_runs():
+    """docs/python.md shows python/examples/first_frames.py (test_docs_code keeps them equal)."""
+    r = subprocess.run([sys.executable, str(ROOT / "python" / "examples" / "first_frames.py")], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("reference: 128 spp") and len(lines) == 9
+    # Each method's RMSE falls as frames accumulate.
+    for block in (lines[1:5], lines[5:9]):
+        rmse = [float(line.rsplit(" ", 1)[1]) for line in block]
+        assert rmse[-1] < rmse[0], block

@@ -12,6 +12,8 @@ each command is checked by what it runs:
 * `build/restir_tests ...`: must list at least one test for its `--gtest_filter`.
 * `restir-study ...`: parsed with the study's own parser (`cli.build_parser()`), then its
   preset, methods, scenes and `--set` items are checked; nothing is rendered.
+* `restir-view ...`: parsed with the viewer's parser, its scene loaded and its methods and keys
+  made into renderers at a tiny size; nothing is served.
 * `python ... script.py` / `python -m module`: the script must exist / the module be importable.
 * scripts (`./scripts/run.sh`, `scripts/bench.sh`, with environment variables before them or
   not): the file must exist and be executable; it is not run.
@@ -41,6 +43,7 @@ SHELL_LANGS = {"sh", "bash", "shell", "console"}
 RESTIR_NAMES = {"build/restir", "./build/restir", "restir"}
 RESTIR_TESTS_NAMES = {"build/restir_tests", "./build/restir_tests", "restir_tests"}
 STUDY_NAMES = {"restir-study", ".venv/bin/restir-study"}
+VIEW_NAMES = {"restir-view", ".venv/bin/restir-view"}
 PYTHON_NAMES = {"python", "python3", ".venv/bin/python", ".venv/bin/python3"}
 # Commands a document may show that need no check: they change nothing the project depends on.
 KNOWN_HARMLESS = {"cd", "mkdir", "ls", "cat", "cp", "echo", "git"}
@@ -186,6 +189,8 @@ def kind(cmd: Command) -> str:
         return "restir_tests"
     if prog in STUDY_NAMES:
         return "study"
+    if prog in VIEW_NAMES:
+        return "view"
     if prog in PYTHON_NAMES:
         return "python"
     if prog in KNOWN_HARMLESS:
@@ -251,6 +256,35 @@ def check_study(cmd: Command) -> str | None:
     return None
 
 
+def check_view(cmd: Command) -> str | None:
+    """restir-view: parsed with its own parser; the scene, methods and keys checked by making the
+    renderers (nothing is served)."""
+    try:
+        import restirlab
+        from restirlab import viewer
+    except ImportError as e:
+        return f"{cmd.where()}\n  restirlab is not importable: {e}"
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            a = viewer.build_parser().parse_args(cmd.argv[1:])
+    except SystemExit as e:
+        if e.code == 0:
+            return None
+        last = (err.getvalue().strip().splitlines() or ["(no message)"])[-1]
+        return f"{cmd.where()}\n  restir-view does not parse it: {last}"
+    try:
+        scene_keys, keys = viewer.split_sets(a.set)
+        scene = restirlab.Scene(a.scene if a.scene in BUILTIN_SCENES else str(ROOT / a.scene), keys=scene_keys,
+                                width=32, height=18)
+        restirlab.Renderer(scene, a.method, keys=keys)
+        if a.split:
+            restirlab.Renderer(scene, a.split, keys=viewer.parse_keys(" ".join(a.split_set)))
+    except restirlab.InputError as e:
+        return f"{cmd.where()}\n  {e}"
+    return None
+
+
 def check_harmless(cmd: Command) -> str | None:
     return None
 
@@ -259,7 +293,7 @@ def unknown_message(cmds: list[Command]) -> str:
     names = sorted({c.argv[0] for c in cmds})
     lines = "\n".join(f"  {c.where()}" for c in cmds)
     return (f"unknown commands in the documentation: {', '.join(names)}\n{lines}\n"
-            f"Use a command this test knows (restir, restir_tests, restir-study, python, scripts/...) or add "
+            f"Use a command this test knows (restir, restir_tests, restir-study, restir-view, python, scripts/...) or add "
             f"a harmless program to KNOWN_HARMLESS in {Path(__file__).relative_to(ROOT)}.")
 
 
@@ -298,7 +332,8 @@ def test_documents_have_commands():
 @pytest.mark.parametrize("doc", documents(), ids=doc_id)
 def test_commands_without_renderer(doc):
     """Scripts, study command lines, python commands and the allow-list."""
-    checks = {"script": check_script, "python": check_python, "study": check_study, "harmless": check_harmless}
+    checks = {"script": check_script, "python": check_python, "study": check_study, "view": check_view,
+              "harmless": check_harmless}
     failures, unknown = [], []
     for cmd in doc_commands(doc):
         k = kind(cmd)

@@ -85,7 +85,7 @@ def settled(viewer, i: int, frames: int):
         viewer.lock.wait_for(lambda: v.cam_version == viewer.cam_version and v.report is not None
                              and v.report["accumulated"] >= frames, 60)
         assert v.report["accumulated"] >= frames, "the view did not accumulate"
-        return v.image.astype(np.float64)
+    return viewer.call(lambda: v.renderer.accumulated()).astype(np.float64)
 
 
 def rms(a, b) -> float:
@@ -103,7 +103,7 @@ def test_viewer_in_chromium(served, browser):
     n = num(d, "frames0")
     wait(d, lambda: num(d, "frames0") > n + 3, "the frame counter advances")
     img = d.find_element(By.ID, "frame0")
-    assert d.execute_script("return arguments[0].naturalWidth", img) == W
+    wait(d, lambda: d.execute_script("return arguments[0].width", img) == W, "the image is the view's size")
     assert "ms" in d.find_element(By.ID, "label0").text
 
     # A mouse drag orbits: the camera changes, the image changes, and settles as it accumulates.

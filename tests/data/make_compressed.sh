@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Makes the compressed glTF test files from loaders/ico.glb (tests/data/make_test_data.py) with
+# glTF-Transform 4.5.1 from npm (needs node and npm; CI does not: the outputs are committed):
+#   loaders/ico_draco.glb    KHR_draco_mesh_compression (Draco's default quantization)
+#   loaders/ico_meshopt.glb  EXT_meshopt_compression with KHR_mesh_quantization and its filters
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+TOOLS="${GLTF_TRANSFORM_DIR:-/tmp/restir-gltf-transform}"
+if [ ! -x "$TOOLS/node_modules/.bin/gltf-transform" ]; then
+  mkdir -p "$TOOLS"
+  (cd "$TOOLS" && npm install --silent @gltf-transform/cli@4.5.1)
+fi
+GT="$TOOLS/node_modules/.bin/gltf-transform"
+"$GT" draco "$HERE/loaders/ico.glb" "$HERE/loaders/ico_draco.glb"
+"$GT" meshopt "$HERE/loaders/ico.glb" "$HERE/loaders/ico_meshopt.glb" --level high
+
+# Broken copies for the bad-input corpus (tests/test_loaders.cpp).
+python3 - "$HERE" <<'PY'
+import json, struct, sys
+here = sys.argv[1]
+
+def read(p):
+    d = open(p, "rb").read()
+    n = struct.unpack("<I", d[12:16])[0]
+    doc = json.loads(d[20:20 + n])
+    m = struct.unpack("<I", d[20 + n:24 + n])[0]
+    return doc, bytearray(d[28 + n:28 + n + m])
+
+def write(p, doc, bin_):
+    js = json.dumps(doc, separators=(",", ":")).encode()
+    js += b" " * ((4 - len(js) % 4) % 4)
+    bin_ = bytes(bin_) + b"\0" * ((4 - len(bin_) % 4) % 4)
+    total = 12 + 8 + len(js) + 8 + len(bin_)
+    open(p, "wb").write(struct.pack("<4sII", b"glTF", 2, total) + struct.pack("<I4s", len(js), b"JSON") + js
+                        + struct.pack("<I4s", len(bin_), b"BIN\0") + bin_)
+
+doc, bin_ = read(f"{here}/loaders/ico_draco.glb")
+view = doc["bufferViews"][doc["meshes"][0]["primitives"][0]["extensions"]["KHR_draco_mesh_compression"]["bufferView"]]
+start = view.get("byteOffset", 0)
+for i in range(start + 8, start + view["byteLength"]):
+    bin_[i] = (i * 37) & 255  # the header kept, the rest garbage
+write(f"{here}/bad/glb_draco_corrupt.glb", doc, bin_)
+
+doc, bin_ = read(f"{here}/loaders/ico_meshopt.glb")
+doc["bufferViews"][1]["extensions"]["EXT_meshopt_compression"]["byteLength"] = 12
+write(f"{here}/bad/glb_meshopt_corrupt.glb", doc, bin_)
+doc, bin_ = read(f"{here}/loaders/ico_meshopt.glb")
+doc["bufferViews"][2]["extensions"]["EXT_meshopt_compression"]["byteOffset"] = 1 << 20
+write(f"{here}/bad/glb_meshopt_range.glb", doc, bin_)
+PY
