@@ -13,6 +13,7 @@
 #include "render/gbuffer.h"
 #include "scene/mesh_builder.h"
 #include "scene/scene.h"
+#include "scene/texel_split.h"
 
 using namespace restir;
 namespace fs = std::filesystem;
@@ -389,6 +390,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"glb_meshopt_corrupt.glb",
                 {"bufferViews[1] (EXT_meshopt_compression)", "the data does not decode (meshoptimizer error"}},
         BadCase{"glb_meshopt_range.glb", {"bufferViews[2] (EXT_meshopt_compression)", "run past buffer 0"}},
+        BadCase{"gltf_emissive_too_fine.gltf", {"mesh 1 primitive 0", "emissiveTexture (2x2)", "cross more than"}},
         BadCase{"fuzz_glb_image_view_range.glb", {"image 0", "buffer view 4", "runs past its buffer of 174 bytes"}},
         BadCase{"json_truncated.json", {":4:1:", "syntax error"}},
         BadCase{"json_garbled.json", {":3:28:", "syntax error"}},
@@ -530,4 +532,45 @@ TEST(Gltf, TextureTransformAndTexCoordSet) {
   const SurfacePoint sp = surfaceAt(s, 0, bu, bv, Vec3(0.5f, 0.5f, 2), Vec3(0, 0, -1), 2.0f, nullptr);
   const Vec3 want = m.albedo * s.textures[0].lookup(m.textureUv(uv));
   for (int c = 0; c < 3; ++c) EXPECT_EQ(sp.albedo[c], want[c]);
+}
+
+// The texel split of emissive triangles (scene/texel_split.h): for random triangles in texel
+// space, the pieces cover the triangle (their areas sum to its area), each lies in its texel,
+// and each keeps the triangle's winding.
+TEST(Gltf, TexelSplitCoversTheTriangleTexelByTexel) {
+  uint64_t state = 12345;
+  auto rnd = [&] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return double(state >> 11) * (1.0 / 9007199254740992.0);
+  };
+  std::vector<TexelPiece> pieces;
+  for (int trial = 0; trial < 200; ++trial) {
+    std::array<std::array<double, 2>, 3> t;
+    for (auto& c : t) c = {rnd() * 12 - 6, rnd() * 12 - 6};
+    ASSERT_TRUE(splitAlongTexels(t, 1 << 20, pieces));
+    auto at = [&](const Bary& b) {
+      return std::array<double, 2>{t[0][0] + (t[1][0] - t[0][0]) * b[0] + (t[2][0] - t[0][0]) * b[1],
+                                   t[0][1] + (t[1][1] - t[0][1]) * b[0] + (t[2][1] - t[0][1]) * b[1]};
+    };
+    auto area2 = [](std::array<double, 2> a, std::array<double, 2> b, std::array<double, 2> c) {
+      return (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+    };
+    const double whole = area2(t[0], t[1], t[2]);
+    double sum = 0;
+    for (const TexelPiece& p : pieces) {
+      const auto a = at(p.corners[0]), b = at(p.corners[1]), c = at(p.corners[2]);
+      const double piece = area2(a, b, c);
+      EXPECT_GT(piece * whole, 0) << "trial " << trial << ": a piece is flipped";
+      sum += piece;
+      for (const auto& q : {a, b, c}) {
+        EXPECT_GE(q[0], double(p.texelX) - 1e-9);
+        EXPECT_LE(q[0], double(p.texelX + 1) + 1e-9);
+        EXPECT_GE(q[1], double(p.texelY) - 1e-9);
+        EXPECT_LE(q[1], double(p.texelY + 1) + 1e-9);
+      }
+    }
+    EXPECT_NEAR(sum, whole, 1e-9 * std::fabs(whole) + 1e-12) << "trial " << trial;
+  }
+  // Too many texels is refused, not attempted.
+  EXPECT_FALSE(splitAlongTexels({{{0, 0}, {5000, 0}, {0, 5000}}}, 1000, pieces));
 }

@@ -4,20 +4,19 @@
 // primitives (mode 4; other modes are skipped with a warning), indices of any unsigned integer
 // type or none, POSITION and TEXCOORD_0, node transforms (matrix or TRS), and materials:
 // baseColorFactor (rgb) -> albedo, baseColorTexture -> albedo texture (sRGB -> linear),
-// emissiveFactor * KHR_materials_emissive_strength.emissiveStrength -> emission,
-// doubleSided -> two-sided emitter. Primitives without a material get a grey 0.8 material.
-// The first camera (lowest camera index referenced by a node) becomes the scene camera: it
-// looks down its node's -Z with +Y up; the image is round(360 * aspectRatio) x 360, or 640x360.
-// Every accessor, buffer view and index is range-checked; errors name the file and the
-// mesh/primitive/accessor. Sparse accessors are read (materialized); KHR_mesh_quantization
-// allows integer and normalized POSITION and TEXCOORD; KHR_texture_transform and the texCoord
-// set apply to the base colour texture; a required extension not implemented is an error, an
-// optional one a warning; only the images of base colour textures are decoded.
-// Animation: the first animation's translation, rotation and scale channels (LINEAR or STEP,
-// float output) move their nodes' meshes (scene/animation.h: keys at the union of the
-// channels' times, exact for LINEAR); CUBICSPLINE, a node whose channels mix interpolations,
-// and an animated node under another are refused with a message; morph-target weights are
-// ignored with a warning, and so are animations after the first.
+// emissiveFactor * KHR_materials_emissive_strength.emissiveStrength -> emission, times the
+// emissiveTexture (read exactly: triangles are cut along its texels, scene/texel_split.h, each
+// piece emitting factor x its texel; nearest lookup, repeat), doubleSided -> two-sided emitter. Primitives without a
+// material get a grey 0.8 material. The first camera (lowest camera index referenced by a node) becomes the scene
+// camera: it looks down its node's -Z with +Y up; the image is round(360 * aspectRatio) x 360, or 640x360. Every
+// accessor, buffer view and index is range-checked; errors name the file and the mesh/primitive/accessor. Sparse
+// accessors are read (materialized); KHR_mesh_quantization allows integer and normalized POSITION and TEXCOORD;
+// KHR_texture_transform and the texCoord set apply to the base colour texture; a required extension not implemented is
+// an error, an optional one a warning; only the images of base colour and emissive textures are decoded. Animation: the
+// first animation's translation, rotation and scale channels (LINEAR or STEP, float output) move their nodes' meshes
+// (scene/animation.h: keys at the union of the channels' times, exact for LINEAR); CUBICSPLINE, a node whose channels
+// mix interpolations, and an animated node under another are refused with a message; morph-target weights are ignored
+// with a warning, and so are animations after the first.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -26,12 +25,14 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <tuple>
 
 #include <tiny_gltf.h>
 
 #include "core/error.h"
 #include "scene/gltf_decompress.h"
 #include "scene/scene.h"
+#include "scene/texel_split.h"
 
 namespace restir {
 
@@ -596,13 +597,110 @@ class GltfReader {
     if (!isFinite(m.albedo) || !isFinite(m.emission)) fail(mw + ": colour is not finite");
     if (m.emission.x < 0 || m.emission.y < 0 || m.emission.z < 0) fail(mw + ": negative emission");
     if (m.albedo.x < 0 || m.albedo.y < 0 || m.albedo.z < 0) fail(mw + ": negative baseColorFactor");
-    if (gm.emissiveTexture.index >= 0 && m.emissive())
-      warn(path_ + ": " + mw + ": emissiveTexture is ignored (emission is emissiveFactor only)");
     m.twoSided = gm.doubleSided;
     uint32_t idx = uint32_t(scene_.materials.size());
+    // An emissive texture (only where the factor emits): its image, coordinate set and transform;
+    // the triangles are cut along its texels in addMesh.
+    if (gm.emissiveTexture.index >= 0 && m.emissive()) {
+      const tinygltf::TextureInfo& ti = gm.emissiveTexture;
+      EmissionTexture et;
+      et.texture = texture(ti.index, mw + ": emissiveTexture");
+      et.texCoord = ti.texCoord;
+      Material transform;
+      auto tt = ti.extensions.find("KHR_texture_transform");
+      if (tt != ti.extensions.end()) textureTransform(tt->second, mw + ": emissiveTexture", transform, et.texCoord);
+      et.transform = transform;
+      if (et.texCoord < 0 || et.texCoord > 15)
+        fail(mw + ": emissiveTexture texCoord " + std::to_string(et.texCoord) + " is out of range");
+      emissionTexture_[idx] = et;
+    }
     scene_.materials.push_back(m);
     materialMap_[mi] = idx;
     if (texCoord != 0) texCoordOf_[idx] = texCoord;
+    return idx;
+  }
+
+  // ---- Emissive textures ----
+  struct EmissionTexture {
+    int texture = -1;    // into scene_.textures
+    int texCoord = 0;    // its TEXCOORD set
+    Material transform;  // its KHR_texture_transform (uvTransform), none by default
+  };
+  /// The most texels the emissive triangles of one file may be cut into.
+  static constexpr size_t kMaxEmissivePieces = size_t(4) << 20;
+
+  /// Cuts triangles [first, end) of a primitive with a textured emissive material along the
+  /// texture's texels (scene/texel_split.h): each piece gets emission = factor x its texel
+  /// (nearest lookup, repeat), exactly the texture's emission; a piece whose texel is black is
+  /// not an emitter. `meshStart` is the mesh's first vertex (meshLocal_[0]).
+  void cutEmissive(const tinygltf::Primitive& prim, const std::string& where, uint32_t mat, size_t first,
+                   size_t meshStart, size_t primBase, size_t vertexCount) {
+    const EmissionTexture& et = emissionTexture_.at(mat);
+    const Texture& tex = scene_.textures[size_t(et.texture)];
+    const std::string uvName = "TEXCOORD_" + std::to_string(et.texCoord);
+    auto tc = prim.attributes.find(uvName);
+    if (tc == prim.attributes.end()) fail(where + ": no " + uvName + " for its material's emissiveTexture");
+    const View tv = accessor(tc->second, TINYGLTF_TYPE_VEC2, where);
+    if (tv.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT && !uses("KHR_mesh_quantization"))
+      fail(where + ": " + uvName + " must be float (integer coordinates need KHR_mesh_quantization)");
+    if (tv.count != vertexCount) fail(where + ": " + uvName + " count differs from POSITION count");
+    // Each vertex's texel coordinates (x right, y down from the image's top).
+    auto texel = [&](size_t globalVertex) {
+      const size_t i = globalVertex - primBase;
+      const Vec2 uv = et.transform.textureUv({float(component(tv, i, 0)), 1.0f - float(component(tv, i, 1))});
+      if (!std::isfinite(uv.x) || !std::isfinite(uv.y))
+        fail(where + ": " + uvName + " element " + std::to_string(i) + " is not finite");
+      return std::array<double, 2>{double(uv.x) * tex.width, (1.0 - double(uv.y)) * tex.height};
+    };
+    std::vector<Triangle> kept(scene_.triangles.begin(), scene_.triangles.begin() + long(first));
+    const std::vector<Triangle> cut(scene_.triangles.begin() + long(first), scene_.triangles.end());
+    scene_.triangles.swap(kept);
+    std::vector<TexelPiece> pieces;
+    for (const Triangle& t : cut) {
+      if (!splitAlongTexels({texel(t.v[0]), texel(t.v[1]), texel(t.v[2])}, kMaxEmissivePieces - emissivePieces_,
+                            pieces) ||
+          (emissivePieces_ += pieces.size()) > kMaxEmissivePieces)
+        fail(where + ": its emissiveTexture (" + std::to_string(tex.width) + "x" + std::to_string(tex.height) +
+             ") has its triangles cross more than " + std::to_string(kMaxEmissivePieces) +
+             " texels (a very fine emissive image or coordinate scale); use a smaller emissive image");
+      for (const TexelPiece& piece : pieces) {
+        Triangle nt;
+        nt.material = emissionVariant(mat, tex, piece.texelX, piece.texelY);
+        for (int k = 0; k < 3; ++k) {
+          const auto [b1, b2] = piece.corners[size_t(k)];
+          auto at = [&](const auto& v) {
+            return v[t.v[0]] + (v[t.v[1]] - v[t.v[0]]) * float(b1) + (v[t.v[2]] - v[t.v[0]]) * float(b2);
+          };
+          nt.v[k] = uint32_t(scene_.positions.size());
+          scene_.positions.push_back(at(scene_.positions));
+          const Vec3 l0 = meshLocal_[t.v[0] - meshStart], l1 = meshLocal_[t.v[1] - meshStart],
+                     l2 = meshLocal_[t.v[2] - meshStart];
+          meshLocal_.push_back(l0 + (l1 - l0) * float(b1) + (l2 - l0) * float(b2));
+          if (anyUv_) {
+            const Vec2 u0 = scene_.uvs[t.v[0]], u1 = scene_.uvs[t.v[1]], u2 = scene_.uvs[t.v[2]];
+            scene_.uvs.push_back({u0.x + (u1.x - u0.x) * float(b1) + (u2.x - u0.x) * float(b2),
+                                  u0.y + (u1.y - u0.y) * float(b1) + (u2.y - u0.y) * float(b2)});
+          }
+        }
+        scene_.triangles.push_back(nt);
+      }
+    }
+  }
+
+  /// The material `mat` emitting factor x texel (x, y) (wrapped): one per distinct emission.
+  uint32_t emissionVariant(uint32_t mat, const Texture& tex, long long x, long long y) {
+    const long long w = tex.width, h = tex.height;
+    const Vec3 texelValue = tex.texels[size_t(((y % h) + h) % h) * size_t(w) + size_t(((x % w) + w) % w)];
+    const Vec3 e = scene_.materials[mat].emission * texelValue;
+    const auto key = std::make_tuple(mat, e.x, e.y, e.z);
+    auto found = variants_.find(key);
+    if (found != variants_.end()) return found->second;
+    Material m = scene_.materials[mat];
+    m.emission = e;
+    m.name += "@texel";
+    const uint32_t idx = uint32_t(scene_.materials.size());
+    scene_.materials.push_back(m);
+    variants_[key] = idx;
     return idx;
   }
 
@@ -694,6 +792,7 @@ class GltfReader {
     if (size_t(mi) >= model_.meshes.size()) fail(nodeWhere + ": mesh " + std::to_string(mi) + " out of range");
     const tinygltf::Mesh& mesh = model_.meshes[size_t(mi)];
     meshLocal_.clear();
+    const size_t meshStart = scene_.positions.size();
     bool flip = world.det3() < 0;
     for (size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       const tinygltf::Primitive& prim = mesh.primitives[pi];
@@ -761,6 +860,7 @@ class GltfReader {
       if (nIdx % 3 != 0)
         warn(path_ + ": " + where + ": " + std::to_string(nIdx) +
              " indices is not a multiple of 3; the rest is ignored");
+      const size_t firstTriangle = scene_.triangles.size();
       for (size_t t = 0; t + 3 <= nIdx; t += 3) {
         Triangle tri;
         for (int k = 0; k < 3; ++k) {
@@ -776,6 +876,7 @@ class GltfReader {
         tri.material = mat;
         scene_.triangles.push_back(tri);
       }
+      if (emissionTexture_.count(mat)) cutEmissive(prim, where, mat, firstTriangle, meshStart, base, pv.count);
     }
   }
 
@@ -788,10 +889,13 @@ class GltfReader {
   std::map<int, int> textureMap_;
   int bestCamera_ = -1;
   Camera camera_;
-  const std::map<int, std::vector<unsigned char>>& encoded_;  // images' encoded bytes
-  std::map<uint32_t, int> texCoordOf_;                        // scene material -> its TEXCOORD set
-  std::map<int, Track> tracks_;                               // animated nodes
-  std::vector<Vec3> meshLocal_;                               // the last addMesh's vertices in the mesh's own space
+  const std::map<int, std::vector<unsigned char>>& encoded_;                // images' encoded bytes
+  std::map<uint32_t, int> texCoordOf_;                                      // scene material -> its TEXCOORD set
+  std::map<uint32_t, EmissionTexture> emissionTexture_;                     // scene material -> its emissive texture
+  std::map<std::tuple<uint32_t, float, float, float>, uint32_t> variants_;  // (material, emission) -> material
+  size_t emissivePieces_ = 0;
+  std::map<int, Track> tracks_;  // animated nodes
+  std::vector<Vec3> meshLocal_;  // the last addMesh's vertices in the mesh's own space
 };
 
 /// tinygltf's image loader behind a range check. tinygltf 2.7 hands the loader an image's

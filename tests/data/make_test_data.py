@@ -364,3 +364,31 @@ idoc = gltf_doc(
     {"extensionsUsed": ["KHR_materials_emissive_strength"]})
 idoc["buffers"] = [{"byteLength": len(ib.data)}]
 write("loaders/ico.glb", glb(idoc, ib.data))
+
+# Emissive texture (tests/test_analytic.cpp, Analytic.*EmissiveTexture*): the analytic scene of
+# test_analytic.cpp (a plane under a 1x1 emitter at z = 1 facing down) as glTF, the emitter's
+# emission = factor (2, 1.5, 1) x a 2x2 texture: texel (0, 0) white, (1, 1) orange (255, 128, 0),
+# the other two black. Texture coordinates (x + 0.5, y + 0.5): texel (i, j) is the quadrant
+# x in [-0.5 + i/2, i/2], y in [-0.5 + j/2, j/2].
+eb = Buf()
+epos = positions(eb, [(-50, -50, 0), (50, -50, 0), (50, 50, 0), (-50, 50, 0)])
+eidx = eb.add("H", [0, 1, 2, 0, 2, 3], 5123, "SCALAR", 6, 34963)
+corners = [(-0.5, -0.5, 1), (-0.5, 0.5, 1), (0.5, 0.5, 1), (0.5, -0.5, 1)]
+lpos2 = positions(eb, corners)
+luv = eb.add("f", [c for x, y, z in corners for c in (x + 0.5, y + 0.5)], 5126, "VEC2", 4, 34962)
+lidx = eb.add("H", [0, 1, 2, 0, 2, 3], 5123, "SCALAR", 6, 34963)
+etex = png(2, 2, [[(255, 255, 255), (0, 0, 0)], [(0, 0, 0), (255, 128, 0)]])
+write("loaders/emissive_texture.gltf", json.dumps(gltf_doc(
+    eb, [{"name": "plane", "mesh": 0}, {"name": "light", "mesh": 1}],
+    [{"primitives": [{"attributes": {"POSITION": epos}, "indices": eidx, "material": 0}]},
+     {"primitives": [{"attributes": {"POSITION": lpos2, "TEXCOORD_0": luv}, "indices": lidx, "material": 1}]}],
+    [{"name": "floor", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.6, 0.7, 1]}},
+     {"name": "checker_light", "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]},
+      "emissiveFactor": [1, 0.75, 0.5], "emissiveTexture": {"index": 0},
+      "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 2}}}],
+    {"extensionsUsed": ["KHR_materials_emissive_strength"], "textures": [{"source": 0}],
+     "images": [{"uri": "data:image/png;base64," + base64.b64encode(etex).decode()}]}), indent=1))
+fine = json.loads(open(os.path.join(HERE, "loaders/emissive_texture.gltf")).read())
+fine["materials"][1]["emissiveTexture"]["extensions"] = {"KHR_texture_transform": {"scale": [3000, 3000]}}
+fine["extensionsUsed"].append("KHR_texture_transform")
+write("bad/gltf_emissive_too_fine.gltf", json.dumps(fine, indent=1))
