@@ -270,6 +270,39 @@ TEST(BvhFallback, DefensiveIsUnbiased) {
   }
 }
 
+// bvh.weighting=bound: inside R(x) each emitter drawn in proportion to its irradiance bound at
+// x (BvhSource::boundWeight), every mode and a fallback; the frequencies match the pmf, and the
+// unbiased modes stay unbiased.
+TEST(BvhWeighting, BoundPmfMatchesFrequencies) {
+  int tests = 0;
+  for (const char* mode : {"truncated", "defensive", "adaptive"})
+    for (const char* fallback : {"uniform", "power"})
+      for (const SceneCase& c : sourceScenes()) {
+        Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+        EmitterSet set(s);
+        RayTracer tracer(s);
+        Params p;
+        p.set("bvh.weighting", "bound"), p.set("bvh.fallback", fallback), p.set("bvh.mode", mode);
+        p.set("bvh.threshold", "0.05");
+        const BvhSource src = makeBvhSource(set, tracer, p);
+        for (const SurfacePoint& sp : pointsNear(set, 2, 43, c.spread)) {
+          SCOPED_TRACE(std::string(c.name) + " " + mode + " " + fallback + " point " + std::to_string(tests));
+          checkSourcePmf(src, set.size(), sp, 32, 100000, sidak(kAlpha, 36), 900 + uint64_t(tests++));
+        }
+      }
+}
+
+TEST(BvhWeighting, BoundIsUnbiased) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
+    for (const UnbiasedCase& u :
+         {UnbiasedCase{"ris", {"candidates.source=bvh", "bvh.mode=defensive", "bvh.weighting=bound"}, true},
+          UnbiasedCase{"restir-bvh", {"bvh.mode=adaptive", "bvh.weighting=bound", "reuse.weights=pairwise"}, true},
+          UnbiasedCase{"restir-bvh", {"bvh.mode=defensive", "bvh.weighting=bound", "reuse.weights=unbiased"}, true}})
+      testAgainstReference(s, u, 96, 3, 8192);
+  }
+}
+
 // candidates.bsdf: N cosine-distributed rays per pixel, the emitter each hits first a candidate,
 // light and BSDF candidates weighted by the balance heuristic over both densities. (Weighing the
 // BSDF candidates as if p_B were 0 fails this test.)

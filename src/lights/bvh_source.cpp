@@ -143,6 +143,14 @@ double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
   return cached.s;
 }
 
+void BvhSource::setWeighting(Weighting w) {
+  weighting_ = w;
+  if (w == Weighting::Bound && !shareTree_) {
+    shareTree_ = std::make_unique<LightTree>(set_);
+    buildMs_ += shareTree_->buildMs();
+  }
+}
+
 void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid) {
   fallback_ = fallback;
   fallbackFull_ = true;
@@ -263,7 +271,9 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
     throw InputError(
         "bvh.boxes=visibility needs rays from every emitter each frame in an animated scene; use "
         "bvh.boxes=simple");
+  const std::string weighting = params.getString("bvh.weighting", "uniform", {"uniform", "bound"});
   BvhSource source(set, tracer, io, mode, fraction, cache);
+  if (weighting == "bound") source.setWeighting(BvhSource::Weighting::Bound);
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
   if (fallback == "grid") {
     source.setFallback(BvhSource::Fallback::Grid, std::make_unique<GridSource>(makeGridSource(set, tracer, params)));

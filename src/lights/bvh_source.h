@@ -50,12 +50,20 @@ class BvhSource {
   /// What candidates come from outside R(x) (`bvh.fallback`): the defensive share, and all of
   /// them where R(x) is empty.
   enum class Fallback { Uniform, Power, Grid };
+  /// How candidates inside R(x) are drawn (`bvh.weighting`): uniformly (the poster), or in
+  /// proportion to each emitter's irradiance bound at x (boundWeight).
+  enum class Weighting { Uniform, Bound };
   struct Local {
     const uint32_t* relevant = nullptr;
     uint32_t count = 0;
     Vec3 x;
     GridSource::Local grid;  // with the grid fallback
     double share = 0;        // defensive and adaptive: the fallback's share of the candidates
+    // Bound weighting: x's normal, the running sums of R(x)'s weights and their total (cdf null
+    // where every weight is zero: then uniform in R(x)).
+    Vec3 n;
+    const float* cdf = nullptr;
+    float total = 0;
   };
   /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
   static constexpr uint32_t kCacheCells = 128;
@@ -74,6 +82,7 @@ class BvhSource {
       size_t stride = 0;
     };
     std::vector<uint32_t> relevant;
+    std::vector<float> cdf;  // bound weighting
     std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
     // Adaptive mode: the share s of recently seen grid cubes (direct-mapped by coordinates).
     struct Share {
@@ -113,6 +122,7 @@ class BvhSource {
   /// pixel) only, whatever Embree's traversal order or the cache's state).
   Local prepare(const SurfacePoint& sp, Scratch& scratch) const {
     Local l = prepareBoxes(sp, scratch);
+    if (weighting_ == Weighting::Bound && l.count > 0) weigh(l, sp.n, scratch);
     if (mode_ == Mode::Defensive) l.share = fraction_;
     if (mode_ == Mode::Adaptive && sp.valid) l.share = adaptiveShare(sp.x, scratch);
     if (grid_ && sp.valid) {
@@ -150,10 +160,11 @@ class BvhSource {
   }
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
-    if (fallback_ != Fallback::Uniform) {
-      const uint32_t e = i < uniformCount(l, M) || l.count == 0
-                             ? sampleFallback(l, u)
-                             : l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
+    if (fallback_ != Fallback::Uniform || l.cdf) {
+      const bool fromFallback = i < uniformCount(l, M) || l.count == 0;
+      const uint32_t e = fromFallback ? (fallback_ != Fallback::Uniform ? sampleFallback(l, u)
+                                                                        : std::min(uint32_t(u * float(n_)), n_ - 1))
+                                      : sampleRelevant(l, u);
       pmf = this->pmf(l, e, M);
       return e;
     }
@@ -171,7 +182,7 @@ class BvhSource {
   /// (their pmf is the same).
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
-    if (fallback_ != Fallback::Uniform) {
+    if (fallback_ != Fallback::Uniform || l.cdf) {
       for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
       return;
     }
@@ -197,14 +208,37 @@ class BvhSource {
     if (fallback_ != Fallback::Uniform) {
       // ((M - n_uni) p_R + n_uni p_F) / M, p_R = p_F where R(x) is empty.
       const float pF = fallbackPmf(l, e);
-      const float pR = l.count == 0 ? pF : (boxes_[e].contains(l.x) ? 1.0f / float(l.count) : 0.0f);
+      const float pR = l.count == 0 ? pF : relevantPmf(l, e);
       if (mode_ == Mode::Truncated) return pR;
       const float nUni = float(uniformCount(l, M));
       return ((float(M) - nUni) * pR + nUni * pF) / float(M);
     }
-    float pBvh = l.count == 0 ? 1.0f / float(n_) : (boxes_[e].contains(l.x) ? 1.0f / float(l.count) : 0.0f);
+    float pBvh = l.count == 0 ? 1.0f / float(n_) : relevantPmf(l, e);
     return mixture(l, pBvh, M);
   }
+  /// p_R(e): the probability that a candidate drawn from R(x) (not empty) is e.
+  float relevantPmf(const Local& l, uint32_t e) const {
+    if (!boxes_[e].contains(l.x)) return 0.0f;
+    return l.cdf ? boundWeight(e, l.x, l.n) / l.total : 1.0f / float(l.count);
+  }
+  /// An emitter of R(x) drawn by p_R.
+  uint32_t sampleRelevant(const Local& l, float u) const {
+    if (!l.cdf) return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
+    const float* end = l.cdf + l.count;
+    const float* it = std::upper_bound(l.cdf, end, u * l.total);
+    // Never an emitter of zero weight (one whose running sum does not grow).
+    size_t i = std::min<size_t>(size_t(it - l.cdf), l.count - 1);
+    while (i > 0 && l.cdf[i] == l.cdf[i - 1]) --i;
+    return l.relevant[i];
+  }
+  /// Bound weighting's weight of emitter e at (x, n): the light tree's importance of e's leaf
+  /// (light_tree.h: power x the cosines' bounds over the squared distance), zero only where e
+  /// provably cannot light x.
+  float boundWeight(uint32_t e, Vec3 x, Vec3 n) const {
+    return lightTreeImportance(shareTree_->nodes()[shareTree_->leafOf(e)], TreeQuery{x, n, 0.0f, 1.0f});
+  }
+  /// Inside R(x) by boundWeight (`bvh.weighting`); builds the light tree the weights need.
+  void setWeighting(Weighting w);
   /// (n_bvh p_bvh + n_uni / N) / M in defensive and adaptive mode, p_bvh when truncated.
   float mixture(const Local& l, float pBvh, uint32_t M) const {
     if (mode_ == Mode::Truncated) return pBvh;
@@ -231,6 +265,14 @@ class BvhSource {
  private:
   /// c.bounds and c.stride from c.overlapping.
   void fillBounds(Scratch::Cell& c) const;
+  /// Bound weighting: l's running sums of R(x)'s weights (in R(x)'s order) into the scratch.
+  void weigh(Local& l, Vec3 n, Scratch& scratch) const {
+    scratch.cdf.resize(l.count);
+    float sum = 0;
+    for (uint32_t i = 0; i < l.count; ++i) scratch.cdf[i] = sum += boundWeight(l.relevant[i], l.x, n);
+    l.n = n;
+    if (sum > 0 && std::isfinite(sum)) l.cdf = scratch.cdf.data(), l.total = sum;
+  }
   /// Adaptive mode: the fallback share s of x's grid cube (cached in the scratch).
   double adaptiveShare(Vec3 x, Scratch& scratch) const;
   uint32_t sampleFallback(const Local& l, float u) const {
@@ -270,10 +312,11 @@ class BvhSource {
   float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)
   double boxesMs_ = 0, buildMs_ = 0;
   Fallback fallback_ = Fallback::Uniform;
+  Weighting weighting_ = Weighting::Uniform;
   bool fallbackFull_ = true;  // the fallback reaches every emitter
   std::unique_ptr<EmitterSelector> power_;
   std::unique_ptr<GridSource> grid_;
-  std::unique_ptr<LightTree> shareTree_;  // adaptive mode: the importance behind s(x)
+  std::unique_ptr<LightTree> shareTree_;  // adaptive mode and bound weighting: the importance behind s(x), the weights
 };
 static_assert(CandidateSource<BvhSource>);
 
