@@ -38,6 +38,11 @@ void splitSets(const std::vector<std::string>& sets, Params& scene, Params& meth
     into.set(name, value);
   }
 }
+/// `scene.time`, the time of frame 0: read where it means something (an animated scene, or given),
+/// so that a key nothing reads stays an error.
+double sceneTime(const Scene& scene, Params& sceneParams) {
+  return scene.animated() || sceneParams.has("time") ? sceneParams.getFloat("time", 0.0, -1e9, 1e9) : 0;
+}
 }  // namespace
 
 std::shared_ptr<const LoadedScene> loadSceneOnce(const std::string& scene, const std::vector<std::string>& sets) {
@@ -49,6 +54,7 @@ std::shared_ptr<const LoadedScene> loadSceneOnce(const std::string& scene, const
   splitSets(sets, loaded->keys, method);
   auto t0 = std::chrono::steady_clock::now();
   loaded->scene = loadScene(scene, loaded->keys);
+  sceneTime(loaded->scene, loaded->keys);  // read by each Session made from it
   loaded->keys.checkAllUsed();
   loaded->loadMs = msSinceStart(t0);
   return loaded;
@@ -84,8 +90,7 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv,
   tracer_ = std::make_unique<RayTracer>(scene_);
   buildMs_ = tracer_->buildMs();
   // scene.time: the time of frame 0 (read where it means something: a key nothing reads is an error).
-  const double time0 =
-      scene_.animated() || sceneParams_.has("time") ? sceneParams_.getFloat("time", 0.0, -1e9, 1e9) : 0;
+  const double time0 = sceneTime(scene_, sceneParams_);
   if (!(opt.fps > 0 && opt.fps <= 1e6))
     throw InputError("--fps " + std::to_string(opt.fps) + ": expected 0 < fps <= 1e6");
   if (scene_.animated()) motion_ = std::make_unique<SceneMotion>(scene_, *tracer_, emitters_, opt.fps, time0);

@@ -66,6 +66,15 @@ def test_api_render_is_the_cli_render(tmp_path, scene, method, scene_keys, keys)
     assert np.array_equal(read_exr(files[0]), cli)
 
 
+def test_animated_scene_time(tmp_path):
+    """scene.time on an animated scene: the API's frame is the CLI's."""
+    keys = {"scene.emitters": 1000, "scene.animate": "true", "scene.time": 0.75}
+    exr = cli_render(tmp_path, "fairground", "power", 2, 3, keys, "t")
+    r = restirlab.Renderer(restirlab.Scene("fairground", keys=keys, width=W, height=H), "power", seed=3)
+    r.render(2)
+    assert np.array_equal(r.accumulated(), read_exr(exr))
+
+
 def test_frames_rendered_one_at_a_time_are_one_run(tmp_path):
     """render(1) five times is render(5): the frame sequence continues across calls."""
     s = restirlab.Scene("mess", width=W, height=H)
