@@ -667,7 +667,7 @@ class GltfReader {
         Triangle nt;
         nt.material = emissionVariant(mat, tex, piece.texelX, piece.texelY);
         for (int k = 0; k < 3; ++k) {
-          const auto [b1, b2] = piece.corners[size_t(k)];
+          const double b1 = piece.corners[size_t(k)][0], b2 = piece.corners[size_t(k)][1];
           auto at = [&](const auto& v) {
             return v[t.v[0]] + (v[t.v[1]] - v[t.v[0]]) * float(b1) + (v[t.v[2]] - v[t.v[0]]) * float(b2);
           };
