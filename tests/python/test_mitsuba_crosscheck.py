@@ -1,4 +1,5 @@
-"""Cross-check of `restir reference` against Mitsuba 3 on the exported Cornell box.
+"""Cross-check of `restir reference` against Mitsuba 3 on the exported Cornell box, and on a
+glTF emitter with an emissive texture (test_mitsuba_crosscheck_emissive_texture).
 
 The renderer exports the scene (`restir export cornell`), Mitsuba 3 (scalar_rgb, `direct`
 integrator with emitter and BSDF samples, box pixel filter, pinhole camera with a vertical
@@ -111,38 +112,11 @@ def z_scores(a, var_a, b, var_b):
     return z, both_zero
 
 
-def test_mitsuba_crosscheck_cornell(tmp_path):
-    mi = _ensure("mitsuba", "mitsuba==3.9.1")
-    mi.set_variant("scalar_rgb")
-    restir = _restir_bin()
-    timings = {}
-
-    # The renderer: export, then the reference of the exported scene.json (export round trip).
-    export_dir = tmp_path / "export"
-    _run([restir, "export", "cornell", "--width", WIDTH, "--height", HEIGHT, "--quiet",
-          "--out", export_dir])
-    t0 = time.perf_counter()
-    ref_exr = tmp_path / "ref.exr"
-    _run([restir, "reference", export_dir / "scene.json", "--spp", REF_SPP, "--width", WIDTH,
-          "--height", HEIGHT, "--seed", 1, "--quiet", "--out", ref_exr])
-    timings["restir_reference_s"] = time.perf_counter() - t0
-    a = _read_exr(ref_exr)
-    var_a = _read_exr(tmp_path / "ref.var.exr")
-    assert a.shape == (HEIGHT, WIDTH, 3) and var_a.shape == a.shape
-    assert np.isfinite(a).all() and np.isfinite(var_a).all() and (var_a >= 0).all()
-
-    # Mitsuba 3: K independent renders (widely spaced seeds).
-    scene_dict, cam = _peer().build_mitsuba_scene(mi, export_dir, tmp_path, spp=MI_SPP)
-    assert (cam["width"], cam["height"]) == (WIDTH, HEIGHT)
-    scene = mi.load_dict(scene_dict)
-    t0 = time.perf_counter()
-    renders = np.stack([np.array(mi.render(scene, spp=MI_SPP, seed=1 + 1_000_003 * k),
-                                 dtype=np.float64)[:, :, :3]
-                        for k in range(MI_RENDERS)])
-    timings["mitsuba_s"] = time.perf_counter() - t0
-    assert renders.shape == (MI_RENDERS, HEIGHT, WIDTH, 3) and np.isfinite(renders).all()
+def compare(a, var_a, renders, timings: dict) -> None:
+    """(a) and (b) of the module docstring for the renderer's image `a` (variance of the mean
+    `var_a`) against K independent Mitsuba renders, and the orientation check."""
     b = renders.mean(axis=0)
-    var_b = renders.var(axis=0, ddof=1) / MI_RENDERS
+    var_b = renders.var(axis=0, ddof=1) / len(renders)
 
     n = a.shape[0] * a.shape[1]
     mean_a, mean_b = a.mean(axis=(0, 1)), b.mean(axis=(0, 1))
@@ -185,3 +159,99 @@ def test_mitsuba_crosscheck_cornell(tmp_path):
         f"mitsuba {b[worst]:.6g} +- {math.sqrt(var_b[worst]):.3g}; "
         f"{int((np.abs(z) >= z_max).sum())} entries over the threshold")
     assert np.abs(z_mirror).max() > 3 * z_max, "a mirrored image would pass: test is blind"
+
+
+def test_mitsuba_crosscheck_cornell(tmp_path):
+    mi = _ensure("mitsuba", "mitsuba==3.9.1")
+    mi.set_variant("scalar_rgb")
+    restir = _restir_bin()
+    timings = {}
+
+    # The renderer: export, then the reference of the exported scene.json (export round trip).
+    export_dir = tmp_path / "export"
+    _run([restir, "export", "cornell", "--width", WIDTH, "--height", HEIGHT, "--quiet",
+          "--out", export_dir])
+    t0 = time.perf_counter()
+    ref_exr = tmp_path / "ref.exr"
+    _run([restir, "reference", export_dir / "scene.json", "--spp", REF_SPP, "--width", WIDTH,
+          "--height", HEIGHT, "--seed", 1, "--quiet", "--out", ref_exr])
+    timings["restir_reference_s"] = time.perf_counter() - t0
+    a = _read_exr(ref_exr)
+    var_a = _read_exr(tmp_path / "ref.var.exr")
+    assert a.shape == (HEIGHT, WIDTH, 3) and var_a.shape == a.shape
+    assert np.isfinite(a).all() and np.isfinite(var_a).all() and (var_a >= 0).all()
+
+    # Mitsuba 3: K independent renders (widely spaced seeds).
+    scene_dict, cam = _peer().build_mitsuba_scene(mi, export_dir, tmp_path, spp=MI_SPP)
+    assert (cam["width"], cam["height"]) == (WIDTH, HEIGHT)
+    scene = mi.load_dict(scene_dict)
+    t0 = time.perf_counter()
+    renders = np.stack([np.array(mi.render(scene, spp=MI_SPP, seed=1 + 1_000_003 * k),
+                                 dtype=np.float64)[:, :, :3]
+                        for k in range(MI_RENDERS)])
+    timings["mitsuba_s"] = time.perf_counter() - t0
+    assert renders.shape == (MI_RENDERS, HEIGHT, WIDTH, 3) and np.isfinite(renders).all()
+    compare(a, var_a, renders, timings)
+
+
+def test_mitsuba_crosscheck_emissive_texture(tmp_path):
+    """tests/data/loaders/emissive_texture.gltf (a plane under an emitter whose emission is a 2x2
+    glTF emissiveTexture times its factor and strength) seen from below, against Mitsuba 3 with
+    the same quad as an area emitter whose radiance is a bitmap of factor x texel (nearest
+    lookup, the glTF texture coordinate t as Mitsuba's v = 1 - t): the emissive texture read by
+    an independent renderer."""
+    mi = _ensure("mitsuba", "mitsuba==3.9.1")
+    mi.set_variant("scalar_rgb")
+    restir = _restir_bin()
+    gltf = ROOT / "tests" / "data" / "loaders" / "emissive_texture.gltf"
+    cam = {"position": [0, -1.8, 0.5], "target": [0, 0, 0.55], "up": [0, 0, 1], "fov_y_deg": 60,
+           "width": WIDTH, "height": HEIGHT}
+    scene_json = tmp_path / "scene.json"
+    scene_json.write_text(json.dumps({"camera": cam, "meshes": [{"file": str(gltf)}]}))
+    ref_exr = tmp_path / "ref.exr"
+    t0 = time.perf_counter()
+    _run([restir, "reference", scene_json, "--spp", REF_SPP, "--seed", 1, "--quiet", "--out", ref_exr])
+    timings = {"restir_reference_s": time.perf_counter() - t0}
+    a, var_a = _read_exr(ref_exr), _read_exr(tmp_path / "ref.var.exr")
+
+    # Mitsuba: factor x strength x the texels (linear), as a float bitmap; the quad as an OBJ.
+    doc = json.loads(gltf.read_text())
+    mat = doc["materials"][1]
+    factor = np.array(mat["emissiveFactor"]) * mat["extensions"]["KHR_materials_emissive_strength"]["emissiveStrength"]
+    from PIL import Image
+    import base64
+    import io
+    png = Image.open(io.BytesIO(base64.b64decode(doc["images"][0]["uri"].split(",", 1)[1]))).convert("RGB")
+    srgb = np.asarray(png, dtype=np.float64) / 255.0
+    linear = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+    _ensure("OpenEXR", "OpenEXR==3.5.3")
+    from restir_study.exr import write_exr
+    write_exr(tmp_path / "radiance.exr", (linear * factor).astype(np.float32))
+    corners = [(-0.5, -0.5, 1), (-0.5, 0.5, 1), (0.5, 0.5, 1), (0.5, -0.5, 1)]  # the glTF's, counter-clockwise seen from below
+    obj = tmp_path / "light.obj"
+    obj.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners)
+                   + "".join(f"vt {x + 0.5} {1 - (y + 0.5)}\n" for x, y, z in corners)
+                   + "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n")
+    T = mi.ScalarTransform4f
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "direct"},
+        "sensor": {"type": "perspective", "fov_axis": "y", "fov": float(cam["fov_y_deg"]),
+                   "to_world": T().look_at(origin=cam["position"], target=cam["target"], up=cam["up"]),
+                   "film": {"type": "hdrfilm", "width": WIDTH, "height": HEIGHT, "rfilter": {"type": "box"},
+                            "pixel_format": "rgb"},
+                   "sampler": {"type": "independent", "sample_count": MI_SPP}},
+        "floor": {"type": "rectangle", "to_world": T().scale([50, 50, 1]),
+                  "bsdf": {"type": "twosided", "material": {"type": "diffuse",
+                                                            "reflectance": {"type": "rgb", "value": [0.5, 0.6, 0.7]}}}},
+        "light": {"type": "obj", "filename": str(obj), "face_normals": True,
+                  "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0, 0, 0]}},
+                  "emitter": {"type": "area", "radiance": {"type": "bitmap", "filename": str(tmp_path / "radiance.exr"),
+                                                            "filter_type": "nearest", "raw": True}}},
+    })
+    t0 = time.perf_counter()
+    renders = np.stack([np.array(mi.render(scene, spp=MI_SPP, seed=1 + 1_000_003 * k), dtype=np.float64)[:, :, :3]
+                        for k in range(MI_RENDERS)])
+    timings["mitsuba_s"] = time.perf_counter() - t0
+    # Both quadrants' colours are in view, so a swapped texture would fail.
+    assert a.max() > 1.0
+    compare(a, var_a, renders, timings)
