@@ -480,6 +480,39 @@ TEST(Gltf, DracoAndMeshoptDecodeToTheUncompressedMesh) {
   }
 }
 
+// A Draco model as a registry package publishes it (@pmndrs/assets' Suzanne, glTF-Transform's
+// Draco encoding) against its meshopt re-encoding: the same 14,842 triangles, corner for corner,
+// within the two encodings' quantization (14 bits over the model's largest extent each, so twice
+// extent / (2^14 - 1) per coordinate, sqrt(3) times that per point). Sampled: every 7th triangle.
+TEST(Gltf, RegistryDracoModelMatchesItsMeshoptEncoding) {
+  const Scene draco = loadGltf(data("loaders/pmndrs_suzi.glb"));
+  const Scene meshopt = loadGltf(data("loaders/pmndrs_suzi_meshopt.glb"));
+  ASSERT_EQ(draco.triangles.size(), 14842u);
+  ASSERT_EQ(meshopt.triangles.size(), draco.triangles.size());
+  const Vec3 d = draco.bounds().diagonal();
+  const float extent = std::max(d.x, std::max(d.y, d.z));
+  ASSERT_GT(extent, 0.5f);
+  const float tol = 2.0f * extent / 16383.0f * std::sqrt(3.0f);
+  auto centroid = [](const Scene& sc, const Triangle& tr) {
+    return (sc.positions[tr.v[0]] + sc.positions[tr.v[1]] + sc.positions[tr.v[2]]) * (1.0f / 3.0f);
+  };
+  for (size_t i = 0; i < meshopt.triangles.size(); i += 7) {
+    const Triangle& t = meshopt.triangles[i];
+    const Vec3 c = centroid(meshopt, t);
+    float best = 1e30f;
+    const Triangle* match = nullptr;
+    for (const Triangle& o : draco.triangles)
+      if (float dist = length(centroid(draco, o) - c); dist < best) best = dist, match = &o;
+    ASSERT_LT(best, tol) << "triangle " << i;
+    for (int k = 0; k < 3; ++k) {
+      float nearest = 1e30f;
+      for (int m = 0; m < 3; ++m)
+        nearest = std::min(nearest, length(meshopt.positions[t.v[k]] - draco.positions[match->v[m]]));
+      EXPECT_LT(nearest, tol) << "triangle " << i << " corner " << k;
+    }
+  }
+}
+
 // Sparse accessors: a base buffer view with one element replaced, and no buffer view (zeros)
 // with every element given.
 TEST(Gltf, SparseAccessors) {

@@ -3,6 +3,8 @@
 # glTF-Transform 4.5.1 from npm (needs node and npm; CI does not: the outputs are committed):
 #   loaders/ico_draco.glb    KHR_draco_mesh_compression (Draco's default quantization)
 #   loaders/ico_meshopt.glb  EXT_meshopt_compression with KHR_mesh_quantization and its filters
+#   loaders/pmndrs_suzi.glb, loaders/pmndrs_suzi_meshopt.glb  a registry package's Draco model and
+#                            its meshopt re-encoding
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 TOOLS="${GLTF_TRANSFORM_DIR:-/tmp/restir-gltf-transform}"
@@ -12,6 +14,14 @@ if [ ! -x "$TOOLS/node_modules/.bin/gltf-transform" ]; then
 fi
 GT="$TOOLS/node_modules/.bin/gltf-transform"
 "$GT" draco "$HERE/loaders/ico.glb" "$HERE/loaders/ico_draco.glb"
+# A Draco model from a registry package (CC0-1.0): @pmndrs/assets 1.7.0 models/suzi.glb (a
+# base64 data URI in a JS module), and its meshopt re-encoding.
+if [ ! -f "$TOOLS/package/models/suzi.glb.js" ]; then
+  (cd "$TOOLS" && npm pack --silent @pmndrs/assets@1.7.0 >/dev/null && tar xzf pmndrs-assets-1.7.0.tgz package/models)
+fi
+python3 -c "import base64, re, sys; s = open(sys.argv[1]).read(); open(sys.argv[2], 'wb').write(base64.b64decode(re.search(r'base64,([A-Za-z0-9+/=]+)', s).group(1)))" \
+  "$TOOLS/package/models/suzi.glb.js" "$HERE/loaders/pmndrs_suzi.glb"
+"$GT" meshopt "$HERE/loaders/pmndrs_suzi.glb" "$HERE/loaders/pmndrs_suzi_meshopt.glb" --level high
 "$GT" meshopt "$HERE/loaders/ico.glb" "$HERE/loaders/ico_meshopt.glb" --level high
 
 # Broken copies for the bad-input corpus (tests/test_loaders.cpp).
