@@ -1,5 +1,6 @@
 """restir-view in a real browser: headless Chromium driven by Selenium (Debian's chromium and
-chromium-driver) opens the page, waits for frames, moves the camera with mouse and key events,
+chromium-driver) opens the page, waits for frames, moves the camera with mouse (drag, shift-drag, wheel) and key
+events,
 switches the method, turns on the split view, computes a reference and shows the error, saves an
 image, and checks each effect on the page and in the server (frames advance, the image changes
 after a move and settles after it, the saved EXR is what the API renders for the same cameras,
@@ -26,7 +27,9 @@ from restir_study.exr import read_exr  # noqa: E402
 from restirlab import viewer as rv  # noqa: E402
 from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
+from selenium.webdriver.common.actions.wheel_input import ScrollOrigin  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.common.keys import Keys  # noqa: E402
 from selenium.webdriver.support.ui import Select, WebDriverWait  # noqa: E402
 
 CHROMIUM = os.environ.get("CHROMIUM_BIN") or shutil.which("chromium") or "/usr/bin/chromium"
@@ -121,6 +124,15 @@ def test_viewer_in_chromium(served, browser):
     a32 = settled(viewer, 0, 32)
     assert viewer.cam_version == last[0]
     assert rms(a8, a32) < rms(before, a8) / 3, (rms(a8, a32), rms(before, a8))
+
+    # Shift-drag pans (the target moves), the wheel zooms (the distance changes).
+    target, distance, version = list(viewer.cam.target), viewer.cam.distance, viewer.cam_version
+    ActionChains(d).key_down(Keys.SHIFT).move_to_element(stage).click_and_hold().move_by_offset(40, 0).release() \
+        .key_up(Keys.SHIFT).perform()
+    wait(d, lambda: np.linalg.norm(np.array(viewer.cam.target) - target) > 0, "shift-drag pans")
+    ActionChains(d).scroll_from_origin(ScrollOrigin.from_element(stage), 0, 300).perform()
+    wait(d, lambda: viewer.cam.distance > distance, "the wheel zooms out")
+    assert viewer.cam_version > version
 
     # WASD flies: forward moves the camera.
     pos = list(viewer.cam.position())
