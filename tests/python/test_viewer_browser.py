@@ -1,8 +1,7 @@
 """restir-view in a real browser: headless Chromium driven by Selenium (Debian's chromium and
-chromium-driver) opens the page, waits for frames, moves the camera with mouse (drag, shift-drag, wheel) and key
-events,
-switches the method, turns on the split view, computes a reference and shows the error, saves an
-image, and checks each effect on the page and in the server (frames advance, the image changes
+chromium-driver) opens the page, waits for frames, moves the camera with mouse (drag, shift-drag,
+wheel) and key events, switches the method, turns on the split view, computes a reference and
+shows the error, saves an image, and checks each effect on the page and in the server (frames advance, the image changes
 after a move and settles after it, the saved EXR is what the API renders for the same cameras,
 bit for bit). Keeps a screenshot, viewer_screenshot.png, in results/pytest-viewer.
 """
