@@ -241,7 +241,7 @@ class Viewer:
                 except Exception as e:  # handed to the caller, which answers the page
                     fut.set_exception(e)
             with self.lock:
-                version, cam = self.cam_version, self.cam.camera()
+                version, cam, ref_ok = self.cam_version, self.cam.camera(), self._reference_matches()
                 active = self.views[:2] if self.split else self.views[:1]
             drew = False
             for v in active:
@@ -255,7 +255,7 @@ class Viewer:
                 rep = v.renderer.render(1)
                 shown = v.renderer.display(self.exposure) if v.wanted else None
                 img, rmse = None, None
-                if self._reference_matches():
+                if ref_ok:
                     img = v.renderer.accumulated()
                     rmse = float(np.sqrt(np.mean((img.astype(np.float64) - self.reference) ** 2)))
                 with self.lock:
@@ -276,7 +276,7 @@ class Viewer:
             views = []
             for v in self.views:
                 views.append({"method": v.method, "keys": v.keys, "frame_id": v.frame_id, "error": v.error,
-                              "frames": v.renderer.frames if v.renderer else 0,
+                              "frames": (v.report or {}).get("frame", 0),  # never a call into a renderer here
                               "accumulated": (v.report or {}).get("accumulated", 0),
                               "ms": (v.report or {}).get("ms"), "stages": (v.report or {}).get("stages", {}),
                               "rmse": v.rmse})
