@@ -134,7 +134,9 @@ class BvhSource {
   /// prepare()'s R(x) part.
   Local prepareBoxes(const SurfacePoint& sp, Scratch& scratch) const {
     scratch.relevant.clear();
-    if (!sp.valid) return {scratch.relevant.data(), 0, sp.x, {}};
+    Local l;
+    l.relevant = scratch.relevant.data(), l.x = sp.x;
+    if (!sp.valid) return l;
     if (cell_ <= 0) {
       query_->query(sp.x, scratch.relevant);
       std::sort(scratch.relevant.begin(), scratch.relevant.end());
@@ -156,7 +158,8 @@ class BvhSource {
       }
       containing(c, sp.x, scratch.relevant);
     }
-    return {scratch.relevant.data(), uint32_t(scratch.relevant.size()), sp.x, {}};
+    l.relevant = scratch.relevant.data(), l.count = uint32_t(scratch.relevant.size());
+    return l;
   }
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
