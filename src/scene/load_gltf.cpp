@@ -6,17 +6,22 @@
 // baseColorFactor (rgb) -> albedo, baseColorTexture -> albedo texture (sRGB -> linear),
 // emissiveFactor * KHR_materials_emissive_strength.emissiveStrength -> emission, times the
 // emissiveTexture (read exactly: triangles are cut along its texels, scene/texel_split.h, each
-// piece emitting factor x its texel; nearest lookup, repeat), doubleSided -> two-sided emitter. Primitives without a
-// material get a grey 0.8 material. The first camera (lowest camera index referenced by a node) becomes the scene
-// camera: it looks down its node's -Z with +Y up; the image is round(360 * aspectRatio) x 360, or 640x360. Every
-// accessor, buffer view and index is range-checked; errors name the file and the mesh/primitive/accessor. Sparse
-// accessors are read (materialized); KHR_mesh_quantization allows integer and normalized POSITION and TEXCOORD;
-// KHR_texture_transform and the texCoord set apply to the base colour texture; a required extension not implemented is
-// an error, an optional one a warning; only the images of base colour and emissive textures are decoded. Animation: the
-// first animation's translation, rotation and scale channels (LINEAR or STEP, float output) move their nodes' meshes
-// (scene/animation.h: keys at the union of the channels' times, exact for LINEAR); CUBICSPLINE, a node whose channels
-// mix interpolations, and an animated node under another are refused with a message; morph-target weights are ignored
-// with a warning, and so are animations after the first.
+// piece emitting factor x its texel; nearest lookup, repeat), doubleSided -> two-sided emitter.
+// Primitives without a material get a grey 0.8 material.
+// The first camera (lowest camera index referenced by a node) becomes the scene camera: it
+// looks down its node's -Z with +Y up; the image is round(360 * aspectRatio) x 360, or 640x360.
+// Every accessor, buffer view and index is range-checked; errors name the file and the
+// mesh/primitive/accessor. Sparse accessors are read (materialized); KHR_mesh_quantization
+// allows integer and normalized POSITION and TEXCOORD; KHR_texture_transform and the texCoord
+// set apply to the base colour and emissive textures; KHR_draco_mesh_compression and
+// EXT_meshopt_compression are decoded first (scene/gltf_decompress.h); a required extension not
+// implemented is an error, an optional one a warning; only the images of base colour and
+// emissive textures are decoded.
+// Animation: the first animation's translation, rotation and scale channels (LINEAR or STEP,
+// float output) move their nodes' meshes (scene/animation.h: keys at the union of the
+// channels' times, exact for LINEAR); CUBICSPLINE, a node whose channels mix interpolations,
+// and an animated node under another are refused with a message; morph-target weights are
+// ignored with a warning, and so are animations after the first.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -652,9 +657,8 @@ class GltfReader {
         fail(where + ": " + uvName + " element " + std::to_string(i) + " is not finite");
       return std::array<double, 2>{double(uv.x) * tex.width, (1.0 - double(uv.y)) * tex.height};
     };
-    std::vector<Triangle> kept(scene_.triangles.begin(), scene_.triangles.begin() + long(first));
     const std::vector<Triangle> cut(scene_.triangles.begin() + long(first), scene_.triangles.end());
-    scene_.triangles.swap(kept);
+    scene_.triangles.resize(first);
     std::vector<TexelPiece> pieces;
     for (const Triangle& t : cut) {
       if (!splitAlongTexels({texel(t.v[0]), texel(t.v[1]), texel(t.v[2])}, kMaxEmissivePieces - emissivePieces_,
@@ -667,19 +671,17 @@ class GltfReader {
         Triangle nt;
         nt.material = emissionVariant(mat, tex, piece.texelX, piece.texelY);
         for (int k = 0; k < 3; ++k) {
-          const double b1 = piece.corners[size_t(k)][0], b2 = piece.corners[size_t(k)][1];
-          auto at = [&](const auto& v) {
-            return v[t.v[0]] + (v[t.v[1]] - v[t.v[0]]) * float(b1) + (v[t.v[2]] - v[t.v[0]]) * float(b2);
-          };
+          // The corner's position, mesh-space position and coordinates from the triangle's.
+          const float b1 = float(piece.corners[size_t(k)][0]), b2 = float(piece.corners[size_t(k)][1]);
+          auto at = [&](Vec3 p0, Vec3 p1, Vec3 p2) { return p0 + (p1 - p0) * b1 + (p2 - p0) * b2; };
+          auto local = [&](int c) { return meshLocal_[t.v[c] - meshStart]; };
+          auto uv = [&](int c) { return Vec3(scene_.uvs[t.v[c]].x, scene_.uvs[t.v[c]].y, 0.0f); };
           nt.v[k] = uint32_t(scene_.positions.size());
-          scene_.positions.push_back(at(scene_.positions));
-          const Vec3 l0 = meshLocal_[t.v[0] - meshStart], l1 = meshLocal_[t.v[1] - meshStart],
-                     l2 = meshLocal_[t.v[2] - meshStart];
-          meshLocal_.push_back(l0 + (l1 - l0) * float(b1) + (l2 - l0) * float(b2));
+          scene_.positions.push_back(at(scene_.positions[t.v[0]], scene_.positions[t.v[1]], scene_.positions[t.v[2]]));
+          meshLocal_.push_back(at(local(0), local(1), local(2)));
           if (anyUv_) {
-            const Vec2 u0 = scene_.uvs[t.v[0]], u1 = scene_.uvs[t.v[1]], u2 = scene_.uvs[t.v[2]];
-            scene_.uvs.push_back({u0.x + (u1.x - u0.x) * float(b1) + (u2.x - u0.x) * float(b2),
-                                  u0.y + (u1.y - u0.y) * float(b1) + (u2.y - u0.y) * float(b2)});
+            const Vec3 u = at(uv(0), uv(1), uv(2));
+            scene_.uvs.push_back({u.x, u.y});
           }
         }
         scene_.triangles.push_back(nt);
