@@ -105,7 +105,6 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
   nlohmann::json j = renderer.json();
   j["frames"] = frames;
   j["timings_ms"]["render"] = renderMs;
-  j["nan_count"] = countNonFinite(result);
   if (!reference.pixels.empty()) {
     j["reference"] = opt.reference;
     j["rmse"] = rmse(result, reference);
@@ -121,10 +120,8 @@ int runRender(const CommonOptions& common, const RenderOptions& opt, const std::
       j["temporal_rmse"] = sum / double(temporal.size());
     }
   }
-  writeImages(session.stem(), result, common.exposure);
-  writeTextAtomic(session.stem() + ".json", j.dump(2) + "\n");
-  if (j["nan_count"].get<size_t>() > 0)
-    std::fprintf(stderr, "warning: %zu non-finite pixels in the image\n", j["nan_count"].get<size_t>());
+  if (const size_t nan = writeRun(session.stem(), result, common.exposure, j); nan > 0)
+    std::fprintf(stderr, "warning: %zu non-finite pixels in the image\n", nan);
   return 0;
 }
 
@@ -165,11 +162,9 @@ int runReference(const CommonOptions& common, const ReferenceOptions& opt, const
   j["rel_err"] = relErr;
   j["frame"] = opt.frame;
   j["timings_ms"]["render"] = renderMs;
-  j["nan_count"] = countNonFinite(mean);
   j["variance"] = std::filesystem::path(session.stem() + ".var.exr").filename().string();
   writeExr(session.stem() + ".var.exr", var);
-  writeImages(session.stem(), mean, common.exposure);
-  writeTextAtomic(session.stem() + ".json", j.dump(2) + "\n");
+  writeRun(session.stem(), mean, common.exposure, j);
   return 0;
 }
 

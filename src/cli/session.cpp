@@ -173,6 +173,14 @@ void writeImages(const std::string& stem, const Image& img, float exposure) {
   writePng(stem + ".png", img, exposure);
 }
 
+size_t writeRun(const std::string& stem, const Image& img, float exposure, nlohmann::json j) {
+  const size_t nan = countNonFinite(img);
+  j["nan_count"] = nan;
+  writeImages(stem, img, exposure);
+  writeTextAtomic(stem + ".json", j.dump(2) + "\n");
+  return nan;
+}
+
 size_t countNonFinite(const Image& img) {
   size_t n = 0;
   for (const Vec3& p : img.pixels) n += isFinite(p) ? 0 : 1;

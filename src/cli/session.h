@@ -97,6 +97,11 @@ class Session {
 /// Writes OUT.exr and OUT.png (preview) for an image.
 void writeImages(const std::string& stem, const Image& img, float exposure);
 
+/// A run's outputs: STEM.exr and STEM.png of `img`, and STEM.json of `j` with its `nan_count`
+/// (the non-finite pixels of img, which it returns). `restir render`, `restir reference` and
+/// the Python API's save all write them so.
+size_t writeRun(const std::string& stem, const Image& img, float exposure, nlohmann::json j);
+
 /// Counts non-finite values in an image.
 size_t countNonFinite(const Image& img);
 

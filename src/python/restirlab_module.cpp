@@ -33,7 +33,6 @@ Array3 toArray(Vec3 v) { return {v.x, v.y, v.z}; }
 Vec3 toVec(const Array3& a) { return {a[0], a[1], a[2]}; }
 
 using ImageArray = nb::ndarray<nb::numpy, float, nb::shape<-1, -1, 3>>;
-using DisplayArray = nb::ndarray<nb::numpy, uint8_t, nb::shape<-1, -1, 3>>;
 
 /// The accumulated image for display: 8-bit sRGB after `exposure` stops, through a table of
 /// 4096 steps over [0, 1] (the PNG previews' encoding at each step; a viewer's preview, not an
@@ -56,6 +55,13 @@ uint8_t* toDisplay(const Image& img, float exposure) {
   return data;
 }
 
+/// A (height, width, 3) numpy array owning `data` (new[]'d; the GIL held).
+template <typename T>
+nb::ndarray<nb::numpy, T, nb::shape<-1, -1, 3>> owned(T* data, int width, int height) {
+  nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<T*>(p); });
+  return nb::ndarray<nb::numpy, T, nb::shape<-1, -1, 3>>(data, {size_t(height), size_t(width), 3}, owner);
+}
+
 /// A (height, width, 3) float32 array holding a copy of `pixels`.
 ImageArray toNumpy(const std::vector<Vec3>& pixels, int width, int height) {
   auto* data = new float[pixels.size() * 3];
@@ -64,8 +70,7 @@ ImageArray toNumpy(const std::vector<Vec3>& pixels, int width, int height) {
     data[3 * i + 1] = pixels[i].y;
     data[3 * i + 2] = pixels[i].z;
   }
-  nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<float*>(p); });
-  return ImageArray(data, {size_t(height), size_t(width), 3}, owner);
+  return owned(data, width, height);
 }
 
 /// What every session of the API is made with (the CLI's common options).
@@ -97,10 +102,9 @@ struct PyRenderer {
 };
 
 nb::dict reportDict(const FrameReport& r) {
-  nb::dict stages;
-  const StageTimes& s = r.stages;
-  stages["primary"] = s.primary, stages["candidates"] = s.candidates, stages["temporal"] = s.temporal;
-  stages["spatial"] = s.spatial, stages["shading"] = s.shading, stages["update"] = s.update;
+  nb::dict stages;  // the run JSON's stage names (StageTimes::toJson)
+  const nlohmann::json times = r.stages.toJson();
+  for (const auto& [name, ms] : times.items()) stages[name.c_str()] = ms.get<double>();
   nb::dict d;
   d["frame"] = r.frame + 1;
   d["ms"] = r.ms;
@@ -200,22 +204,17 @@ NB_MODULE(_core, m) {
               nb::gil_scoped_release release;
               data = toDisplay(r.renderer.film().mean(), exposure);
             }
-            nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<uint8_t*>(p); });
-            auto& s = r.renderer.session();
-            return DisplayArray(data, {size_t(s.height()), size_t(s.width()), 3}, owner);
+            return owned(data, r.renderer.session().width(), r.renderer.session().height());
           },
           "exposure"_a = 0.0f, "The accumulated image as (height, width, 3) 8-bit sRGB, for display.")
       .def("json", [](const PyRenderer& r) { return r.renderer.json().dump(); })
       .def(
           "save",
           [](PyRenderer& r, const std::string& stem, float exposure, const std::string& extraJson) {
-            Image m = r.renderer.film().mean();
             nlohmann::json j = r.renderer.json();
-            j["nan_count"] = countNonFinite(m);
             j["accumulated_frames"] = r.renderer.film().count();
             if (!extraJson.empty()) j["viewer"] = nlohmann::json::parse(extraJson);
-            writeImages(stem, m, exposure);
-            writeTextAtomic(stem + ".json", j.dump(2) + "\n");
+            writeRun(stem, r.renderer.film().mean(), exposure, j);
           },
           "stem"_a, "exposure"_a = 0.0f, "extra_json"_a = "",
           "Writes STEM.exr, STEM.png and STEM.json of the accumulated image.");
