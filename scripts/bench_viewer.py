@@ -15,7 +15,6 @@ import os
 import shutil
 import statistics
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -51,10 +50,8 @@ def with_page(scene, method: str, keys: dict, frames: int, warmup: int, d, displ
     viewer = rv.Viewer(scene, [rv.View(method, keys), rv.View(method, keys)], Path("out/view"))
     viewer.split = False
     viewer.display_fps = display_fps
-    httpd = rv.serve(viewer, "127.0.0.1", 0)
-    threading.Thread(target=httpd.serve_forever, daemon=True).start()
-    try:
-        d.get(f"http://127.0.0.1:{httpd.server_address[1]}/")
+    with rv.running(viewer) as url:
+        d.get(url)
         v = viewer.views[0]
         while len(v.times) < warmup or not body(d, "frames0"):
             time.sleep(0.01)
@@ -65,11 +62,6 @@ def with_page(scene, method: str, keys: dict, frames: int, warmup: int, d, displ
         shown = int(body(d, "shown0") or 0) - shown0
         ms = v.times[n0:n0 + frames]
         return {"median_ms": statistics.median(ms), "fps": frames / wall, "page_fps": shown / wall}
-    finally:
-        httpd.shutdown()
-        viewer.stop.set()
-        viewer.thread.join(30)
-        httpd.server_close()
 
 
 def screenshot(scene, left: tuple, right: tuple, path: Path, d) -> None:
@@ -77,21 +69,14 @@ def screenshot(scene, left: tuple, right: tuple, path: Path, d) -> None:
     from selenium.webdriver.common.by import By
     viewer = rv.Viewer(scene, [rv.View(*left), rv.View(*right)], Path("out/view"))
     viewer.split = True
-    httpd = rv.serve(viewer, "127.0.0.1", 0)
-    threading.Thread(target=httpd.serve_forever, daemon=True).start()
-    try:
-        d.get(f"http://127.0.0.1:{httpd.server_address[1]}/")
+    with rv.running(viewer) as url:
+        d.get(url)
         viewer.compute_reference(64)
         Select(d.find_element(By.ID, "overlay")).select_by_value("none")
         while int(body(d, "accumulated1") or 0) < 30 or body(d, "reference") != "1":
             time.sleep(0.05)
         path.parent.mkdir(parents=True, exist_ok=True)
         d.save_screenshot(str(path))
-    finally:
-        httpd.shutdown()
-        viewer.stop.set()
-        viewer.thread.join(30)
-        httpd.server_close()
 
 
 def main() -> int:

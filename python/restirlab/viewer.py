@@ -13,6 +13,7 @@ The HTTP threads only read what it published.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import math
@@ -510,6 +511,21 @@ def split_sets(items: list[str]) -> tuple[dict, dict]:
         for k, v in parse_keys(item).items():
             (scene if k.startswith("scene.") else method)[k] = v
     return scene, method
+
+
+@contextlib.contextmanager
+def running(viewer: Viewer, host: str = "127.0.0.1", port: int = 0):
+    """The viewer served from a background thread (tests, benchmarks): yields its URL, then
+    stops the server and the render thread."""
+    httpd = serve(viewer, host, port)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        yield f"http://{host}:{httpd.server_address[1]}/"
+    finally:
+        httpd.shutdown()
+        viewer.stop.set()
+        viewer.thread.join(30)
+        httpd.server_close()
 
 
 def main(argv: list[str] | None = None) -> int:

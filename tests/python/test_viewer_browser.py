@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import threading
 import time
 from pathlib import Path
 
@@ -43,13 +42,8 @@ def served(tmp_path):
     scene = restirlab.Scene("cornell", width=W, height=H)
     viewer = rv.Viewer(scene, [rv.View("restir", {}), rv.View("power", {})], tmp_path / "saved")
     viewer.split = False
-    httpd = rv.serve(viewer, "127.0.0.1", 0)
-    threading.Thread(target=httpd.serve_forever, daemon=True).start()
-    yield viewer, f"http://127.0.0.1:{httpd.server_address[1]}/"
-    httpd.shutdown()
-    viewer.stop.set()
-    viewer.thread.join(30)
-    httpd.server_close()
+    with rv.running(viewer) as url:
+        yield viewer, url
 
 
 @pytest.fixture()
