@@ -702,6 +702,12 @@ TEST(Restir, LanesGiveTheSameImage) {
     spec.sets = {weights};
     expectSameImage(s, "restir", spec, "reuse.lanes=true", "reuse.lanes=false", weights);
   }
+  // BSDF candidates, drawn with each lane's light candidates and streamed after them: with
+  // full support (defensive, reuse in lanes too) and without (truncated, reuse pixel by pixel).
+  for (const char* mode : {"bvh.mode=defensive", "bvh.mode=truncated"}) {
+    spec.sets = {"candidates.count=40", "candidates.bsdf=3", "reuse.weights=pairwise", mode};
+    expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", std::string(mode) + " + bsdf");
+  }
 }
 
 TEST(Restir, SameImageWithOneThreadAndAll) {

@@ -97,29 +97,37 @@ namespace {
 
 }  // namespace
 
-void WeightContext::fillSupportRow(int j) const {
-  support_.reaches(*inputs[j].sp, y, c, reached_[j]);
+void WeightContext::fillSupportRow(int j, const float* q) const {
+  Uninitialized<LightSample, kMaxInputs> ys;
+  int at[kMaxInputs], count = 0;
+  for (int a = 0; a < c; ++a)
+    if (q[a] != 0.0f) ys[count] = y[a], at[count++] = a;
+  bool reached[kMaxInputs];
+  if (count > 0) support_.reaches(*inputs[j].sp, ys, count, reached);
+  // Every answer is known now: false where the target is zero (the answer does not matter).
   rowReady_[j] = true;
   known_[j][0] = c >= 64 ? ~0ull : (1ull << c) - 1, known_[j][1] = c > 64 ? 1ull : 0ull;
+  for (int a = 0; a < c; ++a) reached_[j][a] = false;
+  for (int b = 0; b < count; ++b) reached_[j][at[b]] = reached[b];
 }
 
 void WeightContext::targets(int j, float* p) const {
   for (int a = 0; a < c; ++a) p[a] = 0.0f;
   const ReuseInput& in = inputs[j];
   if (!in.sp->valid || in.r->M <= 0) return;
-  Uninitialized<LightSample, kMaxInputs> ys;
-  int at[kMaxInputs], count = 0;
+  // 1. The targets of every candidate, in batches.
   float q[kMaxInputs];
-  if (!full_) fillSupportRow(j);  // the whole row at once: one preparation of the domain
-  for (int a = 0; a < c; ++a)
-    if (inSupport(j, a)) ys[count] = y[a], at[count++] = a;
   if (in.set)
-    for (int b = 0; b < count; ++b) q[b] = shiftedTarget(*in.sp, *in.set, set_, ys[b]);
+    for (int a = 0; a < c; ++a) q[a] = shiftedTarget(*in.sp, *in.set, set_, y[a]);
   else
-    targetPdfMany(*in.sp, set_, ys, count, q);
-  for (int b = 0; b < count; ++b) {
-    if (q[b] > 0 && visibility_ && !sampleVisible(tracer_, *in.sp, set_, ys[b])) q[b] = 0.0f;
-    p[at[b]] = q[b];
+    targetPdfMany(*in.sp, set_, y, c, q);
+  // 2. The support where the target is not zero, the whole row at once (one preparation of
+  //    the domain), then the visibility.
+  if (!full_) fillSupportRow(j, q);
+  for (int a = 0; a < c; ++a) {
+    if (q[a] == 0.0f || !inSupport(j, a)) continue;
+    if (q[a] > 0 && visibility_ && !sampleVisible(tracer_, *in.sp, set_, y[a])) continue;
+    p[a] = q[a];
   }
 }
 

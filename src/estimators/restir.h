@@ -147,9 +147,13 @@ class SourceSupport final : public SupportTest {
         full_(hasFullSupport(source)) {}
   bool full() const override { return full_; }
   void reaches(const SurfacePoint& xj, const LightSample* y, int n, bool* reached) const override {
-    const typename Source::Local l = source_.prepare(xj, scratch_.local());
+    std::optional<typename Source::Local> l;  // prepared at the first sample that needs it
     for (int a = 0; a < n; ++a) {
-      reached[a] = sourceReaches(source_, l, y[a].emitter, M_);
+      reached[a] = sourceSurelyReaches(source_, xj, y[a].emitter);
+      if (!reached[a]) {
+        if (!l) l.emplace(source_.prepare(xj, scratch_.local()));
+        reached[a] = sourceReaches(source_, *l, y[a].emitter, M_);
+      }
       if (!reached[a] && bsdf_) {
         const Emitter& e = set_.emitters[y[a].emitter];
         const Vec3 p = e.point(y[a].b);
@@ -253,8 +257,8 @@ class Restir final : public Estimator {
     //    then stream them through their reservoirs side by side (StreamingLanes, the same
     //    reservoirs); without, each pixel streams its own. Biased temporal reuse in lanes runs
     //    here too, on each block's reservoirs as they are made (temporalLanes).
-    // BSDF candidates run pixel by pixel (candidatePixel), so does temporal reuse with them.
-    const bool candidateLanes = opt_.lanes && opt_.bsdf == 0;
+    // BSDF candidates are drawn with each lane's light candidates and streamed after them.
+    const bool candidateLanes = opt_.lanes;
     // A history from before the emitters moved is weighted with its own emitters: pixel by pixel.
     const bool fusedTemporal = lanes && candidateLanes && haveHistory && !(previous_ && weight.needsDomains);
     {
@@ -366,12 +370,20 @@ class Restir final : public Estimator {
   /// numbers of the kLanes pixels' M candidates, lane-major ([l * M + i]: candidate i of lane
   /// l), and the weights and keep numbers candidate-major for StreamingLanes (wT, uT:
   /// [i * kLanes + l]).
+  /// A BSDF candidate as the reservoir takes it: sample, resampling weight (0: none), target
+  /// and keep number.
+  struct BsdfCandidate {
+    LightSample y;
+    float w = 0, pHat = 0, u = 0;
+  };
   struct CandidateLanes {
     std::vector<float> bx, by, pmf, pHat, w, u, wT, uT;
     std::vector<uint32_t> e;
-    uint64_t temporalCycles = 0;  // this frame's cycles in temporalLanes, for the stage split
-    void resize(uint32_t M) {
+    std::vector<BsdfCandidate> bsdf;  // [l * N + j]: lane l's BSDF candidate j
+    uint64_t temporalCycles = 0;      // this frame's cycles in temporalLanes, for the stage split
+    void resize(uint32_t M, uint32_t N) {
       const size_t n = size_t(M) * kLanes;
+      bsdf.resize(size_t(N) * kLanes);
       if (w.size() == n) return;
       for (auto* v : {&bx, &by, &pmf, &pHat, &w, &u, &wT, &uT}) v->assign(n, 0.0f);
       e.assign(n, 0u);
@@ -431,7 +443,7 @@ class Restir final : public Estimator {
     const uint32_t M = opt_.M;
     CandidateLanes& c = candidateLanes_.local();
     typename Source::Scratch& scratch = scratch_.local();
-    c.resize(M);
+    c.resize(M, opt_.bsdf);
     size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (loadReceivers and setStreams read them)
     int lanes = 0;
     prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
@@ -446,8 +458,10 @@ class Restir final : public Estimator {
     auto weigh = [&](int l) {
       const SurfacePoint& sp = g.points[pixel[l]];
       const size_t row = size_t(l) * M;
-      if (sp.valid)
-        weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
+      if (!sp.valid) return;
+      weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
+      if (opt_.bsdf > 0)
+        bsdfWeights(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
     };
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
@@ -464,6 +478,7 @@ class Restir final : public Estimator {
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
                            &c.bx[row + i0], &c.by[row + i0], &c.u[row + i0]);
+          drawBsdfCandidates(sp, local, rng, &c.bsdf[size_t(l) * opt_.bsdf]);
         }
         if (l > 0) weigh(l - 1);
       }
@@ -481,6 +496,10 @@ class Restir final : public Estimator {
         if (s.kept[l] >= 0) {
           const size_t k = size_t(l) * M + size_t(s.kept[l]);
           sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
+        }
+        for (uint32_t j = 0; j < opt_.bsdf; ++j) {  // the BSDF candidates after the light ones
+          const BsdfCandidate& b = c.bsdf[size_t(l) * opt_.bsdf + j];
+          sr.update(b.y, b.w, b.pHat, b.u);
         }
         r[l] = finishInitial(g.points[p], sr);
       }
@@ -507,6 +526,29 @@ class Restir final : public Estimator {
     const float cosX = dot(sp.n, wi), cosY = std::fabs(dot(em.n, wi));
     const float pB = cosX > 0 && dist2 > 0 ? cosX * kInvPi * cosY / dist2 : 0.0f;
     return float(opt_.M) * pL + float(opt_.bsdf) * pB;
+  }
+
+  /// The light candidates' weights with both techniques' densities (BSDF candidates on):
+  /// w = pHat / candidateDensity, for the n candidates weighCandidates weighed.
+  void bsdfWeights(const SurfacePoint& sp, const uint32_t* e, const float* pmf, const float* bx, const float* by, int n,
+                   const float* pHat, float* w) const {
+    for (int j = 0; j < n; ++j) w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, pmf[j], e[j], {bx[j], by[j]}) : 0;
+  }
+
+  /// The N BSDF candidates of the pixel at sp (prepared as `local`), from rng after its light
+  /// candidates: the emitter that each of N cosine-distributed rays hits first.
+  void drawBsdfCandidates(const SurfacePoint& sp, const typename Source::Local& local, Sampler& rng,
+                          BsdfCandidate* out) const {
+    for (uint32_t j = 0; j < opt_.bsdf; ++j) {
+      uint64_t h[2];
+      rng.nextHashes(h, 2);
+      BsdfCandidate& b = out[j];
+      b = {};
+      if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), b.y, b.pHat)) {
+        b.w = b.pHat / candidateDensity(sp, source_->pmf(local, b.y.emitter, opt_.M), b.y.emitter, b.y.b);
+        b.u = Sampler::first(h[1]);
+      }
+    }
   }
 
   /// A BSDF candidate from (u1, u2): the emitter point a cosine-distributed ray from sp hits
@@ -538,22 +580,13 @@ class Restir final : public Estimator {
         float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
         drawCandidates(local, rng, i0, nb, e, pmf, bx, by, uR);
         weighCandidates(sp, e, pmf, bx, by, nb, pHat, w);
-        if (opt_.bsdf > 0)  // the light candidates' weights with both techniques' densities
-          for (int j = 0; j < nb; ++j)
-            w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, pmf[j], e[j], {bx[j], by[j]}) : 0;
+        if (opt_.bsdf > 0) bsdfWeights(sp, e, pmf, bx, by, nb, pHat, w);
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
       }
-      // BSDF candidates: the emitter that each of N cosine-distributed rays hits first.
-      for (uint32_t j = 0; j < opt_.bsdf; ++j) {
-        uint64_t h[2];
-        rng.nextHashes(h, 2);
-        LightSample y;
-        float pHat = 0;
-        if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), y, pHat))
-          s.update(y, pHat / candidateDensity(sp, source_->pmf(local, y.emitter, opt_.M), y.emitter, y.b), pHat,
-                   Sampler::first(h[1]));
-      }
+      Uninitialized<BsdfCandidate, 64> bsdf;
+      drawBsdfCandidates(sp, local, rng, bsdf);
+      for (uint32_t j = 0; j < opt_.bsdf; ++j) s.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
       r = finishInitial(sp, s);
     }
     current_[p] = r;

@@ -39,11 +39,13 @@ class WeightContext {
   /// pHat_j(y_a) as unbiased weights need it: 0 where domain j has no surface or M_j <= 0, or
   /// where its candidate pdf cannot produce y_a (SupportTest); times V(x_j, y_a) with
   /// `reuse.visibility`.
+  /// The support is asked only where the target is not zero (a support test may cost a
+  /// preparation of the domain or a ray; the value is zero either way).
   float target(int j, int a) const {
     const ReuseInput& in = inputs[j];
     if (!in.sp->valid || in.r->M <= 0) return 0.0f;
-    if (!inSupport(j, a)) return 0.0f;
     const float p = in.set ? shiftedTarget(*in.sp, *in.set, set_, y[a]) : targetPdf(*in.sp, set_, y[a]);
+    if (p == 0.0f || !inSupport(j, a)) return 0.0f;
     if (p > 0 && visibility_ && !sampleVisible(tracer_, *in.sp, set_, y[a])) return 0.0f;
     return p;
   }
@@ -51,9 +53,9 @@ class WeightContext {
   void targets(int j, float* p) const;
 
  private:
-  /// Whether domain j's support holds candidate a (asked of the SupportTest once per domain).
-  /// Rows are asked whole by targets(), one answer at a time by target() (which pairwise
-  /// weights call for O(n) of the n^2 pairs).
+  /// Whether domain j's support holds candidate a (asked of the SupportTest once per pair).
+  /// targets() asks a row's candidates of non-zero target together, target() one at a time
+  /// (pairwise weights call it for O(n) of the n^2 pairs).
   bool inSupport(int j, int a) const {
     if (full_) return true;
     if (!rowReady_[j]) known_[j][0] = known_[j][1] = 0, rowReady_[j] = true;
@@ -64,7 +66,8 @@ class WeightContext {
     }
     return reached_[j][a];
   }
-  void fillSupportRow(int j) const;
+  /// The support of domain j for the candidates whose target q is not zero, all at once.
+  void fillSupportRow(int j, const float* q) const;
   const EmitterSet& set_;
   const RayTracer& tracer_;
   const SupportTest& support_;

@@ -253,6 +253,11 @@ class BvhSource {
     if (mode_ == Mode::Truncated) return 0;
     return std::clamp(uint32_t(std::lround(l.share * M)), 1u, M);
   }
+  /// e's box holds x, so e is in R(x) and its pmf is positive there (with uniform weighting,
+  /// where no emitter of R(x) has pmf zero).
+  bool surelyReaches(const SurfacePoint& x, uint32_t e) const {
+    return weighting_ == Weighting::Uniform && x.valid && boxes_[e].contains(x.x);
+  }
   /// Defensive candidates reach every emitter that can light the point (where the fallback
   /// does); truncated ones only R(x) (or the fallback's when R(x) is empty).
   bool fullSupport() const { return mode_ != Mode::Truncated && fallbackFull_; }

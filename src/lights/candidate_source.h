@@ -55,6 +55,9 @@ namespace restir {
 ///   calls it instead of sampleBlock;
 /// - `bool reaches(const Local&, uint32_t e, uint32_t M) const` (default: pmf > 0): the support
 ///   test, where the source can answer it faster than pmf();
+/// - `bool surelyReaches(const SurfacePoint& x, uint32_t e) const` (default: false): true only
+///   where reaches(prepare(x), e, M) is true for every M, answered without a preparation (a
+///   box test); false says nothing, and the support test then prepares x;
 /// - `void beginFrame(FrameKey)`: called once before each frame's candidates, for sources with
 ///   per-frame state (light tiles), its randomness from the frame key alone;
 /// - `void update()`: the emitters moved (an animated scene; the EmitterSet the source was made
@@ -111,6 +114,16 @@ bool sourceReaches(const S& s, const typename S::Local& l, uint32_t e, uint32_t 
     return s.reaches(l, e, M);
   else
     return s.pmf(l, e, M) > 0;
+}
+
+template <CandidateSource S>
+bool sourceSurelyReaches(const S& s, const SurfacePoint& x, uint32_t e) {
+  if constexpr (requires {
+                  { s.surelyReaches(x, e) } -> std::same_as<bool>;
+                })
+    return s.surelyReaches(x, e);
+  else
+    return false;
 }
 
 template <CandidateSource S>
