@@ -259,10 +259,31 @@ TEST(BvhFallback, PmfMatchesFrequencies) {
       }
 }
 
+// bvh.fallback=tiles: the out-of-box candidates from x's light tile of the frame, small tiles so
+// that a tile holds few of the emitters; over frames the frequencies match the pmf.
+TEST(BvhFallback, TilesPmfMatchesFrequenciesOverFrames) {
+  int tests = 0;
+  for (const char* mode : {"defensive", "truncated"})
+    for (const SceneCase& c : sourceScenes()) {
+      Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+      EmitterSet set(s);
+      RayTracer tracer(s);
+      Params p;
+      p.set("bvh.fallback", "tiles"), p.set("bvh.mode", mode), p.set("bvh.threshold", "0.05");
+      p.set("tiles.count", "4"), p.set("tiles.size", "8");
+      BvhSource src = makeBvhSource(set, tracer, p);
+      ASSERT_TRUE(src.fullSupport() || std::string(mode) == "truncated");
+      for (const SurfacePoint& sp : pointsNear(set, 2, 47, c.spread)) {
+        SCOPED_TRACE(std::string(c.name) + " " + mode + " point " + std::to_string(tests));
+        checkSourcePmfOverFrames(src, set.size(), sp, 32, 60000, sidak(kAlpha, 12), 1100 + uint64_t(tests++));
+      }
+    }
+}
+
 TEST(BvhFallback, DefensiveIsUnbiased) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
-    for (const char* fallback : {"bvh.fallback=power", "bvh.fallback=grid"})
+    for (const char* fallback : {"bvh.fallback=power", "bvh.fallback=grid", "bvh.fallback=tiles"})
       for (const UnbiasedCase& u :
            {UnbiasedCase{"ris", {"candidates.source=bvh", "bvh.mode=defensive", fallback}, true},
             UnbiasedCase{"restir-bvh", {"bvh.mode=defensive", fallback, "reuse.weights=pairwise"}, true}})

@@ -180,4 +180,36 @@ void checkSourcePmf(const S& source, size_t emitters, const SurfacePoint& x, uin
   EXPECT_GT(chiSquarePValue(obs, prob, n), level) << "frequencies do not match the pmf";
 }
 
+/// checkSourcePmf for a source with per-frame state (light tiles): each trial is a frame of its
+/// own (beginFrame), whose candidate t mod M alone is counted, so that the trials are
+/// independent and the candidate's marginal over frames and positions is the mixture pmf.
+template <CandidateSource S>
+void checkSourcePmfOverFrames(S& source, size_t emitters, const SurfacePoint& x, uint32_t M, int trials, double level,
+                              uint64_t seed) {
+  typename S::Scratch scratch;
+  std::vector<double> prob(emitters), obs(emitters, 0.0);
+  std::vector<float> u(M), pmf(M);
+  std::vector<uint32_t> e(M);
+  for (int t = 0; t < trials; ++t) {
+    sourceBeginFrame(source, FrameKey(seed, uint32_t(t)));
+    const typename S::Local l = source.prepare(x, scratch);
+    if (t == 0) {
+      double total = 0;
+      for (uint32_t k = 0; k < emitters; ++k) total += prob[k] = source.pmf(l, k, M);
+      ASSERT_NEAR(total, 1.0, 1e-4) << "the pmf must sum to one";
+    }
+    Sampler rng(seed, 0, uint64_t(t), 1);
+    for (float& v : u) v = rng.next();
+    for (uint32_t i0 = 0; i0 < M; i0 += 64)
+      source.sampleBlock(l, i0, M, &u[i0], int(std::min<uint32_t>(64, M - i0)), &e[i0], &pmf[i0]);
+    for (uint32_t i = 0; i < M; ++i) {
+      ASSERT_LT(e[i], emitters);
+      ASSERT_FLOAT_EQ(pmf[i], source.pmf(l, e[i], M)) << "sampleBlock's pmf differs from pmf()";
+      ASSERT_FLOAT_EQ(pmf[i], float(prob[e[i]])) << "the pmf changed between frames";
+    }
+    obs[e[uint32_t(t) % M]] += 1;
+  }
+  EXPECT_GT(chiSquarePValue(obs, prob, trials), level) << "frequencies do not match the pmf";
+}
+
 }  // namespace restir::test

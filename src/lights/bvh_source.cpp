@@ -151,7 +151,7 @@ void BvhSource::setWeighting(Weighting w) {
   }
 }
 
-void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid) {
+void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid, std::unique_ptr<TileSource> tiles) {
   fallback_ = fallback;
   fallbackFull_ = true;
   if (fallback == Fallback::Power) {
@@ -162,6 +162,11 @@ void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid)
     if (!grid) throw std::logic_error("BvhSource: the grid fallback needs a grid");
     grid_ = std::move(grid);
     fallbackFull_ = true;  // zero only where an emitter cannot light the point (grid_source.h)
+  }
+  if (fallback == Fallback::Tiles) {
+    if (!tiles) throw std::logic_error("BvhSource: the tiles fallback needs tiles");
+    tiles_ = std::move(tiles);
+    fallbackFull_ = tiles_->fullSupport();
   }
 }
 
@@ -228,6 +233,7 @@ void BvhSource::update() {
   }
   if (power_) power_ = std::make_unique<EmitterSelector>(set_, EmitterSelector::Kind::Power);
   if (shareTree_) shareTree_->refit(set_);
+  if (tiles_) tiles_->update(), fallbackFull_ = tiles_->fullSupport();
   if (grid_) {
     if (!remakeGrid) throw std::logic_error("BvhSource::update: the grid fallback cannot be remade");
     grid_ = remakeGrid();
@@ -265,7 +271,7 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
                                               : BvhSource::Mode::Adaptive;
   const double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
   const bool cache = params.getBool("bvh.cache", true);
-  const std::string fallback = params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid"});
+  const std::string fallback = params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid", "tiles"});
   const bool moving = !set.animationOf.empty();
   if (moving && io.visibility)
     throw InputError(
@@ -282,6 +288,9 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
         return std::make_unique<GridSource>(makeGridSource(set, tracer, keys));
       };
   }
+  if (fallback == "tiles")
+    source.setFallback(BvhSource::Fallback::Tiles, nullptr,
+                       std::make_unique<TileSource>(makeTileSource(set, tracer, params)));
   if (moving || params.has("bvh.update")) {
     const std::string u = params.getString("bvh.update", "two-level", {"rebuild", "refit", "two-level"});
     source.setUpdate(u == "rebuild" ? BvhSource::Update::Rebuild

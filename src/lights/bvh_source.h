@@ -17,6 +17,7 @@
 #include "lights/emitters.h"
 #include "lights/grid_source.h"
 #include "lights/light_tree.h"
+#include "lights/tile_source.h"
 #include "simd/kernels.h"
 
 namespace restir {
@@ -49,7 +50,7 @@ class BvhSource {
   enum class Mode { Truncated, Defensive, Adaptive };
   /// What candidates come from outside R(x) (`bvh.fallback`): the defensive share, and all of
   /// them where R(x) is empty.
-  enum class Fallback { Uniform, Power, Grid };
+  enum class Fallback { Uniform, Power, Grid, Tiles };
   /// How candidates inside R(x) are drawn (`bvh.weighting`): uniformly (the poster), or in
   /// proportion to each emitter's irradiance bound at x (boundWeight).
   enum class Weighting { Uniform, Bound };
@@ -58,6 +59,7 @@ class BvhSource {
     uint32_t count = 0;
     Vec3 x;
     GridSource::Local grid;  // with the grid fallback
+    TileSource::Local tile;  // with the tiles fallback
     double share = 0;        // defensive and adaptive: the fallback's share of the candidates
     // Bound weighting: x's normal, the running sums of R(x)'s weights and their total (cdf null
     // where every weight is zero: then uniform in R(x)).
@@ -103,8 +105,14 @@ class BvhSource {
   BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
             double defensiveFraction, bool cache = true);
   /// Candidates from outside R(x) from `fallback` (power: an alias table; grid: the grid source
-  /// `grid`, which must be given) instead of uniformly.
-  void setFallback(Fallback fallback, std::unique_ptr<GridSource> grid = nullptr);
+  /// `grid`, which must be given; tiles: the light tiles `tiles`, which must be given) instead
+  /// of uniformly.
+  void setFallback(Fallback fallback, std::unique_ptr<GridSource> grid = nullptr,
+                   std::unique_ptr<TileSource> tiles = nullptr);
+  /// The tiles fallback: this frame's tiles (tile_source.h).
+  void beginFrame(FrameKey frame) {
+    if (tiles_) tiles_->beginFrame(frame);
+  }
   /// How update() follows moving emitters (`bvh.update`): a new BVH each frame, Embree's refit
   /// of one BVH, or two levels (a BVH per animated mesh over its boxes in the mesh's own space,
   /// built once, one for the static emitters, and a top level over their instances). R(x) is
@@ -128,6 +136,10 @@ class BvhSource {
     if (grid_ && sp.valid) {
       if (!scratch.grid) scratch.grid = std::make_unique<GridSource::Scratch>();
       l.grid = grid_->prepare(sp, *scratch.grid);
+    }
+    if (tiles_ && sp.valid) {
+      TileSource::Scratch none;
+      l.tile = tiles_->prepare(sp, none);
     }
     return l;
   }
@@ -185,6 +197,12 @@ class BvhSource {
   /// (their pmf is the same).
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
+    if (fallback_ == Fallback::Tiles && l.count == 0 && mode_ == Mode::Truncated) {
+      // All from x's tile, with the pmfs the tile holds (pmf() gives the same): the records of
+      // all N emitters are not touched.
+      tiles_->sampleBlock(l.tile, i0, M, u, n, emitter, pmf);
+      return;
+    }
     if (fallback_ != Fallback::Uniform || l.cdf) {
       for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
       return;
@@ -291,11 +309,18 @@ class BvhSource {
       grid_->sampleBlock(l.grid, 0, 1, &u, 1, &e, &p);
       return e;
     }
+    if (fallback_ == Fallback::Tiles) {
+      uint32_t e;
+      float p;
+      tiles_->sampleBlock(l.tile, 0, 1, &u, 1, &e, &p);
+      return e;
+    }
     return std::min(uint32_t(u * float(n_)), n_ - 1);
   }
   float fallbackPmf(const Local& l, uint32_t e) const {
     if (fallback_ == Fallback::Power) return power_->pmf(e);
     if (fallback_ == Fallback::Grid) return grid_->pmf(l.grid, e, 1);
+    if (fallback_ == Fallback::Tiles) return tiles_->pmf(l.tile, e, 1);  // every entry's marginal pmf
     return 1.0f / float(n_);
   }
   /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
@@ -324,6 +349,7 @@ class BvhSource {
   bool fallbackFull_ = true;  // the fallback reaches every emitter
   std::unique_ptr<EmitterSelector> power_;
   std::unique_ptr<GridSource> grid_;
+  std::unique_ptr<TileSource> tiles_;
   std::unique_ptr<LightTree> shareTree_;  // adaptive mode and bound weighting: the importance behind s(x), the weights
 };
 static_assert(CandidateSource<BvhSource>);

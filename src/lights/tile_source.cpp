@@ -9,7 +9,9 @@
 namespace restir {
 
 TileSource::TileSource(const EmitterSet& set, EmitterSelector::Kind from, uint32_t tiles, uint32_t size, double cell)
-    : selector_(set, from),
+    : set_(&set),
+      from_(from),
+      selector_(set, from),
       tiles_(tiles),
       size_(size),
       cell_(cell),
@@ -26,7 +28,7 @@ TileSource::TileSource(const EmitterSet& set, EmitterSelector::Kind from, uint32
 }
 
 void TileSource::beginFrame(FrameKey frame) {
-  frameKey_ = frame.key;
+  frame_ = frame, frameKey_ = frame.key;
   if (!hasEmitters_) return;  // nothing to draw (the estimator renders nothing)
   tbb::parallel_for(uint32_t(0), tiles_, [&](uint32_t t) {
     // Entries i.i.d. from p; a stream no pixel's draws use.
@@ -38,6 +40,13 @@ void TileSource::beginFrame(FrameKey frame) {
       selector_.sampleBlock(u, n, &entries_[size_t(t) * size_ + j0], &pmfs_[size_t(t) * size_ + j0]);
     }
   });
+}
+
+void TileSource::update() {
+  selector_ = EmitterSelector(*set_, from_);
+  full_ = true;
+  for (uint32_t e = 0; e < uint32_t(set_->size()); ++e) full_ &= selector_.pmf(e) > 0;
+  beginFrame(frame_);
 }
 
 TileSource::Local TileSource::prepare(const SurfacePoint& sp, Scratch&) const {

@@ -35,6 +35,9 @@ class TileSource {
 
   /// Draws this frame's tiles (entry j of tile t from the stream (frame, t, Stream::Tiles)).
   void beginFrame(FrameKey frame);
+  /// The emitters moved: p anew from their records (the cells stay), and this frame's tiles
+  /// redrawn from it.
+  void update();
   Local prepare(const SurfacePoint& sp, Scratch&) const;
   void sampleBlock(const Local& l, uint32_t, uint32_t, const float* u, int n, uint32_t* emitter, float* pmf) const {
     const uint32_t* e = &entries_[size_t(l.tile) * size_];
@@ -49,10 +52,13 @@ class TileSource {
   bool fullSupport() const { return full_; }
 
  private:
+  const EmitterSet* set_;
+  EmitterSelector::Kind from_;
   EmitterSelector selector_;
   bool full_ = true, hasEmitters_ = false;
   uint32_t tiles_, size_;
   double cell_;
+  FrameKey frame_ = FrameKey(0, 0);  // the last beginFrame's
   uint64_t frameKey_ = 0;
   std::vector<uint32_t> entries_;  // tile t's entries at [t * size_, (t + 1) * size_)
   std::vector<float> pmfs_;
