@@ -9,6 +9,8 @@ import json
 import sys
 from pathlib import Path
 
+from restir_study.presets import display_label
+
 
 def fmt(x, spec=".4f"):
     return "-" if x is None else format(x, spec)
@@ -59,7 +61,7 @@ def main() -> int:
                 continue
             b = sc["bias"].get(r["label"])
             bias = "-" if b is None else f"{100 * b['rel_bias']:+.2f}% (ref ±{100 * (b['ref_err'] or 0):.2f}%)"
-            print(f"| {r['label']} | {fmt(r['rmse_first'])} | {fmt(r['rmse_final'])} | "
+            print(f"| {display_label(r['label'])} | {fmt(r['rmse_first'])} | {fmt(r['rmse_final'])} | "
                   f"{fmt(r['median_frame_ms'], '.0f')} ({fmt(r['min_frame_ms'], '.0f')}-{fmt(r['max_frame_ms'], '.0f')}) | {bias} |")
         print()
         budget, res = equal_time(sc, path.parent)
@@ -70,10 +72,10 @@ def main() -> int:
             best = min((v[0] for v in res.values() if v[0] is not None), default=None)
             for label, (e, n) in res.items():
                 if e is None:
-                    print(f"| {label} | - | 0 (frame 1 ends at {n:.0f} ms) |")
+                    print(f"| {display_label(label)} | - | 0 (frame 1 ends at {n:.0f} ms) |")
                 else:
                     mark = "**" if e == best else ""
-                    print(f"| {label} | {mark}{fmt(e)}{mark} | {n} |")
+                    print(f"| {display_label(label)} | {mark}{fmt(e)}{mark} | {n} |")
             print()
     print("| scene | BVH build ms, simple boxes | visibility boxes | relevant emitters per point (simple / visibility) |")
     print("| --- | --- | --- | --- |")

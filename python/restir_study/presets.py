@@ -38,8 +38,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-__all__ = ["Variant", "Preset", "VARIANTS", "DYNAMIC_VARIANTS", "PEER_VARIANTS", "MITSUBA", "PRESETS", "STUDY_SCENES", "get_preset",
-           "select_variants"]
+__all__ = ["Variant", "Preset", "VARIANTS", "BEST_UNBIASED", "display_label", "DYNAMIC_VARIANTS", "PEER_VARIANTS",
+           "MITSUBA", "PRESETS", "STUDY_SCENES", "get_preset", "select_variants"]
 
 STUDY_SCENES = ("city", "atrium", "mess", "monkey", "fairground")
 
@@ -70,22 +70,35 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir-bvh[adaptive]", "restir-bvh", (("bvh.mode", "adaptive"), ("reuse.weights", "pairwise"))),
     Variant("restir-bvh[defensive,grid]", "restir-bvh",
             (("bvh.mode", "defensive"), ("bvh.fallback", "grid"), ("reuse.weights", "pairwise"))),
-    # The poster's truncated boxes plus 4 BSDF candidates: unbiased, the best unbiased variant.
+    # The poster's truncated boxes plus 4 BSDF candidates: unbiased.
     Variant("restir-bvh[truncated+bsdf]", "restir-bvh",
             (("bvh.mode", "truncated"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
+    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes; the best
+    # unbiased configuration (BEST_UNBIASED, docs/results.md).
+    Variant("restir-bvh[defensive+bsdf]", "restir-bvh",
+            (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
 )
+
+# The configuration docs/results.md names the best unbiased one; the report and
+# scripts/study_table.py mark its rows.
+BEST_UNBIASED = "restir-bvh[defensive+bsdf]"
+
+
+def display_label(label: str) -> str:
+    """A method's label as tables show it: the best unbiased configuration marked."""
+    return f"{label} (best unbiased)" if label == BEST_UNBIASED else label
 
 
 # The peer renderer (python/restir_study/mitsuba_peer.py): Mitsuba 3's direct integrator.
 MITSUBA = Variant("mitsuba[direct]", "mitsuba")
 PEER_VARIANTS: tuple[Variant, ...] = tuple(v for v in VARIANTS if v.label in (
     "power", "ris", "restir[biased]", "restir[unbiased]", "restir-bvh[truncated]", "restir-bvh[defensive]",
-    "restir[tree]")) + (MITSUBA,)
+    "restir[tree]", BEST_UNBIASED)) + (MITSUBA,)
 
 # Moving lights: the methods whose light structures follow the emitters (docs/usage.md).
 DYNAMIC_VARIANTS: tuple[Variant, ...] = tuple(v for v in VARIANTS if v.label in (
     "power", "ris", "restir[biased]", "restir[unbiased]", "restir-bvh[truncated]", "restir-bvh[defensive]",
-    "restir[tree]"))
+    "restir[tree]", BEST_UNBIASED))
 DYNAMIC_SCENE_SETS = (("fairground", (("scene.animate", "true"), ("scene.emitters", "20000"))),
                       ("city", (("scene.cars", "80"), ("scene.emitters", "6000"))))
 

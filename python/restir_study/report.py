@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 from .plots import crop_box, crop_png
+from .presets import display_label
 from .results import SceneResult
 
 __all__ = ["write_report"]
@@ -278,7 +279,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                 ("light_update_ms", "light structure ms")]
         for s in summary["scenes"]:
             best = {k: min((r[k] for r in s["runs"] if r.get(k) is not None), default=None) for k, _ in cols[:3]}
-            rows = [[html.escape(r["label"])] + [("–" if r.get(k) is None else
+            rows = [[html.escape(display_label(r["label"]))] + [("–" if r.get(k) is None else
                                                   (f"<b>{fmt(r[k])}</b>" if best.get(k) == r[k] else fmt(r[k])))
                                                  for k, _ in cols] for r in s["runs"]]
             parts.append(f"<h3>{html.escape(s['scene'])}</h3>")
@@ -294,7 +295,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         best = {b: min((r["equal_time"].get(b) for r in s["runs"] if r["equal_time"].get(b) is not None),
                        default=None) for b in budgets}
         for r in s["runs"]:
-            row = [html.escape(r["label"])]
+            row = [html.escape(display_label(r["label"]))]
             for b in budgets:
                 v = r["equal_time"].get(b)
                 row.append("–" if v is None else (f"<b>{fmt(v)}</b>" if v == best[b] else fmt(v)))
@@ -307,7 +308,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                  f"frames; RMSE and relMSE are {seeds_note}.</p>")
     rows = []
     for lab in labels:
-        row = [html.escape(lab)]
+        row = [html.escape(display_label(lab))]
         for s in summary["scenes"]:
             r = next((x for x in s["runs"] if x["label"] == lab), None)
             row.append(" / ".join(fmt(r[k], 3) for k in ("rmse_final_mean", "relmse_final_mean", "flip_final"))
@@ -322,7 +323,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                  "render with --seeds 2 or more to tell bias from noise." if n_seeds == 1 else "") + "</p>")
     rows = []
     for lab in [v.label for v in preset.variants if any(v.label in s["bias"] for s in summary["scenes"])]:
-        row = [html.escape(lab)]
+        row = [html.escape(display_label(lab))]
         for s in summary["scenes"]:
             b = s["bias"].get(lab)
             if not b:
@@ -362,7 +363,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         parts.append(_viewer(sr, preset.crop, last, path.parent))
         rows = []
         for r in s["runs"]:
-            rows.append([html.escape(r["label"]), fmt(r["rmse_first_mean"]), fmt(r["rmse_final_mean"]),
+            rows.append([html.escape(display_label(r["label"])), fmt(r["rmse_first_mean"]), fmt(r["rmse_final_mean"]),
                          fmt(r["relmse_final_mean"]), fmt(r["flip_first"]), fmt(r["flip_final"]), fmt(r["median_frame_ms"]),
                          f"{fmt(r['min_frame_ms'])}..{fmt(r['max_frame_ms'])}", fmt(r["build_ms"]),
                          fmt(r["bvh_build_ms"]), fmt(r["relevant_mean"]), fmt(r["relevant_max"]),
