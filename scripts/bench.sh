@@ -52,6 +52,7 @@ for step in $STEPS; do
       for n in 1000 1000000; do
         bench "fairground_restir_power_${n}" fairground restir --set "scene.emitters=$n" --set candidates.source=power
         bench "fairground_restir_tiles_${n}" fairground restir --set "scene.emitters=$n" --set candidates.source=tiles
+        bench "fairground_restir-bvh_tiles_${n}" fairground restir-bvh --set "scene.emitters=$n" --set bvh.fallback=tiles
       done
       ;;
     simd)
@@ -79,6 +80,7 @@ for step in $STEPS; do
       bench sources_restir_tree city restir --set candidates.source=tree --set reuse.weights=pairwise
       bench sources_restir-bvh_defensive_grid city restir-bvh --set bvh.mode=defensive --set bvh.fallback=grid --set reuse.weights=pairwise
       bench sources_restir-bvh_truncated_bsdf city restir-bvh --set bvh.mode=truncated --set candidates.bsdf=4 --set reuse.weights=pairwise
+      bench sources_restir-bvh_defensive_bsdf city restir-bvh --set bvh.mode=defensive --set candidates.bsdf=4 --set reuse.weights=pairwise
       ;;
     compare)
       BASE="${RESTIR_BIN_BASE:?compare: set RESTIR_BIN_BASE to the baseline restir binary}"

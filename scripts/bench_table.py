@@ -69,7 +69,9 @@ def scaling_table(folder: Path) -> list[str]:
            "stages 1M |", "| --- | --- | --- | --- | --- | --- |"]
     rows = (("restir-bvh truncated", "fairground_1000", "fairground_1000000"),
             ("restir, power", "fairground_restir_power_1000", "fairground_restir_power_1000000"),
-            ("restir, tiles", "fairground_restir_tiles_1000", "fairground_restir_tiles_1000000"))
+            ("restir, tiles", "fairground_restir_tiles_1000", "fairground_restir_tiles_1000000"),
+            ("restir-bvh truncated, bvh.fallback=tiles", "fairground_restir-bvh_tiles_1000",
+             "fairground_restir-bvh_tiles_1000000"))
     for label, a, b in rows:
         ja, jb = load(folder, a), load(folder, b)
         if ja and jb:
@@ -87,7 +89,8 @@ def sources_table(folder: Path) -> list[str]:
             ("`restir[grid]` (pairwise)", "sources_restir_grid"),
             ("`restir[tree]` (`tree.cut=32`, pairwise)", "sources_restir_tree"),
             ("`restir-bvh[defensive,grid]` (pairwise)", "sources_restir-bvh_defensive_grid"),
-            ("`restir-bvh[truncated+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_truncated_bsdf"))
+            ("`restir-bvh[truncated+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_truncated_bsdf"),
+            ("`restir-bvh[defensive+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_defensive_bsdf"))
     out = ["| variant | median frame ms | candidates / temporal / spatial ms | build ms (`bvh_build_ms` / `tree_build_ms`) |",
            "| --- | --- | --- | --- |"]
     for label, j in loaded(folder, rows):
