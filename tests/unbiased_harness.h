@@ -152,6 +152,8 @@ void checkSourcePmf(const S& source, size_t emitters, const SurfacePoint& x, uin
   double total = 0;
   for (uint32_t e = 0; e < emitters; ++e) total += prob[e] = source.pmf(l, e, M);
   ASSERT_NEAR(total, 1.0, 1e-4) << "the pmf must sum to one";
+  for (uint32_t e = 0; e < emitters; ++e)
+    ASSERT_TRUE(!sourceSurelyReaches(source, x, e) || prob[e] > 0) << "surelyReaches() where the pmf is 0: " << e;
   std::vector<float> u(M);
   std::vector<uint32_t> e(M);
   std::vector<float> pmf(M);
