@@ -366,16 +366,16 @@ class Restir final : public Estimator {
   /// Candidates drawn per block (one hash block); weighed in batches of twice as many.
   static constexpr uint32_t kBlock = 32;
 
-  /// Per-thread buffers of the candidate lanes: the samples, pmf, pHat, weights and keep
-  /// numbers of the kLanes pixels' M candidates, lane-major ([l * M + i]: candidate i of lane
-  /// l), and the weights and keep numbers candidate-major for StreamingLanes (wT, uT:
-  /// [i * kLanes + l]).
   /// A BSDF candidate as the reservoir takes it: sample, resampling weight (0: none), target
   /// and keep number.
   struct BsdfCandidate {
     LightSample y;
     float w = 0, pHat = 0, u = 0;
   };
+  /// Per-thread buffers of the candidate lanes: the samples, pmf, pHat, weights and keep
+  /// numbers of the kLanes pixels' M candidates, lane-major ([l * M + i]: candidate i of lane
+  /// l), and the weights and keep numbers candidate-major for StreamingLanes (wT, uT:
+  /// [i * kLanes + l]); with BSDF candidates, each lane's N of them.
   struct CandidateLanes {
     std::vector<float> bx, by, pmf, pHat, w, u, wT, uT;
     std::vector<uint32_t> e;
