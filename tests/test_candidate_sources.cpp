@@ -240,10 +240,11 @@ TEST(GridSource, UnbiasedInRisAndRestir) {
 }
 
 // bvh.fallback: the poster's source with its out-of-box candidates (the defensive share, and
-// all of them where R(x) is empty) from the power pmf or the grid instead of uniformly.
+// all of them where R(x) is empty) from the power pmf, the grid or the light tree instead of
+// uniformly.
 TEST(BvhFallback, PmfMatchesFrequencies) {
   int tests = 0;
-  for (const char* fallback : {"power", "grid"})
+  for (const char* fallback : {"power", "grid", "tree"})
     for (const char* mode : {"defensive", "truncated"})
       for (const SceneCase& c : sourceScenes()) {
         Scene s = loadBuiltin(c.name, c.keys, 8, 8);
@@ -254,7 +255,7 @@ TEST(BvhFallback, PmfMatchesFrequencies) {
         const BvhSource src = makeBvhSource(set, tracer, p);
         for (const SurfacePoint& sp : pointsNear(set, 2, 41, c.spread)) {
           SCOPED_TRACE(std::string(c.name) + " " + fallback + " " + mode + " point " + std::to_string(tests));
-          checkSourcePmf(src, set.size(), sp, 32, 100000, sidak(kAlpha, 24), 700 + uint64_t(tests++));
+          checkSourcePmf(src, set.size(), sp, 32, 100000, sidak(kAlpha, 36), 700 + uint64_t(tests++));
         }
       }
 }
@@ -283,7 +284,7 @@ TEST(BvhFallback, TilesPmfMatchesFrequenciesOverFrames) {
 TEST(BvhFallback, DefensiveIsUnbiased) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
-    for (const char* fallback : {"bvh.fallback=power", "bvh.fallback=grid", "bvh.fallback=tiles"})
+    for (const char* fallback : {"bvh.fallback=power", "bvh.fallback=grid", "bvh.fallback=tiles", "bvh.fallback=tree"})
       for (const UnbiasedCase& u :
            {UnbiasedCase{"ris", {"candidates.source=bvh", "bvh.mode=defensive", fallback}, true},
             UnbiasedCase{"restir-bvh", {"bvh.mode=defensive", fallback, "reuse.weights=pairwise"}, true}})

@@ -151,7 +151,7 @@ void BvhSource::setWeighting(Weighting w) {
   }
 }
 
-void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid, std::unique_ptr<TileSource> tiles) {
+void BvhSource::setFallback(Fallback fallback, FallbackSource source) {
   fallback_ = fallback;
   fallbackFull_ = true;
   if (fallback == Fallback::Power) {
@@ -159,14 +159,19 @@ void BvhSource::setFallback(Fallback fallback, std::unique_ptr<GridSource> grid,
     for (uint32_t e = 0; e < n_; ++e) fallbackFull_ &= power_->pmf(e) > 0;
   }
   if (fallback == Fallback::Grid) {
-    if (!grid) throw std::logic_error("BvhSource: the grid fallback needs a grid");
-    grid_ = std::move(grid);
+    if (!source.grid) throw std::logic_error("BvhSource: the grid fallback needs a grid");
+    grid_ = std::move(source.grid);
     fallbackFull_ = true;  // zero only where an emitter cannot light the point (grid_source.h)
   }
   if (fallback == Fallback::Tiles) {
-    if (!tiles) throw std::logic_error("BvhSource: the tiles fallback needs tiles");
-    tiles_ = std::move(tiles);
+    if (!source.tiles) throw std::logic_error("BvhSource: the tiles fallback needs tiles");
+    tiles_ = std::move(source.tiles);
     fallbackFull_ = tiles_->fullSupport();
+  }
+  if (fallback == Fallback::Tree) {
+    if (!source.tree) throw std::logic_error("BvhSource: the tree fallback needs a light tree");
+    tree_ = std::move(source.tree);
+    fallbackFull_ = tree_->fullSupport();
   }
 }
 
@@ -234,6 +239,7 @@ void BvhSource::update() {
   if (power_) power_ = std::make_unique<EmitterSelector>(set_, EmitterSelector::Kind::Power);
   if (shareTree_) shareTree_->refit(set_);
   if (tiles_) tiles_->update(), fallbackFull_ = tiles_->fullSupport();
+  if (tree_) tree_->update();
   if (grid_) {
     if (!remakeGrid) throw std::logic_error("BvhSource::update: the grid fallback cannot be remade");
     grid_ = remakeGrid();
@@ -256,6 +262,7 @@ nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const
                       {"relevant_max", mx},
                       {"relevant_empty_fraction", points ? double(empty) / double(points) : 0.0}};
   if (grid_) j.update(grid_->stats(std::span<const GridSource::Scratch* const>(grids)));
+  if (tree_) j.update(tree_->stats({}));  // tree_build_ms and the tree's size
   return j;
 }
 
@@ -271,7 +278,8 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
                                               : BvhSource::Mode::Adaptive;
   const double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
   const bool cache = params.getBool("bvh.cache", true);
-  const std::string fallback = params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid", "tiles"});
+  const std::string fallback =
+      params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid", "tiles", "tree"});
   const bool moving = !set.animationOf.empty();
   if (moving && io.visibility)
     throw InputError(
@@ -282,15 +290,19 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
   if (weighting == "bound") source.setWeighting(BvhSource::Weighting::Bound);
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
   if (fallback == "grid") {
-    source.setFallback(BvhSource::Fallback::Grid, std::make_unique<GridSource>(makeGridSource(set, tracer, params)));
+    source.setFallback(BvhSource::Fallback::Grid,
+                       {.grid = std::make_unique<GridSource>(makeGridSource(set, tracer, params))});
     if (moving)
       source.remakeGrid = [&set, &tracer, keys = params]() mutable {
         return std::make_unique<GridSource>(makeGridSource(set, tracer, keys));
       };
   }
   if (fallback == "tiles")
-    source.setFallback(BvhSource::Fallback::Tiles, nullptr,
-                       std::make_unique<TileSource>(makeTileSource(set, tracer, params)));
+    source.setFallback(BvhSource::Fallback::Tiles,
+                       {.tiles = std::make_unique<TileSource>(makeTileSource(set, tracer, params))});
+  if (fallback == "tree")
+    source.setFallback(BvhSource::Fallback::Tree,
+                       {.tree = std::make_unique<TreeSource>(makeTreeSource(set, tracer, params))});
   if (moving || params.has("bvh.update")) {
     const std::string u = params.getString("bvh.update", "two-level", {"rebuild", "refit", "two-level"});
     source.setUpdate(u == "rebuild" ? BvhSource::Update::Rebuild

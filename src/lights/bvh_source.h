@@ -18,6 +18,7 @@
 #include "lights/grid_source.h"
 #include "lights/light_tree.h"
 #include "lights/tile_source.h"
+#include "lights/tree_source.h"
 #include "simd/kernels.h"
 
 namespace restir {
@@ -50,7 +51,7 @@ class BvhSource {
   enum class Mode { Truncated, Defensive, Adaptive };
   /// What candidates come from outside R(x) (`bvh.fallback`): the defensive share, and all of
   /// them where R(x) is empty.
-  enum class Fallback { Uniform, Power, Grid, Tiles };
+  enum class Fallback { Uniform, Power, Grid, Tiles, Tree };
   /// How candidates inside R(x) are drawn (`bvh.weighting`): uniformly (the poster), or in
   /// proportion to each emitter's irradiance bound at x (boundWeight).
   enum class Weighting { Uniform, Bound };
@@ -60,6 +61,7 @@ class BvhSource {
     Vec3 x;
     GridSource::Local grid;  // with the grid fallback
     TileSource::Local tile;  // with the tiles fallback
+    TreeSource::Local tree;  // with the tree fallback
     double share = 0;        // defensive and adaptive: the fallback's share of the candidates
     // Bound weighting: x's normal, the running sums of R(x)'s weights and their total (cdf null
     // where every weight is zero: then uniform in R(x)).
@@ -100,15 +102,20 @@ class BvhSource {
     // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
     uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
     std::unique_ptr<GridSource::Scratch> grid;  // with the grid fallback
+    std::unique_ptr<TreeSource::Scratch> tree;  // with the tree fallback
   };
   /// `cache`: use the per-thread region cache (`bvh.cache`); the result does not depend on it.
   BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
             double defensiveFraction, bool cache = true);
-  /// Candidates from outside R(x) from `fallback` (power: an alias table; grid: the grid source
-  /// `grid`, which must be given; tiles: the light tiles `tiles`, which must be given) instead
-  /// of uniformly.
-  void setFallback(Fallback fallback, std::unique_ptr<GridSource> grid = nullptr,
-                   std::unique_ptr<TileSource> tiles = nullptr);
+  /// The source behind a grid, tiles or tree fallback (the one `setFallback` names).
+  struct FallbackSource {
+    std::unique_ptr<GridSource> grid;
+    std::unique_ptr<TileSource> tiles;
+    std::unique_ptr<TreeSource> tree;
+  };
+  /// Candidates from outside R(x) from `fallback` instead of uniformly: power (an alias table),
+  /// or the grid, tiles or tree source of `source`, which must be given.
+  void setFallback(Fallback fallback, FallbackSource source = {});
   /// The tiles fallback: this frame's tiles (tile_source.h).
   void beginFrame(FrameKey frame) {
     if (tiles_) tiles_->beginFrame(frame);
@@ -140,6 +147,10 @@ class BvhSource {
     if (tiles_ && sp.valid) {
       TileSource::Scratch none;
       l.tile = tiles_->prepare(sp, none);
+    }
+    if (tree_ && sp.valid) {
+      if (!scratch.tree) scratch.tree = std::make_unique<TreeSource::Scratch>();
+      l.tree = tree_->prepare(sp, *scratch.tree);
     }
     return l;
   }
@@ -315,12 +326,19 @@ class BvhSource {
       tiles_->sampleBlock(l.tile, 0, 1, &u, 1, &e, &p);
       return e;
     }
+    if (fallback_ == Fallback::Tree) {
+      uint32_t e;
+      float p;
+      tree_->sampleBlock(l.tree, 0, 1, &u, 1, &e, &p);
+      return e;
+    }
     return std::min(uint32_t(u * float(n_)), n_ - 1);
   }
   float fallbackPmf(const Local& l, uint32_t e) const {
     if (fallback_ == Fallback::Power) return power_->pmf(e);
     if (fallback_ == Fallback::Grid) return grid_->pmf(l.grid, e, 1);
     if (fallback_ == Fallback::Tiles) return tiles_->pmf(l.tile, e, 1);  // every entry's marginal pmf
+    if (fallback_ == Fallback::Tree) return tree_->pmf(l.tree, e, 1);
     return 1.0f / float(n_);
   }
   /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
@@ -350,6 +368,7 @@ class BvhSource {
   std::unique_ptr<EmitterSelector> power_;
   std::unique_ptr<GridSource> grid_;
   std::unique_ptr<TileSource> tiles_;
+  std::unique_ptr<TreeSource> tree_;
   std::unique_ptr<LightTree> shareTree_;  // adaptive mode and bound weighting: the importance behind s(x), the weights
 };
 static_assert(CandidateSource<BvhSource>);
