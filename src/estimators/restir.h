@@ -478,7 +478,7 @@ class Restir final : public Estimator {
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
                            &c.bx[row + i0], &c.by[row + i0], &c.u[row + i0]);
-          drawBsdfCandidates(sp, local, rng, &c.bsdf[size_t(l) * opt_.bsdf]);
+          if (opt_.bsdf > 0) drawBsdfCandidates(sp, local, rng, &c.bsdf[size_t(l) * opt_.bsdf]);
         }
         if (l > 0) weigh(l - 1);
       }

@@ -5,6 +5,7 @@
 // They sum to one for every y and vanish outside each domain's support: unbiased, with O(n)
 // target evaluations.
 #include "estimators/reuse_weights.h"
+#include "simd/kernels.h"
 
 namespace restir {
 
@@ -40,13 +41,15 @@ void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
   for (int i = 0; i < in.slots; ++i) {
     // c = M_0 / k pHat_0(y_i).
     ctx.target(0, i, t);
-    for (int l = 0; l < kLanes; ++l) c[l] = s0.M[l] / k[l] * t[l];
+    if (!simd::pairwiseC(s0.M, k, t, c))
+      for (int l = 0; l < kLanes; ++l) c[l] = s0.M[l] / k[l] * t[l];
     if (i > 0) {
       ctx.target(i, i, t);
-      for (int l = 0; l < kLanes; ++l) {
-        const float ai = in.slot[i].M[l] * t[l];
-        m[i][l] = ctx.count[l] == 1.0f ? 1.0f : (ai + c[l] > 0 ? ai / (ai + c[l]) / k[l] : 0.0f);
-      }
+      if (!simd::pairwiseOwn(ctx.count, k, c, in.slot[i].M, t, m[i]))
+        for (int l = 0; l < kLanes; ++l) {
+          const float ai = in.slot[i].M[l] * t[l];
+          m[i][l] = ctx.count[l] == 1.0f ? 1.0f : (ai + c[l] > 0 ? ai / (ai + c[l]) / k[l] : 0.0f);
+        }
       continue;
     }
     // The canonical sample against every other input, in input order.
@@ -54,6 +57,7 @@ void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
     for (int j = 1; j < in.slots; ++j) {
       ctx.target(j, 0, t);
       const CombineLanes::Slot& sj = in.slot[j];
+      if (simd::pairwiseCanonical(c, sj.M, t, sj.use, sum)) continue;
       for (int l = 0; l < kLanes; ++l) {
         const float aj = sj.M[l] * t[l];
         sum[l] += (sj.use[l] & uint32_t(aj + c[l] > 0)) ? c[l] / (aj + c[l]) : 0.0f;

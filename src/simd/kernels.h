@@ -44,6 +44,14 @@ bool risWeights(const float* pHat, const float* pmf, const float* area, float in
 bool resampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
                   int32_t slot, float* wSum, int32_t* kept, float* pHatY);
 
+/// pairwiseLanes (reuse_pairwise.cpp) in the 16 lanes: c[l] = M0[l] / k[l] * t0[l].
+bool pairwiseC(const float* M0, const float* k, const float* t0, float* c);
+/// pairwiseLanes' weight of a slot's own sample: with a = Mi ti, m[l] = 1 where count[l] == 1,
+/// else a / (a + c) / k where a + c > 0, else 0.
+bool pairwiseOwn(const float* count, const float* k, const float* c, const float* Mi, const float* ti, float* m);
+/// pairwiseLanes' canonical sum: sum[l] += c / (a + c) where use[l] and a + c > 0 (a = Mj tj).
+bool pairwiseCanonical(const float* c, const float* Mj, const float* tj, const uint32_t* use, float* sum);
+
 /// The 16 lanes' stream keys key[l] = Sampler::keyOf(FrameKey{frameKey}, pixel[l], sample).
 bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key);
 
