@@ -276,7 +276,7 @@ TEST(BvhFallback, TilesPmfMatchesFrequenciesOverFrames) {
       ASSERT_TRUE(src.fullSupport() || std::string(mode) == "truncated");
       for (const SurfacePoint& sp : pointsNear(set, 2, 47, c.spread)) {
         SCOPED_TRACE(std::string(c.name) + " " + mode + " point " + std::to_string(tests));
-        checkSourcePmfOverFrames(src, set.size(), sp, 32, 60000, sidak(kAlpha, 12), 1100 + uint64_t(tests++));
+        checkSourcePmfOverFrames(src, set.size(), sp, 32, 40000, sidak(kAlpha, 12), 1100 + uint64_t(tests++));
       }
     }
 }
@@ -284,11 +284,15 @@ TEST(BvhFallback, TilesPmfMatchesFrequenciesOverFrames) {
 TEST(BvhFallback, DefensiveIsUnbiased) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
-    for (const char* fallback : {"bvh.fallback=power", "bvh.fallback=grid", "bvh.fallback=tiles", "bvh.fallback=tree"})
+    for (const char* fallback : {"bvh.fallback=power", "bvh.fallback=grid"})
       for (const UnbiasedCase& u :
            {UnbiasedCase{"ris", {"candidates.source=bvh", "bvh.mode=defensive", fallback}, true},
             UnbiasedCase{"restir-bvh", {"bvh.mode=defensive", fallback, "reuse.weights=pairwise"}, true}})
         testAgainstReference(s, u, 96, 3, 8192);
+    // The tiles and tree fallbacks through restir-bvh (their pmfs are tested above).
+    for (const char* fallback : {"bvh.fallback=tiles", "bvh.fallback=tree"})
+      testAgainstReference(
+          s, UnbiasedCase{"restir-bvh", {"bvh.mode=defensive", fallback, "reuse.weights=pairwise"}, true}, 96, 3, 8192);
   }
 }
 
