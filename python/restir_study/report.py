@@ -138,6 +138,11 @@ def _uri_image(im) -> str:
     return "data:image/jpeg;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
+def _method(label: str) -> str:
+    """A table's method cell: the label, the best unbiased configuration marked (presets.display_label)."""
+    return html.escape(display_label(label))
+
+
 def _exr_link(path: Path, report_dir: Path, label: str) -> str:
     """A relative link to a full-resolution EXR (it opens with the files beside the report)."""
     rel = os.path.relpath(Path(path).with_suffix(".exr"), report_dir)
@@ -279,7 +284,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                 ("light_update_ms", "light structure ms")]
         for s in summary["scenes"]:
             best = {k: min((r[k] for r in s["runs"] if r.get(k) is not None), default=None) for k, _ in cols[:3]}
-            rows = [[html.escape(display_label(r["label"]))] + [("–" if r.get(k) is None else
+            rows = [[_method(r["label"])] + [("–" if r.get(k) is None else
                                                   (f"<b>{fmt(r[k])}</b>" if best.get(k) == r[k] else fmt(r[k])))
                                                  for k, _ in cols] for r in s["runs"]]
             parts.append(f"<h3>{html.escape(s['scene'])}</h3>")
@@ -295,7 +300,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         best = {b: min((r["equal_time"].get(b) for r in s["runs"] if r["equal_time"].get(b) is not None),
                        default=None) for b in budgets}
         for r in s["runs"]:
-            row = [html.escape(display_label(r["label"]))]
+            row = [_method(r["label"])]
             for b in budgets:
                 v = r["equal_time"].get(b)
                 row.append("–" if v is None else (f"<b>{fmt(v)}</b>" if v == best[b] else fmt(v)))
@@ -308,7 +313,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                  f"frames; RMSE and relMSE are {seeds_note}.</p>")
     rows = []
     for lab in labels:
-        row = [html.escape(display_label(lab))]
+        row = [_method(lab)]
         for s in summary["scenes"]:
             r = next((x for x in s["runs"] if x["label"] == lab), None)
             row.append(" / ".join(fmt(r[k], 3) for k in ("rmse_final_mean", "relmse_final_mean", "flip_final"))
@@ -323,7 +328,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                  "render with --seeds 2 or more to tell bias from noise." if n_seeds == 1 else "") + "</p>")
     rows = []
     for lab in [v.label for v in preset.variants if any(v.label in s["bias"] for s in summary["scenes"])]:
-        row = [html.escape(display_label(lab))]
+        row = [_method(lab)]
         for s in summary["scenes"]:
             b = s["bias"].get(lab)
             if not b:
@@ -363,7 +368,7 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         parts.append(_viewer(sr, preset.crop, last, path.parent))
         rows = []
         for r in s["runs"]:
-            rows.append([html.escape(display_label(r["label"])), fmt(r["rmse_first_mean"]), fmt(r["rmse_final_mean"]),
+            rows.append([_method(r["label"]), fmt(r["rmse_first_mean"]), fmt(r["rmse_final_mean"]),
                          fmt(r["relmse_final_mean"]), fmt(r["flip_first"]), fmt(r["flip_final"]), fmt(r["median_frame_ms"]),
                          f"{fmt(r['min_frame_ms'])}..{fmt(r['max_frame_ms'])}", fmt(r["build_ms"]),
                          fmt(r["bvh_build_ms"]), fmt(r["relevant_mean"]), fmt(r["relevant_max"]),
