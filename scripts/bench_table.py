@@ -90,7 +90,9 @@ def sources_table(folder: Path) -> list[str]:
             ("`restir[tree]` (`tree.cut=32`, pairwise)", "sources_restir_tree"),
             ("`restir-bvh[defensive,grid]` (pairwise)", "sources_restir-bvh_defensive_grid"),
             ("`restir-bvh[truncated+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_truncated_bsdf"),
-            ("`restir-bvh[defensive+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_defensive_bsdf"))
+            ("`restir-bvh[defensive+bsdf]` (`candidates.bsdf=4`, pairwise)", "sources_restir-bvh_defensive_bsdf"),
+            ("`restir-bvh[defensive+bsdf,spatial]` (`reuse.temporal=false`)",
+             "sources_restir-bvh_defensive_bsdf_spatial"))
     out = ["| variant | median frame ms | candidates / temporal / spatial ms | build ms (`bvh_build_ms` / `tree_build_ms`) |",
            "| --- | --- | --- | --- |"]
     for label, j in loaded(folder, rows):

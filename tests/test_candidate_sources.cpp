@@ -340,6 +340,10 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
           UnbiasedCase{"ris", {"candidates.bsdf=2", "candidates.source=bvh", "bvh.mode=defensive"}, true},
           UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=unbiased"}, true},
+          // The study's best unbiased configuration: spatial reuse only, pairwise in lanes.
+          UnbiasedCase{"restir-bvh",
+                       {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", "reuse.temporal=false"},
+                       true},
           // The poster's truncated boxes with BSDF candidates: every emitter a point sees unoccluded
           // can be drawn, so this is unbiased too (the reuse weights test the BSDF support by a ray).
           UnbiasedCase{"ris", {"candidates.bsdf=4", "candidates.source=bvh"}, true},

@@ -60,6 +60,8 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("power", "power"),
     Variant("ris", "ris"),
     Variant("restir[biased]", "restir", (("reuse.weights", "biased"),)),
+    # Spatial reuse only: no temporal correlation between the accumulated frames.
+    Variant("restir[biased,spatial]", "restir", (("reuse.weights", "biased"), ("reuse.temporal", "false"))),
     Variant("restir[unbiased]", "restir", (("reuse.weights", "unbiased"),)),
     Variant("restir-bvh[truncated]", "restir-bvh", (("bvh.mode", "truncated"), ("reuse.weights", "biased"))),
     Variant("restir-bvh[defensive]", "restir-bvh", (("bvh.mode", "defensive"), ("reuse.weights", "unbiased"))),
@@ -73,15 +75,19 @@ VARIANTS: tuple[Variant, ...] = (
     # The poster's truncated boxes plus 4 BSDF candidates: unbiased.
     Variant("restir-bvh[truncated+bsdf]", "restir-bvh",
             (("bvh.mode", "truncated"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
-    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes; the best
-    # unbiased configuration (BEST_UNBIASED, docs/results.md).
+    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes.
     Variant("restir-bvh[defensive+bsdf]", "restir-bvh",
             (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
+    # The same with spatial reuse only: the best unbiased configuration (BEST_UNBIASED,
+    # docs/results.md): its accumulated frames are independent.
+    Variant("restir-bvh[defensive+bsdf,spatial]", "restir-bvh",
+            (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
+             ("reuse.temporal", "false"))),
 )
 
 # The configuration docs/results.md names the best unbiased one; the report and
 # scripts/study_table.py mark its rows.
-BEST_UNBIASED = "restir-bvh[defensive+bsdf]"
+BEST_UNBIASED = "restir-bvh[defensive+bsdf,spatial]"
 
 
 def display_label(label: str) -> str:
