@@ -708,6 +708,10 @@ TEST(Restir, LanesGiveTheSameImage) {
     spec.sets = {"candidates.count=40", "candidates.bsdf=3", "reuse.weights=pairwise", mode};
     expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", std::string(mode) + " + bsdf");
   }
+  // Spatial reuse only: the BSDF candidates stay each pixel's own (a second reservoir).
+  spec.sets = {"candidates.count=40", "candidates.bsdf=3", "reuse.weights=pairwise", "bvh.mode=defensive",
+               "reuse.temporal=false"};
+  expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", "own BSDF candidates");
 }
 
 TEST(Restir, SameImageWithOneThreadAndAll) {

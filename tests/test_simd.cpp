@@ -162,6 +162,7 @@ TEST(Simd, ImagesEqualScalarOnEveryTarget) {
       {"restir-bvh", {}},
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased"}},
       {"restir-bvh", {"bvh.mode=defensive", "candidates.bsdf=2", "reuse.weights=pairwise"}},
+      {"restir-bvh", {"bvh.mode=defensive", "candidates.bsdf=2", "reuse.weights=pairwise", "reuse.temporal=false"}},
   };
   for (const auto& run : runs) {
     const std::string& method = run.first;  // not a structured binding: lambdas below capture it

@@ -41,9 +41,9 @@ struct UnbiasedCase {
 /// per-pixel mean against a reference of the same camera. An animated scene moves at `fps`
 /// frames per second (from time 0), and the last frame's image is tested against the
 /// reference of the last frame's pose (a static copy of it). Returns the relative bias of the
-/// image mean.
+/// image mean, and its t statistic in *imageT where given.
 inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames,
-                                   uint32_t refSpp, float orbit = 0, double fps = 30) {
+                                   uint32_t refSpp, float orbit = 0, double fps = 30, double* imageT = nullptr) {
   RayTracer tracer(scene);
   EmitterSet emitters(scene);
   Scene last = scene;
@@ -128,6 +128,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
   }
   double relBias = (sumMean - sumRef) / sumRef;
   double tImage = (sumMean - sumRef) / std::sqrt(varSum);
+  if (imageT) *imageT = tImage;
   std::string label = c.method;
   for (const auto& s : c.sets) label += " " + s;
   std::printf("[bias] %-8s %-70s relative bias %+.4f%%  image t %+.2f  max |t| %.2f (threshold %.2f, %d sparse)\n",

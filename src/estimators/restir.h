@@ -13,6 +13,13 @@
 // (`reuse.lanes`, the same image); temporal reuse in lanes then runs inside the candidate pass,
 // on each 4 x 4 block as its reservoirs are made (the stage split still reports its time as
 // `temporal`).
+// BSDF candidates (`candidates.bsdf`) weigh every candidate by the balance heuristic over both
+// techniques with the BSDF density unshadowed, which is exact for the pixel's own estimate (an
+// occluded emitter contributes nothing there) but leaves a reservoir short of the occluded
+// emitters that a neighbour may see. So where that matters and can be avoided (spatial reuse
+// only, a full-support source) the BSDF candidates stay the pixel's own: its neighbours reuse
+// its light-only reservoir (current_), and its own spatial combination starts from the one with
+// its BSDF candidates (own_).
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 
@@ -240,8 +247,10 @@ class Restir final : public Estimator {
     current_.resize(n);
     final_.resize(n);
     prevFinal_.resize(n);
+    ownBsdf_ = opt_.bsdf > 0 && !opt_.temporal && opt_.spatial && opt_.k > 0 && hasFullSupport(*source_);
+    if (ownBsdf_) own_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
-    const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, tracer_, opt_.bsdf > 0);
+    const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, tracer_, opt_.bsdf > 0 && !ownBsdf_);
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
     const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
@@ -304,7 +313,7 @@ class Restir final : public Estimator {
             const size_t p = size_t(py) * W + px;
             const SurfacePoint& sp = g.points[p];
             if (!sp.valid) {
-              final_[p] = current_[p];
+              final_[p] = canonical(p);
               return;
             }
             Sampler rng(frameKey, p, slot);
@@ -312,7 +321,7 @@ class Restir final : public Estimator {
             sampleDiscRejection(rng, opt_.k, disc);
             Uninitialized<ReuseInput, 65> inputs;
             int count = 0;
-            inputs[count++] = {&current_[p], &sp};
+            inputs[count++] = {&canonical(p), &sp};
             for (int i = 0; i < opt_.k; ++i) {
               bool inside;
               const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
@@ -378,6 +387,7 @@ class Restir final : public Estimator {
   /// [i * kLanes + l]); with BSDF candidates, each lane's N of them.
   struct CandidateLanes {
     std::vector<float> bx, by, pmf, pHat, w, u, wT, uT;
+    std::vector<float> wB, wBT;  // with own BSDF candidates (ownBsdf_): the weights of both techniques
     std::vector<uint32_t> e;
     std::vector<BsdfCandidate> bsdf;  // [l * N + j]: lane l's BSDF candidate j
     uint64_t temporalCycles = 0;      // this frame's cycles in temporalLanes, for the stage split
@@ -385,7 +395,7 @@ class Restir final : public Estimator {
       const size_t n = size_t(M) * kLanes;
       bsdf.resize(size_t(N) * kLanes);
       if (w.size() == n) return;
-      for (auto* v : {&bx, &by, &pmf, &pHat, &w, &u, &wT, &uT}) v->assign(n, 0.0f);
+      for (auto* v : {&bx, &by, &pmf, &pHat, &w, &u, &wT, &uT, &wB, &wBT}) v->assign(n, 0.0f);
       e.assign(n, 0u);
     }
   };
@@ -460,8 +470,9 @@ class Restir final : public Estimator {
       const size_t row = size_t(l) * M;
       if (!sp.valid) return;
       weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
-      if (opt_.bsdf > 0)
-        bsdfWeights(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
+      if (opt_.bsdf > 0)  // with own BSDF candidates, beside the light-only weights
+        bsdfWeights(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row],
+                    ownBsdf_ ? &c.wB[row] : &c.w[row]);
     };
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
@@ -471,6 +482,7 @@ class Restir final : public Estimator {
         const size_t row = size_t(l) * M;
         if (!sp.valid) {
           std::fill_n(&c.w[row], M, 0.0f);  // never kept
+          if (ownBsdf_) std::fill_n(&c.wB[row], M, 0.0f);
         } else {
           const auto local = source_->prepare(sp, scratch);
           recordPoint(*source_, local, scratch);
@@ -485,31 +497,43 @@ class Restir final : public Estimator {
     if (lanes > 0) weigh(lanes - 1);
     transposeRows16(c.w.data(), M, int(M), c.wT.data());
     transposeRows16(c.u.data(), M, int(M), c.uT.data());
-    StreamingLanes s;
+    StreamingLanes s, sB;
     s.stream(c.wT.data(), c.uT.data(), int(M));
+    if (ownBsdf_) {
+      transposeRows16(c.wB.data(), M, int(M), c.wBT.data());
+      sB.stream(c.wBT.data(), c.uT.data(), int(M));
+    }
+    // Lane l's reservoir of the light candidates streamed by `st`, then, with `bsdf`, its BSDF
+    // candidates after them.
+    auto reservoir = [&](const StreamingLanes& st, int l, bool bsdf) {
+      StreamingReservoir sr;
+      sr.wSum = st.wSum[l];
+      if (st.kept[l] >= 0) {
+        const size_t k = size_t(l) * M + size_t(st.kept[l]);
+        sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
+      }
+      for (uint32_t j = 0; bsdf && j < opt_.bsdf; ++j) {
+        const BsdfCandidate& b = c.bsdf[size_t(l) * opt_.bsdf + j];
+        sr.update(b.y, b.w, b.pHat, b.u);
+      }
+      return finishInitial(g.points[pixel[l]], sr, bsdf);
+    };
     Reservoir r[kLanes];
     for (int l = 0; l < lanes; ++l) {
       const size_t p = pixel[l];
-      if (g.points[p].valid) {
-        StreamingReservoir sr;
-        sr.wSum = s.wSum[l];
-        if (s.kept[l] >= 0) {
-          const size_t k = size_t(l) * M + size_t(s.kept[l]);
-          sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
-        }
-        for (uint32_t j = 0; j < opt_.bsdf; ++j) {  // the BSDF candidates after the light ones
-          const BsdfCandidate& b = c.bsdf[size_t(l) * opt_.bsdf + j];
-          sr.update(b.y, b.w, b.pHat, b.u);
-        }
-        r[l] = finishInitial(g.points[p], sr);
-      }
+      if (!g.points[p].valid) continue;
+      r[l] = reservoir(s, l, !ownBsdf_);
+      if (ownBsdf_) own_[p] = reservoir(sB, l, true);
     }
     if (temporal.previous) {
       const uint64_t c0 = cycleCount();
       temporalLanes(g, *temporal.previous, frameKey, temporal.slot, pixel, lanes, r);
       c.temporalCycles += cycleCount() - c0;
     }
-    for (int l = 0; l < lanes; ++l) current_[pixel[l]] = r[l];
+    for (int l = 0; l < lanes; ++l) {
+      current_[pixel[l]] = r[l];
+      if (ownBsdf_ && !g.points[pixel[l]].valid) own_[pixel[l]] = r[l];
+    }
   }
 
   /// With BSDF candidates, every candidate's resampling weight is the balance heuristic over
@@ -573,21 +597,28 @@ class Restir final : public Estimator {
       const auto local = source_->prepare(sp, scratch);
       recordPoint(*source_, local, scratch);
       Sampler rng(frameKey, p, slot);
-      StreamingReservoir s;
+      StreamingReservoir s, sB;  // sB: with own BSDF candidates (ownBsdf_)
       for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
         const int nb = int(std::min(kBlock, opt_.M - i0));
         uint32_t e[kBlock];
-        float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], uR[kBlock];
+        float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], wB[kBlock], uR[kBlock];
         drawCandidates(local, rng, i0, nb, e, pmf, bx, by, uR);
         weighCandidates(sp, e, pmf, bx, by, nb, pHat, w);
-        if (opt_.bsdf > 0) bsdfWeights(sp, e, pmf, bx, by, nb, pHat, w);
+        if (opt_.bsdf > 0) bsdfWeights(sp, e, pmf, bx, by, nb, pHat, ownBsdf_ ? wB : w);
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
+        if (!ownBsdf_) continue;
+        const int keptB = sB.updateWeights(wB, pHat, uR, nb);
+        if (keptB >= 0) sB.y = {e[keptB], {bx[keptB], by[keptB]}};
       }
       Uninitialized<BsdfCandidate, 64> bsdf;
       drawBsdfCandidates(sp, local, rng, bsdf);
-      for (uint32_t j = 0; j < opt_.bsdf; ++j) s.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
-      r = finishInitial(sp, s);
+      StreamingReservoir& withBsdf = ownBsdf_ ? sB : s;
+      for (uint32_t j = 0; j < opt_.bsdf; ++j) withBsdf.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
+      r = finishInitial(sp, s, !ownBsdf_);
+      if (ownBsdf_) own_[p] = finishInitial(sp, sB, true);
+    } else if (ownBsdf_) {
+      own_[p] = r;
     }
     current_[p] = r;
   }
@@ -618,15 +649,15 @@ class Restir final : public Estimator {
     const uint32_t valid = loadReceivers(g, pixel, lanes, cl, nb.depth);
     if (valid != 0) {
       cl.lanes = lanes, cl.slots = opt_.k + 1, cl.domains = opt_.combine.weights->needsDomains;
-      for (int l = 0; l < lanes; ++l) cl.setInput(0, l, current_[pixel[l]], (valid >> l) & 1u, g.points[pixel[l]]);
+      for (int l = 0; l < lanes; ++l) cl.setInput(0, l, canonical(pixel[l]), (valid >> l) & 1u, g.points[pixel[l]]);
       cl.setStreams(frameKey, pixel, slot);
       sampleDiscRejectionLanes(cl.key, cl.dim, lanes, opt_.k, nb.dx, nb.dy);
       gatherNeighbours(g, nb, valid, cl);
       Reservoir out[kLanes];
       combineLanes(cl, set_, *opt_.combine.weights, out);
-      for (int l = 0; l < lanes; ++l) final_[pixel[l]] = ((valid >> l) & 1u) ? out[l] : current_[pixel[l]];
+      for (int l = 0; l < lanes; ++l) final_[pixel[l]] = ((valid >> l) & 1u) ? out[l] : canonical(pixel[l]);
     } else {
-      for (int l = 0; l < lanes; ++l) final_[pixel[l]] = current_[pixel[l]];
+      for (int l = 0; l < lanes; ++l) final_[pixel[l]] = canonical(pixel[l]);
     }
   }
 
@@ -732,9 +763,10 @@ class Restir final : public Estimator {
   }
 
   /// The initial reservoir of a pixel from its streamed candidates: W = wSum / pHat(y) and
-  /// M, its sample dropped (W = 0) when `reuse.visibility` finds it occluded.
-  Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s) const {
-    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + opt_.bsdf)};
+  /// M (M + N with its BSDF candidates), its sample dropped (W = 0) when `reuse.visibility` finds
+  /// it occluded.
+  Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s, bool withBsdf) const {
+    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + (withBsdf ? opt_.bsdf : 0))};
     if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
     return r;
   }
@@ -768,8 +800,13 @@ class Restir final : public Estimator {
   const EmitterSet* previous_ = nullptr;  // the previous frame's emitters, once the scene has moved
   std::vector<double> updateMs_;          // sceneChanged's light-structure updates
   // current_: each pixel's initial reservoir, then (temporal reuse, in place) its temporal one;
-  // final_: after spatial reuse; prevFinal_: the previous frame's final_.
-  std::vector<Reservoir> current_, final_, prevFinal_;
+  // final_: after spatial reuse; prevFinal_: the previous frame's final_. With own BSDF
+  // candidates (ownBsdf_, see the top of this file), current_ holds the light candidates only
+  // and own_ the pixel's reservoir with its BSDF candidates too: its spatial reuse's canonical input.
+  std::vector<Reservoir> current_, final_, prevFinal_, own_;
+  bool ownBsdf_ = false;
+  /// The canonical input of pixel p's spatial reuse.
+  const Reservoir& canonical(size_t p) const { return ownBsdf_ ? own_[p] : current_[p]; }
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
   tbb::enumerable_thread_specific<CandidateLanes> candidateLanes_;
   tbb::enumerable_thread_specific<CombineLanes> lanes_;
