@@ -41,7 +41,8 @@ def test_end_to_end_outputs(tiny_study: Path):
             assert j["method"] == v.method and j["frame_count"] == 3
             assert j["params"]["film.jitter"] is False
             for k, val in v.sets:
-                assert str(j["params"][k]) == val
+                got = j["params"][k]
+                assert (json.dumps(got) if isinstance(got, bool) else str(got)) == val
             assert len(j["frames"]) == 3 and all("rmse" in f for f in j["frames"])
             assert (out / "runs" / scene / "main" / f"{v.slug}_f0001.exr").is_file()
         for boxes in ("simple", "visibility"):
