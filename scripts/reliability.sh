@@ -26,6 +26,9 @@ FUZZ_SEED="${RESTIR_FUZZ_SEED:-1}"
 # Everything but the slowest statistical (Unbiased.*) tests would be "-Unbiased.*"; by default
 # the whole binary runs (see the report in the commit that added this script for timings).
 ASAN_FILTER="${RESTIR_ASAN_FILTER:-*}"
+# The unbiasedness harness under the sanitizers (tests/unbiased_harness.h runsScale): a quarter
+# of its runs and reference samples, and no statistical assertions (the normal test run's job).
+RUNS_SCALE="${RESTIR_TEST_RUNS_SCALE:-0.25}"
 # Restir.NoNonFiniteOver200Frames is left out: it runs the methods of
 # Restir.SameImageWithOneThreadAndAll for 200 frames instead of 3, for numbers, not races.
 TSAN_FILTER="${RESTIR_TSAN_FILTER:-Cli.*:Restir.*:Analytic.*:Soak.RestirBvhLongRun:-Restir.NoNonFiniteOver200Frames}"
@@ -101,11 +104,11 @@ run_asan() {
   else
     configure_fuzz || return 1
   fi
-  echo "== reliability: asan ($dir, ASan+UBSan, filter '$ASAN_FILTER')"
+  echo "== reliability: asan ($dir, ASan+UBSan, filter '$ASAN_FILTER', harness runs x $RUNS_SCALE)"
   cmake --build "$dir" --target restir restir_tests || return 1
   step_done "asan build" ok "$t0"
   local t1; t1=$(now)
-  if ASAN_OPTIONS="detect_leaks=1:abort_on_error=0" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
+  if RESTIR_TEST_RUNS_SCALE="$RUNS_SCALE" ASAN_OPTIONS="detect_leaks=1:abort_on_error=0" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
      LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp" "$dir/restir_tests" --gtest_brief=1 --gtest_filter="$ASAN_FILTER"; then
     step_done "asan tests" ok "$t1"
   else
@@ -124,7 +127,7 @@ run_tsan() {
   local norandom=(); if setarch "$(uname -m)" -R true 2>/dev/null; then norandom=(setarch "$(uname -m)" -R); fi
   # The soak runs 200 frames here (TSan is 5-15x slower); the race-prone code is per frame.
   if TSAN_OPTIONS="suppressions=$ROOT/fuzz/tsan.supp:halt_on_error=1:second_deadlock_stack=1:history_size=4" \
-     RESTIR_SOAK_FRAMES="${RESTIR_TSAN_SOAK_FRAMES:-200}" "${norandom[@]}" build-tsan/restir_tests --gtest_brief=1 --gtest_filter="$TSAN_FILTER"; then
+     RESTIR_TEST_RUNS_SCALE="$RUNS_SCALE" RESTIR_SOAK_FRAMES="${RESTIR_TSAN_SOAK_FRAMES:-200}" "${norandom[@]}" build-tsan/restir_tests --gtest_brief=1 --gtest_filter="$TSAN_FILTER"; then
     step_done "tsan tests" ok "$t1"
   else
     step_done "tsan tests" FAILED "$t1"; return 1

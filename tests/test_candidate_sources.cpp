@@ -368,7 +368,7 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
 // which the per-pixel test cannot weigh (docs/testing.md).
 TEST(BsdfCandidates, StayThePixelsOwnUnderSpatialReuse) {
   Scene s = loadBuiltin("mess", {}, 80, 45);
-  const int runs = 96;
+  const int runs = scaledRuns(96);
   for (const char* lanes : {"reuse.lanes=true", "reuse.lanes=false"}) {
     double t = 0;
     testAgainstReference(
@@ -377,7 +377,7 @@ TEST(BsdfCandidates, StayThePixelsOwnUnderSpatialReuse) {
          {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", "reuse.temporal=false", lanes},
          false},
         runs, 3, 4096, 0, 30, &t);
-    EXPECT_LT(std::fabs(t), tThreshold(kAlpha, 1, runs - 1)) << lanes;
+    if (statisticsTested()) EXPECT_LT(std::fabs(t), tThreshold(kAlpha, 1, runs - 1)) << lanes;
   }
 }
 

@@ -5,8 +5,10 @@
 #pragma once
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -37,13 +39,30 @@ struct UnbiasedCase {
   bool claimedUnbiased;
 };
 
-/// Runs `runs` independent renders (seeds 1..runs) of `frames` frames each and tests the
+/// Under the sanitizers (scripts/reliability.sh sets RESTIR_TEST_RUNS_SCALE to a scale in
+/// (0, 1)) testAgainstReference makes `runs` and its reference's samples times the scale (at
+/// least 16 runs and 64 samples) and tests no statistics: memory and undefined-behaviour errors
+/// need the code paths, and fewer runs break the t-tests' normal approximation (heavy-tailed
+/// pixels). The normal test run tests them.
+inline double runsScale() {
+  const char* s = std::getenv("RESTIR_TEST_RUNS_SCALE");
+  const double f = s ? std::atof(s) : 1.0;
+  return f > 0 && f < 1 ? f : 1.0;
+}
+inline bool statisticsTested() { return runsScale() == 1.0; }
+inline int scaledRuns(int runs) {
+  return statisticsTested() ? runs : std::max(std::min(runs, 16), int(runs * runsScale()));
+}
+
+/// Runs `runs` independent renders (seeds 1..runs; scaledRuns(runs) of them) of `frames` frames each and tests the
 /// per-pixel mean against a reference of the same camera. An animated scene moves at `fps`
 /// frames per second (from time 0), and the last frame's image is tested against the
 /// reference of the last frame's pose (a static copy of it). Returns the relative bias of the
 /// image mean, and its t statistic in *imageT where given.
 inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames,
                                    uint32_t refSpp, float orbit = 0, double fps = 30, double* imageT = nullptr) {
+  runs = scaledRuns(runs);
+  if (!statisticsTested()) refSpp = std::max(64u, uint32_t(refSpp * runsScale()));
   RayTracer tracer(scene);
   EmitterSet emitters(scene);
   Scene last = scene;
@@ -107,7 +126,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
     sumRef += refV;
     varSum += var + refVar;
     if (var + refVar <= 0) {
-      if (c.claimedUnbiased) {
+      if (c.claimedUnbiased && statisticsTested()) {
         EXPECT_NEAR(mean, refV, 1e-6 * (1 + std::fabs(refV))) << c.method << " pixel " << k / 3;
       }
       continue;
@@ -120,7 +139,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
       continue;
     }
     double t = (mean - refV) / std::sqrt(var + refVar);
-    if (std::fabs(t) > tMax && c.claimedUnbiased)
+    if (std::fabs(t) > tMax && c.claimedUnbiased && statisticsTested())
       ADD_FAILURE() << c.method << " pixel " << k / 3 << " channel " << k % 3 << ": mean " << mean << " +- "
                     << std::sqrt(var) << ", reference " << refV << " +- " << std::sqrt(refVar) << " (t = " << t << ")";
     maxT = std::max(maxT, std::fabs(t));
@@ -133,7 +152,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
   for (const auto& s : c.sets) label += " " + s;
   std::printf("[bias] %-8s %-70s relative bias %+.4f%%  image t %+.2f  max |t| %.2f (threshold %.2f, %d sparse)\n",
               scene.name.c_str(), label.c_str(), 100 * relBias, tImage, maxT, tMax, sparse);
-  if (c.claimedUnbiased) {
+  if (c.claimedUnbiased && statisticsTested()) {
     EXPECT_EQ(failures, 0) << label << ": " << failures << " pixel channels beyond |t| " << tMax << " (max " << maxT
                            << ")";
     EXPECT_LT(std::fabs(tImage), tThreshold(kAlpha, 1, runs - 1)) << label << ": image mean bias " << relBias;
