@@ -152,8 +152,10 @@ def test_viewer_in_chromium(served, browser):
     # The split view: two methods on the same camera, each with its own frame time.
     d.find_element(By.ID, "split").click()
     wait(d, lambda: data(d, "split") == "1" and num(d, "frames1") >= 3, "the split view renders")
-    assert "power" in d.find_element(By.ID, "label1").text and "ms" in d.find_element(By.ID, "label1").text
-    assert num(d, "ms0") > 0 and num(d, "ms1") > 0
+    # The labels follow the frames shown (at the display rate), which may come after the counts.
+    wait(d, lambda: "power" in d.find_element(By.ID, "label1").text and "ms" in d.find_element(By.ID, "label1").text,
+         "the second view's label shows its method and frame time")
+    wait(d, lambda: num(d, "ms0") > 0 and num(d, "ms1") > 0, "both views report a frame time")
     # The divider drags.
     divider = d.find_element(By.ID, "divider")
     ActionChains(d).click_and_hold(divider).move_by_offset(-stage.size["width"] // 4, 0).release().perform()
