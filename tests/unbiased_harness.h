@@ -54,8 +54,8 @@ inline int scaledRuns(int runs) {
   return statisticsTested() ? runs : std::max(std::min(runs, 16), int(runs * runsScale()));
 }
 
-/// Runs `runs` independent renders (seeds 1..runs; scaledRuns(runs) of them) of `frames` frames each and tests the
-/// per-pixel mean against a reference of the same camera. An animated scene moves at `fps`
+/// Runs `runs` independent renders (seeds 1..runs; scaledRuns(runs) of them) of `frames` frames
+/// each and tests the per-pixel mean against a reference of the same camera. An animated scene moves at `fps`
 /// frames per second (from time 0), and the last frame's image is tested against the
 /// reference of the last frame's pose (a static copy of it). Returns the relative bias of the
 /// image mean, and its t statistic in *imageT where given.

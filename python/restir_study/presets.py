@@ -72,10 +72,12 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir-bvh[adaptive]", "restir-bvh", (("bvh.mode", "adaptive"), ("reuse.weights", "pairwise"))),
     Variant("restir-bvh[defensive,grid]", "restir-bvh",
             (("bvh.mode", "defensive"), ("bvh.fallback", "grid"), ("reuse.weights", "pairwise"))),
-    # The poster's truncated boxes plus 4 BSDF candidates: unbiased.
+    # The poster's truncated boxes plus 4 BSDF candidates: RIS over them is unbiased; the reused
+    # reservoirs hold BSDF candidates, a small bias (docs/results.md).
     Variant("restir-bvh[truncated+bsdf]", "restir-bvh",
             (("bvh.mode", "truncated"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
-    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes.
+    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes; with
+    # temporal reuse the history holds BSDF candidates, a small bias (docs/results.md).
     Variant("restir-bvh[defensive+bsdf]", "restir-bvh",
             (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
     # The same with spatial reuse only: the best unbiased configuration (BEST_UNBIASED,
