@@ -55,12 +55,14 @@ inline int scaledRuns(int runs) {
 }
 
 /// Runs `runs` independent renders (seeds 1..runs; scaledRuns(runs) of them) of `frames` frames
-/// each and tests the per-pixel mean against a reference of the same camera. An animated scene moves at `fps`
-/// frames per second (from time 0), and the last frame's image is tested against the
-/// reference of the last frame's pose (a static copy of it). Returns the relative bias of the
+/// each and tests the per-pixel mean against a reference of the same camera. An animated scene
+/// moves at `fps` frames per second (from time 0), and the last frame's image is tested against
+/// the reference of the last frame's pose (a static copy of it). Returns the relative bias of the
 /// image mean, and its t statistic in *imageT where given.
 inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, int runs, uint32_t frames,
                                    uint32_t refSpp, float orbit = 0, double fps = 30, double* imageT = nullptr) {
+  // Whether this call asserts its statistics (a claim, and not a sanitizer run).
+  const bool asserted = c.claimedUnbiased && statisticsTested();
   runs = scaledRuns(runs);
   if (!statisticsTested()) refSpp = std::max(64u, uint32_t(refSpp * runsScale()));
   RayTracer tracer(scene);
@@ -126,7 +128,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
     sumRef += refV;
     varSum += var + refVar;
     if (var + refVar <= 0) {
-      if (c.claimedUnbiased && statisticsTested()) {
+      if (asserted) {
         EXPECT_NEAR(mean, refV, 1e-6 * (1 + std::fabs(refV))) << c.method << " pixel " << k / 3;
       }
       continue;
@@ -139,7 +141,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
       continue;
     }
     double t = (mean - refV) / std::sqrt(var + refVar);
-    if (std::fabs(t) > tMax && c.claimedUnbiased && statisticsTested())
+    if (std::fabs(t) > tMax && asserted)
       ADD_FAILURE() << c.method << " pixel " << k / 3 << " channel " << k % 3 << ": mean " << mean << " +- "
                     << std::sqrt(var) << ", reference " << refV << " +- " << std::sqrt(refVar) << " (t = " << t << ")";
     maxT = std::max(maxT, std::fabs(t));
@@ -152,7 +154,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
   for (const auto& s : c.sets) label += " " + s;
   std::printf("[bias] %-8s %-70s relative bias %+.4f%%  image t %+.2f  max |t| %.2f (threshold %.2f, %d sparse)\n",
               scene.name.c_str(), label.c_str(), 100 * relBias, tImage, maxT, tMax, sparse);
-  if (c.claimedUnbiased && statisticsTested()) {
+  if (asserted) {
     EXPECT_EQ(failures, 0) << label << ": " << failures << " pixel channels beyond |t| " << tMax << " (max " << maxT
                            << ")";
     EXPECT_LT(std::fabs(tImage), tThreshold(kAlpha, 1, runs - 1)) << label << ": image mean bias " << relBias;
