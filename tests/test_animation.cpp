@@ -357,12 +357,9 @@ TEST(Unbiased, MovingLights) {
            {"restir", {"reuse.weights=pairwise", "candidates.source=tree"}, true},
            {"restir", {"reuse.weights=pairwise", "candidates.source=power"}, true},  // areas change: a new table
            {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.update=two-level"}, true},
-           // BSDF candidates against moving emitters (spatial reuse only: with temporal reuse
-           // they are not claimed unbiased, test_candidate_sources.cpp); light tiles remade from
-           // the new areas.
-           {"restir-bvh",
-            {"bvh.mode=defensive", "candidates.bsdf=4", "reuse.weights=pairwise", "reuse.temporal=false"},
-            true},
+           // BSDF candidates against moving emitters, with the light-only history moved into the
+           // new frame (pixel by pixel); light tiles remade from the new areas.
+           {"restir-bvh", {"bvh.mode=defensive", "candidates.bsdf=4", "reuse.weights=pairwise"}, true},
            {"restir-bvh",
             {"bvh.mode=defensive", "bvh.fallback=tiles", "tiles.size=16", "reuse.weights=pairwise"},
             true},

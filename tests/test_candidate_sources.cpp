@@ -332,10 +332,10 @@ TEST(BvhWeighting, BoundIsUnbiased) {
 // candidates.bsdf: N cosine-distributed rays per pixel, the emitter each hits first a candidate,
 // light and BSDF candidates weighted by the balance heuristic over both densities. (Weighing the
 // BSDF candidates as if p_B were 0 fails this test.) Unbiased in RIS, and in ReSTIR where the
-// BSDF candidates stay the pixel's own (spatial reuse only, a full-support source: restir.h);
-// where a reservoir with BSDF candidates is reused (temporal reuse on, or truncated boxes) the
-// visibility left out of their density biases the image a little (-0.8% on the full `mess`,
-// docs/results.md), below what these small scenes resolve: those are measured, not claimed.
+// BSDF candidates stay the pixel's own (a full-support source: restir.h); where a reservoir with
+// BSDF candidates is reused (truncated boxes) the visibility left out of their density biases
+// the image a little (docs/results.md), below what these small scenes resolve: those are
+// measured, not claimed.
 TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
@@ -343,8 +343,8 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
          {UnbiasedCase{"ris", {"candidates.bsdf=4"}, true},
           UnbiasedCase{"ris", {"candidates.bsdf=2", "candidates.source=bvh", "bvh.mode=defensive"}, true},
           UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise", "reuse.temporal=false"}, true},
-          UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise"}, false},
-          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=unbiased"}, false},
+          UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
+          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=unbiased"}, true},
           // The study's best unbiased configuration: spatial reuse only, pairwise in lanes.
           UnbiasedCase{"restir-bvh",
                        {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", "reuse.temporal=false"},
@@ -358,26 +358,28 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
   }
 }
 
-// With spatial reuse, a pixel's BSDF candidates must stay its own: their balance-heuristic
-// weights leave visibility out of the BSDF density, which is exact where the pixel shades but
-// leaves its reservoir short of the emitters it cannot see and a neighbour can. Reusing that
-// reservoir darkened the full `mess` by 0.5% here (image t -4.0 against a threshold of 3.4); the
-// neighbours now reuse the pixel's light-only reservoir. The image mean is tested here, not each
+// Under reuse, a pixel's BSDF candidates must stay its own: their balance-heuristic weights
+// leave visibility out of the BSDF density, which is exact where the pixel shades but leaves its
+// reservoir short of the emitters it cannot see and a neighbour (or the next frame) can. Reusing
+// that reservoir darkened the full `mess` here: spatially by 0.5% (image t -4.0 against a
+// threshold of 3.4), and with temporal reuse too by 0.8% (t -6.2); the neighbours and the next
+// frame now reuse the pixel's light-only reservoir. Spatial reuse only, and temporal reuse too,
+// both in lanes (Restir.LanesGiveTheSameImage compares the lanes with the per-pixel path, the
+// temporal case included). The image mean is tested here, not each
 // pixel: at this size a few pixels see an emitter's surface where ReSTIR finds reflected light of
 // 2e-6 of the emission that the reference's 4096 samples never find (its variance there is 0),
 // which the per-pixel test cannot weigh (docs/testing.md).
-TEST(BsdfCandidates, StayThePixelsOwnUnderSpatialReuse) {
+TEST(BsdfCandidates, StayThePixelsOwnUnderReuse) {
   Scene s = loadBuiltin("mess", {}, 80, 45);
   const int runs = scaledRuns(96);
-  for (const char* lanes : {"reuse.lanes=true", "reuse.lanes=false"}) {
+  for (const char* temporal : {"reuse.temporal=false", "reuse.temporal=true"}) {
     double t = 0;
     testAgainstReference(
-        s,
-        {"restir-bvh",
-         {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", "reuse.temporal=false", lanes},
-         false},
-        runs, 3, 4096, 0, 30, &t);
-    if (statisticsTested()) EXPECT_LT(std::fabs(t), tThreshold(kAlpha, 1, runs - 1)) << lanes;
+        s, {"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", temporal}, false}, runs,
+        3, 4096, 0, 30, &t);
+    if (statisticsTested()) {
+      EXPECT_LT(std::fabs(t), tThreshold(kAlpha, 1, runs - 1)) << temporal;
+    }
   }
 }
 

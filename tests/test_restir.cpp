@@ -276,7 +276,9 @@ TEST(Reuse, LanesEqualCombineReservoirs) {
           ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
           kept += ref.y.valid();
         }
-        if (!weight.needsDomains) ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
+        if (!weight.needsDomains) {
+          ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
+        }
       }
       EXPECT_GT(kept, 1000);  // about half the combinations or more kept a sample
     }

@@ -76,20 +76,25 @@ VARIANTS: tuple[Variant, ...] = (
     # reservoirs hold BSDF candidates, a small bias (docs/results.md).
     Variant("restir-bvh[truncated+bsdf]", "restir-bvh",
             (("bvh.mode", "truncated"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
-    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes; with
-    # temporal reuse the history holds BSDF candidates, a small bias (docs/results.md).
+    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes, and each
+    # pixel's BSDF candidates stay its own (the reused reservoirs and the history hold its light
+    # candidates only: unbiased, docs/results.md).
     Variant("restir-bvh[defensive+bsdf]", "restir-bvh",
             (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
-    # The same with spatial reuse only: the best unbiased configuration (BEST_UNBIASED,
-    # docs/results.md): its accumulated frames are independent.
+    # The same with spatial reuse only: its accumulated frames are independent.
     Variant("restir-bvh[defensive+bsdf,spatial]", "restir-bvh",
             (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
+             ("reuse.temporal", "false"))),
+    # Adaptive boxes (the share follows how much of the light R(x) holds), BSDF candidates,
+    # spatial reuse only: the best unbiased configuration (BEST_UNBIASED, docs/results.md).
+    Variant("restir-bvh[adaptive+bsdf,spatial]", "restir-bvh",
+            (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
              ("reuse.temporal", "false"))),
 )
 
 # The configuration docs/results.md names the best unbiased one; the report and
 # scripts/study_table.py mark its rows.
-BEST_UNBIASED = "restir-bvh[defensive+bsdf,spatial]"
+BEST_UNBIASED = "restir-bvh[adaptive+bsdf,spatial]"
 
 
 def display_label(label: str) -> str:

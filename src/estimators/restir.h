@@ -16,10 +16,12 @@
 // BSDF candidates (`candidates.bsdf`) weigh every candidate by the balance heuristic over both
 // techniques with the BSDF density unshadowed, which is exact for the pixel's own estimate (an
 // occluded emitter contributes nothing there) but leaves a reservoir short of the occluded
-// emitters that a neighbour may see. So where that matters and can be avoided (spatial reuse
-// only, a full-support source) the BSDF candidates stay the pixel's own: its neighbours reuse
-// its light-only reservoir (current_), and its own spatial combination starts from the one with
-// its BSDF candidates (own_).
+// emitters that a neighbour, or the same pixel a frame later, may see. So where that matters and
+// can be avoided (reuse on, a full-support source) the BSDF candidates stay the pixel's own, in
+// its frame: its neighbours reuse its light-only reservoir (current_), and so does the next
+// frame (the history is current_ after temporal reuse, before spatial); the pixel's own estimate
+// combines its reservoir with its BSDF candidates (own_, which takes the same history) with its
+// neighbours' light-only ones.
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 
@@ -247,7 +249,7 @@ class Restir final : public Estimator {
     current_.resize(n);
     final_.resize(n);
     prevFinal_.resize(n);
-    ownBsdf_ = opt_.bsdf > 0 && !opt_.temporal && opt_.spatial && opt_.k > 0 && hasFullSupport(*source_);
+    ownBsdf_ = opt_.bsdf > 0 && (opt_.temporal || (opt_.spatial && opt_.k > 0)) && hasFullSupport(*source_);
     if (ownBsdf_) own_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
     const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, tracer_, opt_.bsdf > 0 && !ownBsdf_);
@@ -303,7 +305,12 @@ class Restir final : public Estimator {
     {
       StageTimer t(times.spatial);
       if (!opt_.spatial || opt_.k == 0) {
-        std::swap(final_, current_);  // current_ is rewritten by the next frame's candidates
+        // current_ is rewritten by the next frame's candidates (or, with own BSDF candidates,
+        // becomes its history).
+        if (ownBsdf_)
+          std::swap(final_, own_);
+        else
+          std::swap(final_, current_);
       } else {
         const uint32_t slot = streamSlot(in.sample, Stream::Spatial);
         if (lanes) {
@@ -361,7 +368,9 @@ class Restir final : public Estimator {
           if (vis[i]) out[pixel[i]] = f[i] * final_[pixel[i]].W;
       });
     }
-    std::swap(prevFinal_, final_);
+    // The next frame's history: this one's final reservoirs, or, with own BSDF candidates, the
+    // light-only ones before spatial reuse.
+    std::swap(prevFinal_, ownBsdf_ ? current_ : final_);
   }
 
  private:
@@ -518,21 +527,21 @@ class Restir final : public Estimator {
       }
       return finishInitial(g.points[pixel[l]], sr, bsdf);
     };
-    Reservoir r[kLanes];
+    Reservoir r[kLanes], rB[kLanes];  // rB: with own BSDF candidates
     for (int l = 0; l < lanes; ++l) {
-      const size_t p = pixel[l];
-      if (!g.points[p].valid) continue;
+      if (!g.points[pixel[l]].valid) continue;
       r[l] = reservoir(s, l, !ownBsdf_);
-      if (ownBsdf_) own_[p] = reservoir(sB, l, true);
+      if (ownBsdf_) rB[l] = reservoir(sB, l, true);
     }
     if (temporal.previous) {
       const uint64_t c0 = cycleCount();
       temporalLanes(g, *temporal.previous, frameKey, temporal.slot, pixel, lanes, r);
+      if (ownBsdf_) temporalLanes(g, *temporal.previous, frameKey, temporal.slot, pixel, lanes, rB);
       c.temporalCycles += cycleCount() - c0;
     }
     for (int l = 0; l < lanes; ++l) {
       current_[pixel[l]] = r[l];
-      if (ownBsdf_ && !g.points[pixel[l]].valid) own_[pixel[l]] = r[l];
+      if (ownBsdf_) own_[pixel[l]] = rB[l];
     }
   }
 
@@ -661,10 +670,10 @@ class Restir final : public Estimator {
     }
   }
 
-  /// Temporal reuse, in place in current_, for the pixels of tile [x0, x1) x [y0, y1), pixel by
-  /// pixel: each combines its initial reservoir with the previous frame's final one at its
-  /// reprojected pixel when that pixel is similar (reprojectedHistory), else keeps its initial
-  /// one.
+  /// Temporal reuse, in place in current_ (and own_, with own BSDF candidates), for the pixels
+  /// of tile [x0, x1) x [y0, y1), pixel by pixel: each combines its initial reservoir with the
+  /// previous frame's history at its reprojected pixel when that pixel is similar
+  /// (reprojectedHistory), else keeps its initial one.
   void temporalTile(const GBuffer& g, const GBuffer& prev, FrameKey frameKey, uint32_t slot, const SupportTest& support,
                     int x0, int y0, int x1, int y1) {
     for (int py = y0; py < y1; ++py)
@@ -673,11 +682,15 @@ class Restir final : public Estimator {
         const SurfacePoint& sp = g.points[p];
         size_t pp;
         if (!reprojectedHistory(g, prev, sp, pp)) continue;
-        Reservoir history = prevFinal_[pp];
-        history.M = std::min(history.M, opt_.cap * current_[p].M);
-        Sampler rng(frameKey, p, slot);
-        ReuseInput inputs[2] = {{&current_[p], &sp}, {&history, &prev.points[pp], previous_}};
-        current_[p] = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
+        auto withHistory = [&](Reservoir& r) {
+          Reservoir history = prevFinal_[pp];
+          history.M = std::min(history.M, opt_.cap * r.M);
+          Sampler rng(frameKey, p, slot);
+          ReuseInput inputs[2] = {{&r, &sp}, {&history, &prev.points[pp], previous_}};
+          r = combineReservoirs(sp, inputs, 2, set_, tracer_, support, opt_.combine, rng);
+        };
+        withHistory(current_[p]);
+        if (ownBsdf_) withHistory(own_[p]);
       }
   }
 
@@ -800,9 +813,10 @@ class Restir final : public Estimator {
   const EmitterSet* previous_ = nullptr;  // the previous frame's emitters, once the scene has moved
   std::vector<double> updateMs_;          // sceneChanged's light-structure updates
   // current_: each pixel's initial reservoir, then (temporal reuse, in place) its temporal one;
-  // final_: after spatial reuse; prevFinal_: the previous frame's final_. With own BSDF
-  // candidates (ownBsdf_, see the top of this file), current_ holds the light candidates only
-  // and own_ the pixel's reservoir with its BSDF candidates too: its spatial reuse's canonical input.
+  // final_: after spatial reuse; prevFinal_: the previous frame's final_ (the history). With own
+  // BSDF candidates (ownBsdf_, see the top of this file), current_ holds the light candidates
+  // only (and becomes the history), and own_ the pixel's reservoir with its BSDF candidates too,
+  // after temporal reuse: its spatial reuse's canonical input.
   std::vector<Reservoir> current_, final_, prevFinal_, own_;
   bool ownBsdf_ = false;
   /// The canonical input of pixel p's spatial reuse.

@@ -223,11 +223,17 @@ class BvhSource {
       for (int j = 0; j < n; ++j) emitter[j] = std::min(uint32_t(u[j] * count), n_ - 1), pmf[j] = p;
       return;
     }
+    // The uniform ones: all drawn (their boxes prefetched), then the box tests.
     const uint32_t nUni = uniformCount(l, M);
-    int j = 0;
-    for (; j < n && i0 + uint32_t(j) < nUni; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
+    const int uniform = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
+    for (int j = 0; j < uniform; ++j) {
+      emitter[j] = std::min(uint32_t(u[j] * float(n_)), n_ - 1);
+      __builtin_prefetch(&boxes_[emitter[j]]);
+    }
+    const float p = mixture(l, 1.0f / float(l.count), M), pOutside = mixture(l, 0.0f, M);
+    for (int j = 0; j < uniform; ++j) pmf[j] = boxes_[emitter[j]].contains(l.x) ? p : pOutside;
+    int j = uniform;
     if (j == n) return;
-    const float p = mixture(l, 1.0f / float(l.count), M);
     const float count = float(l.count);
     if (simd::drawFromList(l.relevant, l.count, p, u + j, n - j, emitter + j, pmf + j)) return;
     for (; j < n; ++j) {
