@@ -345,9 +345,10 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
           UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise", "reuse.temporal=false"}, true},
           UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=unbiased"}, true},
-          // The study's best unbiased configuration: spatial reuse only, pairwise in lanes.
+          // The study's best unbiased configuration: adaptive boxes, spatial reuse only, pairwise
+          // in lanes (defensive boxes that way: BsdfCandidates.StayThePixelsOwnUnderReuse).
           UnbiasedCase{"restir-bvh",
-                       {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", "reuse.temporal=false"},
+                       {"candidates.bsdf=4", "bvh.mode=adaptive", "reuse.weights=pairwise", "reuse.temporal=false"},
                        true},
           // The poster's truncated boxes with BSDF candidates: every emitter a point sees unoccluded
           // can be drawn, so RIS is unbiased; the reuse weights test the BSDF support by a ray.

@@ -97,7 +97,7 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
   boxes_ = influenceBoxes(set, opt, tracer);
   auto t1 = std::chrono::steady_clock::now();
   query_ = std::make_unique<BoxQuery>(boxes_);
-  if (mode == Mode::Adaptive) shareTree_ = std::make_unique<LightTree>(set);
+  if (mode == Mode::Adaptive) shareTree_ = std::make_unique<LightTree>(set), shares_ = std::make_unique<ShareMap>();
   // Cache cubes a quarter of the median box's smallest side: small enough that a cube
   // overlaps few more boxes than a point inside it, large enough for many pixels to share it.
   // The adaptive share's cubes are the same size, with the cache or without.
@@ -126,6 +126,11 @@ double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
   const int32_t i = gridCell(x.x, h), j = gridCell(x.y, h), k = gridCell(x.z, h);
   Scratch::Share& cached = scratch.shares[gridHash(i, j, k, 1) & (Scratch::kShareCells - 1)];
   if (cached.s >= 0 && cached.i == i && cached.j == j && cached.k == k) return cached.s;
+  const std::array<int32_t, 3> cube{i, j, k};
+  if (const auto it = shares_->find(cube); it != shares_->end()) {
+    cached = {i, j, k, it->second};
+    return cached.s;
+  }
   // B_in over the boxes holding the cube's centre, B_all over a cut of the tree, both for the
   // ball around the centre that holds the cube, every normal.
   const Vec3 c(float((i + 0.5) * h), float((j + 0.5) * h), float((k + 0.5) * h));
@@ -140,6 +145,7 @@ double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
   for (const LightCut::Entry& en : scratch.cut.entries) all += lightTreeImportance(nodes[en.node], q);
   const double share = all > 0 ? 1.0 - std::min(in / all, 1.0) : 1.0;
   cached = {i, j, k, std::max(share, 1.0 / 64.0)};
+  shares_->emplace(cube, cached.s);  // another thread may have put the same value first
   return cached.s;
 }
 
@@ -238,6 +244,7 @@ void BvhSource::update() {
   }
   if (power_) power_ = std::make_unique<EmitterSelector>(set_, EmitterSelector::Kind::Power);
   if (shareTree_) shareTree_->refit(set_);
+  if (shares_) shares_->clear();
   if (tiles_) tiles_->update(), fallbackFull_ = tiles_->fullSupport();
   if (tree_) tree_->update();
   if (grid_) {

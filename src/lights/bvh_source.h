@@ -3,7 +3,10 @@
 // shading point. Keys (makeBvhSource): bvh.threshold, bvh.mode, bvh.defensive_fraction,
 // bvh.boxes, bvh.vis_rays, bvh.clip, bvh.cache (docs/usage.md).
 #pragma once
+#include <tbb/concurrent_unordered_map.h>
+
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -376,6 +379,13 @@ class BvhSource {
   std::unique_ptr<TileSource> tiles_;
   std::unique_ptr<TreeSource> tree_;
   std::unique_ptr<LightTree> shareTree_;  // adaptive mode and bound weighting: the importance behind s(x), the weights
+  // Adaptive mode: s of every cube met so far, behind the scratches' caches. s is a function of
+  // the cube and the emitters alone, so the threads share it and it lasts until the emitters move.
+  struct CubeHash {
+    size_t operator()(const std::array<int32_t, 3>& c) const { return gridHash(c[0], c[1], c[2], 1); }
+  };
+  using ShareMap = tbb::concurrent_unordered_map<std::array<int32_t, 3>, double, CubeHash>;
+  std::unique_ptr<ShareMap> shares_;
 };
 static_assert(CandidateSource<BvhSource>);
 
