@@ -562,9 +562,13 @@ class Restir final : public Estimator {
   }
 
   /// The light candidates' weights with both techniques' densities (BSDF candidates on):
-  /// w = pHat / candidateDensity, for the n candidates weighCandidates weighed.
+  /// w = pHat / candidateDensity, for the n candidates weighCandidates weighed (in the SIMD
+  /// kernel simd::bsdfWeights, candidateDensity's operations in lanes, the same bits).
   void bsdfWeights(const SurfacePoint& sp, const uint32_t* e, const float* pmf, const float* bx, const float* by, int n,
                    const float* pHat, float* w) const {
+    if (simd::bsdfWeights(set_.emitters.data(), set_.size(), sp, e, bx, by, pmf, pHat, n, float(opt_.M),
+                          float(opt_.bsdf), w))
+      return;
     for (int j = 0; j < n; ++j) w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, pmf[j], e[j], {bx[j], by[j]}) : 0;
   }
 

@@ -76,6 +76,13 @@ bool transposeRows16(const float* in, size_t stride, int n, float* out);
 bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
                 const float* by, int n, float* pHat, float* area);
 
+/// With BSDF candidates (estimators/restir.h candidateDensity), the balance-heuristic weights of
+/// n light candidates (e[j], (bx[j], by[j])) of pmf pmf[j] and target pHat[j] at sp:
+/// w[j] = pHat[j] / (M pmf[j] / area + N p_B(y_j)) where pHat[j] > 0, else 0; p_B the cosine
+/// lobe's density in area measure, visibility left out.
+bool bsdfWeights(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
+                 const float* by, const float* pmf, const float* pHat, int n, float M, float N, float* w);
+
 /// pHat of the 16 lanes' samples (e[l], (bx[l], by[l])) each at its own receiver: point
 /// (x[0][l], x[1][l], x[2][l]), normal nrm and albedo likewise.
 bool targetPdfLanes(const Emitter* emitters, size_t count, const uint32_t* e, const float* bx, const float* by,

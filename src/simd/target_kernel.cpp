@@ -1,6 +1,7 @@
 // The target function pHat_x(y) = luminance(f_r L_e G) (estimators/resampling.h targetPdf) of
-// many samples at once: the lanes' emitter records (16 floats each) transposed in registers to one
-// vector per field.
+// many samples at once, and the BSDF candidates' balance-heuristic weights of light candidates
+// (estimators/restir.h candidateDensity): the lanes' emitter records (16 floats each) transposed
+// in registers to one vector per field.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "simd/target_kernel.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -34,18 +35,27 @@ HWY_INLINE void LoadRecords(const Emitter* emitters, const uint32_t* e, hn::Vec<
   }
 }
 
+/// The direction w (unit) from receivers at x to the lanes' samples (emitter fields f, barycentrics
+/// (bx, by)), and the squared distance: Emitter::point(b) - x, then w = d (1 / sqrt(d.d)).
+HWY_INLINE VF ToSample(const VF* f, VF bx, VF by, const VF* x, VF* w) {
+  const DF d;
+  const VF dx = hn::Sub(hn::Add(hn::Add(f[0], hn::Mul(f[3], bx)), hn::Mul(f[6], by)), x[0]);
+  const VF dy = hn::Sub(hn::Add(hn::Add(f[1], hn::Mul(f[4], bx)), hn::Mul(f[7], by)), x[1]);
+  const VF dz = hn::Sub(hn::Add(hn::Add(f[2], hn::Mul(f[5], bx)), hn::Mul(f[8], by)), x[2]);
+  const VF dist2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
+  const VF invDist = hn::Div(hn::Set(d, 1.0f), hn::Sqrt(dist2));
+  w[0] = hn::Mul(dx, invDist), w[1] = hn::Mul(dy, invDist), w[2] = hn::Mul(dz, invDist);
+  return dist2;
+}
+
 /// pHat of the lanes' samples: emitter fields f (LoadRecords), barycentrics (bx, by), receivers
 /// at x with normals nx and albedos a; and the emitters' areas. targetColumn's operations
 /// (resampling.cpp), in its order.
 HWY_INLINE VF TargetOfFields(const VF* f, VF bx, VF by, const VF* x, const VF* nx, const VF* a, VF& area) {
   const DF d;
   const VF zero = hn::Zero(d);
-  const VF dx = hn::Sub(hn::Add(hn::Add(f[0], hn::Mul(f[3], bx)), hn::Mul(f[6], by)), x[0]);
-  const VF dy = hn::Sub(hn::Add(hn::Add(f[1], hn::Mul(f[4], bx)), hn::Mul(f[7], by)), x[1]);
-  const VF dz = hn::Sub(hn::Add(hn::Add(f[2], hn::Mul(f[5], bx)), hn::Mul(f[8], by)), x[2]);
-  const VF dist2 = hn::Add(hn::Add(hn::Mul(dx, dx), hn::Mul(dy, dy)), hn::Mul(dz, dz));
-  const VF invDist = hn::Div(hn::Set(d, 1.0f), hn::Sqrt(dist2));
-  const VF w[3] = {hn::Mul(dx, invDist), hn::Mul(dy, invDist), hn::Mul(dz, invDist)};
+  VF w[3];
+  const VF dist2 = ToSample(f, bx, by, x, w);
   const VF cosX = Dot3(nx, w);
   VF cosY = hn::Neg(Dot3(f + 9, w));
   cosY = hn::IfThenElse(hn::Lt(f[15], zero), hn::Abs(cosY), cosY);
@@ -56,6 +66,12 @@ HWY_INLINE VF TargetOfFields(const VF* f, VF bx, VF by, const VF* x, const VF* n
   const MF none = hn::Or(hn::Not(hn::Gt(dist2, zero)), hn::Or(hn::Le(cosX, zero), hn::Le(cosY, zero)));
   area = hn::Abs(f[15]);
   return hn::IfThenZeroElse(none, lum);
+}
+
+/// Lanes j .. j + rest - 1 of array a to out[0 .. N), the lanes past them repeating the last one.
+template <class T>
+HWY_INLINE void Padded(const T* a, size_t j, size_t rest, size_t N, T* out) {
+  for (size_t l = 0; l < N; ++l) out[l] = a[j + std::min(l, rest - 1)];
 }
 
 void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by,
@@ -78,16 +94,57 @@ void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t*
     }
     HWY_ALIGN uint32_t ei[16];
     HWY_ALIGN float bi[16], ci[16], outP[16], outA[16];
-    for (size_t l = 0; l < N; ++l) {
-      const size_t s = j + std::min(l, rest - 1);
-      ei[l] = e[s], bi[l] = bx[s], ci[l] = by[s];
-    }
+    Padded(e, j, rest, N, ei), Padded(bx, j, rest, N, bi), Padded(by, j, rest, N, ci);
     LoadRecords(emitters, ei, f);
     const VF p = TargetOfFields(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar);
     hn::Store(p, d, outP);
     hn::Store(ar, d, outA);
     std::memcpy(pHat + j, outP, rest * sizeof(float));
     if (area) std::memcpy(area + j, outA, rest * sizeof(float));
+  }
+}
+
+/// The weights w = pHat / (M pmf / area + N p_B) of light candidates (pHat > 0, else 0) at a
+/// receiver at x with normal nx: candidateDensity's operations, in its order (p_B = cos_x / pi
+/// |cos_y| / d^2 where cos_x > 0 and d^2 > 0, else 0).
+HWY_INLINE VF BsdfWeightOf(const VF* f, VF bx, VF by, VF pmf, VF pHat, const VF* x, const VF* nx, VF M, VF N) {
+  const DF d;
+  const VF zero = hn::Zero(d);
+  VF w[3];
+  const VF dist2 = ToSample(f, bx, by, x, w);
+  const VF cosX = Dot3(nx, w), cosY = hn::Abs(Dot3(f + 9, w));
+  const VF pB = hn::IfThenElseZero(hn::And(hn::Gt(cosX, zero), hn::Gt(dist2, zero)),
+                                   hn::Div(hn::Mul(hn::Mul(cosX, hn::Set(d, kInvPi)), cosY), dist2));
+  const VF density = hn::Add(hn::Mul(M, hn::Div(pmf, hn::Abs(f[15]))), hn::Mul(N, pB));
+  return hn::IfThenElseZero(hn::Gt(pHat, zero), hn::Div(pHat, density));
+}
+
+void BsdfWeights(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by,
+                 const float* pmf, const float* pHat, int n, float M, float N, float* w) {
+  const DF d;
+  const size_t L = hn::Lanes(d);
+  const VF x[3] = {hn::Set(d, sp.x.x), hn::Set(d, sp.x.y), hn::Set(d, sp.x.z)};
+  const VF nx[3] = {hn::Set(d, sp.n.x), hn::Set(d, sp.n.y), hn::Set(d, sp.n.z)};
+  const VF vM = hn::Set(d, M), vN = hn::Set(d, N);
+  for (size_t j = 0; j < size_t(n); j += L) {
+    const size_t rest = std::min(L, size_t(n) - j);
+    VF f[16];
+    if (rest == L) {
+      LoadRecords(emitters, e + j, f);
+      hn::StoreU(BsdfWeightOf(f, hn::LoadU(d, bx + j), hn::LoadU(d, by + j), hn::LoadU(d, pmf + j),
+                              hn::LoadU(d, pHat + j), x, nx, vM, vN),
+                 d, w + j);
+      continue;
+    }
+    // The last, partial vector: its other lanes repeat sample n - 1.
+    HWY_ALIGN uint32_t ei[16];
+    HWY_ALIGN float bi[16], ci[16], pi[16], hi[16], out[16];
+    Padded(e, j, rest, L, ei), Padded(bx, j, rest, L, bi), Padded(by, j, rest, L, ci);
+    Padded(pmf, j, rest, L, pi), Padded(pHat, j, rest, L, hi);
+    LoadRecords(emitters, ei, f);
+    hn::Store(BsdfWeightOf(f, hn::Load(d, bi), hn::Load(d, ci), hn::Load(d, pi), hn::Load(d, hi), x, nx, vM, vN), d,
+              out);
+    std::memcpy(w + j, out, rest * sizeof(float));
   }
 }
 
@@ -111,6 +168,7 @@ HWY_AFTER_NAMESPACE();
 namespace restir::simd {
 HWY_EXPORT(TargetPdfs);
 HWY_EXPORT(TargetPdfLanes);
+HWY_EXPORT(BsdfWeights);
 
 namespace {
 /// Any emitter set: records are addressed by pointer.
@@ -121,6 +179,13 @@ bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, c
                 const float* by, int n, float* pHat, float* area) {
   if (scalarPinned() || !indexable(count)) return false;
   HWY_DYNAMIC_DISPATCH(TargetPdfs)(emitters, sp, e, bx, by, n, pHat, area);
+  return true;
+}
+
+bool bsdfWeights(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
+                 const float* by, const float* pmf, const float* pHat, int n, float M, float N, float* w) {
+  if (scalarPinned() || !indexable(count)) return false;
+  HWY_DYNAMIC_DISPATCH(BsdfWeights)(emitters, sp, e, bx, by, pmf, pHat, n, M, N, w);
   return true;
 }
 
