@@ -90,6 +90,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir-bvh[adaptive+bsdf,spatial]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
              ("reuse.temporal", "false"))),
+    # The same with 2 BSDF candidates a pixel instead of 4: cheaper frames.
+    Variant("restir-bvh[adaptive+bsdf2,spatial]", "restir-bvh",
+            (("bvh.mode", "adaptive"), ("candidates.bsdf", "2"), ("reuse.weights", "pairwise"),
+             ("reuse.temporal", "false"))),
 )
 
 # The configuration docs/results.md names the best unbiased one; the report and
