@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "core/error.h"
 #include "lights/bvh_source.h"
 #include "lights/grid_source.h"
 #include "lights/tile_source.h"
@@ -350,6 +351,24 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
           UnbiasedCase{"restir-bvh",
                        {"candidates.bsdf=4", "bvh.mode=adaptive", "reuse.weights=pairwise", "reuse.temporal=false"},
                        true},
+          // The same with BSDF candidates only near an emitter (a small kappa, so that many pixels
+          // draw none: BsdfCandidates.NearEmitterSplitsThePoints), in RIS and with temporal reuse.
+          UnbiasedCase{"ris",
+                       {"candidates.bsdf=4", "candidates.bsdf_near=2", "candidates.source=bvh", "bvh.mode=adaptive"},
+                       true},
+          // Few light candidates and many BSDF ones, so that N p_B is large beside M p_L: a pixel
+          // without BSDF candidates that kept N in its weights would be too dark.
+          UnbiasedCase{"ris",
+                       {"candidates.count=2", "candidates.bsdf=16", "candidates.bsdf_near=2", "candidates.source=bvh",
+                        "bvh.mode=adaptive"},
+                       true},
+          UnbiasedCase{"restir-bvh",
+                       {"candidates.bsdf=4", "candidates.bsdf_near=2", "bvh.mode=adaptive", "reuse.weights=pairwise",
+                        "reuse.temporal=false"},
+                       true},
+          UnbiasedCase{"restir-bvh",
+                       {"candidates.bsdf=4", "candidates.bsdf_near=2", "bvh.mode=adaptive", "reuse.weights=pairwise"},
+                       true},
           // The poster's truncated boxes with BSDF candidates: every emitter a point sees unoccluded
           // can be drawn, so RIS is unbiased; the reuse weights test the BSDF support by a ray.
           UnbiasedCase{"ris", {"candidates.bsdf=4", "candidates.source=bvh"}, true},
@@ -357,6 +376,67 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=unbiased"}, false}})
       testAgainstReference(s, u, 96, 3, 8192);
   }
+}
+
+// candidates.bsdf_near: the near test of the BVH source is true exactly where some emitter of
+// R(x) lies within kappa times its bounding radius of x (checked against the definition over
+// the emitters whose boxes hold x), and on these scenes it splits the points, so that the
+// unbiasedness cases above see pixels with and without BSDF candidates. A source without full
+// support cannot drop its BSDF candidates: an InputError.
+TEST(BsdfCandidates, NearEmitterSplitsThePoints) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+    EmitterSet set(s);
+    RayTracer tracer(s);
+    Params p;
+    p.set("bvh.mode", "adaptive");
+    BvhSource src = makeBvhSource(set, tracer, p);
+    BvhSource::Scratch scratch;
+    // Twice: as built, and after the emitters moved (update() makes the spheres anew).
+    for (int moved = 0; moved < 2; ++moved) {
+      if (moved) {
+        for (Emitter& e : set.emitters) e.p0 = e.p0 + Vec3(0.37f, -0.21f, 0.15f) * c.spread;
+        src.update();
+        scratch = BvhSource::Scratch();
+      }
+      // Points around the emitters, most farther than 2 radii, and one in front of each of 30
+      // emitters at half its radius (inside its box), so that both answers occur on every build.
+      std::vector<SurfacePoint> points = pointsNear(set, 300, 53, c.spread);
+      for (uint32_t e = 0; e < std::min<uint32_t>(30, uint32_t(set.size())); ++e) {
+        const Emitter& em = set.emitters[e * uint32_t(set.size()) / 30];
+        const Vec3 ctr = em.p0 + (em.e1 + em.e2) * (1.0f / 3.0f);
+        SurfacePoint sp = points.front();
+        sp.x = ctr + em.n * (0.5f * length(ctr - em.p0));
+        points.push_back(sp);
+      }
+      int near = 0, far = 0;
+      for (const SurfacePoint& sp : points) {
+        const BvhSource::Local l = src.prepare(sp, scratch);
+        // The definition: the least distance from x to the centroid of an emitter of R(x), in
+        // units of that emitter's bounding radius.
+        float least = INFINITY;
+        for (uint32_t i = 0; i < l.count; ++i) {
+          const Emitter& em = set.emitters[l.relevant[i]];
+          const Vec3 ctr = em.p0 + (em.e1 + em.e2) * (1.0f / 3.0f);
+          const float r = std::max({length(ctr - em.p0), length(ctr - em.p0 - em.e1), length(ctr - em.p0 - em.e2)});
+          least = std::min(least, length(sp.x - ctr) / r);
+        }
+        const bool got = src.nearEmitter(l, sp, 2.0f);
+        if (least < 2.0f * (1 - 1e-4f)) {
+          EXPECT_TRUE(got) << c.name << " moved " << moved;
+        }
+        if (least > 2.0f * (1 + 1e-4f)) {
+          EXPECT_FALSE(got) << c.name << " moved " << moved;
+        }
+        (got ? near : far)++;
+      }
+      EXPECT_GT(near, 0) << c.name;
+      EXPECT_GT(far, 0) << c.name;
+    }
+  }
+  Scene s = loadBuiltin("cornell", {}, 8, 8);
+  const std::vector<std::string> truncated = {"candidates.bsdf=4", "candidates.bsdf_near=4"};
+  EXPECT_THROW(renderWith(s, "restir-bvh", 1, 1, 1, truncated), InputError);
 }
 
 // Under reuse, a pixel's BSDF candidates must stay its own: their balance-heuristic weights

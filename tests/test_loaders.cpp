@@ -473,8 +473,9 @@ TEST(Gltf, DracoAndMeshoptDecodeToTheUncompressedMesh) {
       for (int i = 0; i < 3; ++i) {
         const uint32_t a = t.v[i], b = best->v[(i + shift) % 3];
         EXPECT_LT(length(s.positions[a] - original.positions[b]), tol);
-        if (!s.uvs.empty())
+        if (!s.uvs.empty()) {
           EXPECT_LT(std::hypot(s.uvs[a].x - original.uvs[b].x, s.uvs[a].y - original.uvs[b].y), uvTol) << i;
+        }
       }
     }
   }

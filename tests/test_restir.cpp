@@ -714,6 +714,14 @@ TEST(Restir, LanesGiveTheSameImage) {
   spec.sets = {"candidates.count=40", "candidates.bsdf=3", "reuse.weights=pairwise", "bvh.mode=defensive",
                "reuse.temporal=false"};
   expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", "own BSDF candidates");
+  // BSDF candidates only near an emitter (candidates.bsdf_near): lanes with and without them in
+  // one block, temporal reuse on and off.
+  for (const char* temporal : {"reuse.temporal=false", "reuse.temporal=true"}) {
+    spec.sets = {"candidates.count=40",    "candidates.bsdf=3", "candidates.bsdf_near=3",
+                 "reuse.weights=pairwise", "bvh.mode=adaptive", temporal};
+    expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false",
+                    std::string("BSDF candidates near emitters, ") + temporal);
+  }
 }
 
 TEST(Restir, SameImageWithOneThreadAndAll) {

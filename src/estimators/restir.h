@@ -52,6 +52,7 @@ namespace restir {
 struct RestirOptions {
   uint32_t M = 32;            // `candidates.count`
   uint32_t bsdf = 0;          // `candidates.bsdf`: BSDF-sampled candidates per pixel (N)
+  float bsdfNear = 0;         // `candidates.bsdf_near`: kappa > 0, N only near an emitter (else everywhere)
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
@@ -67,6 +68,7 @@ struct RestirOptions {
     RestirOptions o;
     o.M = uint32_t(p.getInt("candidates.count", 32, 1, 4096));
     o.bsdf = uint32_t(p.getInt("candidates.bsdf", 0, 0, 64));
+    o.bsdfNear = float(p.getFloat("candidates.bsdf_near", 0.0, 0.0, 1e6));
     if (!withReuse) {
       o.temporal = o.spatial = false;
       return o;
@@ -191,6 +193,11 @@ class Restir final : public Estimator {
       throw InputError(
           "reuse.visibility=true needs the previous frame's geometry, which an animated scene does "
           "not keep; use reuse.visibility=false");
+    if (opt_.bsdf > 0 && opt_.bsdfNear > 0 && !hasFullSupport(*source_))
+      throw InputError(
+          "candidates.bsdf_near needs a candidate source with full support (a pixel without BSDF "
+          "candidates must reach every emitter from its light candidates alone): use bvh.mode=defensive "
+          "or adaptive, or candidates.bsdf_near=0");
   }
 
   /// The emitters moved: the source follows them (its update(), else rebuilt), and the history
@@ -235,6 +242,11 @@ class Restir final : public Estimator {
       std::vector<double> ms = updateMs_;
       std::nth_element(ms.begin(), ms.begin() + ms.size() / 2, ms.end());
       j["light_update_ms"] = ms[ms.size() / 2];  // median over the frames that moved
+    }
+    if (opt_.bsdf > 0) {  // the share of the shading points that drew BSDF candidates (bsdfCount)
+      uint64_t with = 0, all = 0;
+      for (const CandidateLanes& c : candidateLanes_) with += c.bsdfPoints.with, all += c.bsdfPoints.all;
+      j["bsdf_points_fraction"] = all > 0 ? double(with) / double(all) : 0.0;
     }
     return j;
   }
@@ -390,6 +402,10 @@ class Restir final : public Estimator {
     LightSample y;
     float w = 0, pHat = 0, u = 0;
   };
+  /// Shading points that drew BSDF candidates, and all (for stats()).
+  struct BsdfPoints {
+    uint64_t with = 0, all = 0;
+  };
   /// Per-thread buffers of the candidate lanes: the samples, pmf, pHat, weights and keep
   /// numbers of the kLanes pixels' M candidates, lane-major ([l * M + i]: candidate i of lane
   /// l), and the weights and keep numbers candidate-major for StreamingLanes (wT, uT:
@@ -398,8 +414,10 @@ class Restir final : public Estimator {
     std::vector<float> bx, by, pmf, pHat, w, u, wT, uT;
     std::vector<float> wB, wBT;  // with own BSDF candidates (ownBsdf_): the weights of both techniques
     std::vector<uint32_t> e;
-    std::vector<BsdfCandidate> bsdf;  // [l * N + j]: lane l's BSDF candidate j
+    std::vector<BsdfCandidate> bsdf;  // [l * N + j]: lane l's BSDF candidate j (j < count[l])
+    uint32_t count[kLanes] = {};      // lane l's BSDF candidates (bsdfCount)
     uint64_t temporalCycles = 0;      // this frame's cycles in temporalLanes, for the stage split
+    BsdfPoints bsdfPoints;            // this thread's, over every frame (the pixel path's too)
     void resize(uint32_t M, uint32_t N) {
       const size_t n = size_t(M) * kLanes;
       bsdf.resize(size_t(N) * kLanes);
@@ -479,9 +497,11 @@ class Restir final : public Estimator {
       const size_t row = size_t(l) * M;
       if (!sp.valid) return;
       weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
-      if (opt_.bsdf > 0)  // with own BSDF candidates, beside the light-only weights
-        bsdfWeights(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row],
+      if (c.count[l] > 0)  // with own BSDF candidates, beside the light-only weights
+        bsdfWeights(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], c.count[l],
                     ownBsdf_ ? &c.wB[row] : &c.w[row]);
+      else if (ownBsdf_)
+        std::copy_n(&c.w[row], M, &c.wB[row]);
     };
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
@@ -489,6 +509,7 @@ class Restir final : public Estimator {
         const size_t p = pixel[l] = size_t(py) * g.width + px;
         const SurfacePoint& sp = g.points[p];
         const size_t row = size_t(l) * M;
+        c.count[l] = 0;
         if (!sp.valid) {
           std::fill_n(&c.w[row], M, 0.0f);  // never kept
           if (ownBsdf_) std::fill_n(&c.wB[row], M, 0.0f);
@@ -499,7 +520,8 @@ class Restir final : public Estimator {
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
                            &c.bx[row + i0], &c.by[row + i0], &c.u[row + i0]);
-          if (opt_.bsdf > 0) drawBsdfCandidates(sp, local, rng, &c.bsdf[size_t(l) * opt_.bsdf]);
+          c.count[l] = bsdfCount(sp, local, c.bsdfPoints);
+          drawBsdfCandidates(sp, local, rng, c.count[l], c.bsdf.data() + size_t(l) * opt_.bsdf);
         }
         if (l > 0) weigh(l - 1);
       }
@@ -521,11 +543,12 @@ class Restir final : public Estimator {
         const size_t k = size_t(l) * M + size_t(st.kept[l]);
         sr.y = {c.e[k], {c.bx[k], c.by[k]}}, sr.pHatY = c.pHat[k];
       }
-      for (uint32_t j = 0; bsdf && j < opt_.bsdf; ++j) {
+      const uint32_t N = bsdf ? c.count[l] : 0;
+      for (uint32_t j = 0; j < N; ++j) {
         const BsdfCandidate& b = c.bsdf[size_t(l) * opt_.bsdf + j];
         sr.update(b.y, b.w, b.pHat, b.u);
       }
-      return finishInitial(g.points[pixel[l]], sr, bsdf);
+      return finishInitial(g.points[pixel[l]], sr, N);
     };
     Reservoir r[kLanes], rB[kLanes];  // rB: with own BSDF candidates
     for (int l = 0; l < lanes; ++l) {
@@ -549,8 +572,9 @@ class Restir final : public Estimator {
   /// both techniques, w = pHat(y) / (M p_L(y) + N p_B(y)): this is the denominator, in area
   /// measure (p_L = pmf / area; p_B the cosine lobe's solid-angle density times |cos theta_y| /
   /// d^2, visibility left out: where it would matter, the integrand is zero).
-  /// `pmf`: the source's pmf of emitter e (what a light candidate's draw returned).
-  float candidateDensity(const SurfacePoint& sp, float pmf, uint32_t e, Vec2 b) const {
+  /// `pmf`: the source's pmf of emitter e (what a light candidate's draw returned); N: the
+  /// pixel's BSDF candidates (bsdfCount).
+  float candidateDensity(const SurfacePoint& sp, float pmf, uint32_t e, Vec2 b, uint32_t N) const {
     const Emitter& em = set_.emitters[e];
     const float pL = pmf / em.area();
     const Vec3 d = em.point(b) - sp.x;
@@ -558,31 +582,44 @@ class Restir final : public Estimator {
     const Vec3 wi = d * (1.0f / std::sqrt(dist2));
     const float cosX = dot(sp.n, wi), cosY = std::fabs(dot(em.n, wi));
     const float pB = cosX > 0 && dist2 > 0 ? cosX * kInvPi * cosY / dist2 : 0.0f;
-    return float(opt_.M) * pL + float(opt_.bsdf) * pB;
+    return float(opt_.M) * pL + float(N) * pB;
+  }
+
+  /// N(x), the BSDF candidates of the pixel at sp (prepared as `local`): `candidates.bsdf`, or
+  /// with `candidates.bsdf_near` those only where the source has an emitter within kappa times
+  /// its size of x (and none elsewhere). N(x) is a function of x alone, and the light
+  /// candidates reach every emitter without them (full support), so the balance heuristic
+  /// with N(x) in it stays exact.
+  /// `count` counts the points, and those with BSDF candidates.
+  uint32_t bsdfCount(const SurfacePoint& sp, const typename Source::Local& local, BsdfPoints& count) const {
+    if (opt_.bsdf == 0) return 0;
+    const uint32_t N = opt_.bsdfNear > 0 && !sourceNearEmitter(*source_, local, sp, opt_.bsdfNear) ? 0 : opt_.bsdf;
+    count.with += N > 0, ++count.all;
+    return N;
   }
 
   /// The light candidates' weights with both techniques' densities (BSDF candidates on):
   /// w = pHat / candidateDensity, for the n candidates weighCandidates weighed (in the SIMD
   /// kernel simd::bsdfWeights, candidateDensity's operations in lanes, the same bits).
   void bsdfWeights(const SurfacePoint& sp, const uint32_t* e, const float* pmf, const float* bx, const float* by, int n,
-                   const float* pHat, float* w) const {
-    if (simd::bsdfWeights(set_.emitters.data(), set_.size(), sp, e, bx, by, pmf, pHat, n, float(opt_.M),
-                          float(opt_.bsdf), w))
+                   const float* pHat, uint32_t N, float* w) const {
+    if (simd::bsdfWeights(set_.emitters.data(), set_.size(), sp, e, bx, by, pmf, pHat, n, float(opt_.M), float(N), w))
       return;
-    for (int j = 0; j < n; ++j) w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, pmf[j], e[j], {bx[j], by[j]}) : 0;
+    for (int j = 0; j < n; ++j)
+      w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, pmf[j], e[j], {bx[j], by[j]}, N) : 0;
   }
 
   /// The N BSDF candidates of the pixel at sp (prepared as `local`), from rng after its light
   /// candidates: the emitter that each of N cosine-distributed rays hits first.
-  void drawBsdfCandidates(const SurfacePoint& sp, const typename Source::Local& local, Sampler& rng,
+  void drawBsdfCandidates(const SurfacePoint& sp, const typename Source::Local& local, Sampler& rng, uint32_t N,
                           BsdfCandidate* out) const {
-    for (uint32_t j = 0; j < opt_.bsdf; ++j) {
+    for (uint32_t j = 0; j < N; ++j) {
       uint64_t h[2];
       rng.nextHashes(h, 2);
       BsdfCandidate& b = out[j];
       b = {};
       if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), b.y, b.pHat)) {
-        b.w = b.pHat / candidateDensity(sp, source_->pmf(local, b.y.emitter, opt_.M), b.y.emitter, b.y.b);
+        b.w = b.pHat / candidateDensity(sp, source_->pmf(local, b.y.emitter, opt_.M), b.y.emitter, b.y.b, N);
         b.u = Sampler::first(h[1]);
       }
     }
@@ -611,13 +648,17 @@ class Restir final : public Estimator {
       recordPoint(*source_, local, scratch);
       Sampler rng(frameKey, p, slot);
       StreamingReservoir s, sB;  // sB: with own BSDF candidates (ownBsdf_)
+      const uint32_t N = opt_.bsdf > 0 ? bsdfCount(sp, local, candidateLanes_.local().bsdfPoints) : 0;
       for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
         const int nb = int(std::min(kBlock, opt_.M - i0));
         uint32_t e[kBlock];
         float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], wB[kBlock], uR[kBlock];
         drawCandidates(local, rng, i0, nb, e, pmf, bx, by, uR);
         weighCandidates(sp, e, pmf, bx, by, nb, pHat, w);
-        if (opt_.bsdf > 0) bsdfWeights(sp, e, pmf, bx, by, nb, pHat, ownBsdf_ ? wB : w);
+        if (N > 0)
+          bsdfWeights(sp, e, pmf, bx, by, nb, pHat, N, ownBsdf_ ? wB : w);
+        else if (ownBsdf_)
+          std::copy_n(w, nb, wB);
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
         if (!ownBsdf_) continue;
@@ -625,11 +666,11 @@ class Restir final : public Estimator {
         if (keptB >= 0) sB.y = {e[keptB], {bx[keptB], by[keptB]}};
       }
       Uninitialized<BsdfCandidate, 64> bsdf;
-      drawBsdfCandidates(sp, local, rng, bsdf);
+      drawBsdfCandidates(sp, local, rng, N, bsdf);
       StreamingReservoir& withBsdf = ownBsdf_ ? sB : s;
-      for (uint32_t j = 0; j < opt_.bsdf; ++j) withBsdf.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
-      r = finishInitial(sp, s, !ownBsdf_);
-      if (ownBsdf_) own_[p] = finishInitial(sp, sB, true);
+      for (uint32_t j = 0; j < N; ++j) withBsdf.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
+      r = finishInitial(sp, s, ownBsdf_ ? 0 : N);
+      if (ownBsdf_) own_[p] = finishInitial(sp, sB, N);
     } else if (ownBsdf_) {
       own_[p] = r;
     }
@@ -780,10 +821,10 @@ class Restir final : public Estimator {
   }
 
   /// The initial reservoir of a pixel from its streamed candidates: W = wSum / pHat(y) and
-  /// M (M + N with its BSDF candidates), its sample dropped (W = 0) when `reuse.visibility` finds
-  /// it occluded.
-  Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s, bool withBsdf) const {
-    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + (withBsdf ? opt_.bsdf : 0))};
+  /// M (M + N with its N BSDF candidates), its sample dropped (W = 0) when `reuse.visibility`
+  /// finds it occluded.
+  Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s, uint32_t N) const {
+    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + N)};
     if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
     return r;
   }

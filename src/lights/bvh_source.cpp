@@ -66,7 +66,7 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
         // that one of visRays cosine-distributed rays from the emitter reaches.
         Box reach = tri;
         Frame frame(e.n);
-        Vec3 c = e.point({1.0f / 3.0f, 1.0f / 3.0f});
+        Vec3 c = e.centroid();
         for (int k = 0; k < opt.visRays; ++k) {
           Sampler rng(0x7669735f626f78ull, 0, i, uint32_t(k));
           float u1 = rng.next(), u2 = rng.next();
@@ -95,6 +95,7 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
     : set_(set), tracer_(tracer), opt_(opt), n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
   auto t0 = std::chrono::steady_clock::now();
   boxes_ = influenceBoxes(set, opt, tracer);
+  makeSpheres();
   auto t1 = std::chrono::steady_clock::now();
   query_ = std::make_unique<BoxQuery>(boxes_);
   if (mode == Mode::Adaptive) shareTree_ = std::make_unique<LightTree>(set), shares_ = std::make_unique<ShareMap>();
@@ -207,8 +208,8 @@ std::unique_ptr<BoxQuery> BvhSource::twoLevelQuery() const {
     // its centroid and r_max = hi r_local the largest radius its area reaches; mapped back, in
     // the ball of that radius / lo about the local centroid, lo <= hi the pose's stretch bounds.
     const Emitter& l = set_.local[e];
-    const Vec3 c = l.point({1.0f / 3.0f, 1.0f / 3.0f});
-    const float rho = std::max({length(l.p0 - c), length(l.p0 + l.e1 - c), length(l.p0 + l.e2 - c)});
+    const Vec3 c = l.centroid();
+    const float rho = l.boundingRadius();
     const double rLocal = std::sqrt(double(luminance(l.Le)) * l.area() / (opt_.threshold * meanL));
     const double lo = set_.stretchLo[g], hi = set_.stretchHi[g];
     const float R = float(std::sqrt(3.0) * (hi * rho + hi * rLocal) / lo * 1.001) + 1e-6f * (length(c) + 1.0f);
@@ -227,9 +228,19 @@ void BvhSource::setUpdate(Update update) {
   buildMs_ = boxesMs_ + std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+void BvhSource::makeSpheres() {
+  spheres_.resize(set_.size());
+  for (size_t i = 0; i < set_.size(); ++i) {
+    const Emitter& e = set_.emitters[i];
+    const float r = e.boundingRadius();
+    spheres_[i] = {e.centroid(), r * r};
+  }
+}
+
 void BvhSource::update() {
   auto t0 = std::chrono::steady_clock::now();
   boxes_ = influenceBoxes(set_, opt_, tracer_);
+  makeSpheres();
   auto t1 = std::chrono::steady_clock::now();
   switch (update_) {
     case Update::Rebuild:

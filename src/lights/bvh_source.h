@@ -157,6 +157,19 @@ class BvhSource {
     }
     return l;
   }
+  /// Some emitter of R(x) lies within kappa times its bounding radius (from its centroid) of
+  /// x: near enough that points drawn uniformly by area on it give unequal contributions. A
+  /// function of x alone (R(x) is). R(x) holds every emitter within its influence radius,
+  /// which for all but the dimmest emitters is many times their size.
+  bool nearEmitter(const Local& l, const SurfacePoint& x, float kappa) const {
+    const float k2 = kappa * kappa;
+    for (uint32_t i = 0; i < l.count; ++i) {
+      const Sphere& b = spheres_[l.relevant[i]];
+      const Vec3 d = x.x - b.centre;
+      if (dot(d, d) < k2 * b.radius2) return true;
+    }
+    return false;
+  }
   /// prepare()'s R(x) part.
   Local prepareBoxes(const SurfacePoint& sp, Scratch& scratch) const {
     scratch.relevant.clear();
@@ -367,6 +380,13 @@ class BvhSource {
   Mode mode_;
   double fraction_;
   std::vector<Box> boxes_;
+  /// Each emitter's centroid and squared bounding radius (Emitter::boundingRadius; nearEmitter).
+  struct Sphere {
+    Vec3 centre;
+    float radius2;
+  };
+  std::vector<Sphere> spheres_;
+  void makeSpheres();
   std::unique_ptr<BoxQuery> query_;
   float cell_ = 0;       // side of the cache's cubes (0: no cache)
   float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)

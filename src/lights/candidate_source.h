@@ -60,6 +60,10 @@ namespace restir {
 ///   box test); false says nothing, and the support test then prepares x;
 /// - `void beginFrame(FrameKey)`: called once before each frame's candidates, for sources with
 ///   per-frame state (light tiles), its randomness from the frame key alone;
+/// - `bool nearEmitter(const Local&, const SurfacePoint& x, float kappa) const` (default: true):
+///   whether an emitter the source holds for x lies within kappa times its bounding radius of
+///   x, a function of x alone; with `candidates.bsdf_near` the BSDF candidates are drawn only
+///   there (restir.h);
 /// - `void update()`: the emitters moved (an animated scene; the EmitterSet the source was made
 ///   with holds their new records): follow them (a refit, a two-level move). Without it,
 ///   Restir::sceneChanged makes the source anew from its keys.
@@ -124,6 +128,16 @@ bool sourceSurelyReaches(const S& s, const SurfacePoint& x, uint32_t e) {
     return s.surelyReaches(x, e);
   else
     return false;
+}
+
+template <CandidateSource S>
+bool sourceNearEmitter(const S& s, const typename S::Local& l, const SurfacePoint& x, float kappa) {
+  if constexpr (requires {
+                  { s.nearEmitter(l, x, kappa) } -> std::same_as<bool>;
+                })
+    return s.nearEmitter(l, x, kappa);
+  else
+    return true;
 }
 
 template <CandidateSource S>

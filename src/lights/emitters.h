@@ -2,6 +2,7 @@
 // A light sample y is (emitter index, barycentrics); its density is in area measure on the
 // emitter: p(y) = P(emitter) / area(emitter).
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -18,6 +19,12 @@ struct alignas(64) Emitter {
   Vec3 n;           // unit front normal, cross(e1, e2) direction
   Vec3 Le;          // emitted radiance (front side, or both sides when two-sided)
   Vec3 point(Vec2 b) const { return p0 + e1 * b.x + e2 * b.y; }
+  Vec3 centroid() const { return point({1.0f / 3.0f, 1.0f / 3.0f}); }
+  /// The distance from the centroid to the farthest vertex.
+  float boundingRadius() const {
+    const Vec3 c = centroid();
+    return std::max({length(p0 - c), length(p0 + e1 - c), length(p0 + e2 - c)});
+  }
   float area() const { return std::fabs(signedArea_); }
   bool twoSided() const { return signedArea_ < 0; }
   void setArea(float area, bool twoSided) { signedArea_ = twoSided ? -area : area; }
