@@ -86,19 +86,21 @@ VARIANTS: tuple[Variant, ...] = (
             (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
              ("reuse.temporal", "false"))),
     # Adaptive boxes (the share follows how much of the light R(x) holds), BSDF candidates,
-    # spatial reuse only: the best unbiased configuration (BEST_UNBIASED, docs/results.md).
+    # spatial reuse only.
     Variant("restir-bvh[adaptive+bsdf,spatial]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
              ("reuse.temporal", "false"))),
-    # The same with 2 BSDF candidates a pixel instead of 4: cheaper frames.
-    Variant("restir-bvh[adaptive+bsdf2,spatial]", "restir-bvh",
-            (("bvh.mode", "adaptive"), ("candidates.bsdf", "2"), ("reuse.weights", "pairwise"),
-             ("reuse.temporal", "false"))),
+    # The same with the BSDF candidates only where an emitter of R(x) lies within 16 times its
+    # radius (candidates.bsdf_near): cheaper frames where emitters are small and far apart. The
+    # best unbiased configuration (BEST_UNBIASED, docs/results.md).
+    Variant("restir-bvh[adaptive+bsdf-near,spatial]", "restir-bvh",
+            (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "16"),
+             ("reuse.weights", "pairwise"), ("reuse.temporal", "false"))),
 )
 
 # The configuration docs/results.md names the best unbiased one; the report and
 # scripts/study_table.py mark its rows.
-BEST_UNBIASED = "restir-bvh[adaptive+bsdf,spatial]"
+BEST_UNBIASED = "restir-bvh[adaptive+bsdf-near,spatial]"
 
 
 def display_label(label: str) -> str:

@@ -42,7 +42,10 @@ def test_end_to_end_outputs(tiny_study: Path):
             assert j["params"]["film.jitter"] is False
             for k, val in v.sets:
                 got = j["params"][k]
-                assert (json.dumps(got) if isinstance(got, bool) else str(got)) == val
+                if isinstance(got, float):  # a real key: the value set, as a number ("16" reads 16.0)
+                    assert got == float(val), (k, got, val)
+                else:
+                    assert (json.dumps(got) if isinstance(got, bool) else str(got)) == val
             assert len(j["frames"]) == 3 and all("rmse" in f for f in j["frames"])
             assert (out / "runs" / scene / "main" / f"{v.slug}_f0001.exr").is_file()
         for boxes in ("simple", "visibility"):
