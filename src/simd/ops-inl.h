@@ -23,8 +23,17 @@ using VI = hn::Vec<DI>;
 using VU = hn::Vec<DU>;
 using MF = hn::Mask<DF>;
 
-/// The low 64 bits of a * b, lane by lane (Highway has no 64-bit multiply on every target):
-/// aL bL + ((aH bL + aL bH) << 32).
+/// The low 64 bits of aL * b, aL the low 32 bits of a, lane by lane (Highway has no 64-bit
+/// multiply on every target): aL bL + ((aL bH) << 32). It is a * b where a < 2^32.
+template <class D64>
+HWY_INLINE hn::Vec<D64> MulLo64By32(D64 d, hn::Vec<D64> a, hn::Vec<D64> b) {
+  const hn::Repartition<uint32_t, D64> d32;
+  const auto lo = hn::MulEven(hn::BitCast(d32, a), hn::BitCast(d32, b));
+  const auto aLbH = hn::MulEven(hn::BitCast(d32, a), hn::BitCast(d32, hn::ShiftRight<32>(b)));
+  return hn::Add(lo, hn::ShiftLeft<32>(aLbH));
+}
+
+/// The low 64 bits of a * b, lane by lane: aL bL + ((aH bL + aL bH) << 32).
 template <class D64>
 HWY_INLINE hn::Vec<D64> MulLo64(D64 d, hn::Vec<D64> a, hn::Vec<D64> b) {
 #if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
@@ -32,10 +41,8 @@ HWY_INLINE hn::Vec<D64> MulLo64(D64 d, hn::Vec<D64> a, hn::Vec<D64> b) {
   if constexpr (hn::MaxLanes(D64()) == 8) return hn::Vec<D64>{_mm512_mullo_epi64(a.raw, b.raw)};
 #endif
   const hn::Repartition<uint32_t, D64> d32;
-  const auto lo = hn::MulEven(hn::BitCast(d32, a), hn::BitCast(d32, b));
   const auto aHbL = hn::MulEven(hn::BitCast(d32, hn::ShiftRight<32>(a)), hn::BitCast(d32, b));
-  const auto aLbH = hn::MulEven(hn::BitCast(d32, a), hn::BitCast(d32, hn::ShiftRight<32>(b)));
-  return hn::Add(lo, hn::ShiftLeft<32>(hn::Add(aHbL, aLbH)));
+  return hn::Add(MulLo64By32(d, a, b), hn::ShiftLeft<32>(aHbL));
 }
 
 /// mix64 (core/rng.h) lane by lane.

@@ -16,10 +16,10 @@
 HWY_BEFORE_NAMESPACE();
 namespace restir::simd::HWY_NAMESPACE {
 
-/// Sampler::hash(key, dim) lane by lane, dim already widened to 64 bits.
+/// Sampler::hash(key, dim) lane by lane, dim already zero-extended to 64 bits.
 template <class D64>
 HWY_INLINE hn::Vec<D64> Hash(D64 d, hn::Vec<D64> key, hn::Vec<D64> dim) {
-  return Mix64(d, hn::Xor(key, MulLo64(d, dim, hn::Set(d, Sampler::kDimStep))));
+  return Mix64(d, hn::Xor(key, MulLo64By32(d, dim, hn::Set(d, Sampler::kDimStep))));
 }
 
 /// The 24-bit integers of Sampler::first(h) (the high 24 of the upper 56 bits) and second(h)
@@ -39,23 +39,39 @@ HWY_INLINE hn::Vec<DF32> Unit24(DF32 d, hn::Vec<hn::RebindToUnsigned<DF32>> v) {
   return hn::Mul(hn::ConvertTo(d, hn::BitCast(hn::RebindToSigned<DF32>(), v)), hn::Set(d, 0x1p-24f));
 }
 
+/// Stores the n - i (at most Lanes(d)) first lanes of v at h + i.
+template <class D64>
+HWY_INLINE void StorePrefix(D64 d, hn::Vec<D64> v, size_t i, size_t n, uint64_t* h) {
+  if (i + hn::Lanes(d) <= n) {
+    hn::StoreU(v, d, h + i);
+  } else {
+    HWY_ALIGN uint64_t rest[HWY_MAX_BYTES / 8];
+    hn::Store(v, d, rest);
+    std::memcpy(h + i, rest, (n - i) * sizeof(uint64_t));
+  }
+}
+
 void Hashes(uint64_t key, uint32_t d0, int n, uint64_t* h) {
   const hn::ScalableTag<uint64_t> d;
-  const size_t N = hn::Lanes(d);
-  const auto vKey = hn::Set(d, key), low32 = hn::Set(d, 0xffffffffull);
-  const auto stride = hn::Set(d, uint64_t(N));
+  const size_t N = hn::Lanes(d), count = size_t(n);
+  const auto vKey = hn::Set(d, key);
+  if (uint64_t(d0) + count <= (uint64_t(1) << 32)) {
+    // No dimension wraps past 2^32: dim kDimStep (mod 2^64) grows by kDimStep per dimension,
+    // so the products are sums (the same words as Sampler::hash, without a multiply).
+    const uint64_t step = Sampler::kDimStep;
+    HWY_ALIGN uint64_t first[HWY_MAX_BYTES / 8];
+    for (size_t l = 0; l < N; ++l) first[l] = (uint64_t(d0) + l) * step;
+    auto product = hn::Load(d, first);
+    const auto stride = hn::Set(d, uint64_t(N) * step);
+    for (size_t i = 0; i < count; i += N, product = hn::Add(product, stride))
+      StorePrefix(d, Mix64(d, hn::Xor(vKey, product)), i, count, h);
+    return;
+  }
+  const auto low32 = hn::Set(d, 0xffffffffull), stride = hn::Set(d, uint64_t(N));
   auto dims = hn::Add(hn::Set(d, uint64_t(d0)), hn::Iota(d, 0));  // d0 + i of the vector's lanes
-  for (size_t i = 0; i < size_t(n); i += N, dims = hn::Add(dims, stride)) {
+  for (size_t i = 0; i < count; i += N, dims = hn::Add(dims, stride)) {
     // The dimension d0 + i in 32 bits, as Sampler::hash takes it.
-    const auto dim = hn::And(dims, low32);
-    const auto v = Hash(d, vKey, dim);
-    if (i + N <= size_t(n)) {
-      hn::StoreU(v, d, h + i);
-    } else {
-      HWY_ALIGN uint64_t rest[HWY_MAX_BYTES / 8];
-      hn::Store(v, d, rest);
-      std::memcpy(h + i, rest, (size_t(n) - i) * sizeof(uint64_t));
-    }
+    StorePrefix(d, Hash(d, vKey, hn::And(dims, low32)), i, count, h);
   }
 }
 
