@@ -11,9 +11,11 @@
 #         flags plus coverage), so that one sanitizer build serves both steps: clang builds it
 #         in about a third of the time GCC takes with -DRESTIR_SANITIZE=ON (482 s here).
 #         RESTIR_ASAN_GCC=1 uses a GCC build in build-asan (-DRESTIR_SANITIZE=ON) instead.
-#   tsan  build-tsan (-DRESTIR_TSAN=ON, RelWithDebInfo): the tests that drive the parallel loop
-#         under ThreadSanitizer (filter RESTIR_TSAN_FILTER); fuzz/tsan.supp silences TBB's own
-#         internals only. LeakSanitizer (asan, fuzz) uses fuzz/lsan.supp, also TBB internals only.
+#   tsan  build-tsan (clang, -DRESTIR_TSAN=ON, RelWithDebInfo): the tests that drive the parallel
+#         loop under ThreadSanitizer (filter RESTIR_TSAN_FILTER); fuzz/tsan.supp silences TBB's own
+#         internals only. Clang builds it in 195 s and runs the tests in 58 s where GCC took 261 s
+#         and 166 s (AMD EPYC, 2 cores); RESTIR_TSAN_GCC=1 uses GCC in build-tsan-gcc
+#         instead. LeakSanitizer (asan, fuzz) uses fuzz/lsan.supp, also TBB internals only.
 # Steps: RESTIR_RELIABILITY_STEPS (default "fuzz asan tsan"). Installs clang and the clang
 # runtime (libFuzzer) as root like scripts/setup.sh; otherwise prints the apt-get line and stops.
 # Needs the packages of scripts/setup.sh (it does not run it).
@@ -26,9 +28,13 @@ FUZZ_SEED="${RESTIR_FUZZ_SEED:-1}"
 # Everything but the slowest statistical (Unbiased.*) tests would be "-Unbiased.*"; by default
 # the whole binary runs (see the report in the commit that added this script for timings).
 ASAN_FILTER="${RESTIR_ASAN_FILTER:-*}"
-# The unbiasedness harness under the sanitizers (tests/unbiased_harness.h runsScale): a quarter
-# of its runs and reference samples, and no statistical assertions (the normal test run's job).
-RUNS_SCALE="${RESTIR_TEST_RUNS_SCALE:-0.25}"
+# The unbiasedness harness under the sanitizers (tests/unbiased_harness.h runsScale): a tenth
+# of its runs and reference samples (at least 16 runs and 64 samples), and no statistical
+# assertions (the normal test run's job): the sanitizers need the code paths, not the numbers.
+RUNS_SCALE="${RESTIR_TEST_RUNS_SCALE:-0.1}"
+# Soak.RestirBvhLongRun's frames under ASan (2,000 in the normal run): LeakSanitizer finds a
+# leak at exit however few frames leaked, and the per-frame code is the same in each frame.
+ASAN_SOAK_FRAMES="${RESTIR_ASAN_SOAK_FRAMES:-400}"
 # Restir.NoNonFiniteOver200Frames is left out: it runs the methods of
 # Restir.SameImageWithOneThreadAndAll for 200 frames instead of 3, for numbers, not races.
 TSAN_FILTER="${RESTIR_TSAN_FILTER:-Cli.*:Restir.*:Analytic.*:Soak.RestirBvhLongRun:-Restir.NoNonFiniteOver200Frames}"
@@ -104,11 +110,11 @@ run_asan() {
   else
     configure_fuzz || return 1
   fi
-  echo "== reliability: asan ($dir, ASan+UBSan, filter '$ASAN_FILTER', harness runs x $RUNS_SCALE)"
+  echo "== reliability: asan ($dir, ASan+UBSan, filter '$ASAN_FILTER', harness runs x $RUNS_SCALE, soak $ASAN_SOAK_FRAMES frames)"
   cmake --build "$dir" --target restir restir_tests || return 1
   step_done "asan build" ok "$t0"
   local t1; t1=$(now)
-  if RESTIR_TEST_RUNS_SCALE="$RUNS_SCALE" ASAN_OPTIONS="detect_leaks=1:abort_on_error=0" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
+  if RESTIR_TEST_RUNS_SCALE="$RUNS_SCALE" RESTIR_SOAK_FRAMES="$ASAN_SOAK_FRAMES" ASAN_OPTIONS="detect_leaks=1:abort_on_error=0" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
      LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp" "$dir/restir_tests" --gtest_brief=1 --gtest_filter="$ASAN_FILTER"; then
     step_done "asan tests" ok "$t1"
   else
@@ -118,16 +124,22 @@ run_asan() {
 
 run_tsan() {
   local t0; t0=$(now)
-  echo "== reliability: tsan (build-tsan, -DRESTIR_TSAN=ON, filter '$TSAN_FILTER', suppressions fuzz/tsan.supp)"
-  configure build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_TSAN=ON || return 1
-  cmake --build build-tsan --target restir restir_tests || return 1
+  local dir=build-tsan compiler=(-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++)
+  if [ "${RESTIR_TSAN_GCC:-0}" = 1 ]; then dir=build-tsan-gcc compiler=(); fi
+  # A build-tsan from before the switch to clang is GCC's: configure it anew.
+  if [ "$dir" = build-tsan ] && [ -f build-tsan/CMakeCache.txt ] && ! grep -q '^CMAKE_CXX_COMPILER:.*clang' build-tsan/CMakeCache.txt; then
+    rm -rf build-tsan
+  fi
+  echo "== reliability: tsan ($dir, -DRESTIR_TSAN=ON, filter '$TSAN_FILTER', suppressions fuzz/tsan.supp)"
+  configure "$dir" "${compiler[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_TSAN=ON || return 1
+  cmake --build "$dir" --target restir restir_tests || return 1
   step_done "tsan build" ok "$t0"
   local t1; t1=$(now)
   # setarch -R: ThreadSanitizer's fixed shadow layout fails under high ASLR entropy on newer kernels.
   local norandom=(); if setarch "$(uname -m)" -R true 2>/dev/null; then norandom=(setarch "$(uname -m)" -R); fi
   # The soak runs 200 frames here (TSan is 5-15x slower); the race-prone code is per frame.
   if TSAN_OPTIONS="suppressions=$ROOT/fuzz/tsan.supp:halt_on_error=1:second_deadlock_stack=1:history_size=4" \
-     RESTIR_TEST_RUNS_SCALE="$RUNS_SCALE" RESTIR_SOAK_FRAMES="${RESTIR_TSAN_SOAK_FRAMES:-200}" "${norandom[@]}" build-tsan/restir_tests --gtest_brief=1 --gtest_filter="$TSAN_FILTER"; then
+     RESTIR_TEST_RUNS_SCALE="$RUNS_SCALE" RESTIR_SOAK_FRAMES="${RESTIR_TSAN_SOAK_FRAMES:-200}" "${norandom[@]}" "$dir/restir_tests" --gtest_brief=1 --gtest_filter="$TSAN_FILTER"; then
     step_done "tsan tests" ok "$t1"
   else
     step_done "tsan tests" FAILED "$t1"; return 1
