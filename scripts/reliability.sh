@@ -13,7 +13,7 @@
 #         RESTIR_ASAN_GCC=1 uses a GCC build in build-asan (-DRESTIR_SANITIZE=ON) instead.
 #   tsan  build-tsan (clang, -DRESTIR_TSAN=ON, RelWithDebInfo): the tests that drive the parallel
 #         loop under ThreadSanitizer (filter RESTIR_TSAN_FILTER); fuzz/tsan.supp silences TBB's own
-#         internals only. Clang builds it in 195 s and runs the tests in 58 s where GCC took 261 s
+#         internals only. Clang builds it in 207 s and runs the tests in 71 s where GCC took 261 s
 #         and 166 s (AMD EPYC, 2 cores); RESTIR_TSAN_GCC=1 uses GCC in build-tsan-gcc
 #         instead. LeakSanitizer (asan, fuzz) uses fuzz/lsan.supp, also TBB internals only.
 # Steps: RESTIR_RELIABILITY_STEPS (default "fuzz asan tsan"). Installs clang and the clang

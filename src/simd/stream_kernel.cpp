@@ -57,7 +57,7 @@ void Hashes(uint64_t key, uint32_t d0, int n, uint64_t* h) {
   const auto vKey = hn::Set(d, key);
   if (uint64_t(d0) + count <= (uint64_t(1) << 32)) {
     // No dimension wraps past 2^32: dim kDimStep (mod 2^64) grows by kDimStep per dimension,
-    // so the products are sums (the same words as Sampler::hash, without a multiply).
+    // so the products are sums (the same words as Sampler::hash, without its first multiply).
     const uint64_t step = Sampler::kDimStep;
     HWY_ALIGN uint64_t first[HWY_MAX_BYTES / 8];
     for (size_t l = 0; l < N; ++l) first[l] = (uint64_t(d0) + l) * step;
