@@ -104,6 +104,40 @@ TEST(Sampling, AliasTableMatchesWeights) {
   EXPECT_THROW(AliasTable(std::vector<double>{1.0, -1.0}), std::invalid_argument);
 }
 
+// Every one of the 2^24 uniform numbers k / 2^24 the sampler makes, through the index maps: each
+// index's count is its pmf times 2^24 exactly, at sizes where 1/N and w_i / sum(w) are off by
+// up to N / 2^24 (5% at a million: the pmfs claimed before were those, and biased estimators
+// that divide by them).
+TEST(Sampling, IndexPmfsAreExactOverEveryUniformNumber) {
+  constexpr uint32_t S = 1u << 24;
+  auto check = [&](uint32_t n, auto&& sample, auto&& pmf, const std::vector<double>* weights) {
+    std::vector<uint32_t> count(n, 0);
+    for (uint32_t k = 0; k < S; ++k) ++count[sample(float(k) * 0x1p-24f)];
+    double sum = 0;
+    for (uint32_t i = 0; i < n; ++i) {
+      ASSERT_EQ(double(pmf(i)) * double(S), double(count[i])) << "n " << n << " index " << i;
+      sum += double(pmf(i));
+      if (weights) ASSERT_EQ((*weights)[i] > 0, count[i] > 0) << "index " << i;
+    }
+    EXPECT_EQ(sum, 1.0);
+  };
+  for (uint32_t n : {1u, 7u, 24000u, 1u << 20, 1000003u}) {
+    const UniformIndex u(n);
+    check(
+        n, [&](float x) { return u.sample(x); }, [&](uint32_t i) { return u.pmf(i); }, nullptr);
+  }
+  for (uint32_t n : {5u, 24000u, 300007u}) {
+    // Weights over 6 decades, some zero.
+    Sampler rng(77, 0, n, 0);
+    std::vector<double> w(n);
+    for (double& x : w) x = rng.next() < 0.05f ? 0.0 : std::pow(10.0, 6.0 * rng.next());
+    w[0] = 1.0;
+    const AliasTable table(w);
+    check(
+        n, [&](float x) { return table.sample(x); }, [&](uint32_t i) { return table.pmf(i); }, &w);
+  }
+}
+
 namespace {
 Scene emitterScene() {
   Scene s;

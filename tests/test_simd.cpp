@@ -149,6 +149,29 @@ TEST(Simd, BoxFilterAndListDrawsEqualScalar) {
   });
 }
 
+TEST(Simd, UniformIndicesEqualScalar) {
+  // The kernel behind UniformIndex::sampleBlock against UniformIndex::sample and pmf, at sizes
+  // that divide 2^24 and that do not, with the largest number below 1 (the clamp).
+  forEachSimdTarget([&](const std::string&) {
+    for (uint32_t count : {1u, 7u, 4096u, 24000u, 1000003u, 1u << 24}) {
+      const UniformIndex uniform(count);
+      Sampler rng(91, 0, count, 0);
+      const int m = 1 + int(rng.nextIndex(70));
+      std::vector<float> u(m), pmf(m + 1, -1);
+      for (float& v : u) v = rng.next();
+      u[0] = 0.99999994f;
+      std::vector<uint32_t> e(m + 1, 7);
+      uniform.sampleBlock(u.data(), m, e.data(), pmf.data());
+      for (int j = 0; j < m; ++j) {
+        ASSERT_EQ(e[j], uniform.sample(u[j])) << count << " " << j;
+        ASSERT_EQ(pmf[j], uniform.pmf(e[j])) << count << " " << j;
+      }
+      ASSERT_EQ(e[m], 7u);
+      ASSERT_EQ(pmf[m], -1.0f);
+    }
+  });
+}
+
 TEST(Simd, ImagesEqualScalarOnEveryTarget) {
   // Whole estimators, whose candidates, temporal reuse (the camera moves) and spatial reuse run
   // the kernels: every target's image equals the scalar code's, bit for bit.

@@ -1,5 +1,7 @@
 #include "core/sampling.h"
 
+#include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include "simd/kernels.h"
@@ -20,37 +22,76 @@ void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int
   }
 }
 
+UniformIndex::UniformIndex(uint32_t n) : n_(n), wide_((size_t(n) + 31) / 32, 0) {
+  constexpr uint64_t S = uint64_t(1) << kUnitBits;
+  if (n == 0 || n > S) throw std::invalid_argument("UniformIndex: n must be in [1, 2^24]");
+  const uint64_t q = S / n;
+  pWide_ = float(double(q + 1) * 0x1p-24), pNarrow_ = float(double(q) * 0x1p-24);
+  uint64_t k0 = 0;  // ceil(i 2^24 / n)
+  for (uint64_t i = 0; i < n; ++i) {
+    const uint64_t k1 = ((i + 1) * S + n - 1) / n;
+    if (k1 - k0 > q) wide_[i >> 5] |= 1u << (i & 31);
+    k0 = k1;
+  }
+}
+
+void UniformIndex::sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const {
+  if (simd::uniformIndices(wide_.data(), n_, pNarrow_, pWide_, u, n, index, pmf)) return;
+  for (int j = 0; j < n; ++j) pmf[j] = this->pmf(index[j] = sample(u[j]));
+}
+
 AliasTable::AliasTable(const std::vector<double>& weights) {
   const size_t n = weights.size();
   if (n == 0) return;
+  if (n > (size_t(1) << kUnitBits)) throw std::invalid_argument("AliasTable: more than 2^24 weights");
   double sum = 0;
   for (double w : weights) {
     if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("AliasTable: negative or non-finite weight");
     sum += w;
   }
   if (!(sum > 0)) throw std::invalid_argument("AliasTable: all weights are zero");
-  pmf_.resize(n);
-  bins_.resize(n);
-  std::vector<double> scaled(n);
-  std::vector<uint32_t> small, large;
+  // 1. Vose: each bin's share q of its own index, the rest to its alias.
+  std::vector<double> scaled(n), q(n, 1.0);
+  std::vector<uint32_t> alias(n), small, large;
   for (size_t i = 0; i < n; ++i) {
-    pmf_[i] = float(weights[i] / sum);
     scaled[i] = weights[i] / sum * double(n);
+    alias[i] = uint32_t(i);
     (scaled[i] < 1.0 ? small : large).push_back(uint32_t(i));
   }
-  // Pair each under-full bin with an over-full one.
+  // Pair each under-full bin with an over-full one; leftovers of round-off keep q = 1.
   while (!small.empty() && !large.empty()) {
     uint32_t s = small.back(), l = large.back();
     small.pop_back();
-    bins_[s] = {float(scaled[s]), l};
+    q[s] = scaled[s], alias[s] = l;
     scaled[l] = (scaled[l] + scaled[s]) - 1.0;
     if (scaled[l] < 1.0) {
       large.pop_back();
       small.push_back(l);
     }
   }
-  for (uint32_t i : large) bins_[i] = {1.0f, i};
-  for (uint32_t i : small) bins_[i] = {1.0f, i};  // round-off leftovers
+  // A zero weight never keeps its bin (round-off can leave one at q = 1): its alias is the
+  // heaviest index.
+  const uint32_t heaviest = uint32_t(std::max_element(weights.begin(), weights.end()) - weights.begin());
+  for (size_t i = 0; i < n; ++i)
+    if (weights[i] == 0) q[i] = 0, alias[i] = alias[i] == i ? heaviest : alias[i];
+  // 2. In integers: bin i holds the k in [k0, k1), k0 = ceil(i 2^24 / n), whose rests k n - i 2^24
+  //    are r0, r0 + n, ... (r0 < n); those below the threshold T keep i. The pmf counts them.
+  constexpr uint64_t S = uint64_t(1) << kUnitBits;
+  std::vector<uint64_t> count(n, 0);
+  bins_.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    const uint64_t k0 = (uint64_t(i) * S + n - 1) / n, k1 = (uint64_t(i + 1) * S + n - 1) / n;
+    const uint64_t r0 = k0 * n - uint64_t(i) * S, inBin = k1 - k0;
+    uint64_t T = uint64_t(std::llround(q[i] * double(S)));
+    if (weights[i] > 0) T = std::max(T, r0 + 1);  // keeps a positive weight's index reachable
+    T = std::min(T, S);
+    const uint64_t kept = T <= r0 ? 0 : std::min(inBin, (T - r0 + n - 1) / n);
+    bins_[i] = {uint32_t(T), alias[i]};
+    count[i] += kept;
+    count[alias[i]] += inBin - kept;
+  }
+  pmf_.resize(n);
+  for (size_t i = 0; i < n; ++i) pmf_[i] = float(double(count[i]) * 0x1p-24);
 }
 
 }  // namespace restir

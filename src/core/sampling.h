@@ -1,6 +1,8 @@
 // Sampling routines. Each takes explicit uniform numbers in [0,1) and states the measure of
 // the density it returns, so that tests can compare frequencies with densities.
 #pragma once
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -67,17 +69,45 @@ constexpr int kDiscLanes = 16;
 void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[kDiscLanes],
                               float (*dy)[kDiscLanes]);
 
-/// Walker's alias table over non-negative weights (Vose's construction).
-/// sample(u) returns an index i with probability pmf(i) = w_i / sum(w).
+/// The sampler's uniform numbers are k / 2^24, k < 2^24 (Sampler::first): k of u.
+constexpr uint32_t kUnitBits = 24;
+inline uint32_t unitsOf(float u) { return std::min(uint32_t(u * 0x1p24f), (1u << kUnitBits) - 1); }
+
+/// Index i < n of one uniform number u = k / 2^24, n <= 2^24, with its exact pmf: i =
+/// floor(u n) (exact in doubles: 24 by 24 significant bits), so index i takes the k in
+/// [ceil(i 2^24 / n), ceil((i + 1) 2^24 / n)): q or q + 1 of them (2^24 = q n + r, r indices
+/// with q + 1), counted once at construction (a bit per index). pmf(i) is that count over 2^24:
+/// 1/n where n divides 2^24, otherwise within 1/q of it relatively (0.14% at 24,000 emitters,
+/// 6% at a million), and estimators that divide by the pmf returned stay unbiased at any n.
+class UniformIndex {
+ public:
+  UniformIndex() = default;
+  explicit UniformIndex(uint32_t n);
+  uint32_t sample(float u) const { return std::min(uint32_t(double(u) * double(n_)), n_ - 1); }
+  float pmf(uint32_t i) const { return (wide_[i >> 5] >> (i & 31)) & 1 ? pWide_ : pNarrow_; }
+  /// sample() and pmf() of u[0..n): index[j], pmf[j] (the SIMD kernel simd::uniformIndices, the
+  /// same values).
+  void sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const;
+
+ private:
+  uint32_t n_ = 0;
+  std::vector<uint32_t> wide_;  // bit i: index i takes q + 1 values of k
+  float pWide_ = 0, pNarrow_ = 0;
+};
+
+/// Walker's alias table over non-negative weights (Vose's construction). sample(u) takes bin
+/// i = floor(k n / 2^24) of u = k / 2^24 and keeps it where the rest of k n (mod 2^24) is below
+/// the bin's threshold, else its alias: all in integers, so pmf(i) is the exact probability of
+/// i under the 2^24 equally likely u (counted at construction), w_i / sum(w) to within about
+/// n / 2^24 of it. An index of positive weight keeps a positive pmf (n <= 2^24).
 class AliasTable {
  public:
   AliasTable() = default;
   explicit AliasTable(const std::vector<double>& weights);
   uint32_t sample(float u) const {
-    const size_t n = bins_.size();
-    float x = u * float(n);
-    uint32_t i = std::min(uint32_t(x), uint32_t(n - 1));
-    return x - float(i) < bins_[i].q ? i : bins_[i].alias;
+    const uint64_t m = uint64_t(unitsOf(u)) * bins_.size();
+    const uint32_t i = uint32_t(m >> kUnitBits), rest = uint32_t(m & ((1u << kUnitBits) - 1));
+    return rest < bins_[i].keep ? i : bins_[i].alias;
   }
   float pmf(uint32_t i) const { return pmf_[i]; }
   size_t size() const { return pmf_.size(); }
@@ -85,7 +115,7 @@ class AliasTable {
 
  private:
   struct Bin {
-    float q;         // probability of keeping the bin's own index
+    uint32_t keep;   // the bin's own index where the rest is below this (2^24: always)
     uint32_t alias;  // index taken otherwise
   };
   std::vector<Bin> bins_;

@@ -81,6 +81,10 @@ void EmitterSet::refresh(const Scene& s) {
 }
 
 EmitterSelector::EmitterSelector(const EmitterSet& set, Kind kind) : kind_(kind), n_(uint32_t(set.size())) {
+  if (set.size() > (size_t(1) << kUnitBits))
+    throw InputError("uniform and power emitter selection take at most 16,777,216 emitters (the scene has " +
+                     std::to_string(set.size()) + ")");
+  if (n_ > 0) uniform_ = UniformIndex(n_);
   if (kind == Kind::Power && n_ > 0) {
     std::vector<double> w(n_);
     for (uint32_t i = 0; i < n_; ++i) w[i] = set.emitters[i].power();

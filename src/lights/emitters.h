@@ -67,31 +67,25 @@ class EmitterSelector {
  public:
   enum class Kind { Uniform, Power };
   EmitterSelector(const EmitterSet& set, Kind kind);
-  /// Index drawn from the pmf with one uniform number u in [0,1).
-  uint32_t sample(float u) const {
-    return kind_ == Kind::Power ? alias_.sample(u) : std::min(uint32_t(u * float(n_)), n_ - 1);
-  }
-  float pmf(uint32_t emitter) const { return kind_ == Kind::Power ? alias_.pmf(emitter) : 1.0f / float(n_); }
+  /// Index drawn from the pmf with one uniform number u = k / 2^24 (Sampler::first). The pmf
+  /// is the exact probability of each index under the 2^24 values of u (UniformIndex,
+  /// AliasTable): `uniform` is 1/N only to within N / 2^24 where N does not divide 2^24.
+  uint32_t sample(float u) const { return kind_ == Kind::Power ? alias_.sample(u) : uniform_.sample(u); }
+  float pmf(uint32_t emitter) const { return kind_ == Kind::Power ? alias_.pmf(emitter) : uniform_.pmf(emitter); }
   /// sample() and pmf() for u[0..n): emitter[j], pmf[j].
   void sampleBlock(const float* u, int n, uint32_t* emitter, float* pmf) const {
     if (kind_ == Kind::Power) {
       for (int j = 0; j < n; ++j) pmf[j] = alias_.pmf(emitter[j] = alias_.sample(u[j]));
       return;
     }
-    // n_ in a local: the stores through emitter[] could otherwise alias it, and the compiler
-    // would peel the first iteration (whose unaligned vector load after it stalls).
-    const uint32_t count = n_;
-    const float p = 1.0f / float(count);
-    for (int j = 0; j < n; ++j) {
-      emitter[j] = std::min(uint32_t(u[j] * float(count)), count - 1);
-      pmf[j] = p;
-    }
+    uniform_.sampleBlock(u, n, emitter, pmf);
   }
   static Kind parse(const std::string& name);  // "uniform" | "power"; throws InputError
 
  private:
   Kind kind_;
   uint32_t n_;
+  UniformIndex uniform_;
   AliasTable alias_;
 };
 

@@ -68,6 +68,50 @@ void DrawFromList(const uint32_t* list, uint32_t count, float p, const float* u,
   std::fill_n(pmf + j, rest, p);
 }
 
+/// UniformIndices of one vector of numbers u.
+HWY_INLINE void UniformVector(const int32_t* words, double count, VI vLast, VF pNarrow, VF pWide, const float* u,
+                              uint32_t* index, float* pmf) {
+  const DF d;
+  const DI di;
+  const DU du;
+  const hn::Half<DF> dh;
+  const hn::Rebind<double, hn::Half<DF>> dd;
+  const hn::Rebind<int32_t, hn::Half<DF>> dhi;
+  // floor(u count) in doubles (exact), as the scalar draw; then the clamp.
+  const VF v = hn::LoadU(d, u);
+  const auto n = hn::Set(dd, count);
+  const auto lo = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dh, v)), n));
+  const auto hi = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dh, v)), n));
+  const VI i = hn::Min(hn::Combine(di, hi, lo), vLast);
+  // Bit i of the wide bits.
+  const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
+  const VU bit = hn::And(hn::Shr(word, hn::BitCast(du, hn::And(i, hn::Set(di, 31)))), hn::Set(du, 1));
+  hn::StoreU(hn::BitCast(du, i), du, index);
+  hn::StoreU(hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), pWide, pNarrow), d, pmf);
+}
+
+void UniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
+                    uint32_t* index, float* pmf) {
+  const DF d;
+  const DI di;
+  const size_t N = hn::Lanes(d);
+  const VF vNarrow = hn::Set(d, pNarrow), vWide = hn::Set(d, pWide);
+  const VI vLast = hn::Set(di, int32_t(count - 1));
+  const int32_t* words = reinterpret_cast<const int32_t*>(wideBits);
+  size_t j = 0;
+  for (; j + N <= size_t(n); j += N)
+    UniformVector(words, double(count), vLast, vNarrow, vWide, u + j, index + j, pmf + j);
+  if (j == size_t(n)) return;
+  // The last, partial vector through buffers.
+  const size_t rest = size_t(n) - j;
+  HWY_ALIGN float uj[16] = {}, pj[16];
+  HWY_ALIGN uint32_t e[16];
+  std::memcpy(uj, u + j, rest * sizeof(float));
+  UniformVector(words, double(count), vLast, vNarrow, vWide, uj, e, pj);
+  std::memcpy(index + j, e, rest * sizeof(uint32_t));
+  std::memcpy(pmf + j, pj, rest * sizeof(float));
+}
+
 }  // namespace restir::simd::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -75,6 +119,14 @@ HWY_AFTER_NAMESPACE();
 namespace restir::simd {
 HWY_EXPORT(BoxesContaining);
 HWY_EXPORT(DrawFromList);
+HWY_EXPORT(UniformIndices);
+
+bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
+                    uint32_t* index, float* pmf) {
+  if (scalarPinned() || count == 0 || count > (1u << 24)) return false;
+  HWY_DYNAMIC_DISPATCH(UniformIndices)(wideBits, count, pNarrow, pWide, u, n, index, pmf);
+  return true;
+}
 
 bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, uint32_t n, const float* x, uint32_t* out,
                      uint32_t* count) {

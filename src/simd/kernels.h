@@ -133,6 +133,11 @@ bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, const S
 bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, uint32_t n, const float* x, uint32_t* out,
                      uint32_t* count);
 
+/// UniformIndex::sampleBlock (core/sampling.h): index[j] = min(floor(u[j] count), count - 1)
+/// (in doubles) and pmf[j] = pWide where bit index[j] of wideBits is set, else pNarrow.
+bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
+                    uint32_t* index, float* pmf);
+
 /// emitter[j] = list[min(uint32(u[j] * float(count)), count - 1)] and pmf[j] = p, for j < n.
 bool drawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf);
 
