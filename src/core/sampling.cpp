@@ -23,7 +23,7 @@ void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int
 }
 
 UniformIndex::UniformIndex(uint32_t n) : n_(n), wide_((size_t(n) + 31) / 32, 0) {
-  constexpr uint64_t S = uint64_t(1) << kUnitBits;
+  constexpr uint64_t S = kUnits;
   if (n == 0 || n > S) throw std::invalid_argument("UniformIndex: n must be in [1, 2^24]");
   const uint64_t q = S / n;
   pWide_ = float(double(q + 1) * 0x1p-24), pNarrow_ = float(double(q) * 0x1p-24);
@@ -43,7 +43,7 @@ void UniformIndex::sampleBlock(const float* u, int n, uint32_t* index, float* pm
 AliasTable::AliasTable(const std::vector<double>& weights) {
   const size_t n = weights.size();
   if (n == 0) return;
-  if (n > (size_t(1) << kUnitBits)) throw std::invalid_argument("AliasTable: more than 2^24 weights");
+  if (n > kUnits) throw std::invalid_argument("AliasTable: more than 2^24 weights");
   double sum = 0;
   for (double w : weights) {
     if (!(w >= 0) || !std::isfinite(w)) throw std::invalid_argument("AliasTable: negative or non-finite weight");
@@ -76,7 +76,7 @@ AliasTable::AliasTable(const std::vector<double>& weights) {
     if (weights[i] == 0) q[i] = 0, alias[i] = alias[i] == i ? heaviest : alias[i];
   // 2. In integers: bin i holds the k in [k0, k1), k0 = ceil(i 2^24 / n), whose rests k n - i 2^24
   //    are r0, r0 + n, ... (r0 < n); those below the threshold T keep i. The pmf counts them.
-  constexpr uint64_t S = uint64_t(1) << kUnitBits;
+  constexpr uint64_t S = kUnits;
   std::vector<uint64_t> count(n, 0);
   bins_.resize(n);
   for (size_t i = 0; i < n; ++i) {

@@ -71,7 +71,8 @@ void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int
 
 /// The sampler's uniform numbers are k / 2^24, k < 2^24 (Sampler::first): k of u.
 constexpr uint32_t kUnitBits = 24;
-inline uint32_t unitsOf(float u) { return std::min(uint32_t(u * 0x1p24f), (1u << kUnitBits) - 1); }
+constexpr uint64_t kUnits = uint64_t(1) << kUnitBits;  // 2^24, how many numbers there are
+inline uint32_t unitsOf(float u) { return std::min(uint32_t(u * 0x1p24f), uint32_t(kUnits - 1)); }
 
 /// Index i < n of one uniform number u = k / 2^24, n <= 2^24, with its exact pmf: i =
 /// floor(u n) (exact in doubles: 24 by 24 significant bits), so index i takes the k in
@@ -106,7 +107,7 @@ class AliasTable {
   explicit AliasTable(const std::vector<double>& weights);
   uint32_t sample(float u) const {
     const uint64_t m = uint64_t(unitsOf(u)) * bins_.size();
-    const uint32_t i = uint32_t(m >> kUnitBits), rest = uint32_t(m & ((1u << kUnitBits) - 1));
+    const uint32_t i = uint32_t(m >> kUnitBits), rest = uint32_t(m & (kUnits - 1));
     return rest < bins_[i].keep ? i : bins_[i].alias;
   }
   float pmf(uint32_t i) const { return pmf_[i]; }

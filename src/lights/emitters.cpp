@@ -80,14 +80,15 @@ void EmitterSet::refresh(const Scene& s) {
   }
 }
 
-EmitterSelector::EmitterSelector(const EmitterSet& set, Kind kind) : kind_(kind), n_(uint32_t(set.size())) {
-  if (set.size() > (size_t(1) << kUnitBits))
+EmitterSelector::EmitterSelector(const EmitterSet& set, Kind kind) : kind_(kind) {
+  if (set.size() > kUnits)
     throw InputError("uniform and power emitter selection take at most 16,777,216 emitters (the scene has " +
                      std::to_string(set.size()) + ")");
-  if (n_ > 0) uniform_ = UniformIndex(n_);
-  if (kind == Kind::Power && n_ > 0) {
-    std::vector<double> w(n_);
-    for (uint32_t i = 0; i < n_; ++i) w[i] = set.emitters[i].power();
+  const uint32_t n = uint32_t(set.size());
+  if (n > 0) uniform_ = UniformIndex(n);
+  if (kind == Kind::Power && n > 0) {
+    std::vector<double> w(n);
+    for (uint32_t i = 0; i < n; ++i) w[i] = set.emitters[i].power();
     alias_ = AliasTable(w);
   }
 }

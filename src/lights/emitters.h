@@ -84,7 +84,6 @@ class EmitterSelector {
 
  private:
   Kind kind_;
-  uint32_t n_;
   UniformIndex uniform_;
   AliasTable alias_;
 };
