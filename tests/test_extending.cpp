@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "core/sampling.h"
 #include "estimators/candidate_registry.h"
 #include "lights/candidate_source.h"
 #include "unbiased_harness.h"
@@ -19,43 +20,48 @@ namespace {
 // --- the guide's example source (docs/extending.md, step 1) ---
 
 /// `candidates.source=near`: an even mixture of "uniform among the emitters whose centroid is
-/// within `near.distance` of x" and "uniform over all emitters" (all of it when none is near).
-/// Full support: every emitter keeps at least 1/(2N).
+/// within `near.distance` of x" and "uniform over all emitters" (all of it when none is near):
+/// candidate i is uniform for even i, near for odd i. Full support: every emitter keeps at
+/// least half its uniform pmf (ceil(M/2) of the M candidates are uniform). The uniform draws use UniformIndex and
+/// ListIndex (core/sampling.h), whose pmfs are exact under the sampler's 2^24 numbers (1/N is not).
 class NearSource {
  public:
   struct Local {
     const uint32_t* near = nullptr;  // the near emitters, in increasing order
     uint32_t count = 0;
+    ListIndex index;  // uniform draws from the near list (count > 0)
     Vec3 x;
   };
   struct Scratch {
     std::vector<uint32_t> near;
   };
-  NearSource(const EmitterSet& set, float distance) : set_(set), d2_(distance * distance) {}
+  NearSource(const EmitterSet& set, float distance)
+      : set_(set), all_(set, EmitterSelector::Kind::Uniform), d2_(distance * distance) {}
 
   Local prepare(const SurfacePoint& x, Scratch& s) const {
     s.near.clear();
     for (uint32_t e = 0; e < uint32_t(set_.size()); ++e)
       if (isNear(e, x.x)) s.near.push_back(e);
-    return {s.near.data(), uint32_t(s.near.size()), x.x};
+    Local l{s.near.data(), uint32_t(s.near.size()), {}, x.x};
+    if (l.count > 0) l.index = ListIndex(l.count);
+    return l;
   }
-  void sampleBlock(const Local& l, uint32_t /*i0*/, uint32_t /*M*/, const float* u, int n, uint32_t* emitter,
+  void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
-    const uint32_t N = uint32_t(set_.size());
     for (int j = 0; j < n; ++j) {
-      if (l.count > 0 && u[j] < 0.5f) {  // the near half, u[j] rescaled to [0, 1)
-        emitter[j] = l.near[std::min(uint32_t(2.0f * u[j] * float(l.count)), l.count - 1)];
-      } else {  // the uniform half (or all of it)
-        const float v = l.count > 0 ? 2.0f * u[j] - 1.0f : u[j];
-        emitter[j] = std::min(uint32_t(v * float(N)), N - 1);
-      }
-      pmf[j] = this->pmf(l, emitter[j], 0);
+      const bool near = l.count > 0 && (i0 + uint32_t(j)) % 2 == 1;
+      emitter[j] = near ? l.near[l.index.sample(u[j])] : all_.sample(u[j]);
+      pmf[j] = this->pmf(l, emitter[j], M);
     }
   }
-  float pmf(const Local& l, uint32_t e, uint32_t /*M*/) const {
-    const float uniform = 1.0f / float(set_.size());
+  /// The mixture over the M candidates: floor(M/2) near draws and ceil(M/2) uniform ones.
+  float pmf(const Local& l, uint32_t e, uint32_t M) const {
+    const float uniform = all_.pmf(e);
     if (l.count == 0) return uniform;
-    return 0.5f * (isNear(e, l.x) ? 1.0f / float(l.count) : 0.0f) + 0.5f * uniform;
+    const uint32_t* at = std::lower_bound(l.near, l.near + l.count, e);
+    const float pNear = at != l.near + l.count && *at == e ? l.index.pmf(uint32_t(at - l.near)) : 0.0f;
+    const float nNear = float(M / 2);
+    return (nNear * pNear + (float(M) - nNear) * uniform) / float(M);
   }
   bool fullSupport() const { return true; }
 
@@ -66,6 +72,7 @@ class NearSource {
     return dot(d, d) <= d2_;
   }
   const EmitterSet& set_;
+  EmitterSelector all_;
   float d2_;
 };
 static_assert(CandidateSource<NearSource>);

@@ -421,6 +421,72 @@ TEST(Candidates, BvhTruncatedPmf) { checkBvhPmf(BvhSource::Mode::Truncated); }
 TEST(Candidates, BvhDefensivePmf) { checkBvhPmf(BvhSource::Mode::Defensive); }
 TEST(Candidates, BvhAdaptivePmf) { checkBvhPmf(BvhSource::Mode::Adaptive); }
 
+// Every one of the 2^24 uniform numbers through the BVH source's draws (as
+// Sampling.IndexPmfsAreExactOverEveryUniformNumber for the index maps): truncated, each
+// emitter's count over R(x), or over all 400 emitters where R(x) is empty, is its pmf times
+// 2^24 exactly (1/|R(x)| and 1/400 are not); defensive, the pmf is the mixture of those counts
+// to within the float rounding of the mixture.
+TEST(Candidates, BvhPmfsAreExactOverEveryUniformNumber) {
+  BvhScene b(400, 9);
+  constexpr uint32_t S = 1u << 24, M = 64;
+  // A point whose |R(x)| (at least 3, not a power of two) does not divide 2^24, and one far
+  // from every box.
+  SurfacePoint sp;
+  sp.valid = true;
+  sp.n = Vec3(0, 1, 0);
+  Vec3 rich(0.0f);
+  uint32_t richCount = 0;
+  {
+    BvhSource src(b.set, b.tracer, b.io, BvhSource::Mode::Truncated, 0.125);
+    BvhSource::Scratch scratch;
+    for (int k = 0; k < 4000 && richCount == 0; ++k) {
+      sp.x = Vec3(float(k % 20), float((k / 20) % 20), float(k / 400)) * 0.5f;
+      const uint32_t c = src.prepare(sp, scratch).count;
+      if (c >= 3 && (c & (c - 1)) != 0) rich = sp.x, richCount = c;
+    }
+  }
+  ASSERT_GT(richCount, 0u) << "no point with |R(x)| that does not divide 2^24";
+  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive}) {
+    BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
+    for (Vec3 x : {rich, Vec3(100.0f, 100.0f, 100.0f)}) {
+      sp.x = x;
+      BvhSource::Scratch scratch;
+      const auto local = src.prepare(sp, scratch);
+      // Counts over every number of candidate 0 (from the fallback in defensive mode) and of
+      // candidates 32 to 63 (from R(x), through the block draw).
+      auto count = [&](bool fallback, std::vector<double>& c) {
+        c.assign(b.set.size(), 0);
+        float u[32], pmf[32];
+        uint32_t e[32];
+        for (uint32_t k0 = 0; k0 < S; k0 += 32) {
+          for (uint32_t j = 0; j < 32; ++j) u[j] = float(k0 + j) * 0x1p-24f;
+          if (fallback)
+            for (uint32_t j = 0; j < 32; ++j) e[j] = src.sample(local, 0, M, u[j], pmf[j]);
+          else
+            src.sampleBlock(local, 32, M, u, 32, e, pmf);
+          for (uint32_t j = 0; j < 32; ++j) {
+            ASSERT_EQ(pmf[j], src.pmf(local, e[j], M));
+            c[e[j]] += 1;
+          }
+        }
+      };
+      std::vector<double> fromR, fromF;
+      count(false, fromR);
+      if (mode == BvhSource::Mode::Truncated) {
+        for (uint32_t e = 0; e < b.set.size(); ++e)
+          ASSERT_EQ(double(src.pmf(local, e, M)) * S, fromR[e]) << "|R(x)| " << local.count << " emitter " << e;
+        continue;
+      }
+      count(true, fromF);
+      const double nUni = std::lround(local.share * M);
+      for (uint32_t e = 0; e < b.set.size(); ++e) {
+        const double exact = ((M - nUni) * fromR[e] + nUni * fromF[e]) / (double(M) * S);
+        ASSERT_NEAR(src.pmf(local, e, M), exact, 3e-7 * exact) << "|R(x)| " << local.count << " emitter " << e;
+      }
+    }
+  }
+}
+
 // Adaptive mode: the fallback's share follows the light R(x) holds (all of it where no box holds
 // the cube's centre, little deep inside boxes), is the same whatever the cache holds, and is
 // never below 1/64.

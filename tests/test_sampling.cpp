@@ -126,6 +126,11 @@ TEST(Sampling, IndexPmfsAreExactOverEveryUniformNumber) {
     check(
         n, [&](float x) { return u.sample(x); }, [&](uint32_t i) { return u.pmf(i); }, nullptr);
   }
+  for (uint32_t n : {1u, 3u, 7u, 4096u, 24000u, 1000003u, (1u << 24) - 1}) {
+    const ListIndex list(n);
+    check(
+        n, [&](float x) { return list.sample(x); }, [&](uint32_t i) { return list.pmf(i); }, nullptr);
+  }
   for (uint32_t n : {5u, 24000u, 300007u}) {
     // Weights over 6 decades, some zero.
     Sampler rng(77, 0, n, 0);

@@ -128,23 +128,36 @@ TEST(Simd, BoxFilterAndListDrawsEqualScalar) {
         ASSERT_EQ(count, expected.size());
         for (uint32_t i = 0; i < count; ++i) ASSERT_EQ(out[i], expected[i]);
       }
-      // Uniform draws from a list.
-      const uint32_t listSize = 1 + rng.nextIndex(5000);
-      std::vector<uint32_t> list(listSize);
-      for (uint32_t& e : list) e = rng.nextIndex(1u << 20);
+    }
+  });
+}
+
+TEST(Simd, ListDrawsEqualScalar) {
+  // The kernel behind the BVH source's draws from R(x) against ListIndex::sample and pmf, at
+  // lengths that divide 2^24 and that do not, up to 2^24, with the largest number below 1 (the
+  // clamp).
+  forEachSimdTarget([&](const std::string&) {
+    Sampler rng(93, 0, 0, 0);
+    std::vector<uint32_t> sizes{1, 2, 3, 7, 4096, 5000, 24000, 1000003, (1u << 24) - 1, 1u << 24};
+    for (int t = 0; t < 40; ++t) sizes.push_back(1 + rng.nextIndex(t < 20 ? 5000 : 1u << 24));
+    std::vector<uint32_t> list(1u << 24);  // every list is a prefix of this one
+    for (uint32_t i = 0; i < list.size(); ++i) list[i] = i * 3u + 1u;
+    for (uint32_t listSize : sizes) {
+      const ListIndex index(listSize);
       const int m = 1 + int(rng.nextIndex(70));
       std::vector<float> u(m), pmf(m + 1, -1);
       for (float& v : u) v = rng.next();
-      u[0] = 0.99999994f;  // the largest number below 1: the clamp
+      u[0] = 0.99999994f;
+      if (m > 1) u[1] = 0.0f;
       std::vector<uint32_t> e(m + 1, 7);
-      if (simd::drawFromList(list.data(), listSize, 0.25f, u.data(), m, e.data(), pmf.data())) {
-        for (int j = 0; j < m; ++j) {
-          ASSERT_EQ(e[j], list[std::min(uint32_t(u[j] * float(listSize)), listSize - 1)]) << j;
-          ASSERT_EQ(pmf[j], 0.25f);
-        }
-        ASSERT_EQ(e[m], 7u);
-        ASSERT_EQ(pmf[m], -1.0f);
+      if (!simd::drawFromList(list.data(), index, u.data(), m, e.data(), pmf.data())) continue;
+      for (int j = 0; j < m; ++j) {
+        const uint32_t at = index.sample(u[j]);
+        ASSERT_EQ(e[j], list[at]) << listSize << " " << j;
+        ASSERT_EQ(pmf[j], index.pmf(at)) << listSize << " " << j;
       }
+      ASSERT_EQ(e[m], 7u);
+      ASSERT_EQ(pmf[m], -1.0f);
     }
   });
 }

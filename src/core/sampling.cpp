@@ -35,6 +35,14 @@ UniformIndex::UniformIndex(uint32_t n) : n_(n), wide_((size_t(n) + 31) / 32, 0) 
   }
 }
 
+ListIndex::ListIndex(uint32_t n) : n_(n) {
+  constexpr uint32_t S = uint32_t(kUnits);
+  if (n == 0 || n > S) throw std::invalid_argument("ListIndex: n must be in [1, 2^24]");
+  const uint32_t q = S / n;  // in 32 bits: made at every shading point
+  r_ = S - q * n, s_ = r_ == 0 ? 0 : n - r_;
+  pWide_ = float(double(q + 1) * 0x1p-24), pNarrow_ = float(double(q) * 0x1p-24);
+}
+
 void UniformIndex::sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const {
   if (simd::uniformIndices(wide_.data(), n_, pNarrow_, pWide_, u, n, index, pmf)) return;
   for (int j = 0; j < n; ++j) pmf[j] = this->pmf(index[j] = sample(u[j]));

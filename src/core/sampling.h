@@ -74,6 +74,9 @@ constexpr uint32_t kUnitBits = 24;
 constexpr uint64_t kUnits = uint64_t(1) << kUnitBits;  // 2^24, how many numbers there are
 inline uint32_t unitsOf(float u) { return std::min(uint32_t(u * 0x1p24f), uint32_t(kUnits - 1)); }
 
+/// Index min(floor(u n), n - 1) < n of a uniform number u = k / 2^24, n <= 2^24 (exact in doubles).
+inline uint32_t uniformIndexOf(float u, uint32_t n) { return std::min(uint32_t(double(u) * double(n)), n - 1); }
+
 /// Index i < n of one uniform number u = k / 2^24, n <= 2^24, with its exact pmf: i =
 /// floor(u n) (exact in doubles: 24 by 24 significant bits), so index i takes the k in
 /// [ceil(i 2^24 / n), ceil((i + 1) 2^24 / n)): q or q + 1 of them (2^24 = q n + r, r indices
@@ -84,7 +87,7 @@ class UniformIndex {
  public:
   UniformIndex() = default;
   explicit UniformIndex(uint32_t n);
-  uint32_t sample(float u) const { return std::min(uint32_t(double(u) * double(n_)), n_ - 1); }
+  uint32_t sample(float u) const { return uniformIndexOf(u, n_); }
   float pmf(uint32_t i) const { return (wide_[i >> 5] >> (i & 31)) & 1 ? pWide_ : pNarrow_; }
   /// sample() and pmf() of u[0..n): index[j], pmf[j] (the SIMD kernel simd::uniformIndices, the
   /// same values).
@@ -93,6 +96,28 @@ class UniformIndex {
  private:
   uint32_t n_ = 0;
   std::vector<uint32_t> wide_;  // bit i: index i takes q + 1 values of k
+  float pWide_ = 0, pNarrow_ = 0;
+};
+
+/// UniformIndex for a length known only where it is drawn (a list made at a shading point): the
+/// same draw and pmfs, each index's width by arithmetic instead of a table. With 2^24 = q n + r,
+/// index i takes q + 1 numbers where a multiple of n lies in [i r, (i + 1) r), that is where
+/// (i (n - r)) mod n < r, and q otherwise. Construction costs one division.
+class ListIndex {
+ public:
+  ListIndex() = default;
+  explicit ListIndex(uint32_t n);
+  uint32_t size() const { return n_; }
+  uint32_t sample(float u) const { return uniformIndexOf(u, n_); }
+  float pmf(uint32_t i) const { return (uint64_t(i) * s_) % n_ < r_ ? pWide_ : pNarrow_; }
+  /// What the SIMD kernel (simd::drawFromList) takes: n, r, n - r (mod n) and the two pmfs.
+  uint32_t r() const { return r_; }
+  uint32_t s() const { return s_; }
+  float pWide() const { return pWide_; }
+  float pNarrow() const { return pNarrow_; }
+
+ private:
+  uint32_t n_ = 0, r_ = 0, s_ = 0;
   float pWide_ = 0, pNarrow_ = 0;
 };
 

@@ -92,7 +92,13 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
 
 BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
                      double defensiveFraction, bool cache)
-    : set_(set), tracer_(tracer), opt_(opt), n_(uint32_t(set.size())), mode_(mode), fraction_(defensiveFraction) {
+    : set_(set),
+      tracer_(tracer),
+      opt_(opt),
+      n_(uint32_t(set.size())),
+      mode_(mode),
+      fraction_(defensiveFraction),
+      uniform_(set, EmitterSelector::Kind::Uniform) {
   auto t0 = std::chrono::steady_clock::now();
   boxes_ = influenceBoxes(set, opt, tracer);
   makeSpheres();

@@ -61,6 +61,7 @@ class BvhSource {
   struct Local {
     const uint32_t* relevant = nullptr;
     uint32_t count = 0;
+    ListIndex index;  // uniform draws from R(x) and their exact pmfs (count > 0)
     Vec3 x;
     GridSource::Local grid;  // with the grid fallback
     TileSource::Local tile;  // with the tiles fallback
@@ -198,30 +199,18 @@ class BvhSource {
       containing(c, sp.x, scratch.relevant);
     }
     l.relevant = scratch.relevant.data(), l.count = uint32_t(scratch.relevant.size());
+    if (l.count > 0) l.index = ListIndex(l.count);
     return l;
   }
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
-    if (fallback_ != Fallback::Uniform || l.cdf) {
-      const bool fromFallback = i < uniformCount(l, M) || l.count == 0;
-      const uint32_t e = fromFallback ? (fallback_ != Fallback::Uniform ? sampleFallback(l, u)
-                                                                        : std::min(uint32_t(u * float(n_)), n_ - 1))
-                                      : sampleRelevant(l, u);
-      pmf = this->pmf(l, e, M);
-      return e;
-    }
-    if (i < uniformCount(l, M) || l.count == 0) {
-      uint32_t e = std::min(uint32_t(u * float(n_)), n_ - 1);
-      pmf = this->pmf(l, e, M);
-      return e;
-    }
-    // Drawn from R(x): its box contains x, so p_bvh = 1/|R(x)| without the box test.
-    pmf = mixture(l, 1.0f / float(l.count), M);
-    return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
+    const bool fromFallback = i < uniformCount(l, M) || l.count == 0;
+    const uint32_t e = fromFallback ? sampleFallback(l, u) : sampleRelevant(l, u);
+    pmf = this->pmf(l, e, M);
+    return e;
   }
-  /// sample() for candidates i0, i0 + 1, ... with u[0..n): with R(x) empty all in one loop
-  /// (uniform, one pmf); otherwise the uniform ones one by one, those from R(x) in one loop
-  /// (their pmf is the same).
+  /// sample() for candidates i0, i0 + 1, ... with u[0..n): with R(x) empty all in one block
+  /// (uniform); otherwise the uniform ones one by one, those from R(x) in one block.
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
     if (fallback_ == Fallback::Tiles && l.count == 0 && mode_ == Mode::Truncated) {
@@ -235,49 +224,45 @@ class BvhSource {
       return;
     }
     if (l.count == 0) {
-      const float p = mixture(l, 1.0f / float(n_), M), count = float(n_);
-      for (int j = 0; j < n; ++j) emitter[j] = std::min(uint32_t(u[j] * count), n_ - 1), pmf[j] = p;
+      uniform_.sampleBlock(u, n, emitter, pmf);
+      for (int j = 0; j < n; ++j) pmf[j] = mix(l, pmf[j], pmf[j], M);
       return;
     }
     // The uniform ones: all drawn (their boxes prefetched), then the box tests.
     const uint32_t nUni = uniformCount(l, M);
     const int uniform = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
     for (int j = 0; j < uniform; ++j) {
-      emitter[j] = std::min(uint32_t(u[j] * float(n_)), n_ - 1);
+      emitter[j] = uniform_.sample(u[j]);
       __builtin_prefetch(&boxes_[emitter[j]]);
     }
-    const float p = mixture(l, 1.0f / float(l.count), M), pOutside = mixture(l, 0.0f, M);
-    for (int j = 0; j < uniform; ++j) pmf[j] = boxes_[emitter[j]].contains(l.x) ? p : pOutside;
+    for (int j = 0; j < uniform; ++j) pmf[j] = mix(l, relevantPmf(l, emitter[j]), uniform_.pmf(emitter[j]), M);
     int j = uniform;
     if (j == n) return;
-    const float count = float(l.count);
-    if (simd::drawFromList(l.relevant, l.count, p, u + j, n - j, emitter + j, pmf + j)) return;
-    for (; j < n; ++j) {
-      emitter[j] = l.relevant[std::min(uint32_t(u[j] * count), l.count - 1)];
-      pmf[j] = p;
-    }
+    // Those from R(x): p_R by their position in R(x), without the box test.
+    if (!simd::drawFromList(l.relevant, l.index, u + j, n - j, emitter + j, pmf + j))
+      for (int k = j; k < n; ++k) {
+        const uint32_t at = l.index.sample(u[k]);
+        emitter[k] = l.relevant[at], pmf[k] = l.index.pmf(at);
+      }
+    if (mode_ != Mode::Truncated)
+      for (; j < n; ++j) pmf[j] = mix(l, pmf[j], uniform_.pmf(emitter[j]), M);
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
-    if (fallback_ != Fallback::Uniform) {
-      // ((M - n_uni) p_R + n_uni p_F) / M, p_R = p_F where R(x) is empty.
-      const float pF = fallbackPmf(l, e);
-      const float pR = l.count == 0 ? pF : relevantPmf(l, e);
-      if (mode_ == Mode::Truncated) return pR;
-      const float nUni = float(uniformCount(l, M));
-      return ((float(M) - nUni) * pR + nUni * pF) / float(M);
-    }
-    float pBvh = l.count == 0 ? 1.0f / float(n_) : relevantPmf(l, e);
-    return mixture(l, pBvh, M);
+    const float pF = fallbackPmf(l, e);
+    return mix(l, l.count == 0 ? pF : relevantPmf(l, e), pF, M);
   }
   /// p_R(e): the probability that a candidate drawn from R(x) (not empty) is e.
+  /// Uniform weighting: the pmf of e's position in R(x) (ListIndex, exact under the 2^24
+  /// numbers; R(x) is sorted).
   float relevantPmf(const Local& l, uint32_t e) const {
     if (!boxes_[e].contains(l.x)) return 0.0f;
-    return l.cdf ? boundWeight(e, l.x, l.n) / l.total : 1.0f / float(l.count);
+    if (l.cdf) return boundWeight(e, l.x, l.n) / l.total;
+    return l.index.pmf(uint32_t(std::lower_bound(l.relevant, l.relevant + l.count, e) - l.relevant));
   }
   /// An emitter of R(x) drawn by p_R.
   uint32_t sampleRelevant(const Local& l, float u) const {
-    if (!l.cdf) return l.relevant[std::min(uint32_t(u * float(l.count)), l.count - 1)];
+    if (!l.cdf) return l.relevant[l.index.sample(u)];
     const float* end = l.cdf + l.count;
     const float* it = std::upper_bound(l.cdf, end, u * l.total);
     // Never an emitter of zero weight (one whose running sum does not grow).
@@ -293,11 +278,12 @@ class BvhSource {
   }
   /// Inside R(x) by boundWeight (`bvh.weighting`); builds the light tree the weights need.
   void setWeighting(Weighting w);
-  /// (n_bvh p_bvh + n_uni / N) / M in defensive and adaptive mode, p_bvh when truncated.
-  float mixture(const Local& l, float pBvh, uint32_t M) const {
-    if (mode_ == Mode::Truncated) return pBvh;
-    float nUni = float(uniformCount(l, M));
-    return ((float(M) - nUni) * pBvh + nUni / float(n_)) / float(M);
+  /// ((M - n_uni) p_R + n_uni p_F) / M in defensive and adaptive mode (p_R = p_F where R(x) is
+  /// empty), p_R when truncated.
+  float mix(const Local& l, float pR, float pF, uint32_t M) const {
+    if (mode_ == Mode::Truncated) return pR;
+    const float nUni = float(uniformCount(l, M));
+    return ((float(M) - nUni) * pR + nUni * pF) / float(M);
   }
   /// The candidates (the first ones of M) drawn from the fallback at l: round(share M), at least 1.
   uint32_t uniformCount(const Local& l, uint32_t M) const {
@@ -354,14 +340,14 @@ class BvhSource {
       tree_->sampleBlock(l.tree, 0, 1, &u, 1, &e, &p);
       return e;
     }
-    return std::min(uint32_t(u * float(n_)), n_ - 1);
+    return uniform_.sample(u);
   }
   float fallbackPmf(const Local& l, uint32_t e) const {
     if (fallback_ == Fallback::Power) return power_->pmf(e);
     if (fallback_ == Fallback::Grid) return grid_->pmf(l.grid, e, 1);
     if (fallback_ == Fallback::Tiles) return tiles_->pmf(l.tile, e, 1);  // every entry's marginal pmf
     if (fallback_ == Fallback::Tree) return tree_->pmf(l.tree, e, 1);
-    return 1.0f / float(n_);
+    return uniform_.pmf(e);
   }
   /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
   /// test 16 boxes at once and compress the ids that pass; the same list either way).
@@ -394,6 +380,7 @@ class BvhSource {
   Fallback fallback_ = Fallback::Uniform;
   Weighting weighting_ = Weighting::Uniform;
   bool fallbackFull_ = true;  // the fallback reaches every emitter
+  EmitterSelector uniform_;   // the uniform fallback, exact pmfs (UniformIndex)
   std::unique_ptr<EmitterSelector> power_;
   std::unique_ptr<GridSource> grid_;
   std::unique_ptr<TileSource> tiles_;

@@ -1,5 +1,5 @@
 // The influence-box source (lights/bvh_source.h): the boxes of a cached cell that contain a
-// point, and uniform draws from the list of relevant emitters.
+// point, and uniform draws from the list of relevant emitters with their exact pmfs.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "simd/bvh_kernel.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstring>
 
+#include "core/sampling.h"
 #include "simd/kernels.h"
 #include "simd/ops-inl.h"
 #include "simd/targets.h"
@@ -37,35 +38,60 @@ void BoxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
   *count = got;
 }
 
-/// DrawFromList of one vector of numbers u (lanes whose u is 0 draw list[0], a valid index).
-HWY_INLINE void DrawVector(const int32_t* words, VF vCount, VI vLast, VF p, const float* u, uint32_t* emitter,
+/// The widths of one vector's indices i of a list of n (ListIndex::pmf): wide where
+/// (i s) mod n < r, formed in doubles as i s - n floor((i s + 1/2) / n), exact: i s < 2^48, and
+/// (i s + 1/2) / n lies at least 1/(2n) >= 2^-25 from an integer, far beyond the error of the
+/// product with a rounded 1/n (at most 2^-28 below 2^24).
+struct ListWidths {
+  double n, invN, r, s, pNarrow, pWide;
+};
+template <class DD, class VD>
+HWY_INLINE VD ListPmfHalf(DD dd, VD i, const ListWidths& w) {
+  const VD x = hn::Mul(i, hn::Set(dd, w.s));
+  const VD quot = hn::Floor(hn::Mul(hn::Add(x, hn::Set(dd, 0.5)), hn::Set(dd, w.invN)));
+  const VD rest = hn::NegMulAdd(quot, hn::Set(dd, w.n), x);
+  return hn::IfThenElse(hn::Lt(rest, hn::Set(dd, w.r)), hn::Set(dd, w.pWide), hn::Set(dd, w.pNarrow));
+}
+
+/// DrawFromList of one vector of numbers u.
+HWY_INLINE void DrawVector(const int32_t* words, const ListWidths& w, VI vLast, const float* u, uint32_t* emitter,
                            float* pmf) {
   const DF d;
   const DI di;
-  // The same truncation and clamp as the scalar draw (u * count < 2^31), the list gathered.
-  const VI i = hn::Min(hn::ConvertTo(di, hn::Mul(hn::LoadU(d, u), vCount)), vLast);
+  const hn::Half<DF> dh;
+  const hn::Half<DI> dhi;
+  const hn::Rebind<double, hn::Half<DF>> dd;
+  // floor(u n) in doubles (exact), as uniformIndexOf; the list gathered.
+  const VF v = hn::LoadU(d, u);
+  const auto n = hn::Set(dd, w.n);
+  const auto lo = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dh, v)), n));
+  const auto hi = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dh, v)), n));
+  const VI i = hn::Min(hn::Combine(di, hi, lo), vLast);
   hn::StoreU(hn::BitCast(DU(), hn::GatherIndex(di, words, i)), DU(), emitter);
-  hn::StoreU(p, d, pmf);
+  // Each index's pmf.
+  const auto pLo = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::LowerHalf(dhi, i)), w));
+  const auto pHi = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::UpperHalf(dhi, i)), w));
+  hn::StoreU(hn::Combine(d, pHi, pLo), d, pmf);
 }
 
-void DrawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf) {
-  const DF d;
+void DrawFromList(const uint32_t* list, uint32_t count, uint32_t r, uint32_t s, float pNarrow, float pWide,
+                  const float* u, int n, uint32_t* emitter, float* pmf) {
   const DI di;
-  const size_t N = hn::Lanes(d);
-  const VF vCount = hn::Set(d, float(count)), vP = hn::Set(d, p);
+  const size_t N = hn::Lanes(di);
+  const ListWidths w{double(count), 1.0 / double(count), double(r), double(s), double(pNarrow), double(pWide)};
   const VI vLast = hn::Set(di, int32_t(count - 1));
   const int32_t* words = reinterpret_cast<const int32_t*>(list);
   size_t j = 0;
-  for (; j + N <= size_t(n); j += N) DrawVector(words, vCount, vLast, vP, u + j, emitter + j, pmf + j);
+  for (; j + N <= size_t(n); j += N) DrawVector(words, w, vLast, u + j, emitter + j, pmf + j);
   if (j == size_t(n)) return;
   // The last, partial vector through buffers.
   const size_t rest = size_t(n) - j;
   HWY_ALIGN float uj[16] = {}, pj[16];
   HWY_ALIGN uint32_t e[16];
   std::memcpy(uj, u + j, rest * sizeof(float));
-  DrawVector(words, vCount, vLast, vP, uj, e, pj);
+  DrawVector(words, w, vLast, uj, e, pj);
   std::memcpy(emitter + j, e, rest * sizeof(uint32_t));
-  std::fill_n(pmf + j, rest, p);
+  std::memcpy(pmf + j, pj, rest * sizeof(float));
 }
 
 /// UniformIndices of one vector of numbers u.
@@ -135,9 +161,10 @@ bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
   return true;
 }
 
-bool drawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf) {
-  if (scalarPinned() || count == 0 || count > uint32_t(INT32_MAX)) return false;
-  HWY_DYNAMIC_DISPATCH(DrawFromList)(list, count, p, u, n, emitter, pmf);
+bool drawFromList(const uint32_t* list, const ListIndex& index, const float* u, int n, uint32_t* emitter, float* pmf) {
+  if (scalarPinned() || index.size() == 0) return false;
+  HWY_DYNAMIC_DISPATCH(DrawFromList)
+  (list, index.size(), index.r(), index.s(), index.pNarrow(), index.pWide(), u, n, emitter, pmf);
   return true;
 }
 }  // namespace restir::simd

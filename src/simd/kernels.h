@@ -16,6 +16,7 @@ struct SurfacePoint;
 struct NeighbourKey;
 struct Reservoir;
 struct CombineLanes;
+class ListIndex;
 struct NeighbourLanes;
 }  // namespace restir
 
@@ -138,7 +139,8 @@ bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
 bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf);
 
-/// emitter[j] = list[min(uint32(u[j] * float(count)), count - 1)] and pmf[j] = p, for j < n.
-bool drawFromList(const uint32_t* list, uint32_t count, float p, const float* u, int n, uint32_t* emitter, float* pmf);
+/// ListIndex draws from a list (core/sampling.h): emitter[j] = list[index.sample(u[j])] and
+/// pmf[j] = index.pmf of that position, for j < n (the same values).
+bool drawFromList(const uint32_t* list, const ListIndex& index, const float* u, int n, uint32_t* emitter, float* pmf);
 
 }  // namespace restir::simd
