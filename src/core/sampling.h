@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/large_array.h"
 #include "core/math.h"
 #include "core/rng.h"
 
@@ -144,8 +145,8 @@ class AliasTable {
     uint32_t keep;   // the bin's own index where the rest is below this (2^24: always)
     uint32_t alias;  // index taken otherwise
   };
-  std::vector<Bin> bins_;
-  std::vector<float> pmf_;
+  LargeArray<Bin> bins_;  // on huge pages (large_array.h): drawn at random
+  LargeArray<float> pmf_;
 };
 
 }  // namespace restir

@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "core/error.h"
+#include "core/large_array.h"
 #include "core/params.h"
 #include "core/prefetch.h"
 #include "core/sampling.h"
@@ -862,7 +863,7 @@ class Restir final : public Estimator {
   // BSDF candidates (ownBsdf_, see the top of this file), current_ holds the light candidates
   // only (and becomes the history), and own_ the pixel's reservoir with its BSDF candidates too,
   // after temporal reuse: its spatial reuse's canonical input.
-  std::vector<Reservoir> current_, final_, prevFinal_, own_;
+  LargeArray<Reservoir> current_, final_, prevFinal_, own_;  // on huge pages (reuse reads them at random)
   bool ownBsdf_ = false;
   /// The canonical input of pixel p's spatial reuse.
   const Reservoir& canonical(size_t p) const { return ownBsdf_ ? own_[p] : current_[p]; }

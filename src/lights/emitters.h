@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "core/large_array.h"
 #include "core/math.h"
 #include "core/sampling.h"
 #include "scene/scene.h"
@@ -38,7 +39,7 @@ static_assert(sizeof(Emitter) == 64);
 
 /// All emitters of a scene (zero-area emissive triangles are skipped with a warning).
 struct EmitterSet {
-  std::vector<Emitter> emitters;
+  LargeArray<Emitter> emitters;     // on huge pages: candidates read them at random
   std::vector<int32_t> ofTriangle;  // triangle index -> emitter index, or -1
   std::vector<uint32_t> triangle;   // emitter index -> triangle index
   /// Animated scenes: emitter index -> the animation that moves it, -1 for static ones (empty

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/large_array.h"
 #include "core/math.h"
 #include "lights/emitters.h"
 #include "render/camera_model.h"
@@ -33,8 +34,9 @@ struct NeighbourKey {
 struct GBuffer {
   int width = 0, height = 0;
   CameraModel camera;
-  std::vector<SurfacePoint> points;
-  std::vector<NeighbourKey> keys;  // keys[p] from points[p]
+  // On huge pages (large_array.h): reuse reads the neighbours' points at random.
+  LargeArray<SurfacePoint> points;
+  LargeArray<NeighbourKey> keys;  // keys[p] from points[p]
   std::vector<Vec3> emitted;  // radiance points[p] emits towards the camera (0 unless it is on an emitter's lit side)
   /// Sizes the arrays for a w x h image (new pages are touched now, by this thread).
   void resize(int w, int h) {
