@@ -269,6 +269,9 @@ TEST(Cli, BenchWritesTimingsAndLimitRun) {
   // gives it its time. Every timed frame has a previous one.
   EXPECT_GT(j["stages_median_ms"]["temporal"].get<double>(), 0.0);
   EXPECT_GT(j["stages_median_ms"]["candidates"].get<double>(), 0.0);
+  // The region cache: some point ran a query (the first of each cube), most did not.
+  EXPECT_GT(j["region_queries_per_point"].get<double>(), 0.0);
+  EXPECT_LT(j["region_queries_per_point"].get<double>(), 0.5);
   EXPECT_EQ(run("bench cornell --out " + (d / "b.txt").string()).code, 2);
   fs::remove_all(d);
 }
