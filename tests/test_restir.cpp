@@ -517,44 +517,55 @@ TEST(Candidates, BvhAdaptiveShare) {
   EXPECT_EQ(hi, 1.0);
 }
 
-// sampleBlock equals sample() candidate by candidate (emitter and pmf, bit for bit) in both
-// modes, for points with and without relevant emitters, over blocks that start anywhere.
+// sampleBlock equals sample() candidate by candidate (emitter and pmf, bit for bit) in every
+// mode, with the uniform, power and tiles fallbacks, for points with and without relevant
+// emitters, over blocks that start anywhere.
 TEST(Candidates, BvhBlockEqualsOneAtATime) {
   BvhScene b(400, 9);
-  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive, BvhSource::Mode::Adaptive}) {
-    BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
-    int empty = 0;
-    for (Vec3 x : {Vec3(4.0f, 5.0f, 5.0f), Vec3(6.0f, 5.0f, 5.0f), Vec3(100.0f, 100.0f, 100.0f)}) {
-      SurfacePoint sp;
-      sp.valid = true;
-      sp.x = x;
-      sp.n = Vec3(0, 1, 0);
-      BvhSource::Scratch scratch;
-      auto local = src.prepare(sp, scratch);
-      empty += local.count == 0 ? 1 : 0;
-      for (uint32_t M : {1u, 8u, 40u, 77u}) {
-        Sampler rng(5, 0, uint64_t(M), 0);
-        std::vector<float> u(M);
-        for (float& v : u) v = rng.next();
-        u[0] = 0.0f, u[M - 1] = 0x1.fffffep-1f;  // the ends of [0, 1)
-        for (uint32_t block : {7u, 32u}) {       // tails, and full 16-wide steps
-          for (uint32_t i0 = 0; i0 < M; i0 += block) {
-            const int n = int(std::min(M - i0, block));
-            uint32_t e[32];
-            float pmf[32];
-            src.sampleBlock(local, i0, M, &u[i0], n, e, pmf);
-            for (int j = 0; j < n; ++j) {
-              float p;
-              ASSERT_EQ(e[j], src.sample(local, i0 + uint32_t(j), M, u[i0 + uint32_t(j)], p))
-                  << "M " << M << " i " << i0 + j;
-              ASSERT_EQ(pmf[j], p);
+  using F = BvhSource::Fallback;
+  for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive, BvhSource::Mode::Adaptive})
+    for (F fallback : {F::Uniform, F::Power, F::Tiles}) {
+      BvhSource src(b.set, b.tracer, b.io, mode, 0.125);
+      if (fallback == F::Tiles) {
+        BvhSource::FallbackSource tiles;
+        tiles.tiles = std::make_unique<TileSource>(b.set, EmitterSelector::Kind::Power, 8, 64, 0.0);
+        src.setFallback(fallback, std::move(tiles));
+        src.beginFrame(FrameKey(3, 1));
+      } else if (fallback == F::Power) {
+        src.setFallback(fallback);
+      }
+      int empty = 0;
+      for (Vec3 x : {Vec3(4.0f, 5.0f, 5.0f), Vec3(6.0f, 5.0f, 5.0f), Vec3(100.0f, 100.0f, 100.0f)}) {
+        SurfacePoint sp;
+        sp.valid = true;
+        sp.x = x;
+        sp.n = Vec3(0, 1, 0);
+        BvhSource::Scratch scratch;
+        auto local = src.prepare(sp, scratch);
+        empty += local.count == 0 ? 1 : 0;
+        for (uint32_t M : {1u, 8u, 40u, 77u}) {
+          Sampler rng(5, 0, uint64_t(M), 0);
+          std::vector<float> u(M);
+          for (float& v : u) v = rng.next();
+          u[0] = 0.0f, u[M - 1] = 0x1.fffffep-1f;  // the ends of [0, 1)
+          for (uint32_t block : {7u, 32u}) {       // tails, and full 16-wide steps
+            for (uint32_t i0 = 0; i0 < M; i0 += block) {
+              const int n = int(std::min(M - i0, block));
+              uint32_t e[32];
+              float pmf[32];
+              src.sampleBlock(local, i0, M, &u[i0], n, e, pmf);
+              for (int j = 0; j < n; ++j) {
+                float p;
+                ASSERT_EQ(e[j], src.sample(local, i0 + uint32_t(j), M, u[i0 + uint32_t(j)], p))
+                    << "M " << M << " i " << i0 + j;
+                ASSERT_EQ(pmf[j], p);
+              }
             }
           }
         }
       }
+      EXPECT_EQ(empty, 1) << "one of the points should see no box";
     }
-    EXPECT_EQ(empty, 1) << "one of the points should see no box";
-  }
 }
 
 // Unbiased reuse asks a domain's support through SourceSupport: for the truncated BVH source it

@@ -209,8 +209,9 @@ class BvhSource {
     pmf = this->pmf(l, e, M);
     return e;
   }
-  /// sample() for candidates i0, i0 + 1, ... with u[0..n): with R(x) empty all in one block
-  /// (uniform); otherwise the uniform ones one by one, those from R(x) in one block.
+  /// sample() for candidates i0, i0 + 1, ... with u[0..n): with R(x) empty and the uniform
+  /// fallback all in one block; otherwise the fallback's ones one by one, those from R(x) in one
+  /// block.
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
     if (fallback_ == Fallback::Tiles && l.count == 0 && mode_ == Mode::Truncated) {
@@ -219,7 +220,7 @@ class BvhSource {
       tiles_->sampleBlock(l.tile, i0, M, u, n, emitter, pmf);
       return;
     }
-    if (fallback_ != Fallback::Uniform || l.cdf) {
+    if (l.cdf || (l.count == 0 && fallback_ != Fallback::Uniform)) {
       for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
       return;
     }
@@ -228,15 +229,16 @@ class BvhSource {
       for (int j = 0; j < n; ++j) pmf[j] = mix(l, pmf[j], pmf[j], M);
       return;
     }
-    // The uniform ones: all drawn (their boxes prefetched), then the box tests.
+    // The fallback's ones: all drawn (their boxes prefetched), then the box tests.
     const uint32_t nUni = uniformCount(l, M);
-    const int uniform = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
-    for (int j = 0; j < uniform; ++j) {
-      emitter[j] = uniform_.sample(u[j]);
+    const int fromFallback = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
+    for (int j = 0; j < fromFallback; ++j) {
+      emitter[j] = sampleFallback(l, u[j]);
       __builtin_prefetch(&boxes_[emitter[j]]);
     }
-    for (int j = 0; j < uniform; ++j) pmf[j] = mix(l, relevantPmf(l, emitter[j]), uniform_.pmf(emitter[j]), M);
-    int j = uniform;
+    for (int j = 0; j < fromFallback; ++j)
+      pmf[j] = mix(l, relevantPmf(l, emitter[j]), fallbackPmf(l, emitter[j]), M);
+    int j = fromFallback;
     if (j == n) return;
     // Those from R(x): p_R by their position in R(x), without the box test.
     if (!simd::drawFromList(l.relevant, l.index, u + j, n - j, emitter + j, pmf + j))
@@ -245,7 +247,7 @@ class BvhSource {
         emitter[k] = l.relevant[at], pmf[k] = l.index.pmf(at);
       }
     if (mode_ != Mode::Truncated)
-      for (; j < n; ++j) pmf[j] = mix(l, pmf[j], uniform_.pmf(emitter[j]), M);
+      for (; j < n; ++j) pmf[j] = mix(l, pmf[j], fallbackPmf(l, emitter[j]), M);
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
