@@ -236,8 +236,7 @@ class BvhSource {
       emitter[j] = sampleFallback(l, u[j]);
       __builtin_prefetch(&boxes_[emitter[j]]);
     }
-    for (int j = 0; j < fromFallback; ++j)
-      pmf[j] = mix(l, relevantPmf(l, emitter[j]), fallbackPmf(l, emitter[j]), M);
+    for (int j = 0; j < fromFallback; ++j) pmf[j] = mix(l, relevantPmf(l, emitter[j]), fallbackPmf(l, emitter[j]), M);
     int j = fromFallback;
     if (j == n) return;
     // Those from R(x): p_R by their position in R(x), without the box test.
