@@ -162,25 +162,47 @@ TEST(Simd, ListDrawsEqualScalar) {
   });
 }
 
+namespace {
+/// An index map's sampleBlock (its SIMD kernel) against its sample and pmf, number by number,
+/// for up to 70 numbers from rng with both ends of [0, 1), writing nothing past the block.
+template <class Map>
+void expectBlockEqualsOneByOne(const Map& map, Sampler& rng, uint32_t count) {
+  const int m = 1 + int(rng.nextIndex(70));
+  std::vector<float> u(m), pmf(m + 1, -1);
+  for (float& v : u) v = rng.next();
+  u[0] = 0.99999994f;  // the largest number below 1: the clamp
+  if (m > 1) u[1] = 0.0f;
+  std::vector<uint32_t> e(m + 1, 7);
+  map.sampleBlock(u.data(), m, e.data(), pmf.data());
+  for (int j = 0; j < m; ++j) {
+    ASSERT_EQ(e[j], map.sample(u[j])) << count << " " << j;
+    ASSERT_EQ(pmf[j], map.pmf(e[j])) << count << " " << j;
+  }
+  ASSERT_EQ(e[m], 7u);
+  ASSERT_EQ(pmf[m], -1.0f);
+}
+}  // namespace
+
 TEST(Simd, UniformIndicesEqualScalar) {
-  // The kernel behind UniformIndex::sampleBlock against UniformIndex::sample and pmf, at sizes
-  // that divide 2^24 and that do not, with the largest number below 1 (the clamp).
+  // The kernel behind UniformIndex::sampleBlock, at sizes that divide 2^24 and that do not.
   forEachSimdTarget([&](const std::string&) {
     for (uint32_t count : {1u, 7u, 4096u, 24000u, 1000003u, 1u << 24}) {
-      const UniformIndex uniform(count);
       Sampler rng(91, 0, count, 0);
-      const int m = 1 + int(rng.nextIndex(70));
-      std::vector<float> u(m), pmf(m + 1, -1);
-      for (float& v : u) v = rng.next();
-      u[0] = 0.99999994f;
-      std::vector<uint32_t> e(m + 1, 7);
-      uniform.sampleBlock(u.data(), m, e.data(), pmf.data());
-      for (int j = 0; j < m; ++j) {
-        ASSERT_EQ(e[j], uniform.sample(u[j])) << count << " " << j;
-        ASSERT_EQ(pmf[j], uniform.pmf(e[j])) << count << " " << j;
-      }
-      ASSERT_EQ(e[m], 7u);
-      ASSERT_EQ(pmf[m], -1.0f);
+      expectBlockEqualsOneByOne(UniformIndex(count), rng, count);
+    }
+  });
+}
+
+TEST(Simd, AliasIndicesEqualScalar) {
+  // The kernel behind AliasTable::sampleBlock, with weights over 6 decades and some zero, at
+  // sizes up to a million.
+  forEachSimdTarget([&](const std::string&) {
+    for (uint32_t count : {1u, 7u, 4096u, 24000u, 1000003u}) {
+      Sampler rng(97, 0, count, 0);
+      std::vector<double> w(count);
+      for (double& x : w) x = rng.next() < 0.05f ? 0.0 : std::pow(10.0, 6.0 * rng.next());
+      w[0] = 1.0;
+      expectBlockEqualsOneByOne(AliasTable(w), rng, count);
     }
   });
 }

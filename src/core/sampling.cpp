@@ -48,6 +48,14 @@ void UniformIndex::sampleBlock(const float* u, int n, uint32_t* index, float* pm
   for (int j = 0; j < n; ++j) pmf[j] = this->pmf(index[j] = sample(u[j]));
 }
 
+void AliasTable::sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const {
+  static_assert(sizeof(Bin) == 2 * sizeof(uint32_t));
+  if (simd::aliasIndices(reinterpret_cast<const uint32_t*>(bins_.data()), pmf_.data(), uint32_t(bins_.size()), u, n,
+                         index, pmf))
+    return;
+  for (int j = 0; j < n; ++j) pmf[j] = pmf_[index[j] = sample(u[j])];
+}
+
 AliasTable::AliasTable(const std::vector<double>& weights) {
   const size_t n = weights.size();
   if (n == 0) return;

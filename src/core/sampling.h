@@ -137,6 +137,9 @@ class AliasTable {
     return rest < bins_[i].keep ? i : bins_[i].alias;
   }
   float pmf(uint32_t i) const { return pmf_[i]; }
+  /// sample() and pmf() of u[0..n): index[j], pmf[j] (the SIMD kernel simd::aliasIndices, the
+  /// same values).
+  void sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const;
   size_t size() const { return pmf_.size(); }
   bool empty() const { return pmf_.empty(); }
 

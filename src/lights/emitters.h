@@ -75,11 +75,10 @@ class EmitterSelector {
   float pmf(uint32_t emitter) const { return kind_ == Kind::Power ? alias_.pmf(emitter) : uniform_.pmf(emitter); }
   /// sample() and pmf() for u[0..n): emitter[j], pmf[j].
   void sampleBlock(const float* u, int n, uint32_t* emitter, float* pmf) const {
-    if (kind_ == Kind::Power) {
-      for (int j = 0; j < n; ++j) pmf[j] = alias_.pmf(emitter[j] = alias_.sample(u[j]));
-      return;
-    }
-    uniform_.sampleBlock(u, n, emitter, pmf);
+    if (kind_ == Kind::Power)
+      alias_.sampleBlock(u, n, emitter, pmf);
+    else
+      uniform_.sampleBlock(u, n, emitter, pmf);
   }
   static Kind parse(const std::string& name);  // "uniform" | "power"; throws InputError
 

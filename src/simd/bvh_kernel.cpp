@@ -1,5 +1,6 @@
 // The influence-box source (lights/bvh_source.h): the boxes of a cached cell that contain a
-// point, and uniform draws from the list of relevant emitters with their exact pmfs.
+// point, and uniform draws from the list of relevant emitters with their exact pmfs; the block
+// draws of the index maps (core/sampling.h: UniformIndex, AliasTable).
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "simd/bvh_kernel.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -138,6 +139,50 @@ void UniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, flo
   std::memcpy(pmf + j, pj, rest * sizeof(float));
 }
 
+/// AliasIndices of one vector of numbers u: k count in doubles (exact, below 2^48), its bin
+/// and rest, the bin's keep and alias words gathered.
+HWY_INLINE void AliasVector(const int32_t* words, const float* pmfOf, double count, const float* u, uint32_t* index,
+                            float* pmf) {
+  const DF d;
+  const DI di;
+  const DU du;
+  const hn::Half<DI> dhi;
+  const hn::Rebind<double, hn::Half<DF>> dd;
+  // k = unitsOf(u): u 2^24, clamped below 2^24.
+  const VI k = hn::Min(hn::ConvertTo(di, hn::Mul(hn::LoadU(d, u), hn::Set(d, 0x1p24f))), hn::Set(di, (1 << 24) - 1));
+  const auto xLo = hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dhi, k)), hn::Set(dd, count));
+  const auto xHi = hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dhi, k)), hn::Set(dd, count));
+  const auto bLo = hn::Floor(hn::Mul(xLo, hn::Set(dd, 0x1p-24)));
+  const auto bHi = hn::Floor(hn::Mul(xHi, hn::Set(dd, 0x1p-24)));
+  const VI bin = hn::Combine(di, hn::DemoteTo(dhi, bHi), hn::DemoteTo(dhi, bLo));
+  const VI rest = hn::Combine(di, hn::DemoteTo(dhi, hn::NegMulAdd(bHi, hn::Set(dd, 0x1p24), xHi)),
+                              hn::DemoteTo(dhi, hn::NegMulAdd(bLo, hn::Set(dd, 0x1p24), xLo)));
+  const VI twice = hn::Add(bin, bin);
+  const VI keep = hn::GatherIndex(di, words, twice);
+  const VI alias = hn::GatherIndex(di, words, hn::Add(twice, hn::Set(di, 1)));
+  const VI e = hn::IfThenElse(hn::Lt(rest, keep), bin, alias);
+  hn::StoreU(hn::BitCast(du, e), du, index);
+  hn::StoreU(hn::GatherIndex(d, pmfOf, e), d, pmf);
+}
+
+void AliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, const float* u, int n, uint32_t* index,
+                  float* pmf) {
+  const DF d;
+  const size_t N = hn::Lanes(d);
+  const int32_t* words = reinterpret_cast<const int32_t*>(bins);
+  size_t j = 0;
+  for (; j + N <= size_t(n); j += N) AliasVector(words, pmfOf, double(count), u + j, index + j, pmf + j);
+  if (j == size_t(n)) return;
+  // The last, partial vector through buffers.
+  const size_t rest = size_t(n) - j;
+  HWY_ALIGN float uj[16] = {}, pj[16];
+  HWY_ALIGN uint32_t e[16];
+  std::memcpy(uj, u + j, rest * sizeof(float));
+  AliasVector(words, pmfOf, double(count), uj, e, pj);
+  std::memcpy(index + j, e, rest * sizeof(uint32_t));
+  std::memcpy(pmf + j, pj, rest * sizeof(float));
+}
+
 }  // namespace restir::simd::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -146,6 +191,14 @@ namespace restir::simd {
 HWY_EXPORT(BoxesContaining);
 HWY_EXPORT(DrawFromList);
 HWY_EXPORT(UniformIndices);
+HWY_EXPORT(AliasIndices);
+
+bool aliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, const float* u, int n, uint32_t* index,
+                  float* pmf) {
+  if (scalarPinned() || count == 0 || count > (1u << 24)) return false;
+  HWY_DYNAMIC_DISPATCH(AliasIndices)(bins, pmfOf, count, u, n, index, pmf);
+  return true;
+}
 
 bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf) {

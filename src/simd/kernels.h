@@ -139,6 +139,12 @@ bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
 bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf);
 
+/// AliasTable::sampleBlock (core/sampling.h): bins holds each bin's (keep, alias) words, count
+/// bins; index[j] = bin i = floor(k count / 2^24) of u[j] = k / 2^24 where the rest of k count
+/// (mod 2^24) is below its keep word, else its alias, and pmf[j] = pmf[index[j]].
+bool aliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, const float* u, int n, uint32_t* index,
+                  float* pmf);
+
 /// ListIndex draws from a list (core/sampling.h): emitter[j] = list[index.sample(u[j])] and
 /// pmf[j] = index.pmf of that position, for j < n (the same values).
 bool drawFromList(const uint32_t* list, const ListIndex& index, const float* u, int n, uint32_t* emitter, float* pmf);
