@@ -22,29 +22,21 @@ void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int
   }
 }
 
-UniformIndex::UniformIndex(uint32_t n) : n_(n), wide_((size_t(n) + 31) / 32, 0) {
-  constexpr uint64_t S = kUnits;
-  if (n == 0 || n > S) throw std::invalid_argument("UniformIndex: n must be in [1, 2^24]");
-  const uint64_t q = S / n;
-  pWide_ = float(double(q + 1) * 0x1p-24), pNarrow_ = float(double(q) * 0x1p-24);
-  uint64_t k0 = 0;  // ceil(i 2^24 / n)
-  for (uint64_t i = 0; i < n; ++i) {
-    const uint64_t k1 = ((i + 1) * S + n - 1) / n;
-    if (k1 - k0 > q) wide_[i >> 5] |= 1u << (i & 31);
-    k0 = k1;
-  }
-}
-
 ListIndex::ListIndex(uint32_t n) : n_(n) {
   constexpr uint32_t S = uint32_t(kUnits);
-  if (n == 0 || n > S) throw std::invalid_argument("ListIndex: n must be in [1, 2^24]");
+  if (n == 0 || n > S) throw std::invalid_argument("ListIndex, UniformIndex: n must be in [1, 2^24]");
   const uint32_t q = S / n;  // in 32 bits: made at every shading point
   r_ = S - q * n, s_ = r_ == 0 ? 0 : n - r_;
   pWide_ = float(double(q + 1) * 0x1p-24), pNarrow_ = float(double(q) * 0x1p-24);
 }
 
+UniformIndex::UniformIndex(uint32_t n) : widths_(n), wide_((size_t(n) + 31) / 32, 0) {
+  for (uint32_t i = 0; i < n; ++i)
+    if (widths_.wide(i)) wide_[i >> 5] |= 1u << (i & 31);
+}
+
 void UniformIndex::sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const {
-  if (simd::uniformIndices(wide_.data(), n_, pNarrow_, pWide_, u, n, index, pmf)) return;
+  if (simd::uniformIndices(wide_.data(), widths_.size(), widths_.pNarrow(), widths_.pWide(), u, n, index, pmf)) return;
   for (int j = 0; j < n; ++j) pmf[j] = this->pmf(index[j] = sample(u[j]));
 }
 

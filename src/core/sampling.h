@@ -81,36 +81,20 @@ inline uint32_t uniformIndexOf(float u, uint32_t n) { return std::min(uint32_t(d
 /// Index i < n of one uniform number u = k / 2^24, n <= 2^24, with its exact pmf: i =
 /// floor(u n) (exact in doubles: 24 by 24 significant bits), so index i takes the k in
 /// [ceil(i 2^24 / n), ceil((i + 1) 2^24 / n)): q or q + 1 of them (2^24 = q n + r, r indices
-/// with q + 1), counted once at construction (a bit per index). pmf(i) is that count over 2^24:
-/// 1/n where n divides 2^24, otherwise within 1/q of it relatively (0.14% at 24,000 emitters,
-/// 6% at a million), and estimators that divide by the pmf returned stay unbiased at any n.
-class UniformIndex {
- public:
-  UniformIndex() = default;
-  explicit UniformIndex(uint32_t n);
-  uint32_t sample(float u) const { return uniformIndexOf(u, n_); }
-  float pmf(uint32_t i) const { return (wide_[i >> 5] >> (i & 31)) & 1 ? pWide_ : pNarrow_; }
-  /// sample() and pmf() of u[0..n): index[j], pmf[j] (the SIMD kernel simd::uniformIndices, the
-  /// same values).
-  void sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const;
-
- private:
-  uint32_t n_ = 0;
-  std::vector<uint32_t> wide_;  // bit i: index i takes q + 1 values of k
-  float pWide_ = 0, pNarrow_ = 0;
-};
-
-/// UniformIndex for a length known only where it is drawn (a list made at a shading point): the
-/// same draw and pmfs, each index's width by arithmetic instead of a table. With 2^24 = q n + r,
-/// index i takes q + 1 numbers where a multiple of n lies in [i r, (i + 1) r), that is where
-/// (i (n - r)) mod n < r, and q otherwise. Construction costs one division.
+/// with q + 1). pmf(i) is that count over 2^24: 1/n where n divides 2^24, otherwise within 1/q
+/// of it relatively (0.14% at 24,000 emitters, 6% at a million), and estimators that divide by
+/// the pmf returned stay unbiased at any n.
 class ListIndex {
  public:
   ListIndex() = default;
   explicit ListIndex(uint32_t n);
   uint32_t size() const { return n_; }
   uint32_t sample(float u) const { return uniformIndexOf(u, n_); }
-  float pmf(uint32_t i) const { return (uint64_t(i) * s_) % n_ < r_ ? pWide_ : pNarrow_; }
+  /// Index i takes q + 1 numbers where a multiple of n lies in [i r, (i + 1) r), that is where
+  /// (i (n - r)) mod n < r: by arithmetic, for a length known only where it is drawn (a list
+  /// made at a shading point; construction costs one division).
+  bool wide(uint32_t i) const { return (uint64_t(i) * s_) % n_ < r_; }
+  float pmf(uint32_t i) const { return wide(i) ? pWide_ : pNarrow_; }
   /// What the SIMD kernel (simd::drawFromList) takes: n, r, n - r (mod n) and the two pmfs.
   uint32_t r() const { return r_; }
   uint32_t s() const { return s_; }
@@ -120,6 +104,23 @@ class ListIndex {
  private:
   uint32_t n_ = 0, r_ = 0, s_ = 0;
   float pWide_ = 0, pNarrow_ = 0;
+};
+
+/// ListIndex for a fixed n (the emitters), with the widths in a table made once (a bit per
+/// index), which the SIMD draw gathers.
+class UniformIndex {
+ public:
+  UniformIndex() = default;
+  explicit UniformIndex(uint32_t n);
+  uint32_t sample(float u) const { return widths_.sample(u); }
+  float pmf(uint32_t i) const { return (wide_[i >> 5] >> (i & 31)) & 1 ? widths_.pWide() : widths_.pNarrow(); }
+  /// sample() and pmf() of u[0..n): index[j], pmf[j] (the SIMD kernel simd::uniformIndices, the
+  /// same values).
+  void sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const;
+
+ private:
+  ListIndex widths_;
+  std::vector<uint32_t> wide_;  // bit i: widths_.wide(i)
 };
 
 /// Walker's alias table over non-negative weights (Vose's construction). sample(u) takes bin

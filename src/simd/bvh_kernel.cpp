@@ -39,6 +39,38 @@ void BoxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
   *count = got;
 }
 
+/// Runs vector(u, index, pmf) over u[0..n) one vector at a time, the last, partial vector
+/// through buffers (its missing numbers 0, which every draw maps to a valid index).
+template <class Vector>
+HWY_INLINE void ForEachVector(const float* u, int n, uint32_t* index, float* pmf, const Vector& vector) {
+  const size_t N = hn::Lanes(DF());
+  size_t j = 0;
+  for (; j + N <= size_t(n); j += N) vector(u + j, index + j, pmf + j);
+  if (j == size_t(n)) return;
+  const size_t rest = size_t(n) - j;
+  HWY_ALIGN float uj[16] = {}, pj[16];
+  HWY_ALIGN uint32_t e[16];
+  std::memcpy(uj, u + j, rest * sizeof(float));
+  vector(uj, e, pj);
+  std::memcpy(index + j, e, rest * sizeof(uint32_t));
+  std::memcpy(pmf + j, pj, rest * sizeof(float));
+}
+
+/// uniformIndexOf (core/sampling.h) of one vector: min(floor(u count), count - 1), the product
+/// in doubles (exact).
+HWY_INLINE VI UniformIndexVector(const float* u, double count) {
+  const DF d;
+  const DI di;
+  const hn::Half<DF> dh;
+  const hn::Half<DI> dhi;
+  const hn::Rebind<double, hn::Half<DF>> dd;
+  const VF v = hn::LoadU(d, u);
+  const auto n = hn::Set(dd, count);
+  const auto lo = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dh, v)), n));
+  const auto hi = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dh, v)), n));
+  return hn::Min(hn::Combine(di, hi, lo), hn::Set(di, int32_t(count) - 1));
+}
+
 /// The widths of one vector's indices i of a list of n (ListIndex::pmf): wide where
 /// (i s) mod n < r, formed in doubles as i s - n floor((i s + 1/2) / n), exact: i s < 2^48, and
 /// (i s + 1/2) / n lies at least 1/(2n) >= 2^-25 from an integer, far beyond the error of the
@@ -54,133 +86,68 @@ HWY_INLINE VD ListPmfHalf(DD dd, VD i, const ListWidths& w) {
   return hn::IfThenElse(hn::Lt(rest, hn::Set(dd, w.r)), hn::Set(dd, w.pWide), hn::Set(dd, w.pNarrow));
 }
 
-/// DrawFromList of one vector of numbers u.
-HWY_INLINE void DrawVector(const int32_t* words, const ListWidths& w, VI vLast, const float* u, uint32_t* emitter,
-                           float* pmf) {
-  const DF d;
-  const DI di;
-  const hn::Half<DF> dh;
-  const hn::Half<DI> dhi;
-  const hn::Rebind<double, hn::Half<DF>> dd;
-  // floor(u n) in doubles (exact), as uniformIndexOf; the list gathered.
-  const VF v = hn::LoadU(d, u);
-  const auto n = hn::Set(dd, w.n);
-  const auto lo = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dh, v)), n));
-  const auto hi = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dh, v)), n));
-  const VI i = hn::Min(hn::Combine(di, hi, lo), vLast);
-  hn::StoreU(hn::BitCast(DU(), hn::GatherIndex(di, words, i)), DU(), emitter);
-  // Each index's pmf.
-  const auto pLo = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::LowerHalf(dhi, i)), w));
-  const auto pHi = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::UpperHalf(dhi, i)), w));
-  hn::StoreU(hn::Combine(d, pHi, pLo), d, pmf);
-}
-
 void DrawFromList(const uint32_t* list, uint32_t count, uint32_t r, uint32_t s, float pNarrow, float pWide,
                   const float* u, int n, uint32_t* emitter, float* pmf) {
-  const DI di;
-  const size_t N = hn::Lanes(di);
   const ListWidths w{double(count), 1.0 / double(count), double(r), double(s), double(pNarrow), double(pWide)};
-  const VI vLast = hn::Set(di, int32_t(count - 1));
   const int32_t* words = reinterpret_cast<const int32_t*>(list);
-  size_t j = 0;
-  for (; j + N <= size_t(n); j += N) DrawVector(words, w, vLast, u + j, emitter + j, pmf + j);
-  if (j == size_t(n)) return;
-  // The last, partial vector through buffers.
-  const size_t rest = size_t(n) - j;
-  HWY_ALIGN float uj[16] = {}, pj[16];
-  HWY_ALIGN uint32_t e[16];
-  std::memcpy(uj, u + j, rest * sizeof(float));
-  DrawVector(words, w, vLast, uj, e, pj);
-  std::memcpy(emitter + j, e, rest * sizeof(uint32_t));
-  std::memcpy(pmf + j, pj, rest * sizeof(float));
-}
-
-/// UniformIndices of one vector of numbers u.
-HWY_INLINE void UniformVector(const int32_t* words, double count, VI vLast, VF pNarrow, VF pWide, const float* u,
-                              uint32_t* index, float* pmf) {
-  const DF d;
-  const DI di;
-  const DU du;
-  const hn::Half<DF> dh;
-  const hn::Rebind<double, hn::Half<DF>> dd;
-  const hn::Rebind<int32_t, hn::Half<DF>> dhi;
-  // floor(u count) in doubles (exact), as the scalar draw; then the clamp.
-  const VF v = hn::LoadU(d, u);
-  const auto n = hn::Set(dd, count);
-  const auto lo = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dh, v)), n));
-  const auto hi = hn::DemoteTo(dhi, hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dh, v)), n));
-  const VI i = hn::Min(hn::Combine(di, hi, lo), vLast);
-  // Bit i of the wide bits.
-  const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
-  const VU bit = hn::And(hn::Shr(word, hn::BitCast(du, hn::And(i, hn::Set(di, 31)))), hn::Set(du, 1));
-  hn::StoreU(hn::BitCast(du, i), du, index);
-  hn::StoreU(hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), pWide, pNarrow), d, pmf);
+  ForEachVector(u, n, emitter, pmf, [&](const float* uj, uint32_t* ej, float* pj) {
+    const DF d;
+    const DI di;
+    const hn::Half<DF> dh;
+    const hn::Half<DI> dhi;
+    const hn::Rebind<double, hn::Half<DF>> dd;
+    // The index in the list, the list gathered, each index's pmf.
+    const VI i = UniformIndexVector(uj, w.n);
+    hn::StoreU(hn::BitCast(DU(), hn::GatherIndex(di, words, i)), DU(), ej);
+    const auto pLo = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::LowerHalf(dhi, i)), w));
+    const auto pHi = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::UpperHalf(dhi, i)), w));
+    hn::StoreU(hn::Combine(d, pHi, pLo), d, pj);
+  });
 }
 
 void UniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf) {
-  const DF d;
-  const DI di;
-  const size_t N = hn::Lanes(d);
-  const VF vNarrow = hn::Set(d, pNarrow), vWide = hn::Set(d, pWide);
-  const VI vLast = hn::Set(di, int32_t(count - 1));
   const int32_t* words = reinterpret_cast<const int32_t*>(wideBits);
-  size_t j = 0;
-  for (; j + N <= size_t(n); j += N)
-    UniformVector(words, double(count), vLast, vNarrow, vWide, u + j, index + j, pmf + j);
-  if (j == size_t(n)) return;
-  // The last, partial vector through buffers.
-  const size_t rest = size_t(n) - j;
-  HWY_ALIGN float uj[16] = {}, pj[16];
-  HWY_ALIGN uint32_t e[16];
-  std::memcpy(uj, u + j, rest * sizeof(float));
-  UniformVector(words, double(count), vLast, vNarrow, vWide, uj, e, pj);
-  std::memcpy(index + j, e, rest * sizeof(uint32_t));
-  std::memcpy(pmf + j, pj, rest * sizeof(float));
-}
-
-/// AliasIndices of one vector of numbers u: k count in doubles (exact, below 2^48), its bin
-/// and rest, the bin's keep and alias words gathered.
-HWY_INLINE void AliasVector(const int32_t* words, const float* pmfOf, double count, const float* u, uint32_t* index,
-                            float* pmf) {
-  const DF d;
-  const DI di;
-  const DU du;
-  const hn::Half<DI> dhi;
-  const hn::Rebind<double, hn::Half<DF>> dd;
-  // k = unitsOf(u): u 2^24, clamped below 2^24.
-  const VI k = hn::Min(hn::ConvertTo(di, hn::Mul(hn::LoadU(d, u), hn::Set(d, 0x1p24f))), hn::Set(di, (1 << 24) - 1));
-  const auto xLo = hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dhi, k)), hn::Set(dd, count));
-  const auto xHi = hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dhi, k)), hn::Set(dd, count));
-  const auto bLo = hn::Floor(hn::Mul(xLo, hn::Set(dd, 0x1p-24)));
-  const auto bHi = hn::Floor(hn::Mul(xHi, hn::Set(dd, 0x1p-24)));
-  const VI bin = hn::Combine(di, hn::DemoteTo(dhi, bHi), hn::DemoteTo(dhi, bLo));
-  const VI rest = hn::Combine(di, hn::DemoteTo(dhi, hn::NegMulAdd(bHi, hn::Set(dd, 0x1p24), xHi)),
-                              hn::DemoteTo(dhi, hn::NegMulAdd(bLo, hn::Set(dd, 0x1p24), xLo)));
-  const VI twice = hn::Add(bin, bin);
-  const VI keep = hn::GatherIndex(di, words, twice);
-  const VI alias = hn::GatherIndex(di, words, hn::Add(twice, hn::Set(di, 1)));
-  const VI e = hn::IfThenElse(hn::Lt(rest, keep), bin, alias);
-  hn::StoreU(hn::BitCast(du, e), du, index);
-  hn::StoreU(hn::GatherIndex(d, pmfOf, e), d, pmf);
+  ForEachVector(u, n, index, pmf, [&](const float* uj, uint32_t* ij, float* pj) {
+    const DF d;
+    const DI di;
+    const DU du;
+    // The index, then bit i of the wide bits.
+    const VI i = UniformIndexVector(uj, double(count));
+    const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
+    const VU bit = hn::And(hn::Shr(word, hn::BitCast(du, hn::And(i, hn::Set(di, 31)))), hn::Set(du, 1));
+    hn::StoreU(hn::BitCast(du, i), du, ij);
+    hn::StoreU(hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), hn::Set(d, pWide), hn::Set(d, pNarrow)), d,
+               pj);
+  });
 }
 
 void AliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, const float* u, int n, uint32_t* index,
                   float* pmf) {
-  const DF d;
-  const size_t N = hn::Lanes(d);
   const int32_t* words = reinterpret_cast<const int32_t*>(bins);
-  size_t j = 0;
-  for (; j + N <= size_t(n); j += N) AliasVector(words, pmfOf, double(count), u + j, index + j, pmf + j);
-  if (j == size_t(n)) return;
-  // The last, partial vector through buffers.
-  const size_t rest = size_t(n) - j;
-  HWY_ALIGN float uj[16] = {}, pj[16];
-  HWY_ALIGN uint32_t e[16];
-  std::memcpy(uj, u + j, rest * sizeof(float));
-  AliasVector(words, pmfOf, double(count), uj, e, pj);
-  std::memcpy(index + j, e, rest * sizeof(uint32_t));
-  std::memcpy(pmf + j, pj, rest * sizeof(float));
+  ForEachVector(u, n, index, pmf, [&](const float* uj, uint32_t* ij, float* pj) {
+    const DF d;
+    const DI di;
+    const DU du;
+    const hn::Half<DI> dhi;
+    const hn::Rebind<double, hn::Half<DF>> dd;
+    // k = unitsOf(u), k count in doubles (exact, below 2^48), its bin and rest; the bin's keep
+    // and alias words gathered.
+    const VI k = hn::Min(hn::ConvertTo(di, hn::Mul(hn::LoadU(d, uj), hn::Set(d, 0x1p24f))), hn::Set(di, (1 << 24) - 1));
+    const auto xLo = hn::Mul(hn::PromoteTo(dd, hn::LowerHalf(dhi, k)), hn::Set(dd, double(count)));
+    const auto xHi = hn::Mul(hn::PromoteTo(dd, hn::UpperHalf(dhi, k)), hn::Set(dd, double(count)));
+    const auto bLo = hn::Floor(hn::Mul(xLo, hn::Set(dd, 0x1p-24)));
+    const auto bHi = hn::Floor(hn::Mul(xHi, hn::Set(dd, 0x1p-24)));
+    const VI bin = hn::Combine(di, hn::DemoteTo(dhi, bHi), hn::DemoteTo(dhi, bLo));
+    const VI rest = hn::Combine(di, hn::DemoteTo(dhi, hn::NegMulAdd(bHi, hn::Set(dd, 0x1p24), xHi)),
+                                hn::DemoteTo(dhi, hn::NegMulAdd(bLo, hn::Set(dd, 0x1p24), xLo)));
+    const VI twice = hn::Add(bin, bin);
+    const VI keep = hn::GatherIndex(di, words, twice);
+    const VI alias = hn::GatherIndex(di, words, hn::Add(twice, hn::Set(di, 1)));
+    const VI e = hn::IfThenElse(hn::Lt(rest, keep), bin, alias);
+    hn::StoreU(hn::BitCast(du, e), du, ij);
+    hn::StoreU(hn::GatherIndex(d, pmfOf, e), d, pj);
+  });
 }
 
 }  // namespace restir::simd::HWY_NAMESPACE
