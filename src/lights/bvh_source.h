@@ -224,19 +224,22 @@ class BvhSource {
       for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
       return;
     }
+    // The mixture's weights, once for the block.
+    const uint32_t nUni = uniformCount(l, M);
+    const float fM = float(M), fUni = float(nUni);
     if (l.count == 0) {
       uniform_.sampleBlock(u, n, emitter, pmf);
-      for (int j = 0; j < n; ++j) pmf[j] = mix(l, pmf[j], pmf[j], M);
+      for (int j = 0; j < n; ++j) pmf[j] = mix(pmf[j], pmf[j], fM, fUni);
       return;
     }
     // The fallback's ones: all drawn (their boxes prefetched), then the box tests.
-    const uint32_t nUni = uniformCount(l, M);
     const int fromFallback = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
     for (int j = 0; j < fromFallback; ++j) {
       emitter[j] = sampleFallback(l, u[j]);
       __builtin_prefetch(&boxes_[emitter[j]]);
     }
-    for (int j = 0; j < fromFallback; ++j) pmf[j] = mix(l, relevantPmf(l, emitter[j]), fallbackPmf(l, emitter[j]), M);
+    for (int j = 0; j < fromFallback; ++j)
+      pmf[j] = mix(relevantPmf(l, emitter[j]), fallbackPmf(l, emitter[j]), fM, fUni);
     int j = fromFallback;
     if (j == n) return;
     // Those from R(x): p_R by their position in R(x), without the box test.
@@ -245,8 +248,15 @@ class BvhSource {
         const uint32_t at = l.index.sample(u[k]);
         emitter[k] = l.relevant[at], pmf[k] = l.index.pmf(at);
       }
-    if (mode_ != Mode::Truncated)
-      for (; j < n; ++j) pmf[j] = mix(l, pmf[j], fallbackPmf(l, emitter[j]), M);
+    if (mode_ == Mode::Truncated) return;
+    if (fallback_ == Fallback::Uniform) {
+      // The fallback's pmfs first, then the mixture in a loop that vectorises.
+      float pF[kMaxSampleBlock];
+      for (int k = j; k < n; ++k) pF[k - j] = uniform_.pmf(emitter[k]);
+      for (int k = j; k < n; ++k) pmf[k] = mix(pmf[k], pF[k - j], fM, fUni);
+      return;
+    }
+    for (; j < n; ++j) pmf[j] = mix(pmf[j], fallbackPmf(l, emitter[j]), fM, fUni);
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
@@ -283,13 +293,20 @@ class BvhSource {
   /// empty), p_R when truncated.
   float mix(const Local& l, float pR, float pF, uint32_t M) const {
     if (mode_ == Mode::Truncated) return pR;
-    const float nUni = float(uniformCount(l, M));
-    return ((float(M) - nUni) * pR + nUni * pF) / float(M);
+    return mix(pR, pF, float(M), float(uniformCount(l, M)));
   }
+  /// mix() with M and n_uni as floats (sampleBlock forms them once per block).
+  static float mix(float pR, float pF, float M, float nUni) { return ((M - nUni) * pR + nUni * pF) / M; }
   /// The candidates (the first ones of M) drawn from the fallback at l: round(share M), at least 1.
   uint32_t uniformCount(const Local& l, uint32_t M) const {
     if (mode_ == Mode::Truncated) return 0;
-    return std::clamp(uint32_t(std::lround(l.share * M)), 1u, M);
+    return std::clamp(roundHalfUp(l.share * M), 1u, M);
+  }
+  /// std::lround(x) for 0 <= x < 2^32, inline: floor(x), one more where x - floor(x) >= 1/2
+  /// (that difference is exact, so the result is lround's).
+  static uint32_t roundHalfUp(double x) {
+    const double f = std::floor(x);
+    return uint32_t(f) + (x - f >= 0.5 ? 1u : 0u);
   }
   /// e's box holds x, so e is in R(x) and its pmf is positive there (with uniform weighting,
   /// where no emitter of R(x) has pmf zero).

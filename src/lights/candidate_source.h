@@ -31,6 +31,9 @@
 
 namespace restir {
 
+/// The most candidates one sampleBlock call draws.
+constexpr int kMaxSampleBlock = 64;
+
 /// What every candidate source provides. Required:
 /// - `Local`: the per-point state made by prepare (it may point into the Scratch: valid until
 ///   the next prepare with that Scratch);
@@ -38,7 +41,7 @@ namespace restir {
 /// - `Local prepare(const SurfacePoint& x, Scratch&) const`, x a valid surface point;
 /// - `void sampleBlock(const Local&, uint32_t i0, uint32_t M, const float* u, int n,
 ///   uint32_t* emitter, float* pmf) const`: the emitters and pmfs of candidates i0 .. i0+n-1
-///   of M (n <= 64), a function of (Local, i, M, u[j]) only;
+///   of M (n <= kMaxSampleBlock), a function of (Local, i, M, u[j]) only;
 /// - `float pmf(const Local&, uint32_t e, uint32_t M) const`: the exact pmf of emitter e, the
 ///   pmfs of all emitters summing to 1.
 /// Optional (detected, with these defaults):

@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 
+#include <tbb/parallel_invoke.h>
+
 #include "core/rng.h"
 
 namespace restir {
@@ -31,6 +33,7 @@ Vec3 rotateAbout(Vec3 v, Vec3 k, double angle) {  // Rodrigues, k a unit axis
 Cone coneUnion(const Cone& a, const Cone& b) {
   if (a.empty) return b;
   if (b.empty) return a;
+  if (a.theta >= kPiD) return a;  // every direction already (the test below, without its acos)
   constexpr double kWiden = 1e-5;
   const double cosD = std::clamp(double(dot(a.w, b.w)), -1.0, 1.0);
   const double thetaD = std::acos(cosD);
@@ -84,37 +87,47 @@ struct Item {
   uint32_t emitter;
 };
 
+/// The depth-first build: a node's subtree of k leaves takes the 2k - 1 node slots from its
+/// own index on (its first child the next one, its second 2 (leaves of the first) on), and its
+/// leaves the leaf positions of its items, so subtrees of many emitters build side by side (TBB)
+/// into the same arrays, and the tree is the same as one built in order.
 class Builder {
  public:
   Builder(std::vector<Item>& items, std::vector<LightTreeNode>& nodes, std::vector<uint32_t>& leafOf)
       : items_(items), nodes_(nodes), leafOf_(leafOf) {}
 
-  /// Builds items[begin, end) under a new node; returns its index.
-  uint32_t build(size_t begin, size_t end, uint32_t parent, uint32_t depth) {
-    depth_ = std::max(depth_, depth);
+  /// Builds items[begin, end) into node `index` (under `parent`) and the slots after it; returns
+  /// the subtree's depth below `depth`.
+  uint32_t build(size_t begin, size_t end, uint32_t index, uint32_t parent, uint32_t depth) {
     Bounds all;
     Box centroids;
     for (size_t i = begin; i < end; ++i) all.add(items_[i].b), centroids.extend(items_[i].centroid);
-    const uint32_t index = uint32_t(nodes_.size());
-    nodes_.push_back(node(all, parent));
-    nodes_[index].firstLeaf = leaves_;
-    nodes_[index].leafCount = uint32_t(end - begin);
+    LightTreeNode& nd = nodes_[index];
+    nd = node(all, parent);
+    nd.firstLeaf = uint32_t(begin);
+    nd.leafCount = uint32_t(end - begin);
     if (end - begin == 1) {
-      nodes_[index].flags |= LightTreeNode::kLeaf;
-      nodes_[index].second = items_[begin].emitter;
+      nd.flags |= LightTreeNode::kLeaf;
+      nd.second = items_[begin].emitter;
       leafOf_[items_[begin].emitter] = index;
-      ++leaves_;
-      return index;
+      return depth;
     }
     const size_t mid = split(begin, end, centroids);
-    build(begin, mid, index, depth + 1);
-    const uint32_t second = build(mid, end, index, depth + 1);
-    nodes_[index].second = second;
-    return index;
+    const uint32_t second = index + 2 * uint32_t(mid - begin);
+    nd.second = second;
+    uint32_t d0 = 0, d1 = 0;
+    auto first = [&] { d0 = build(begin, mid, index + 1, index, depth + 1); };
+    auto other = [&] { d1 = build(mid, end, second, index, depth + 1); };
+    if (end - begin >= kParallelItems)
+      tbb::parallel_invoke(first, other);
+    else
+      first(), other();
+    return std::max(d0, d1);
   }
-  uint32_t depth() const { return depth_; }
 
  private:
+  /// Subtrees of at least this many emitters build their two halves as parallel tasks.
+  static constexpr size_t kParallelItems = 2048;
   static LightTreeNode node(const Bounds& b, uint32_t parent) {
     LightTreeNode n;
     n.lo = b.box.lo, n.hi = b.box.hi;
@@ -177,8 +190,6 @@ class Builder {
   std::vector<Item>& items_;
   std::vector<LightTreeNode>& nodes_;
   std::vector<uint32_t>& leafOf_;
-  uint32_t depth_ = 0;
-  uint32_t leaves_ = 0;  // leaves made so far (the next leaf's position)
 };
 
 /// cos(max(0, a - b)) and sin(max(0, a - b)) from the angles' sines and cosines.
@@ -249,10 +260,8 @@ LightTree::LightTree(const EmitterSet& set) {
   }
   leafOf_.assign(n, 0);
   if (n > 0) {
-    nodes_.reserve(2 * n - 1);
-    Builder b(items, nodes_, leafOf_);
-    b.build(0, n, UINT32_MAX, 0);
-    depth_ = b.depth();
+    nodes_.assign(2 * n - 1, LightTreeNode{});
+    depth_ = Builder(items, nodes_, leafOf_).build(0, n, 0, UINT32_MAX, 0);
   }
   // Leaf order: the leaves in node order are the emitters' positions.
   leafPos_.assign(n, 0);
