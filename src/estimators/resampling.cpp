@@ -44,16 +44,17 @@ void loadEmitterColumns(const EmitterSet& set, Index idx, int n, float* soa, int
 }
 
 void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bxIn,
-                        const float* byIn, int n, float* pHat, float* area) {
+                        const float* byIn, int n, float* pHat, float* area, float* pB = nullptr) {
   if (n <= 0) return;
   if (!sp.valid) {
     for (int j = 0; j < n; ++j) pHat[j] = 0.0f;
     if (area)
       for (int j = 0; j < n; ++j) area[j] = set.emitters[emitter[j]].area();
+    if (pB) std::fill_n(pB, n, 0.0f);
     return;
   }
   localCounters().targetEvals += uint64_t(n);
-  if (simd::targetPdfs(set.emitters.data(), set.size(), sp, emitter, bxIn, byIn, n, pHat, area)) return;
+  if (simd::targetPdfs(set.emitters.data(), set.size(), sp, emitter, bxIn, byIn, n, pHat, area, pB)) return;
   alignas(64) float soa[16 * kTargetBatch];
   loadEmitterColumns(
       set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
@@ -61,6 +62,8 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uin
   for (int j = 0; j < n; ++j) pHat[j] = targetColumn(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
   if (area)
     for (int j = 0; j < n; ++j) area[j] = std::fabs(soa[15 * kTargetBatch + j]);
+  if (pB)
+    for (int j = 0; j < n; ++j) pB[j] = cosineLobeDensity(sp, set.emitters[emitter[j]], {bxIn[j], byIn[j]});
 }
 
 /// targetPdfBatchImpl on samples in an array of LightSample.
@@ -79,8 +82,8 @@ void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSa
 }
 
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bx,
-                    const float* by, int n, float* pHat, float* area) {
-  targetPdfBatchImpl(sp, set, emitter, bx, by, n, pHat, area);
+                    const float* by, int n, float* pHat, float* area, float* pB) {
+  targetPdfBatchImpl(sp, set, emitter, bx, by, n, pHat, area, pB);
 }
 
 namespace {

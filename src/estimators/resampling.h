@@ -3,6 +3,7 @@
 // moves between pixels. Symbols follow the papers: pHat (target), W (unbiased contribution
 // weight), M (confidence), wSum (sum of resampling weights).
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -35,6 +36,17 @@ inline float targetPdf(const SurfacePoint& sp, const EmitterSet& set, const Ligh
   return luminance(unshadowedContribution(sp, e, e.point(y.b)));
 }
 
+/// p_B(y), the density in area measure of the point y = em.point(b) for a cosine-distributed
+/// direction from sp (the BSDF candidates' technique): cos_x / pi |cos_y| / d^2 where cos_x > 0
+/// and d^2 > 0, else 0; visibility left out (where it would matter, the integrand is zero).
+inline float cosineLobeDensity(const SurfacePoint& sp, const Emitter& em, Vec2 b) {
+  const Vec3 d = em.point(b) - sp.x;
+  const float dist2 = dot(d, d);
+  const Vec3 wi = d * (1.0f / std::sqrt(dist2));
+  const float cosX = dot(sp.n, wi), cosY = std::fabs(dot(em.n, wi));
+  return cosX > 0 && dist2 > 0 ? cosX * kInvPi * cosY / dist2 : 0.0f;
+}
+
 /// Largest batch of targetPdfBatch.
 constexpr int kTargetBatch = 64;
 
@@ -43,9 +55,10 @@ constexpr int kTargetBatch = 64;
 /// the samples in SIMD lanes (simd::targetPdfs), so every value equals targetPdf's bit for bit.
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const LightSample* y, int n, float* pHat,
                     float* area = nullptr);
-/// targetPdfBatch on samples in structure-of-arrays form: y_j = (emitter[j], (bx[j], by[j])).
+/// targetPdfBatch on samples in structure-of-arrays form: y_j = (emitter[j], (bx[j], by[j])); and
+/// where pB is not null, cosineLobeDensity of each (the same bits; 0 where sp is not valid).
 void targetPdfBatch(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bx,
-                    const float* by, int n, float* pHat, float* area = nullptr);
+                    const float* by, int n, float* pHat, float* area = nullptr, float* pB = nullptr);
 
 /// Weighted reservoir sampling over a stream (Chao 1982): keeps each candidate with
 /// probability w / wSum using one uniform number per candidate.

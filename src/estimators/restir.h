@@ -457,17 +457,24 @@ class Restir final : public Estimator {
   }
 
   /// pHat (vectorised over the candidates) and the resampling weights w_i = pHat / (M p), p = pmf / area, of n
-  /// drawn candidates of the pixel at sp.
+  /// drawn candidates of the pixel at sp; with N(x) = N > 0 BSDF candidates, also their weights with both
+  /// techniques' densities into wBoth (which may be w): w_i = pHat / candidateDensity, p_B coming with pHat.
   void weighCandidates(const SurfacePoint& sp, const uint32_t* e, const float* pmf, const float* bx, const float* by,
-                       int n, float* pHat, float* w) const {
-    const float invM = 1.0f / float(opt_.M);
+                       int n, uint32_t N, float* pHat, float* w, float* wBoth) const {
+    const float invM = 1.0f / float(opt_.M), fM = float(opt_.M), fN = float(N);
     for (int i0 = 0; i0 < n; i0 += kTargetBatch) {
       const int nb = std::min(kTargetBatch, n - i0);
-      float area[kTargetBatch];
-      targetPdfBatch(sp, set_, e + i0, bx + i0, by + i0, nb, pHat + i0, area);
-      if (!simd::risWeights(pHat + i0, pmf + i0, area, invM, nb, w + i0))
+      float area[kTargetBatch], pB[kTargetBatch];
+      targetPdfBatch(sp, set_, e + i0, bx + i0, by + i0, nb, pHat + i0, area, N > 0 ? pB : nullptr);
+      if ((N == 0 || wBoth != w) && !simd::risWeights(pHat + i0, pmf + i0, area, invM, nb, w + i0))
         for (int j = 0; j < nb; ++j)
           w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
+      if (N == 0) continue;
+      // candidateDensity's operations, in its order.
+      for (int j = 0; j < nb; ++j) {
+        const float p = pHat[i0 + j], density = fM * (pmf[i0 + j] / area[j]) + fN * pB[j];
+        wBoth[i0 + j] = p > 0 ? p / density : 0.0f;
+      }
     }
   }
 
@@ -497,12 +504,10 @@ class Restir final : public Estimator {
       const SurfacePoint& sp = g.points[pixel[l]];
       const size_t row = size_t(l) * M;
       if (!sp.valid) return;
-      weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], &c.w[row]);
-      if (c.count[l] > 0)  // with own BSDF candidates, beside the light-only weights
-        bsdfWeights(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), &c.pHat[row], c.count[l],
-                    ownBsdf_ ? &c.wB[row] : &c.w[row]);
-      else if (ownBsdf_)
-        std::copy_n(&c.w[row], M, &c.wB[row]);
+      // With own BSDF candidates, both techniques' weights beside the light-only ones.
+      weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), c.count[l], &c.pHat[row], &c.w[row],
+                      ownBsdf_ ? &c.wB[row] : &c.w[row]);
+      if (c.count[l] == 0 && ownBsdf_) std::copy_n(&c.w[row], M, &c.wB[row]);
     };
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
@@ -578,12 +583,7 @@ class Restir final : public Estimator {
   float candidateDensity(const SurfacePoint& sp, float pmf, uint32_t e, Vec2 b, uint32_t N) const {
     const Emitter& em = set_.emitters[e];
     const float pL = pmf / em.area();
-    const Vec3 d = em.point(b) - sp.x;
-    const float dist2 = dot(d, d);
-    const Vec3 wi = d * (1.0f / std::sqrt(dist2));
-    const float cosX = dot(sp.n, wi), cosY = std::fabs(dot(em.n, wi));
-    const float pB = cosX > 0 && dist2 > 0 ? cosX * kInvPi * cosY / dist2 : 0.0f;
-    return float(opt_.M) * pL + float(N) * pB;
+    return float(opt_.M) * pL + float(N) * cosineLobeDensity(sp, em, b);
   }
 
   /// N(x), the BSDF candidates of the pixel at sp (prepared as `local`): `candidates.bsdf`, or
@@ -597,17 +597,6 @@ class Restir final : public Estimator {
     const uint32_t N = opt_.bsdfNear > 0 && !sourceNearEmitter(*source_, local, sp, opt_.bsdfNear) ? 0 : opt_.bsdf;
     count.with += N > 0, ++count.all;
     return N;
-  }
-
-  /// The light candidates' weights with both techniques' densities (BSDF candidates on):
-  /// w = pHat / candidateDensity, for the n candidates weighCandidates weighed (in the SIMD
-  /// kernel simd::bsdfWeights, candidateDensity's operations in lanes, the same bits).
-  void bsdfWeights(const SurfacePoint& sp, const uint32_t* e, const float* pmf, const float* bx, const float* by, int n,
-                   const float* pHat, uint32_t N, float* w) const {
-    if (simd::bsdfWeights(set_.emitters.data(), set_.size(), sp, e, bx, by, pmf, pHat, n, float(opt_.M), float(N), w))
-      return;
-    for (int j = 0; j < n; ++j)
-      w[j] = pHat[j] > 0 ? pHat[j] / candidateDensity(sp, pmf[j], e[j], {bx[j], by[j]}, N) : 0;
   }
 
   /// The N BSDF candidates of the pixel at sp (prepared as `local`), from rng after its light
@@ -655,11 +644,8 @@ class Restir final : public Estimator {
         uint32_t e[kBlock];
         float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], wB[kBlock], uR[kBlock];
         drawCandidates(local, rng, i0, nb, e, pmf, bx, by, uR);
-        weighCandidates(sp, e, pmf, bx, by, nb, pHat, w);
-        if (N > 0)
-          bsdfWeights(sp, e, pmf, bx, by, nb, pHat, N, ownBsdf_ ? wB : w);
-        else if (ownBsdf_)
-          std::copy_n(w, nb, wB);
+        weighCandidates(sp, e, pmf, bx, by, nb, N, pHat, w, ownBsdf_ ? wB : w);
+        if (N == 0 && ownBsdf_) std::copy_n(w, nb, wB);
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
         if (!ownBsdf_) continue;

@@ -73,16 +73,10 @@ bool transposeRows16(const float* in, size_t stride, int n, float* out);
 
 /// pHat_sp(y_j) of targetPdf (sp valid) for the n samples (e[j], (bx[j], by[j])) of the
 /// emitter records `emitters` of a set of `count`, and (where area is not null) the emitters'
-/// areas.
+/// areas, and (where pB is not null) the cosine lobe's density of each sample in area measure
+/// (cosineLobeDensity in estimators/resampling.h, for the BSDF candidates' weights).
 bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
-                const float* by, int n, float* pHat, float* area);
-
-/// With BSDF candidates (estimators/restir.h candidateDensity), the balance-heuristic weights of
-/// n light candidates (e[j], (bx[j], by[j])) of pmf pmf[j] and target pHat[j] at sp:
-/// w[j] = pHat[j] / (M pmf[j] / area + N p_B(y_j)) where pHat[j] > 0, else 0; p_B the cosine
-/// lobe's density in area measure, visibility left out.
-bool bsdfWeights(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
-                 const float* by, const float* pmf, const float* pHat, int n, float M, float N, float* w);
+                const float* by, int n, float* pHat, float* area, float* pB = nullptr);
 
 /// pHat of the 16 lanes' samples (e[l], (bx[l], by[l])) each at its own receiver: point
 /// (x[0][l], x[1][l], x[2][l]), normal nrm and albedo likewise.

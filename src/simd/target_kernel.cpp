@@ -1,6 +1,6 @@
 // The target function pHat_x(y) = luminance(f_r L_e G) (estimators/resampling.h targetPdf) of
-// many samples at once, and the BSDF candidates' balance-heuristic weights of light candidates
-// (estimators/restir.h candidateDensity): the lanes' emitter records (16 floats each) transposed
+// many samples at once, with the cosine lobe's density p_B of each where the BSDF candidates'
+// weights need it (cosineLobeDensity): the lanes' emitter records (16 floats each) transposed
 // in registers to one vector per field.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "simd/target_kernel.cpp"
@@ -48,16 +48,29 @@ HWY_INLINE VF ToSample(const VF* f, VF bx, VF by, const VF* x, VF* w) {
   return dist2;
 }
 
+/// p_B of the lanes' samples, the cosine lobe's density in area measure (cosineLobeDensity,
+/// estimators/resampling.h), from ToSample's dist2 and the two cosines: cos_x / pi |cos_y| / d^2
+/// where cos_x > 0 and d^2 > 0, else 0.
+HWY_INLINE VF LobeDensity(VF dist2, VF cosX, VF absCosY) {
+  const DF d;
+  const VF zero = hn::Zero(d);
+  return hn::IfThenElseZero(hn::And(hn::Gt(cosX, zero), hn::Gt(dist2, zero)),
+                            hn::Div(hn::Mul(hn::Mul(cosX, hn::Set(d, kInvPi)), absCosY), dist2));
+}
+
 /// pHat of the lanes' samples: emitter fields f (LoadRecords), barycentrics (bx, by), receivers
-/// at x with normals nx and albedos a; and the emitters' areas. targetColumn's operations
-/// (resampling.cpp), in its order.
-HWY_INLINE VF TargetOfFields(const VF* f, VF bx, VF by, const VF* x, const VF* nx, const VF* a, VF& area) {
+/// at x with normals nx and albedos a; and the emitters' areas, and with kLobe their p_B
+/// (LobeDensity). targetColumn's operations (resampling.cpp), in its order.
+template <bool kLobe = false>
+HWY_INLINE VF TargetOfFields(const VF* f, VF bx, VF by, const VF* x, const VF* nx, const VF* a, VF& area,
+                             VF* pB = nullptr) {
   const DF d;
   const VF zero = hn::Zero(d);
   VF w[3];
   const VF dist2 = ToSample(f, bx, by, x, w);
   const VF cosX = Dot3(nx, w);
   VF cosY = hn::Neg(Dot3(f + 9, w));
+  if constexpr (kLobe) *pB = LobeDensity(dist2, cosX, hn::Abs(cosY));
   cosY = hn::IfThenElse(hn::Lt(f[15], zero), hn::Abs(cosY), cosY);
   const VF s = hn::Div(hn::Mul(hn::Mul(hn::Set(d, kInvPi), cosX), cosY), dist2);
   const VF lum = hn::Add(hn::Add(hn::Mul(hn::Set(d, 0.2126f), hn::Mul(hn::Mul(a[0], f[12]), s)),
@@ -74,8 +87,9 @@ HWY_INLINE void Padded(const T* a, size_t j, size_t rest, size_t N, T* out) {
   for (size_t l = 0; l < N; ++l) out[l] = a[j + std::min(l, rest - 1)];
 }
 
-void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by,
-                int n, float* pHat, float* area) {
+template <bool kLobe>
+HWY_INLINE void TargetPdfsOf(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx,
+                             const float* by, int n, float* pHat, float* area, float* pB) {
   const DF d;
   const size_t N = hn::Lanes(d);
   const VF x[3] = {hn::Set(d, sp.x.x), hn::Set(d, sp.x.y), hn::Set(d, sp.x.z)};
@@ -84,68 +98,37 @@ void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t*
   for (size_t j = 0; j < size_t(n); j += N) {
     // The last, partial vector: its other lanes repeat sample n - 1.
     const size_t rest = std::min(N, size_t(n) - j);
-    VF f[16], ar;
+    VF f[16], ar, b;
     if (rest == N) {
       LoadRecords(emitters, e + j, f);
-      const VF p = TargetOfFields(f, hn::LoadU(d, bx + j), hn::LoadU(d, by + j), x, nx, a, ar);
+      const VF p = TargetOfFields<kLobe>(f, hn::LoadU(d, bx + j), hn::LoadU(d, by + j), x, nx, a, ar, &b);
       hn::StoreU(p, d, pHat + j);
       if (area) hn::StoreU(ar, d, area + j);
+      if constexpr (kLobe) hn::StoreU(b, d, pB + j);
       continue;
     }
     HWY_ALIGN uint32_t ei[16];
-    HWY_ALIGN float bi[16], ci[16], outP[16], outA[16];
+    HWY_ALIGN float bi[16], ci[16], outP[16], outA[16], outB[16];
     Padded(e, j, rest, N, ei), Padded(bx, j, rest, N, bi), Padded(by, j, rest, N, ci);
     LoadRecords(emitters, ei, f);
-    const VF p = TargetOfFields(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar);
+    const VF p = TargetOfFields<kLobe>(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar, &b);
     hn::Store(p, d, outP);
     hn::Store(ar, d, outA);
     std::memcpy(pHat + j, outP, rest * sizeof(float));
     if (area) std::memcpy(area + j, outA, rest * sizeof(float));
-  }
-}
-
-/// The weights w = pHat / (M pmf / area + N p_B) of light candidates (pHat > 0, else 0) at a
-/// receiver at x with normal nx: candidateDensity's operations, in its order (p_B = cos_x / pi
-/// |cos_y| / d^2 where cos_x > 0 and d^2 > 0, else 0).
-HWY_INLINE VF BsdfWeightOf(const VF* f, VF bx, VF by, VF pmf, VF pHat, const VF* x, const VF* nx, VF M, VF N) {
-  const DF d;
-  const VF zero = hn::Zero(d);
-  VF w[3];
-  const VF dist2 = ToSample(f, bx, by, x, w);
-  const VF cosX = Dot3(nx, w), cosY = hn::Abs(Dot3(f + 9, w));
-  const VF pB = hn::IfThenElseZero(hn::And(hn::Gt(cosX, zero), hn::Gt(dist2, zero)),
-                                   hn::Div(hn::Mul(hn::Mul(cosX, hn::Set(d, kInvPi)), cosY), dist2));
-  const VF density = hn::Add(hn::Mul(M, hn::Div(pmf, hn::Abs(f[15]))), hn::Mul(N, pB));
-  return hn::IfThenElseZero(hn::Gt(pHat, zero), hn::Div(pHat, density));
-}
-
-void BsdfWeights(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by,
-                 const float* pmf, const float* pHat, int n, float M, float N, float* w) {
-  const DF d;
-  const size_t L = hn::Lanes(d);
-  const VF x[3] = {hn::Set(d, sp.x.x), hn::Set(d, sp.x.y), hn::Set(d, sp.x.z)};
-  const VF nx[3] = {hn::Set(d, sp.n.x), hn::Set(d, sp.n.y), hn::Set(d, sp.n.z)};
-  const VF vM = hn::Set(d, M), vN = hn::Set(d, N);
-  for (size_t j = 0; j < size_t(n); j += L) {
-    const size_t rest = std::min(L, size_t(n) - j);
-    VF f[16];
-    if (rest == L) {
-      LoadRecords(emitters, e + j, f);
-      hn::StoreU(BsdfWeightOf(f, hn::LoadU(d, bx + j), hn::LoadU(d, by + j), hn::LoadU(d, pmf + j),
-                              hn::LoadU(d, pHat + j), x, nx, vM, vN),
-                 d, w + j);
-      continue;
+    if constexpr (kLobe) {
+      hn::Store(b, d, outB);
+      std::memcpy(pB + j, outB, rest * sizeof(float));
     }
-    // The last, partial vector: its other lanes repeat sample n - 1.
-    HWY_ALIGN uint32_t ei[16];
-    HWY_ALIGN float bi[16], ci[16], pi[16], hi[16], out[16];
-    Padded(e, j, rest, L, ei), Padded(bx, j, rest, L, bi), Padded(by, j, rest, L, ci);
-    Padded(pmf, j, rest, L, pi), Padded(pHat, j, rest, L, hi);
-    LoadRecords(emitters, ei, f);
-    hn::Store(BsdfWeightOf(f, hn::Load(d, bi), hn::Load(d, ci), hn::Load(d, pi), hn::Load(d, hi), x, nx, vM, vN), d,
-              out);
-    std::memcpy(w + j, out, rest * sizeof(float));
   }
+}
+
+void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by,
+                int n, float* pHat, float* area, float* pB) {
+  if (pB)
+    TargetPdfsOf<true>(emitters, sp, e, bx, by, n, pHat, area, pB);
+  else
+    TargetPdfsOf<false>(emitters, sp, e, bx, by, n, pHat, area, nullptr);
 }
 
 void TargetPdfLanes(const Emitter* emitters, const uint32_t* e, const float* bx, const float* by, const float (*x)[16],
@@ -168,7 +151,6 @@ HWY_AFTER_NAMESPACE();
 namespace restir::simd {
 HWY_EXPORT(TargetPdfs);
 HWY_EXPORT(TargetPdfLanes);
-HWY_EXPORT(BsdfWeights);
 
 namespace {
 /// Any emitter set: records are addressed by pointer.
@@ -176,16 +158,9 @@ bool indexable(size_t) { return true; }
 }  // namespace
 
 bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
-                const float* by, int n, float* pHat, float* area) {
+                const float* by, int n, float* pHat, float* area, float* pB) {
   if (scalarPinned() || !indexable(count)) return false;
-  HWY_DYNAMIC_DISPATCH(TargetPdfs)(emitters, sp, e, bx, by, n, pHat, area);
-  return true;
-}
-
-bool bsdfWeights(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
-                 const float* by, const float* pmf, const float* pHat, int n, float M, float N, float* w) {
-  if (scalarPinned() || !indexable(count)) return false;
-  HWY_DYNAMIC_DISPATCH(BsdfWeights)(emitters, sp, e, bx, by, pmf, pHat, n, M, N, w);
+  HWY_DYNAMIC_DISPATCH(TargetPdfs)(emitters, sp, e, bx, by, n, pHat, area, pB);
   return true;
 }
 
