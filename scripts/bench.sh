@@ -83,7 +83,7 @@ for step in $STEPS; do
       bench sources_restir-bvh_defensive_bsdf city restir-bvh --set bvh.mode=defensive --set candidates.bsdf=4 --set reuse.weights=pairwise
       bench sources_restir-bvh_defensive_bsdf_spatial city restir-bvh --set bvh.mode=defensive --set candidates.bsdf=4 --set reuse.weights=pairwise --set reuse.temporal=false
       bench sources_restir-bvh_adaptive_bsdf_spatial city restir-bvh --set bvh.mode=adaptive --set candidates.bsdf=4 --set reuse.weights=pairwise --set reuse.temporal=false
-      bench sources_restir-bvh_adaptive_bsdf_near_spatial city restir-bvh --set bvh.mode=adaptive --set candidates.bsdf=4 --set candidates.bsdf_near=16 --set reuse.weights=pairwise --set reuse.temporal=false
+      bench sources_restir-bvh_adaptive_bsdf_near_spatial city restir-bvh --set bvh.mode=adaptive --set candidates.bsdf=4 --set candidates.bsdf_near=4 --set reuse.weights=pairwise --set reuse.temporal=false
       ;;
     compare)
       BASE="${RESTIR_BIN_BASE:?compare: set RESTIR_BIN_BASE to the baseline restir binary}"

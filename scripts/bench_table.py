@@ -94,7 +94,7 @@ def sources_table(folder: Path) -> list[str]:
             ("`restir-bvh[defensive+bsdf,spatial]` (`reuse.temporal=false`)",
              "sources_restir-bvh_defensive_bsdf_spatial"),
             ("`restir-bvh[adaptive+bsdf,spatial]` (`bvh.mode=adaptive`)", "sources_restir-bvh_adaptive_bsdf_spatial"),
-            ("`restir-bvh[adaptive+bsdf-near,spatial]` (`candidates.bsdf_near=16`)",
+            ("`restir-bvh[adaptive+bsdf-near,spatial]` (`candidates.bsdf_near=4`)",
              "sources_restir-bvh_adaptive_bsdf_near_spatial"))
     out = ["| variant | median frame ms | candidates / temporal / spatial ms | build ms (`bvh_build_ms` / `tree_build_ms`) |",
            "| --- | --- | --- | --- |"]

@@ -26,7 +26,20 @@ from .runner import StudyError, Study, find_binary, parse_user_sets, repo_root
 
 
 def _csv(s: str | None) -> list[str]:
-    return [x.strip() for x in s.split(",") if x.strip()] if s else []
+    """The comma-separated items of s; commas inside [...] belong to the item (variant labels
+    such as restir[biased,spatial])."""
+    if not s:
+        return []
+    items, depth, cur = [], 0, ""
+    for ch in s:
+        depth += (ch == "[") - (ch == "]")
+        if ch == "," and depth == 0:
+            items.append(cur)
+            cur = ""
+        else:
+            cur += ch
+    items.append(cur)
+    return [x.strip() for x in items if x.strip()]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -90,11 +90,11 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir-bvh[adaptive+bsdf,spatial]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
              ("reuse.temporal", "false"))),
-    # The same with the BSDF candidates only where an emitter of R(x) lies within 16 times its
-    # radius (candidates.bsdf_near): cheaper frames where emitters are small and far apart. The
+    # The same with the BSDF candidates only where an emitter of R(x) lies within 4 times its
+    # radius (candidates.bsdf_near): cheaper frames where emitters are small or far apart. The
     # best unbiased configuration (BEST_UNBIASED, docs/results.md).
     Variant("restir-bvh[adaptive+bsdf-near,spatial]", "restir-bvh",
-            (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "16"),
+            (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
              ("reuse.weights", "pairwise"), ("reuse.temporal", "false"))),
 )
 

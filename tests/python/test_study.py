@@ -208,6 +208,14 @@ def test_bad_input_exits_2(tmp_path: Path):
     assert cli.main(["--preset", "tiny", "--restir", str(tmp_path / "missing")]) == 2
 
 
+def test_methods_take_labels_with_commas():
+    # A variant label's own commas (restir[biased,spatial]) do not split the --methods list.
+    assert cli._csv("ris, restir[biased,spatial],restir-bvh[adaptive+bsdf-near,spatial]") == [
+        "ris", "restir[biased,spatial]", "restir-bvh[adaptive+bsdf-near,spatial]"]
+    picked = [v.label for v in cli.select_variants(cli._csv("restir[biased,spatial],ris"), VARIANTS)]
+    assert picked == ["ris", "restir[biased,spatial]"]
+
+
 def test_console_script_help():
     exe = Path(sys.executable).with_name("restir-study")
     if not exe.is_file():
