@@ -470,10 +470,9 @@ class Restir final : public Estimator {
         for (int j = 0; j < nb; ++j)
           w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
       if (N == 0) continue;
-      // candidateDensity's operations, in its order.
       for (int j = 0; j < nb; ++j) {
-        const float p = pHat[i0 + j], density = fM * (pmf[i0 + j] / area[j]) + fN * pB[j];
-        wBoth[i0 + j] = p > 0 ? p / density : 0.0f;
+        const float p = pHat[i0 + j];
+        wBoth[i0 + j] = p > 0 ? p / bothDensities(fM, pmf[i0 + j], area[j], fN, pB[j]) : 0.0f;
       }
     }
   }
@@ -582,9 +581,11 @@ class Restir final : public Estimator {
   /// pixel's BSDF candidates (bsdfCount).
   float candidateDensity(const SurfacePoint& sp, float pmf, uint32_t e, Vec2 b, uint32_t N) const {
     const Emitter& em = set_.emitters[e];
-    const float pL = pmf / em.area();
-    return float(opt_.M) * pL + float(N) * cosineLobeDensity(sp, em, b);
+    return bothDensities(float(opt_.M), pmf, em.area(), float(N), cosineLobeDensity(sp, em, b));
   }
+  /// M p_L + N p_B with p_L = pmf / area: candidateDensity's sum, which weighCandidates forms
+  /// from the p_B the target kernel gives (one expression, so both give the same bits).
+  static float bothDensities(float M, float pmf, float area, float N, float pB) { return M * (pmf / area) + N * pB; }
 
   /// N(x), the BSDF candidates of the pixel at sp (prepared as `local`): `candidates.bsdf`, or
   /// with `candidates.bsdf_near` those only where the source has an emitter within kappa times

@@ -33,7 +33,6 @@ Vec3 rotateAbout(Vec3 v, Vec3 k, double angle) {  // Rodrigues, k a unit axis
 Cone coneUnion(const Cone& a, const Cone& b) {
   if (a.empty) return b;
   if (b.empty) return a;
-  if (a.theta >= kPiD) return a;  // every direction already (the test below, without its acos)
   constexpr double kWiden = 1e-5;
   const double cosD = std::clamp(double(dot(a.w, b.w)), -1.0, 1.0);
   const double thetaD = std::acos(cosD);
