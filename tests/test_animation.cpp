@@ -259,23 +259,35 @@ TEST(Animation, InstancedTracerHitsWhatTheStaticPoseHits) {
   RayTracer tracer(s);
   EmitterSet emitters(s);
   SceneMotion motion(s, tracer, emitters, 10.0, 0.0);
+  // The same over the emitters alone (candidates.bsdf_rays=emitters), moved by update().
+  std::vector<char> keep(s.triangles.size(), 0);
+  for (size_t t = 0; t < keep.size(); ++t) keep[t] = emitters.ofTriangle[t] >= 0;
+  RayTracer lamps(s, keep);
   for (uint32_t f : {0u, 3u, 7u}) {
     motion.pose(f);
+    lamps.update(s);
     Scene still = s;
     still.animations.clear();
-    RayTracer plain(still);
+    RayTracer plain(still), plainLamps(still, keep);
     EmitterSet plainEmitters(still);
     ASSERT_EQ(plainEmitters.size(), emitters.size());
     for (size_t e = 0; e < emitters.size(); ++e) {
       expectPoint(emitters.emitters[e].p0, plainEmitters.emitters[e].p0, 0);
       EXPECT_EQ(emitters.emitters[e].area(), plainEmitters.emitters[e].area());
     }
-    int hits = 0, lampHits = 0;
+    int hits = 0, lampHits = 0, lampRays = 0;
     Sampler rng(7, f, 0, 0);
     for (int i = 0; i < 4000; ++i) {
       const Vec3 o{rng.next() * 1.6f - 0.8f, rng.next() * 1.6f - 0.8f, 0.9f};
       const Vec3 d = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, -1.0f));
       const Hit a = tracer.intersect(o, d), b = plain.intersect(o, d);
+      const Hit la = lamps.intersect(o, d), lb = plainLamps.intersect(o, d);
+      ASSERT_EQ(la.valid(), lb.valid()) << "frame " << f;
+      if (la.valid()) {
+        EXPECT_GE(emitters.ofTriangle[la.prim], 0);
+        EXPECT_NEAR(la.t, lb.t, 1e-4f * lb.t) << "frame " << f;
+        lampRays += emitters.ofTriangle[la.prim] >= 0 && s.materials[s.triangles[la.prim].material].twoSided;
+      }
       ASSERT_EQ(a.valid(), b.valid());
       if (!a.valid()) continue;
       ++hits;
@@ -289,6 +301,7 @@ TEST(Animation, InstancedTracerHitsWhatTheStaticPoseHits) {
     }
     EXPECT_GT(hits, 3000);
     EXPECT_GT(lampHits, 0) << "frame " << f << ": no ray hit a moving lamp";
+    EXPECT_GE(lampRays, lampHits) << "frame " << f;  // no lamp lost where nothing is in front
   }
 }
 
@@ -360,6 +373,10 @@ TEST(Unbiased, MovingLights) {
            // BSDF candidates against moving emitters, with the light-only history moved into the
            // new frame (pixel by pixel); light tiles remade from the new areas.
            {"restir-bvh", {"bvh.mode=defensive", "candidates.bsdf=4", "reuse.weights=pairwise"}, true},
+           // The same with the BSDF rays against the moving emitters alone (their own tracer).
+           {"restir-bvh",
+            {"bvh.mode=defensive", "candidates.bsdf=4", "reuse.weights=pairwise", "candidates.bsdf_rays=emitters"},
+            true},
            {"restir-bvh",
             {"bvh.mode=defensive", "bvh.fallback=tiles", "tiles.size=16", "reuse.weights=pairwise"},
             true},

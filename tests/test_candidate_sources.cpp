@@ -372,6 +372,13 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
           // The poster's truncated boxes with BSDF candidates: every emitter a point sees unoccluded
           // can be drawn, so RIS is unbiased; the reuse weights test the BSDF support by a ray.
           UnbiasedCase{"ris", {"candidates.bsdf=4", "candidates.source=bvh"}, true},
+          // BSDF rays against the emitters alone (candidates.bsdf_rays=emitters): the first emitter
+          // along the ray, also behind an occluder (most rays on small city); p_B unchanged.
+          UnbiasedCase{"ris", {"candidates.bsdf=4", "candidates.source=bvh", "candidates.bsdf_rays=emitters"}, true},
+          UnbiasedCase{"restir-bvh",
+                       {"candidates.bsdf=4", "candidates.bsdf_near=2", "bvh.mode=adaptive", "reuse.weights=pairwise",
+                        "reuse.temporal=false", "candidates.bsdf_rays=emitters"},
+                       true},
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=pairwise"}, false},
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=unbiased"}, false}})
       testAgainstReference(s, u, 96, 3, 8192);

@@ -736,6 +736,21 @@ TEST(Restir, BvhCacheGivesTheSameImage) {
   }
 }
 
+// candidates.bsdf_rays=emitters-visible (the closest emitter, then a shadow ray to it) draws the
+// BSDF candidates that rays into the whole scene draw: the same image, with full support (own
+// BSDF candidates) and without (truncated boxes: the reuse weights' support test).
+TEST(Restir, EmittersVisibleBsdfRaysGiveTheSameImage) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 48, 27);
+  RenderSpec spec;
+  spec.frames = 3;
+  for (const char* mode : {"bvh.mode=truncated", "bvh.mode=adaptive"})
+    for (const char* temporal : {"reuse.temporal=false", "reuse.temporal=true"}) {
+      spec.sets = {mode, temporal, "candidates.bsdf=4", "reuse.weights=pairwise"};
+      expectSameImage(s, "restir-bvh", spec, "candidates.bsdf_rays=scene", "candidates.bsdf_rays=emitters-visible",
+                      std::string(mode) + ", " + temporal);
+    }
+}
+
 TEST(Restir, SplitStageTimerSharesTheStagesTime) {
   // A step without cycles leaves the stage all its time; a step with more cycles than the
   // threads had takes it all (clamped), never more. The two parts always add up to the time.

@@ -261,6 +261,52 @@ TEST(RayTracer, PacketVisibilityEqualsSingleRays) {
   }
 }
 
+TEST(RayTracer, EmittersAloneGiveTheFirstEmitterAlongTheRay) {
+  // A tracer over the emitters alone (the BSDF rays of candidates.bsdf_rays=emitters) names the
+  // scene's triangles; where the full scene's first hit is an emitter it finds the same one,
+  // and every hit it finds is an emitter no nearer than the full scene's first hit.
+  using namespace restir;
+  for (const char* name : {"city", "mess", "cornell"}) {
+    Scene s = sceneAt(name, 160, 90);
+    RayTracer tracer(s);
+    EmitterSet set(s);
+    std::vector<char> keep(s.triangles.size(), 0);
+    for (size_t t = 0; t < keep.size(); ++t) keep[t] = set.ofTriangle[t] >= 0;
+    RayTracer emitters(s, keep);
+    EXPECT_EQ(emitters.epsilon(), tracer.epsilon()) << name;
+    CameraModel cam(s.camera);
+    int direct = 0, behind = 0;
+    for (int t = 0; t < 20000; ++t) {
+      Sampler rng(37, 0, uint64_t(t), 0);
+      const Vec3 dir = cam.direction(160 * rng.next(), 90 * rng.next());
+      const Hit c = tracer.intersect(cam.origin(), dir);
+      if (!c.valid()) continue;
+      const SurfacePoint sp = surfaceAt(s, c.prim, c.u, c.v, cam.origin(), dir, c.t);
+      if (!sp.valid) continue;
+      const Vec3 o = sp.x + sp.n * tracer.epsilon(),
+                 wi = Frame(sp.n).toWorld(sampleCosineHemisphere(rng.next(), rng.next()));
+      const Hit a = tracer.intersect(o, wi), e = emitters.intersect(o, wi);
+      if (e.valid()) {
+        ASSERT_GE(set.ofTriangle[e.prim], 0) << name << " ray " << t;
+        ASSERT_TRUE(a.valid()) << name << " ray " << t;
+        ASSERT_GE(e.t, a.t * (1 - 1e-6f)) << name << " ray " << t;
+      }
+      if (a.valid() && set.ofTriangle[a.prim] >= 0) {
+        ++direct;
+        ASSERT_TRUE(e.valid()) << name << " ray " << t;
+        if (e.prim != a.prim) {
+          ASSERT_NEAR(e.t, a.t, 1e-6f * a.t) << name << " ray " << t;  // a tie
+        }
+      } else {
+        behind += e.valid();
+      }
+    }
+    EXPECT_GT(direct, 0) << name;  // both kinds of ray occurred
+    EXPECT_GT(behind, 0) << name;
+    std::printf("%s: %d rays hit an emitter first, %d an emitter behind something else\n", name, direct, behind);
+  }
+}
+
 TEST(RayTracer, PacketGBufferEqualsSingleRayGBuffer) {
   // tracePrimary (4x4 packets) against one intersect() per pixel: the same pixels have a
   // surface, every surface point is the same point (to 1e-5 of the depth), and all of the

@@ -235,6 +235,14 @@ def fig_crops(sr: SceneResult, figdir: Path, crop: tuple[int, int]) -> dict:
     return _save(fig, figdir, f"crops_{slugify(sr.label)}")
 
 
+def _is_number(v) -> bool:
+    try:
+        float(v)
+        return True
+    except (TypeError, ValueError):
+        return False
+
+
 def fig_sweeps(scenes: list[SceneResult], figdir: Path, last_frame: int) -> list[dict]:
     keys = []
     for s in scenes:
@@ -244,6 +252,11 @@ def fig_sweeps(scenes: list[SceneResult], figdir: Path, last_frame: int) -> list
                     keys.append(k)
     figs = []
     for key in keys:
+        # Numeric values on a (log) axis; named ones (e.g. candidates.bsdf_rays) side by side in
+        # the order they were given.
+        values = [rr.run.sweep[key] for s in scenes for rr in s.main if key in rr.run.sweep]
+        names = list(dict.fromkeys(str(v) for v in values))
+        numeric = all(_is_number(v) for v in values)
         fig, axes = plt.subplots(1, len(scenes), figsize=(4.2 * len(scenes), 3.8), squeeze=False)
         for ax, s in zip(axes[0], scenes):
             groups: dict[str, list] = {}
@@ -252,13 +265,17 @@ def fig_sweeps(scenes: list[SceneResult], figdir: Path, last_frame: int) -> list
                     continue
                 others = {k: v for k, v in rr.run.sweep.items() if k != key}
                 g = rr.run.variant.label + "".join(f" {k}={v}" for k, v in others.items())
-                groups.setdefault(g, []).append((float(rr.run.sweep[key]), rr.rmse_at(1), rr.rmse_at(last_frame)))
+                v = rr.run.sweep[key]
+                x = float(v) if numeric else float(names.index(str(v)))
+                groups.setdefault(g, []).append((x, rr.rmse_at(1), rr.rmse_at(last_frame)))
             for g, pts in groups.items():
                 pts.sort()
                 xs = [p[0] for p in pts]
                 line, = ax.plot(xs, [p[1] for p in pts], marker="o", ls="--", label=f"{g}, frame 1")
                 ax.plot(xs, [p[2] for p in pts], marker="s", color=line.get_color(), label=f"{g}, frame {last_frame}")
-            if all(x > 0 for pts in groups.values() for x, _, _ in pts):
+            if not numeric:
+                ax.set_xticks(range(len(names)), names)
+            elif all(x > 0 for pts in groups.values() for x, _, _ in pts):
                 ax.set_xscale("log")
             ax.set_yscale("log")
             ax.set_xlabel(key)

@@ -35,17 +35,20 @@ double msSince(std::chrono::steady_clock::time_point t0) {
 
 struct RayTracer::Impl {
   RTCScene scene = nullptr;
-  // Animated scenes: geometry 0 holds the static triangles (staticTriangle[primID] is the
-  // scene's index), geometry 1 + k the instance of animation k (the scene's triangle
-  // firstTriangle[k] + primID), each over its own BVH in `meshes`.
+  // Geometry 0 holds the static triangles (the scene's triangle staticTriangle[primID], or
+  // primID where that is empty); animated scenes add geometry 1 + k, the instance of animation
+  // k over its own BVH in `meshes` (the scene's triangle meshTriangle[k][primID], or
+  // firstTriangle[k] + primID where that is empty).
   bool instanced = false;
   std::vector<uint32_t> staticTriangle, firstTriangle;
+  std::vector<std::vector<uint32_t>> meshTriangle;
   std::vector<RTCScene> meshes;
   std::vector<RTCGeometry> instances;
   /// The scene's triangle index of a hit.
   uint32_t triangle(unsigned instID, unsigned primID) const {
-    if (!instanced) return primID;
-    return instID == RTC_INVALID_GEOMETRY_ID ? staticTriangle[primID] : firstTriangle[instID - 1] + primID;
+    if (instID == RTC_INVALID_GEOMETRY_ID) return staticTriangle.empty() ? primID : staticTriangle[primID];
+    const std::vector<uint32_t>& m = meshTriangle[instID - 1];
+    return m.empty() ? firstTriangle[instID - 1] + primID : m[primID];
   }
 };
 
@@ -77,54 +80,61 @@ void setTransform(RTCGeometry instance, const Affine& a) {
 }
 }  // namespace
 
-RayTracer::RayTracer(const Scene& s) : impl_(std::make_unique<Impl>()) {
+RayTracer::RayTracer(const Scene& s) : RayTracer(s, std::vector<char>{}) {}
+
+RayTracer::RayTracer(const Scene& s, const std::vector<char>& keep) : impl_(std::make_unique<Impl>()) {
   auto t0 = std::chrono::steady_clock::now();
   RTCDevice device = sharedDevice();
-  impl_->scene = rtcNewScene(device);
-  rtcSetSceneBuildQuality(impl_->scene, RTC_BUILD_QUALITY_MEDIUM);
-  if (!s.animated()) {
-    if (!s.triangles.empty()) {
-      RTCGeometry geom = triangleGeometry(
-          device, s.positions.data(), s.positions.size(), [&](size_t i) -> const Triangle& { return s.triangles[i]; },
-          s.triangles.size(), 0);
-      rtcAttachGeometry(impl_->scene, geom);
-      rtcReleaseGeometry(geom);
-    }
-  } else {
-    // 1. The static triangles, geometry 0 (possibly empty).
-    Impl& m = *impl_;
-    m.instanced = true;
-    rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_DYNAMIC);
-    std::vector<char> moving(s.triangles.size(), 0);
-    for (const Animation& a : s.animations)
-      std::fill(moving.begin() + a.firstTriangle, moving.begin() + a.firstTriangle + a.triangleCount, 1);
+  Impl& m = *impl_;
+  m.scene = rtcNewScene(device);
+  rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_MEDIUM);
+  const bool all = keep.empty();
+  auto kept = [&](uint32_t t) { return all || keep[t] != 0; };
+  // 1. The static triangles, geometry 0 (possibly empty).
+  std::vector<char> moving(s.triangles.size(), 0);
+  for (const Animation& a : s.animations)
+    std::fill(moving.begin() + a.firstTriangle, moving.begin() + a.firstTriangle + a.triangleCount, 1);
+  if (s.animated() || !all)
     for (uint32_t t = 0; t < s.triangles.size(); ++t)
-      if (!moving[t]) m.staticTriangle.push_back(t);
+      if (!moving[t] && kept(t)) m.staticTriangle.push_back(t);
+  const size_t staticCount = s.animated() || !all ? m.staticTriangle.size() : s.triangles.size();
+  if (staticCount > 0 || s.animated()) {
     RTCGeometry stat = triangleGeometry(
         device, s.positions.data(), s.positions.size(),
-        [&](size_t i) -> const Triangle& { return s.triangles[m.staticTriangle[i]]; }, m.staticTriangle.size(), 0);
+        [&](size_t i) -> const Triangle& { return s.triangles[m.staticTriangle.empty() ? i : m.staticTriangle[i]]; },
+        staticCount, 0);
     rtcAttachGeometryByID(m.scene, stat, 0);
     rtcReleaseGeometry(stat);
-    // 2. Each animation's mesh in its own space, instanced with its current pose.
-    for (size_t k = 0; k < s.animations.size(); ++k) {
-      const Animation& a = s.animations[k];
-      RTCScene mesh = rtcNewScene(device);
-      rtcSetSceneBuildQuality(mesh, RTC_BUILD_QUALITY_MEDIUM);
+  }
+  // 2. Each animation's mesh in its own space, instanced with its current pose.
+  m.instanced = s.animated();
+  if (m.instanced) rtcSetSceneFlags(m.scene, RTC_SCENE_FLAG_DYNAMIC);
+  for (size_t k = 0; k < s.animations.size(); ++k) {
+    const Animation& a = s.animations[k];
+    std::vector<uint32_t> tris;
+    if (!all)
+      for (uint32_t t = a.firstTriangle; t < a.firstTriangle + a.triangleCount; ++t)
+        if (kept(t)) tris.push_back(t);
+    RTCScene mesh = rtcNewScene(device);
+    rtcSetSceneBuildQuality(mesh, RTC_BUILD_QUALITY_MEDIUM);
+    const size_t count = all ? a.triangleCount : tris.size();
+    if (count > 0) {
       RTCGeometry geom = triangleGeometry(
           device, a.local.data(), a.local.size(),
-          [&](size_t i) -> const Triangle& { return s.triangles[a.firstTriangle + i]; }, a.triangleCount,
+          [&](size_t i) -> const Triangle& { return s.triangles[all ? a.firstTriangle + i : tris[i]]; }, count,
           a.firstVertex);
       rtcAttachGeometry(mesh, geom);
       rtcReleaseGeometry(geom);
-      rtcCommitScene(mesh);
-      RTCGeometry inst = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
-      rtcSetGeometryInstancedScene(inst, mesh);
-      setTransform(inst, a.current);
-      rtcAttachGeometryByID(m.scene, inst, unsigned(k + 1));
-      m.meshes.push_back(mesh);
-      m.instances.push_back(inst);
-      m.firstTriangle.push_back(a.firstTriangle);
     }
+    rtcCommitScene(mesh);
+    RTCGeometry inst = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_INSTANCE);
+    rtcSetGeometryInstancedScene(inst, mesh);
+    setTransform(inst, a.current);
+    rtcAttachGeometryByID(m.scene, inst, unsigned(k + 1));
+    m.meshes.push_back(mesh);
+    m.instances.push_back(inst);
+    m.firstTriangle.push_back(a.firstTriangle);
+    m.meshTriangle.push_back(std::move(tris));
   }
   rtcCommitScene(impl_->scene);
   Box b = s.bounds();

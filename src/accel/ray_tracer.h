@@ -24,6 +24,10 @@ class RayTracer {
   /// An animated scene's moving meshes are Embree instances of their own BVHs, over a static
   /// one: update() moves them.
   explicit RayTracer(const Scene& scene);
+  /// The same over the triangles t with keep[t] != 0 alone (keep: one entry per triangle of
+  /// `scene`; empty keeps all), such as a tracer over the emitters only; hits name the scene's
+  /// triangle indices, and update() moves its moving meshes as above.
+  RayTracer(const Scene& scene, const std::vector<char>& keep);
   /// Sets every instance's transform to its animation's current pose and recommits the top
   /// level (nothing for a static scene). Returns the milliseconds spent.
   double update(const Scene& scene);

@@ -51,9 +51,13 @@
 namespace restir {
 
 struct RestirOptions {
-  uint32_t M = 32;            // `candidates.count`
-  uint32_t bsdf = 0;          // `candidates.bsdf`: BSDF-sampled candidates per pixel (N)
-  float bsdfNear = 0;         // `candidates.bsdf_near`: kappa > 0, N only near an emitter (else everywhere)
+  uint32_t M = 32;     // `candidates.count`
+  uint32_t bsdf = 0;   // `candidates.bsdf`: BSDF-sampled candidates per pixel (N)
+  float bsdfNear = 0;  // `candidates.bsdf_near`: kappa > 0, N only near an emitter (else everywhere)
+  /// `candidates.bsdf_rays`: what a BSDF ray hits first: the scene's closest surface (`scene`),
+  /// the closest emitter (`emitters`, occluders ignored), or the closest emitter and then a
+  /// shadow ray to it (`emitters-visible`: the candidates of `scene`, for cheaper rays).
+  enum class BsdfRays { Scene, Emitters, EmittersVisible } bsdfRays = BsdfRays::Scene;
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
@@ -70,6 +74,11 @@ struct RestirOptions {
     o.M = uint32_t(p.getInt("candidates.count", 32, 1, 4096));
     o.bsdf = uint32_t(p.getInt("candidates.bsdf", 0, 0, 64));
     o.bsdfNear = float(p.getFloat("candidates.bsdf_near", 0.0, 0.0, 1e6));
+    const std::string rays =
+        p.getString("candidates.bsdf_rays", "emitters-visible", {"scene", "emitters", "emitters-visible"});
+    o.bsdfRays = rays == "scene"      ? BsdfRays::Scene
+                 : rays == "emitters" ? BsdfRays::Emitters
+                                      : BsdfRays::EmittersVisible;
     if (!withReuse) {
       o.temporal = o.spatial = false;
       return o;
@@ -144,7 +153,7 @@ inline int discOffset(float d, float radius) { return int(std::floor(d * radius 
 /// The support of a candidate source for unbiased reuse weights: the domain at x_j reaches
 /// emitter e where pmf(prepare(x_j), e, M) > 0 (prepared with this thread's scratch), and, with
 /// BSDF candidates, also where the sample is visible from x_j in its hemisphere (what a
-/// cosine-distributed ray can hit first).
+/// cosine-distributed ray can hit first) to `tracer`, the one the BSDF rays are traced with.
 template <CandidateSource Source>
 class SourceSupport final : public SupportTest {
  public:
@@ -189,7 +198,12 @@ class Restir final : public Estimator {
   /// `rebuild` makes the source anew from the emitters, for a moving scene where the source
   /// has no update() of its own.
   Restir(const RenderContext& ctx, RestirOptions opt, Source source, std::function<Source()> rebuild = {})
-      : set_(ctx.emitters), tracer_(ctx.tracer), opt_(opt), source_(std::move(source)), rebuild_(std::move(rebuild)) {
+      : scene_(ctx.scene),
+        set_(ctx.emitters),
+        tracer_(ctx.tracer),
+        opt_(opt),
+        source_(std::move(source)),
+        rebuild_(std::move(rebuild)) {
     if (ctx.motion && opt_.combine.visibility && opt_.combine.weights->needsDomains)
       throw InputError(
           "reuse.visibility=true needs the previous frame's geometry, which an animated scene does "
@@ -199,6 +213,15 @@ class Restir final : public Estimator {
           "candidates.bsdf_near needs a candidate source with full support (a pixel without BSDF "
           "candidates must reach every emitter from its light candidates alone): use bvh.mode=defensive "
           "or adaptive, or candidates.bsdf_near=0");
+    // BSDF rays against the emitters alone: the first emitter along the ray, occluders or not.
+    // Where anything else blocks it, its integrand is zero, so the estimate keeps its mean; and
+    // p_B of a light candidate (the lobe's density, visibility left out) is exact wherever the
+    // sample is visible, in every form.
+    if (opt_.bsdf > 0 && opt_.bsdfRays != RestirOptions::BsdfRays::Scene) {
+      std::vector<char> keep(scene_.triangles.size(), 0);
+      for (size_t t = 0; t < keep.size(); ++t) keep[t] = set_.ofTriangle[t] >= 0;
+      emitterTracer_ = std::make_unique<RayTracer>(scene_, keep);
+    }
   }
 
   /// The emitters moved: the source follows them (its update(), else rebuilt), and the history
@@ -215,6 +238,7 @@ class Restir final : public Estimator {
       source_.emplace(rebuild_());
     }
     scratch_.clear();
+    if (emitterTracer_) emitterTracer_->update(scene_);
     updateMs_.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     // 2. The history's samples follow their emitters: their targets at the history's domains
     //    come from the previous frame's emitters (ReuseInput::set), and their densities change
@@ -248,6 +272,7 @@ class Restir final : public Estimator {
       uint64_t with = 0, all = 0;
       for (const CandidateLanes& c : candidateLanes_) with += c.bsdfPoints.with, all += c.bsdfPoints.all;
       j["bsdf_points_fraction"] = all > 0 ? double(with) / double(all) : 0.0;
+      if (emitterTracer_) j["emitter_tracer_build_ms"] = emitterTracer_->buildMs();
     }
     return j;
   }
@@ -265,7 +290,9 @@ class Restir final : public Estimator {
     ownBsdf_ = opt_.bsdf > 0 && (opt_.temporal || (opt_.spatial && opt_.k > 0)) && hasFullSupport(*source_);
     if (ownBsdf_) own_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
-    const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, tracer_, opt_.bsdf > 0 && !ownBsdf_);
+    // What a BSDF ray can reach: what the scene lets it see, or with `emitters`, the emitters do.
+    const RayTracer& reach = opt_.bsdfRays == RestirOptions::BsdfRays::Emitters ? bsdfTracer() : tracer_;
+    const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, reach, opt_.bsdf > 0 && !ownBsdf_);
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
     const bool haveHistory = opt_.temporal && in.previous && in.previous->points.size() == n;
@@ -396,6 +423,9 @@ class Restir final : public Estimator {
 
   /// Candidates drawn per block (one hash block); weighed in batches of twice as many.
   static constexpr uint32_t kBlock = 32;
+  /// `emitters-visible`: the shadow ray of a BSDF ray's emitter hit at t ends at t times this
+  /// (the hit's own triangle left out).
+  static constexpr float kShadowEnd = 1.0f - 1e-4f;
 
   /// A BSDF candidate as the reservoir takes it: sample, resampling weight (0: none), target
   /// and keep number.
@@ -617,13 +647,18 @@ class Restir final : public Estimator {
   }
 
   /// A BSDF candidate from (u1, u2): the emitter point a cosine-distributed ray from sp hits
-  /// first, with its target; false where the ray misses, hits no emitter or the target is 0.
+  /// first (of the scene, or of the emitters: `candidates.bsdf_rays`), with its target; false
+  /// where the ray misses, hits no emitter (or with `emitters-visible`, one that something
+  /// else blocks) or the target is 0.
   bool bsdfCandidate(const SurfacePoint& sp, float u1, float u2, LightSample& y, float& pHat) const {
     const Vec3 wi = Frame(sp.n).toWorld(sampleCosineHemisphere(u1, u2));
     if (!(dot(sp.n, wi) > 0)) return false;
-    const Hit h = tracer_.intersect(sp.x + sp.n * tracer_.epsilon(), wi);
+    const Vec3 o = sp.x + sp.n * tracer_.epsilon();
+    const Hit h = bsdfTracer().intersect(o, wi);
     const int32_t e = h.valid() ? set_.ofTriangle[h.prim] : -1;
     if (e < 0) return false;
+    if (opt_.bsdfRays == RestirOptions::BsdfRays::EmittersVisible && tracer_.occluded(o, wi, 0.0f, h.t * kShadowEnd))
+      return false;
     y = {uint32_t(e), {h.u, h.v}};
     pHat = targetPdf(sp, set_, y);
     return pHat > 0;
@@ -838,8 +873,12 @@ class Restir final : public Estimator {
       }
   }
 
+  const Scene& scene_;
   const EmitterSet& set_;
   const RayTracer& tracer_;
+  std::unique_ptr<RayTracer> emitterTracer_;  // `candidates.bsdf_rays=emitters`: over the emitters alone
+  /// The tracer of the BSDF rays.
+  const RayTracer& bsdfTracer() const { return emitterTracer_ ? *emitterTracer_ : tracer_; }
   RestirOptions opt_;
   std::optional<Source> source_;
   std::function<Source()> rebuild_;

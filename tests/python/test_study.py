@@ -335,3 +335,19 @@ def test_ray_study_gives_the_local_summary(tmp_path: Path):
             assert sa["bias"][label]["rel_bias"] == sb["bias"][label]["rel_bias"]
             assert sa["bias"][label]["per_seed"] == sb["bias"][label]["per_seed"]
     assert "(on Ray)" in (tmp_path / "ray" / "out" / "commands.txt").read_text()
+
+
+def test_sweep_of_named_values(tmp_path: Path):
+    # A key whose values are names (not numbers) is swept and plotted too (side by side).
+    if not restir_bin().is_file():
+        pytest.skip("no renderer binary")
+    out = tmp_path / "named"
+    args = ["--preset", "tiny", "--scenes", "monkey", "--methods", "restir-bvh[adaptive+bsdf,spatial]",
+            "--set", "candidates.bsdf_rays=scene,emitters", "--out", str(out), "--restir", str(restir_bin()),
+            "--no-progress"]
+    assert cli.main(args) == 0
+    for v in ("scene", "emitters"):
+        label = "restir-bvh[adaptive+bsdf,spatial] candidates.bsdf_rays=" + v
+        j = json.loads((out / "runs" / "monkey" / "main" / f"{slugify(label)}.json").read_text())
+        assert j["params"]["candidates.bsdf_rays"] == v
+    assert (out / "figures" / "sweep_candidates.bsdf_rays.png").is_file()
