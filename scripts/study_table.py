@@ -19,13 +19,14 @@ def fmt(x, spec=".4f"):
 def equal_time(sc, root: Path, baseline: str = "restir[biased]"):
     """Each run's RMSE at the wall-clock its scene's `baseline` run took for all its frames.
 
-    Wall-clock: timings_ms.build + bvh_build_ms + tree_build_ms + the frames' ms (what the
-    study's RMSE-against-time figure plots). A run whose first frame ends after the budget gets
-    None, with its first frame's end."""
+    Wall-clock: timings_ms.build + bvh_build_ms + tree_build_ms + emitter_tracer_build_ms + the
+    frames' ms (what the study's RMSE-against-time figure plots). A run whose first frame ends
+    after the budget gets None, with its first frame's end."""
     def wall(run):
         j = json.loads((root / run["json"]).read_text()) if not Path(run["json"]).is_absolute() else \
             json.loads(Path(run["json"]).read_text())
-        setup = j.get("timings_ms", {}).get("build", 0.0) + j.get("bvh_build_ms", 0.0) + j.get("tree_build_ms", 0.0)
+        setup = sum(j.get(k, 0.0) for k in ("bvh_build_ms", "tree_build_ms", "emitter_tracer_build_ms"))
+        setup += j.get("timings_ms", {}).get("build", 0.0)
         t, out = setup, []
         for f in j["frames"]:
             t += f["ms"]
@@ -43,6 +44,48 @@ def equal_time(sc, root: Path, baseline: str = "restir[biased]"):
         done = [e for t, e in w if t <= budget]
         res[r["label"]] = (done[-1], len(done)) if done else (None, w[0][0])
     return budget, res
+
+
+# docs/results.md's compact tables: the many-light scenes, then the few-light ones (3 and 4
+# decimals); scenes of other studies after them.
+COMPACT_GROUPS = ((("city", "mess", "fairground"), 3), (("monkey", "atrium"), 4))
+
+
+def compact(s, root: Path) -> None:
+    """Per method and scene: RMSE at frame 1 / the last frame (the mean over the seeds) / equal
+    time (the first seed's run) / the median frame ms; the lowest of each in bold."""
+    scenes = {sc["scene"]: sc for sc in s["scenes"]}
+    groups = [([n for n in names if n in scenes], dec) for names, dec in COMPACT_GROUPS]
+    rest = [n for n in scenes if not any(n in g for g, _ in groups)]
+    groups = [(g, d) for g, d in groups + [(rest, 4)] if g]
+    for names, dec in groups:
+        cols = {}
+        for n in names:
+            sc = scenes[n]
+            _, eq = equal_time(sc, root)
+            runs = [r for r in sc["runs"] if not r.get("sweep")]
+            vals = {r["label"]: (r.get("rmse_first_mean", r["rmse_first"]), r.get("rmse_final_mean", r["rmse_final"]),
+                                 eq.get(r["label"], (None, 0))[0], r["median_frame_ms"]) for r in runs}
+            lows = [min((v[i] for v in vals.values() if v[i] is not None), default=None) for i in range(3)]
+            cols[n] = (vals, lows)
+        labels = list(dict.fromkeys(label for n in names for label in cols[n][0]))
+        head = " | ".join(f"`{n}`" + (f" f1 / f{s['frames']} / equal time / ms" if i == 0 else "")
+                          for i, n in enumerate(names))
+        print(f"| method | {head} |")
+        print("| --- |" + " --- |" * len(names))
+        for label in labels:
+            cells = []
+            for n in names:
+                vals, lows = cols[n]
+                v = vals.get(label)
+                if v is None:
+                    cells.append("-")
+                    continue
+                parts = [("-" if x is None else (f"**{x:.{dec}f}**" if x == lows[i] else f"{x:.{dec}f}"))
+                         for i, x in enumerate(v[:3])]
+                cells.append(" / ".join(parts + [fmt(v[3], ".0f")]))
+            print(f"| {display_label(label)} | " + " | ".join(cells) + " |")
+        print()
 
 
 def main() -> int:
@@ -77,6 +120,7 @@ def main() -> int:
                     mark = "**" if e == best else ""
                     print(f"| {display_label(label)} | {mark}{fmt(e)}{mark} | {n} |")
             print()
+    compact(s, path.parent)
     print("| scene | BVH build ms, simple boxes | visibility boxes | relevant emitters per point (simple / visibility) |")
     print("| --- | --- | --- | --- |")
     for sc in s["scenes"]:

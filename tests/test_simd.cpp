@@ -180,11 +180,22 @@ void expectBlockEqualsOneByOne(const Map& map, Sampler& rng, uint32_t count) {
   }
   ASSERT_EQ(e[m], 7u);
   ASSERT_EQ(pmf[m], -1.0f);
+  if constexpr (requires { map.pmfBlock(e.data(), m, pmf.data()); }) {
+    // The pmfs of given indices (the block's, shuffled, and the last index), the same.
+    std::vector<uint32_t> idx(e.begin(), e.begin() + m);
+    for (int j = m - 1; j > 0; --j) std::swap(idx[size_t(j)], idx[rng.nextIndex(uint32_t(j + 1))]);
+    idx[0] = count - 1;
+    std::fill(pmf.begin(), pmf.end(), -1.0f);
+    map.pmfBlock(idx.data(), m, pmf.data());
+    for (int j = 0; j < m; ++j) ASSERT_EQ(pmf[j], map.pmf(idx[j])) << count << " index " << idx[j];
+    ASSERT_EQ(pmf[m], -1.0f);
+  }
 }
 }  // namespace
 
 TEST(Simd, UniformIndicesEqualScalar) {
-  // The kernel behind UniformIndex::sampleBlock, at sizes that divide 2^24 and that do not.
+  // The kernels behind UniformIndex::sampleBlock and pmfBlock, at sizes that divide 2^24 and
+  // that do not.
   forEachSimdTarget([&](const std::string&) {
     for (uint32_t count : {1u, 7u, 4096u, 24000u, 1000003u, 1u << 24}) {
       Sampler rng(91, 0, count, 0);

@@ -230,7 +230,7 @@ CAPTIONS = {
                    "dashed: the reference's noise floor sqrt(mean REF.var).",
     "frame_time": "Median time per stage over the run's frames, stacked; whiskers: min..max of the frame time.",
     "crops": "First frame of every method beside the reference; bottom row: |img - ref| / mean(ref) (log scale).",
-    "rmse_time": "RMSE against wall-clock: timings_ms.build + bvh_build_ms + tree_build_ms + cumulative frame ms.",
+    "rmse_time": "RMSE against wall-clock: timings_ms.build + bvh_build_ms + tree_build_ms + emitter_tracer_build_ms + cumulative frame ms.",
     "relmse_frames": "relMSE = mean (img - ref)^2 / (ref^2 + 0.01) after each frame (renderer JSON relmse), the "
                      "seeds' mean with their min..max band.",
     "flip": "Mean HDR-FLIP (flip-evaluator, ACES tone map, 67 pixels per degree) of frame 1 and of the last frame, "

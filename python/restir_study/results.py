@@ -4,8 +4,9 @@
   float64 (`rmse`); the figures and tables use the renderer's per-frame `rmse` from the JSONs.
 * Wall-clock of a run after frame n: timings_ms.build (scene acceleration structure) +
   bvh_build_ms (light BVH and influence boxes) + tree_build_ms (the light tree of the tree and
-  grid sources; each 0 where a method has none) + the sum of the frame times `ms` of frames
-  1..n (the grid's cells are made during frames, so their time is in the frames').
+  grid sources) + emitter_tracer_build_ms (the BSDF rays' BVH over the emitters; each 0 where
+  a method has none) + the sum of the frame times `ms` of frames 1..n (the grid's cells are made
+  during frames, so their time is in the frames').
 * Relative bias of a variant: sum over the image of (img - ref) / sum(ref), img the
   accumulation of the preset's bias frames (a bias run, or the main run when the preset's bias
   frames equal its frames). The reference's own standard error of that ratio,
@@ -143,7 +144,7 @@ class RunResult:
     def setup_ms(self) -> float:
         j = self.json
         return (float(j.get("timings_ms", {}).get("build", 0.0)) + float(j.get("bvh_build_ms", 0.0)) +
-                float(j.get("tree_build_ms", 0.0)))
+                float(j.get("tree_build_ms", 0.0)) + float(j.get("emitter_tracer_build_ms", 0.0)))
 
     @property
     def wall_s(self) -> np.ndarray:

@@ -40,6 +40,11 @@ void UniformIndex::sampleBlock(const float* u, int n, uint32_t* index, float* pm
   for (int j = 0; j < n; ++j) pmf[j] = this->pmf(index[j] = sample(u[j]));
 }
 
+void UniformIndex::pmfBlock(const uint32_t* index, int n, float* pmf) const {
+  if (simd::uniformPmfs(wide_.data(), widths_.pNarrow(), widths_.pWide(), index, n, pmf)) return;
+  for (int j = 0; j < n; ++j) pmf[j] = this->pmf(index[j]);
+}
+
 void AliasTable::sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const {
   static_assert(sizeof(Bin) == 2 * sizeof(uint32_t));
   if (simd::aliasIndices(reinterpret_cast<const uint32_t*>(bins_.data()), pmf_.data(), uint32_t(bins_.size()), u, n,

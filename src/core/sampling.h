@@ -117,6 +117,8 @@ class UniformIndex {
   /// sample() and pmf() of u[0..n): index[j], pmf[j] (the SIMD kernel simd::uniformIndices, the
   /// same values).
   void sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const;
+  /// pmf() of index[0..n) (indices below the count): pmf[j] (the SIMD kernel simd::uniformPmfs).
+  void pmfBlock(const uint32_t* index, int n, float* pmf) const;
 
  private:
   ListIndex widths_;

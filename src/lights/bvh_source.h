@@ -252,7 +252,7 @@ class BvhSource {
     if (fallback_ == Fallback::Uniform) {
       // The fallback's pmfs first, then the mixture in a loop that vectorises.
       float pF[kMaxSampleBlock];
-      for (int k = j; k < n; ++k) pF[k - j] = uniform_.pmf(emitter[k]);
+      uniform_.pmfBlock(emitter + j, n - j, pF);
       for (int k = j; k < n; ++k) pmf[k] = mix(pmf[k], pF[k - j], fM, fUni);
       return;
     }

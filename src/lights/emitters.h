@@ -80,6 +80,13 @@ class EmitterSelector {
     else
       uniform_.sampleBlock(u, n, emitter, pmf);
   }
+  /// pmf() of emitter[0..n): pmf[j].
+  void pmfBlock(const uint32_t* emitter, int n, float* pmf) const {
+    if (kind_ == Kind::Power)
+      for (int j = 0; j < n; ++j) pmf[j] = alias_.pmf(emitter[j]);
+    else
+      uniform_.pmfBlock(emitter, n, pmf);
+  }
   static Kind parse(const std::string& name);  // "uniform" | "power"; throws InputError
 
  private:

@@ -122,6 +122,33 @@ void UniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, flo
   });
 }
 
+void UniformPmfs(const uint32_t* wideBits, float pNarrow, float pWide, const uint32_t* index, int n, float* pmf) {
+  const DF d;
+  const DI di;
+  const DU du;
+  const size_t N = hn::Lanes(d);
+  const int32_t* words = reinterpret_cast<const int32_t*>(wideBits);
+  HWY_ALIGN uint32_t ij[16] = {};
+  HWY_ALIGN float pj[16];
+  for (size_t j = 0; j < size_t(n); j += N) {
+    // The last, partial vector through buffers (its missing indices 0, a valid index).
+    const size_t m = std::min(N, size_t(n) - j);
+    const uint32_t* in = index + j;
+    if (m < N) std::memcpy(ij, in, m * sizeof(uint32_t)), in = ij;
+    // Bit i of the wide bits.
+    const VI i = hn::BitCast(di, hn::LoadU(du, in));
+    const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
+    const VU bit = hn::And(hn::Shr(word, hn::BitCast(du, hn::And(i, hn::Set(di, 31)))), hn::Set(du, 1));
+    const VF p = hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), hn::Set(d, pWide), hn::Set(d, pNarrow));
+    if (m == N) {
+      hn::StoreU(p, d, pmf + j);
+    } else {
+      hn::StoreU(p, d, pj);
+      std::memcpy(pmf + j, pj, m * sizeof(float));
+    }
+  }
+}
+
 void AliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, const float* u, int n, uint32_t* index,
                   float* pmf) {
   const int32_t* words = reinterpret_cast<const int32_t*>(bins);
@@ -158,6 +185,7 @@ namespace restir::simd {
 HWY_EXPORT(BoxesContaining);
 HWY_EXPORT(DrawFromList);
 HWY_EXPORT(UniformIndices);
+HWY_EXPORT(UniformPmfs);
 HWY_EXPORT(AliasIndices);
 
 bool aliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, const float* u, int n, uint32_t* index,
@@ -171,6 +199,12 @@ bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, flo
                     uint32_t* index, float* pmf) {
   if (scalarPinned() || count == 0 || count > (1u << 24)) return false;
   HWY_DYNAMIC_DISPATCH(UniformIndices)(wideBits, count, pNarrow, pWide, u, n, index, pmf);
+  return true;
+}
+
+bool uniformPmfs(const uint32_t* wideBits, float pNarrow, float pWide, const uint32_t* index, int n, float* pmf) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(UniformPmfs)(wideBits, pNarrow, pWide, index, n, pmf);
   return true;
 }
 

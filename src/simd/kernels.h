@@ -133,6 +133,10 @@ bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
 bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf);
 
+/// UniformIndex::pmfBlock (core/sampling.h): pmf[j] = pWide where bit index[j] of wideBits is
+/// set, else pNarrow (the indices below the map's count).
+bool uniformPmfs(const uint32_t* wideBits, float pNarrow, float pWide, const uint32_t* index, int n, float* pmf);
+
 /// AliasTable::sampleBlock (core/sampling.h): bins holds each bin's (keep, alias) words, count
 /// bins; index[j] = bin i = floor(k count / 2^24) of u[j] = k / 2^24 where the rest of k count
 /// (mod 2^24) is below its keep word, else its alias, and pmf[j] = pmf[index[j]].

@@ -351,3 +351,19 @@ def test_sweep_of_named_values(tmp_path: Path):
         j = json.loads((out / "runs" / "monkey" / "main" / f"{slugify(label)}.json").read_text())
         assert j["params"]["candidates.bsdf_rays"] == v
     assert (out / "figures" / "sweep_candidates.bsdf_rays.png").is_file()
+
+
+def test_study_table_prints_the_compact_tables(tiny_study: Path):
+    # scripts/study_table.py: docs/results.md's compact tables (f1 / last frame / equal time /
+    # ms), one row per method with a cell per scene, from the summary's own numbers.
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, str(root / "scripts" / "study_table.py"), str(tiny_study / "summary.json")],
+                         capture_output=True, text=True, check=True).stdout
+    summary = json.loads((tiny_study / "summary.json").read_text())
+    frames = summary["frames"]
+    for scene in summary["scenes"]:
+        head = [line for line in out.splitlines() if line.startswith("| method |") and f"`{scene['scene']}`" in line]
+        assert head and any(f"f1 / f{frames} / equal time / ms" in h for h in head), scene["scene"]
+    run = next(r for r in summary["scenes"][0]["runs"] if r["label"] == "restir[biased]")
+    row = next(line for line in out.splitlines() if line.startswith("| restir[biased] |") and " / " in line)
+    assert f"{run['rmse_first_mean']:.4f}" in row or f"{run['rmse_first_mean']:.3f}" in row
