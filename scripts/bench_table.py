@@ -96,11 +96,13 @@ def sources_table(folder: Path) -> list[str]:
             ("`restir-bvh[adaptive+bsdf,spatial]` (`bvh.mode=adaptive`)", "sources_restir-bvh_adaptive_bsdf_spatial"),
             ("`restir-bvh[adaptive+bsdf-near,spatial]` (`candidates.bsdf_near=4`)",
              "sources_restir-bvh_adaptive_bsdf_near_spatial"))
-    out = ["| variant | median frame ms | candidates / temporal / spatial ms | build ms (`bvh_build_ms` / `tree_build_ms`) |",
+    out = ["| variant | median frame ms | candidates / temporal / spatial ms | build ms (`bvh_build_ms` / `tree_build_ms` / "
+           "`emitter_tracer_build_ms`) |",
            "| --- | --- | --- | --- |"]
     for label, j in loaded(folder, rows):
         s = j["stages_median_ms"]
-        builds = " / ".join(f"{j[k]:.1f}" for k in ("bvh_build_ms", "tree_build_ms") if k in j) or "-"
+        builds = " / ".join(f"{j[k]:.1f}" if k in j else "-"
+                            for k in ("bvh_build_ms", "tree_build_ms", "emitter_tracer_build_ms"))
         out.append(f"| {label} | {j['median_ms']:.0f} | {s['candidates']:.0f} / {s['temporal']:.0f} / "
                    f"{s['spatial']:.0f} | {builds} |")
     return out
