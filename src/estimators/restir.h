@@ -57,7 +57,7 @@ struct RestirOptions {
   /// `candidates.bsdf_rays`: what a BSDF ray hits first: the scene's closest surface (`scene`),
   /// the closest emitter (`emitters`, occluders ignored), or the closest emitter and then a
   /// shadow ray to it (`emitters-visible`: the candidates of `scene`, for cheaper rays).
-  enum class BsdfRays { Scene, Emitters, EmittersVisible } bsdfRays = BsdfRays::Scene;
+  enum class BsdfRays { Scene, Emitters, EmittersVisible } bsdfRays = BsdfRays::EmittersVisible;
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
@@ -876,7 +876,7 @@ class Restir final : public Estimator {
   const Scene& scene_;
   const EmitterSet& set_;
   const RayTracer& tracer_;
-  std::unique_ptr<RayTracer> emitterTracer_;  // `candidates.bsdf_rays=emitters`: over the emitters alone
+  std::unique_ptr<RayTracer> emitterTracer_;  // over the emitters alone (`candidates.bsdf_rays` not `scene`)
   /// The tracer of the BSDF rays.
   const RayTracer& bsdfTracer() const { return emitterTracer_ ? *emitterTracer_ : tracer_; }
   RestirOptions opt_;

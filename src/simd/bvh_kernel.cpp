@@ -134,7 +134,10 @@ void UniformPmfs(const uint32_t* wideBits, float pNarrow, float pWide, const uin
     // The last, partial vector through buffers (its missing indices 0, a valid index).
     const size_t m = std::min(N, size_t(n) - j);
     const uint32_t* in = index + j;
-    if (m < N) std::memcpy(ij, in, m * sizeof(uint32_t)), in = ij;
+    if (m < N) {
+      std::memcpy(ij, in, m * sizeof(uint32_t));
+      in = ij;
+    }
     // Bit i of the wide bits.
     const VI i = hn::BitCast(di, hn::LoadU(du, in));
     const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
