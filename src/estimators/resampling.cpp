@@ -196,21 +196,25 @@ void LaneWeightContext::target(int j, int i, float* out) const {
   const CombineLanes::Slot &dj = in.slot[j], &si = in.slot[i];
   alignas(64) uint32_t e[kLanes], on[kLanes];
   uint32_t evals = 0;
-  for (int l = 0; l < kLanes; ++l) {
-    on[l] = dj.use[l] & sample[i][l] & uint32_t(dj.M[l] > 0);
-    e[l] = on[l] ? si.emitter[l] : 0u;
-    evals += on[l];
+  // 1. The lanes that evaluate: slot j in use with M_j > 0, slot i with a sample.
+  if (!simd::targetLanesOn(dj.use, sample[i], dj.M, si.emitter, on, e, &evals))
+    for (int l = 0; l < kLanes; ++l) {
+      on[l] = dj.use[l] & sample[i][l] & uint32_t(dj.M[l] > 0);
+      e[l] = on[l] ? si.emitter[l] : 0u;
+      evals += on[l];
+    }
+  // 2. Their targets (slot 0's domain is the receiver: pHat_0 = pHat_q, already evaluated), 0
+  //    in the others.
+  const float* value = pHatQ[i];
+  if (j > 0) {
+    if (evals > 0) {
+      targetLanes(set, e, si.bx, si.by, dj.x, dj.n, dj.albedo, out);
+      localCounters().targetEvals += evals;
+    }
+    value = out;
   }
-  if (j == 0) {
-    // Slot 0's domain is the receiver: pHat_0 = pHat_q, already evaluated.
-    for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? pHatQ[i][l] : 0.0f;
-    return;
-  }
-  if (evals > 0) {
-    targetLanes(set, e, si.bx, si.by, dj.x, dj.n, dj.albedo, out);
-    localCounters().targetEvals += evals;
-  }
-  for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? out[l] : 0.0f;
+  if (!simd::onLanes(on, value, out))
+    for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? value[l] : 0.0f;
 }
 
 void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeight& weight, Reservoir* out) {

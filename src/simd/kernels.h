@@ -53,6 +53,13 @@ bool pairwiseOwn(const float* count, const float* k, const float* c, const float
 /// pairwiseLanes' canonical sum: sum[l] += c / (a + c) where use[l] and a + c > 0 (a = Mj tj).
 bool pairwiseCanonical(const float* c, const float* Mj, const float* tj, const uint32_t* use, float* sum);
 
+/// LaneWeightContext::target's lanes in the 16 lanes: on[l] = 1 where use[l], sample[l] and
+/// M[l] > 0 (else 0), e[l] = emitter[l] there (else 0); *count the lanes on.
+bool targetLanesOn(const uint32_t* use, const uint32_t* sample, const float* M, const uint32_t* emitter, uint32_t* on,
+                   uint32_t* e, uint32_t* count);
+/// out[l] = value[l] where on[l], else 0, in the 16 lanes (out may be value).
+bool onLanes(const uint32_t* on, const float* value, float* out);
+
 /// The 16 lanes' stream keys key[l] = Sampler::keyOf(FrameKey{frameKey}, pixel[l], sample).
 bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key);
 

@@ -212,6 +212,32 @@ void PairwiseCanonical(const float* c, const float* Mj, const float* tj, const u
   }
 }
 
+uint32_t TargetLanesOn(const uint32_t* use, const uint32_t* sample, const float* M, const uint32_t* emitter,
+                       uint32_t* on, uint32_t* e) {
+  const DF d;
+  const DU du;
+  const VU zero = hn::Zero(du), one = hn::Set(du, 1u);
+  uint32_t count = 0;
+  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
+    const MF m = hn::And(hn::RebindMask(d, hn::Ne(hn::And(hn::LoadU(du, use + l0), hn::LoadU(du, sample + l0)), zero)),
+                         hn::Gt(hn::LoadU(d, M + l0), hn::Zero(d)));
+    const auto mu = hn::RebindMask(du, m);
+    hn::StoreU(hn::IfThenElseZero(mu, one), du, on + l0);
+    hn::StoreU(hn::IfThenElseZero(mu, hn::LoadU(du, emitter + l0)), du, e + l0);
+    count += uint32_t(hn::CountTrue(d, m));
+  }
+  return count;
+}
+
+void OnLanes(const uint32_t* on, const float* value, float* out) {
+  const DF d;
+  const DU du;
+  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d))
+    hn::StoreU(
+        hn::IfThenElseZero(hn::RebindMask(d, hn::Ne(hn::LoadU(du, on + l0), hn::Zero(du))), hn::LoadU(d, value + l0)),
+        d, out + l0);
+}
+
 void LaneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key) {
   const hn::ScalableTag<uint64_t> d;
   const size_t N = hn::Lanes(d);
@@ -305,6 +331,21 @@ HWY_EXPORT(LaneKeys);
 HWY_EXPORT(PairwiseC);
 HWY_EXPORT(PairwiseOwn);
 HWY_EXPORT(PairwiseCanonical);
+HWY_EXPORT(TargetLanesOn);
+HWY_EXPORT(OnLanes);
+
+bool targetLanesOn(const uint32_t* use, const uint32_t* sample, const float* M, const uint32_t* emitter, uint32_t* on,
+                   uint32_t* e, uint32_t* count) {
+  if (scalarPinned()) return false;
+  *count = HWY_DYNAMIC_DISPATCH(TargetLanesOn)(use, sample, M, emitter, on, e);
+  return true;
+}
+
+bool onLanes(const uint32_t* on, const float* value, float* out) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(OnLanes)(on, value, out);
+  return true;
+}
 
 bool pairwiseC(const float* M0, const float* k, const float* t0, float* c) {
   if (scalarPinned()) return false;
