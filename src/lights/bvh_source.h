@@ -232,23 +232,23 @@ class BvhSource {
       for (int j = 0; j < n; ++j) pmf[j] = mix(pmf[j], pmf[j], fM, fUni);
       return;
     }
-    // The fallback's ones: all drawn (their boxes prefetched), then the box tests.
+    // The fallback's ones drawn (their boxes prefetched), then those from R(x) (p_R by their
+    // position in R(x), without the box test) while the boxes arrive, then the fallback's box
+    // tests.
     const int fromFallback = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
     for (int j = 0; j < fromFallback; ++j) {
       emitter[j] = sampleFallback(l, u[j]);
       __builtin_prefetch(&boxes_[emitter[j]]);
     }
-    for (int j = 0; j < fromFallback; ++j)
-      pmf[j] = mix(relevantPmf(l, emitter[j]), fallbackPmf(l, emitter[j]), fM, fUni);
     int j = fromFallback;
-    if (j == n) return;
-    // Those from R(x): p_R by their position in R(x), without the box test.
-    if (!simd::drawFromList(l.relevant, l.index, u + j, n - j, emitter + j, pmf + j))
+    if (j < n && !simd::drawFromList(l.relevant, l.index, u + j, n - j, emitter + j, pmf + j))
       for (int k = j; k < n; ++k) {
         const uint32_t at = l.index.sample(u[k]);
         emitter[k] = l.relevant[at], pmf[k] = l.index.pmf(at);
       }
-    if (mode_ == Mode::Truncated) return;
+    for (int k = 0; k < fromFallback; ++k)
+      pmf[k] = mix(relevantPmf(l, emitter[k]), fallbackPmf(l, emitter[k]), fM, fUni);
+    if (j == n || mode_ == Mode::Truncated) return;
     if (fallback_ == Fallback::Uniform) {
       // The fallback's pmfs first, then the mixture in a loop that vectorises.
       float pF[kMaxSampleBlock];
