@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from restir_study.presets import display_label
+from restir_study.results import setup_ms
 
 
 def fmt(x, spec=".4f"):
@@ -19,15 +20,13 @@ def fmt(x, spec=".4f"):
 def equal_time(sc, root: Path, baseline: str = "restir[biased]"):
     """Each run's RMSE at the wall-clock its scene's `baseline` run took for all its frames.
 
-    Wall-clock: timings_ms.build + bvh_build_ms + tree_build_ms + emitter_tracer_build_ms + the
-    frames' ms (what the study's RMSE-against-time figure plots). A run whose first frame ends
-    after the budget gets None, with its first frame's end."""
+    Wall-clock: the set-up (restir_study.results.setup_ms) + the frames' ms (what the study's
+    RMSE-against-time figure plots). A run whose first frame ends after the budget gets None,
+    with its first frame's end."""
     def wall(run):
         j = json.loads((root / run["json"]).read_text()) if not Path(run["json"]).is_absolute() else \
             json.loads(Path(run["json"]).read_text())
-        setup = sum(j.get(k, 0.0) for k in ("bvh_build_ms", "tree_build_ms", "emitter_tracer_build_ms"))
-        setup += j.get("timings_ms", {}).get("build", 0.0)
-        t, out = setup, []
+        t, out = setup_ms(j), []
         for f in j["frames"]:
             t += f["ms"]
             out.append((t, f.get("rmse")))
@@ -51,9 +50,10 @@ def equal_time(sc, root: Path, baseline: str = "restir[biased]"):
 COMPACT_GROUPS = ((("city", "mess", "fairground"), 3), (("monkey", "atrium"), 4))
 
 
-def compact(s, root: Path) -> None:
+def compact(s, equal: dict) -> None:
     """Per method and scene: RMSE at frame 1 / the last frame (the mean over the seeds) / equal
-    time (the first seed's run) / the median frame ms; the lowest of each in bold."""
+    time (the first seed's run; equal[scene] as equal_time gives it) / the median frame ms; the
+    lowest of each in bold."""
     scenes = {sc["scene"]: sc for sc in s["scenes"]}
     groups = [([n for n in names if n in scenes], dec) for names, dec in COMPACT_GROUPS]
     rest = [n for n in scenes if not any(n in g for g, _ in groups)]
@@ -62,7 +62,7 @@ def compact(s, root: Path) -> None:
         cols = {}
         for n in names:
             sc = scenes[n]
-            _, eq = equal_time(sc, root)
+            eq = equal[n]
             runs = [r for r in sc["runs"] if not r.get("sweep")]
             vals = {r["label"]: (r.get("rmse_first_mean", r["rmse_first"]), r.get("rmse_final_mean", r["rmse_final"]),
                                  eq.get(r["label"], (None, 0))[0], r["median_frame_ms"]) for r in runs}
@@ -93,6 +93,7 @@ def main() -> int:
     s = json.loads(path.read_text())
     last = s["frames"]
     print(f"preset `{s['preset']}`: {s['width']}x{s['height']}, {last} frames, bias over {s['bias_frames']} frames\n")
+    equal = {}
     for sc in s["scenes"]:
         ref = sc["reference"]
         print(f"**{sc['scene']}** (reference {ref['spp']} spp, relative error {fmt(ref['rel_err'], '.3f')}, "
@@ -108,6 +109,7 @@ def main() -> int:
                   f"{fmt(r['median_frame_ms'], '.0f')} ({fmt(r['min_frame_ms'], '.0f')}-{fmt(r['max_frame_ms'], '.0f')}) | {bias} |")
         print()
         budget, res = equal_time(sc, path.parent)
+        equal[sc["scene"]] = res
         if budget is not None:
             print(f"Equal time, {budget:.0f} ms (the wall-clock of restir[biased]'s {last} frames, set-up included):\n")
             print("| method | RMSE | frames done |")
@@ -120,7 +122,7 @@ def main() -> int:
                     mark = "**" if e == best else ""
                     print(f"| {display_label(label)} | {mark}{fmt(e)}{mark} | {n} |")
             print()
-    compact(s, path.parent)
+    compact(s, equal)
     print("| scene | BVH build ms, simple boxes | visibility boxes | relevant emitters per point (simple / visibility) |")
     print("| --- | --- | --- | --- |")
     for sc in s["scenes"]:

@@ -91,6 +91,13 @@ def flip_error(img: np.ndarray, ref: np.ndarray) -> float | None:
     return float(mean)
 
 
+def setup_ms(j: dict) -> float:
+    """A run JSON's set-up before its first frame (the module's wall-clock): the scene's
+    acceleration structure and the estimator's light structures."""
+    return (float(j.get("timings_ms", {}).get("build", 0.0)) +
+            sum(float(j.get(k, 0.0)) for k in ("bvh_build_ms", "tree_build_ms", "emitter_tracer_build_ms")))
+
+
 @dataclass
 class RunResult:
     run: Run
@@ -142,9 +149,7 @@ class RunResult:
 
     @property
     def setup_ms(self) -> float:
-        j = self.json
-        return (float(j.get("timings_ms", {}).get("build", 0.0)) + float(j.get("bvh_build_ms", 0.0)) +
-                float(j.get("tree_build_ms", 0.0)) + float(j.get("emitter_tracer_build_ms", 0.0)))
+        return setup_ms(self.json)
 
     @property
     def wall_s(self) -> np.ndarray:

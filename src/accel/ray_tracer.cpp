@@ -263,6 +263,8 @@ void shadowSegment(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny, float eps, Vec3& org, Vec3&
 }
 }  // namespace
 
+bool RayTracer::occludedBefore(Vec3 o, Vec3 d, float t) const { return occluded(o, d, 0.0f, t * kShadowTmax); }
+
 bool RayTracer::visible(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) const {
   Vec3 o, d;
   shadowSegment(x, nx, y, ny, eps_, o, d);

@@ -42,6 +42,9 @@ class RayTracer {
   void intersect16(Vec3 org, const Vec3* dir, int count, Hit* out) const;
   /// True when anything blocks org + t dir for t in (tmin, tmax).
   bool occluded(Vec3 org, Vec3 dir, float tmin, float tmax) const;
+  /// True when anything blocks the way from org to a hit at t along dir (the hit's own surface
+  /// left out: t shortened as visible() shortens its segments).
+  bool occludedBefore(Vec3 org, Vec3 dir, float t) const;
   /// Mutual visibility of surface points x (normal nx) and y (normal ny): the segment is
   /// shortened at both ends by the scene's offset epsilon along the normals.
   bool visible(Vec3 x, Vec3 nx, Vec3 y, Vec3 ny) const;

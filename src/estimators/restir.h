@@ -423,9 +423,6 @@ class Restir final : public Estimator {
 
   /// Candidates drawn per block (one hash block); weighed in batches of twice as many.
   static constexpr uint32_t kBlock = 32;
-  /// `emitters-visible`: the shadow ray of a BSDF ray's emitter hit at t ends at t times this
-  /// (the hit's own triangle left out).
-  static constexpr float kShadowEnd = 1.0f - 1e-4f;
 
   /// A BSDF candidate as the reservoir takes it: sample, resampling weight (0: none), target
   /// and keep number.
@@ -657,8 +654,7 @@ class Restir final : public Estimator {
     const Hit h = bsdfTracer().intersect(o, wi);
     const int32_t e = h.valid() ? set_.ofTriangle[h.prim] : -1;
     if (e < 0) return false;
-    if (opt_.bsdfRays == RestirOptions::BsdfRays::EmittersVisible && tracer_.occluded(o, wi, 0.0f, h.t * kShadowEnd))
-      return false;
+    if (opt_.bsdfRays == RestirOptions::BsdfRays::EmittersVisible && tracer_.occludedBefore(o, wi, h.t)) return false;
     y = {uint32_t(e), {h.u, h.v}};
     pHat = targetPdf(sp, set_, y);
     return pHat > 0;

@@ -105,26 +105,29 @@ void DrawFromList(const uint32_t* list, uint32_t count, uint32_t r, uint32_t s, 
   });
 }
 
+/// UniformIndex::pmf of one vector of indices i: pWide where bit i of the wide bits is set, else
+/// pNarrow.
+HWY_INLINE VF UniformPmfVector(const int32_t* words, VI i, float pNarrow, float pWide) {
+  const DF d;
+  const DI di;
+  const DU du;
+  const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
+  const VU bit = hn::And(hn::Shr(word, hn::BitCast(du, hn::And(i, hn::Set(di, 31)))), hn::Set(du, 1));
+  return hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), hn::Set(d, pWide), hn::Set(d, pNarrow));
+}
+
 void UniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf) {
   const int32_t* words = reinterpret_cast<const int32_t*>(wideBits);
   ForEachVector(u, n, index, pmf, [&](const float* uj, uint32_t* ij, float* pj) {
-    const DF d;
-    const DI di;
-    const DU du;
-    // The index, then bit i of the wide bits.
     const VI i = UniformIndexVector(uj, double(count));
-    const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
-    const VU bit = hn::And(hn::Shr(word, hn::BitCast(du, hn::And(i, hn::Set(di, 31)))), hn::Set(du, 1));
-    hn::StoreU(hn::BitCast(du, i), du, ij);
-    hn::StoreU(hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), hn::Set(d, pWide), hn::Set(d, pNarrow)), d,
-               pj);
+    hn::StoreU(hn::BitCast(DU(), i), DU(), ij);
+    hn::StoreU(UniformPmfVector(words, i, pNarrow, pWide), DF(), pj);
   });
 }
 
 void UniformPmfs(const uint32_t* wideBits, float pNarrow, float pWide, const uint32_t* index, int n, float* pmf) {
   const DF d;
-  const DI di;
   const DU du;
   const size_t N = hn::Lanes(d);
   const int32_t* words = reinterpret_cast<const int32_t*>(wideBits);
@@ -138,11 +141,7 @@ void UniformPmfs(const uint32_t* wideBits, float pNarrow, float pWide, const uin
       std::memcpy(ij, in, m * sizeof(uint32_t));
       in = ij;
     }
-    // Bit i of the wide bits.
-    const VI i = hn::BitCast(di, hn::LoadU(du, in));
-    const VU word = hn::BitCast(du, hn::GatherIndex(di, words, hn::ShiftRight<5>(i)));
-    const VU bit = hn::And(hn::Shr(word, hn::BitCast(du, hn::And(i, hn::Set(di, 31)))), hn::Set(du, 1));
-    const VF p = hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), hn::Set(d, pWide), hn::Set(d, pNarrow));
+    const VF p = UniformPmfVector(words, hn::BitCast(DI(), hn::LoadU(du, in)), pNarrow, pWide);
     if (m == N) {
       hn::StoreU(p, d, pmf + j);
     } else {
