@@ -253,6 +253,8 @@ TEST(Reuse, LanesEqualCombineReservoirs) {
             // The biased weight's domains are the receiver (they are not read); slot 0's always.
             domain[at] = q[l];
             if (weight.needsDomains && i > 0) randomPoint(domain[at]);
+            // A reservoir carries its sample's target at its domain (Reservoir::pHat).
+            x.pHat = targetPdf(domain[at], set, x.y);
             lanes->setInput(i, l, x, use[at], domain[at]);
           }
         }
@@ -274,10 +276,16 @@ TEST(Reuse, LanesEqualCombineReservoirs) {
           ASSERT_EQ(std::memcmp(&ref.W, &out[l].W, sizeof(float)), 0)
               << t << " " << l << ": " << ref.W << " vs " << out[l].W;
           ASSERT_EQ(ref.M, out[l].M) << t << " " << l;
+          ASSERT_EQ(std::memcmp(&ref.pHat, &out[l].pHat, sizeof(float)), 0) << t << " " << l;
           kept += ref.y.valid();
         }
         if (!weight.needsDomains) {
           ASSERT_EQ(localCounters().targetEvals - evals1, evals1 - evals0) << t;
+        }
+        // The result carries its sample's target at the receiver, the one it was made for.
+        for (int l = 0; l < lanes->lanes; ++l) {
+          const float pHat = out[l].y.valid() ? targetPdf(q[l], set, out[l].y) : 0.0f;
+          ASSERT_EQ(std::memcmp(&out[l].pHat, &pHat, sizeof(float)), 0) << t << " " << l;
         }
       }
       EXPECT_GT(kept, 1000);  // about half the combinations or more kept a sample

@@ -175,6 +175,7 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   out.y = s.y;
   out.W = s.contributionWeight();
   out.M = Msum;
+  out.pHat = s.y.valid() ? s.pHatY : 0.0f;
   return out;
 }
 
@@ -192,17 +193,40 @@ void targetLanes(const EmitterSet& set, const uint32_t* e, const float* bx, cons
 }
 }  // namespace
 
+namespace {
+/// The lanes where slot j's domain takes slot i's sample (slot j in use with M_j > 0, slot i
+/// with a sample) into on[l], with the sample's emitter in e[l] (0 elsewhere); returns their
+/// count.
+uint32_t targetLanesOn(const LaneWeightContext& ctx, int j, int i, uint32_t* on, uint32_t* e) {
+  const CombineLanes::Slot &dj = ctx.in.slot[j], &si = ctx.in.slot[i];
+  uint32_t evals = 0;
+  if (simd::targetLanesOn(dj.use, ctx.sample[i], dj.M, si.emitter, on, e, &evals)) return evals;
+  for (int l = 0; l < kLanes; ++l) {
+    on[l] = dj.use[l] & ctx.sample[i][l] & uint32_t(dj.M[l] > 0);
+    e[l] = on[l] ? si.emitter[l] : 0u;
+    evals += on[l];
+  }
+  return evals;
+}
+
+/// out[l] = value[l] in the lanes `on`, 0 in the others.
+void onLanes(const uint32_t* on, const float* value, float* out) {
+  if (!simd::onLanes(on, value, out))
+    for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? value[l] : 0.0f;
+}
+}  // namespace
+
+void LaneWeightContext::ownTarget(int i, float* out) const {
+  alignas(64) uint32_t e[kLanes], on[kLanes];
+  targetLanesOn(*this, i, i, on, e);
+  onLanes(on, i == 0 ? pHatQ[0] : in.slot[i].pHat, out);  // slot 0's domain is the receiver
+}
+
 void LaneWeightContext::target(int j, int i, float* out) const {
   const CombineLanes::Slot &dj = in.slot[j], &si = in.slot[i];
   alignas(64) uint32_t e[kLanes], on[kLanes];
-  uint32_t evals = 0;
-  // 1. The lanes that evaluate: slot j in use with M_j > 0, slot i with a sample.
-  if (!simd::targetLanesOn(dj.use, sample[i], dj.M, si.emitter, on, e, &evals))
-    for (int l = 0; l < kLanes; ++l) {
-      on[l] = dj.use[l] & sample[i][l] & uint32_t(dj.M[l] > 0);
-      e[l] = on[l] ? si.emitter[l] : 0u;
-      evals += on[l];
-    }
+  // 1. The lanes that evaluate.
+  const uint32_t evals = targetLanesOn(*this, j, i, on, e);
   // 2. Their targets (slot 0's domain is the receiver: pHat_0 = pHat_q, already evaluated), 0
   //    in the others.
   const float* value = pHatQ[i];
@@ -213,8 +237,7 @@ void LaneWeightContext::target(int j, int i, float* out) const {
     }
     value = out;
   }
-  if (!simd::onLanes(on, value, out))
-    for (int l = 0; l < kLanes; ++l) out[l] = on[l] ? value[l] : 0.0f;
+  onLanes(on, value, out);
 }
 
 void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeight& weight, Reservoir* out) {
@@ -286,6 +309,7 @@ void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeig
       const CombineLanes::Slot& s = in.slot[kept[l]];
       r.y = {s.emitter[l], {s.bx[l], s.by[l]}};
       r.W = pHatY[l] > 0 ? wSum[l] / pHatY[l] : 0.0f;
+      r.pHat = pHatY[l];
     }
     r.M = Msum[l];
     out[l] = r;

@@ -21,11 +21,15 @@ struct LightSample {
   bool valid() const { return emitter != UINT32_MAX; }
 };
 
-/// A stored reservoir: the selected sample y, its contribution weight W and confidence M.
+/// A stored reservoir: the selected sample y, its contribution weight W and confidence M, and
+/// pHat = pHat_x(y), y's target at the domain x the reservoir was made for (its pixel's surface
+/// point, with that frame's emitters; 0 without a sample), the value W divides by: unbiased
+/// weights read it as pHat_i(y_i) where they would evaluate it again (WeightContext::ownTarget).
 struct Reservoir {
   LightSample y;
   float W = 0;
   float M = 0;
+  float pHat = 0;
 };
 
 /// Target function pHat_x(y) = luminance(f_r L_e G) at shading point sp, unshadowed.
@@ -210,8 +214,10 @@ struct CombineLanes {
     alignas(64) float M[kLanes];
     alignas(64) uint32_t use[kLanes];  // 0 or 1
     // The surface point of the domain the reservoir came from (slots > 0, where `domains`):
-    // unbiased weights evaluate the candidates there.
+    // unbiased weights evaluate the candidates there; and the reservoir's pHat (its sample's
+    // target there).
     alignas(64) float x[3][kLanes], n[3][kLanes], albedo[3][kLanes];
+    alignas(64) float pHat[kLanes];
   };
   int lanes = 0;         // lanes (pixels) in use: 0..lanes-1
   int slots = 0;         // slots filled for every lane in use
@@ -243,8 +249,10 @@ struct CombineLanes {
     Slot& s = slot[i];
     s.emitter[l] = r.y.emitter, s.bx[l] = r.y.b.x, s.by[l] = r.y.b.y, s.W[l] = r.W, s.M[l] = r.M;
     s.use[l] = uint32_t(use);
-    if (domains)
+    if (domains) {
       for (int c = 0; c < 3; ++c) s.x[c][l] = domain.x[c], s.n[c][l] = domain.n[c], s.albedo[c][l] = domain.albedo[c];
+      s.pHat[l] = r.pHat;
+    }
   }
 };
 

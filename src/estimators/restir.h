@@ -822,10 +822,12 @@ class Restir final : public Estimator {
         s1.emitter[l] = h.y.emitter, s1.bx[l] = h.y.b.x, s1.by[l] = h.y.b.y, s1.W[l] = h.W;
         s1.M[l] = std::min(h.M, opt_.cap * r[l].M);
         s0.use[l] = s1.use[l] = pass[l];
-        if (cl.domains)  // the history's domain: its surface point in the previous frame
+        if (cl.domains) {  // the history's domain: its surface point in the previous frame
           for (int c = 0; c < 3; ++c)
             s1.x[c][l] = prev.points[pp[l]].x[c], s1.n[c][l] = prev.points[pp[l]].n[c],
             s1.albedo[c][l] = prev.points[pp[l]].albedo[c];
+          s1.pHat[l] = h.pHat;
+        }
       }
     } else {
       uint32_t any = 0;
@@ -843,7 +845,7 @@ class Restir final : public Estimator {
   /// M (M + N with its N BSDF candidates), its sample dropped (W = 0) when `reuse.visibility`
   /// finds it occluded.
   Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s, uint32_t N) const {
-    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + N)};
+    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + N), s.y.valid() ? s.pHatY : 0.0f};
     if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
     return r;
   }

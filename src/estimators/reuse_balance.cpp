@@ -1,7 +1,8 @@
 // `reuse.weights=unbiased`: the generalized balance heuristic (Lin et al. 2022, eq. 36):
 //   m_i(y_i) = M_i pHat_i(y_i) / sum_j M_j pHat_j(y_i),
 // pHat_j zero outside domain j's support. Sums to one over the domains that can produce y:
-// unbiased. Every candidate is evaluated at every domain: O(n^2) target evaluations.
+// unbiased. Every candidate is evaluated at every other domain: O(n^2) target evaluations
+// (in lanes, pHat_i(y_i) is the value input i's reservoir stores).
 #include "estimators/reuse_weights.h"
 
 namespace restir {
@@ -30,7 +31,10 @@ void balanceLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
     for (int l = 0; l < kLanes; ++l) own[l] = denom[l] = 0.0f;
     for (int j = 0; j < in.slots; ++j) {
       const CombineLanes::Slot& sj = in.slot[j];
-      ctx.target(j, i, t);
+      if (j == i)
+        ctx.ownTarget(i, t);  // pHat_i(y_i): the reservoir's own
+      else
+        ctx.target(j, i, t);
       for (int l = 0; l < kLanes; ++l) {
         const float a = sj.M[l] * t[l];
         denom[l] += sj.use[l] ? a : 0.0f;

@@ -3,7 +3,8 @@
 //   m_i(y_i) = 1/(n-1) a_i / (a_i + c)              (i > 0)
 //   m_0(y_0) = 1/(n-1) sum_{i>0} c / (a_i + c)
 // They sum to one for every y and vanish outside each domain's support: unbiased, with O(n)
-// target evaluations.
+// target evaluations (pHat_i(y_i), the target of input i's sample at its own domain, is the
+// value its reservoir stores).
 #include "estimators/reuse_weights.h"
 #include "simd/kernels.h"
 
@@ -20,7 +21,7 @@ void pairwiseWeights(const WeightContext& ctx, float* m) {
     const float k = float(n - 1);
     const float c = ctx.inputs[0].r->M / k * ctx.target(0, a);
     if (i > 0) {
-      const float ai = ctx.inputs[i].r->M * ctx.target(i, a);
+      const float ai = ctx.inputs[i].r->M * ctx.ownTarget(i, a);
       m[a] = ai + c > 0 ? ai / (ai + c) / k : 0.0f;
       continue;
     }
@@ -44,7 +45,7 @@ void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
     if (!simd::pairwiseC(s0.M, k, t, c))
       for (int l = 0; l < kLanes; ++l) c[l] = s0.M[l] / k[l] * t[l];
     if (i > 0) {
-      ctx.target(i, i, t);
+      ctx.ownTarget(i, t);
       if (!simd::pairwiseOwn(ctx.count, k, c, in.slot[i].M, t, m[i]))
         for (int l = 0; l < kLanes; ++l) {
           const float ai = in.slot[i].M[l] * t[l];

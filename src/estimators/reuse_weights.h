@@ -51,6 +51,14 @@ class WeightContext {
   }
   /// target(j, a) for every candidate a < c into p[a]: the same values, evaluated in batches.
   void targets(int j, float* p) const;
+  /// target(i, a) for candidate a from input i itself, pHat_i(y_i): the input's stored pHat
+  /// (Reservoir::pHat) where that is the value, with full support, no visibility test and the
+  /// combination's emitters; else evaluated.
+  float ownTarget(int i, int a) const {
+    const ReuseInput& in = inputs[i];
+    if (!full_ || visibility_ || in.set) return target(i, a);
+    return in.sp->valid && in.r->M > 0 ? in.r->pHat : 0.0f;
+  }
 
  private:
   /// Whether domain j's support holds candidate a (asked of the SupportTest once per pair).
@@ -92,6 +100,9 @@ struct LaneWeightContext {
   /// where slot j is not in use or M_j <= 0, or where slot i has no sample. For j = 0, the
   /// receiver's own domain, it is pHatQ (evaluated once, in combineLanes).
   void target(int j, int i, float* out) const;
+  /// target(i, i, out), slot i's sample at its own domain: the reservoirs' stored pHat
+  /// (Reservoir::pHat, Slot::pHat; pHatQ for slot 0), not evaluated again.
+  void ownTarget(int i, float* out) const;
 };
 
 struct ReuseWeight {

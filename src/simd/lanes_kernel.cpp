@@ -71,7 +71,7 @@ HWY_INLINE void StoreDomains(const SurfacePoint* points, VI w, CombineLanes::Slo
 void TemporalInputs(const Reprojection& cam, Similarity sim, float cap, const NeighbourKey* prevKeys,
                     const Reservoir* prevFinal, const SurfacePoint* prevPoints, uint32_t valid, const Reservoir* r,
                     CombineLanes& cl, uint32_t* pass) {
-  static_assert(sizeof(Reservoir) == 20 && sizeof(NeighbourKey) == 16);
+  static_assert(sizeof(Reservoir) == 24 && offsetof(Reservoir, pHat) == 20 && sizeof(NeighbourKey) == 16);
   const DF d;
   const DI di;
   const size_t N = hn::Lanes(d);
@@ -116,25 +116,28 @@ void TemporalInputs(const Reprojection& cam, Similarity sim, float cap, const Ne
   //    (std::min(h.M, cap M): cap M where it is less).
   CombineLanes::Slot &s0 = cl.slot[0], &s1 = cl.slot[1];
   for (size_t l0 = 0; l0 < 16; l0 += N) {
-    const VI r5 = hn::Mul(hn::Iota(di, int32_t(l0)), hn::Set(di, 5));
+    const VI r6 = hn::Mul(hn::Iota(di, int32_t(l0)), hn::Set(di, 6));
     const VI pp = hn::Load(di, pps + l0);
-    const VI h5 = hn::Add(hn::ShiftLeft<2>(pp), pp);
-    hn::Store(hn::BitCast(DU(), FieldI(r, r5, 0)), DU(), s0.emitter + l0);
-    hn::Store(FieldF(r, r5, 1), d, s0.bx + l0);
-    hn::Store(FieldF(r, r5, 2), d, s0.by + l0);
-    hn::Store(FieldF(r, r5, 3), d, s0.W + l0);
-    const VF M0 = FieldF(r, r5, 4);
+    const VI h6 = hn::Mul(pp, hn::Set(di, 6));
+    hn::Store(hn::BitCast(DU(), FieldI(r, r6, 0)), DU(), s0.emitter + l0);
+    hn::Store(FieldF(r, r6, 1), d, s0.bx + l0);
+    hn::Store(FieldF(r, r6, 2), d, s0.by + l0);
+    hn::Store(FieldF(r, r6, 3), d, s0.W + l0);
+    const VF M0 = FieldF(r, r6, 4);
     hn::Store(M0, d, s0.M + l0);
-    hn::Store(hn::BitCast(DU(), FieldI(prevFinal, h5, 0)), DU(), s1.emitter + l0);
-    hn::Store(FieldF(prevFinal, h5, 1), d, s1.bx + l0);
-    hn::Store(FieldF(prevFinal, h5, 2), d, s1.by + l0);
-    hn::Store(FieldF(prevFinal, h5, 3), d, s1.W + l0);
-    const VF capM = hn::Mul(hn::Set(d, cap), M0), hM = FieldF(prevFinal, h5, 4);
+    hn::Store(hn::BitCast(DU(), FieldI(prevFinal, h6, 0)), DU(), s1.emitter + l0);
+    hn::Store(FieldF(prevFinal, h6, 1), d, s1.bx + l0);
+    hn::Store(FieldF(prevFinal, h6, 2), d, s1.by + l0);
+    hn::Store(FieldF(prevFinal, h6, 3), d, s1.W + l0);
+    const VF capM = hn::Mul(hn::Set(d, cap), M0), hM = FieldF(prevFinal, h6, 4);
     hn::Store(hn::IfThenElse(hn::Lt(capM, hM), capM, hM), d, s1.M + l0);
     const VU p = hn::Load(DU(), pass + l0);
     hn::Store(p, DU(), s0.use + l0);
     hn::Store(p, DU(), s1.use + l0);
-    if (prevPoints) StoreDomains(prevPoints, hn::Mul(pp, hn::Set(di, 11)), s1, l0);
+    if (prevPoints) {  // unbiased weights: the domains, and the targets there (slot 0's is pHat_q)
+      StoreDomains(prevPoints, hn::Mul(pp, hn::Set(di, 11)), s1, l0);
+      hn::Store(FieldF(prevFinal, h6, 5), d, s1.pHat + l0);
+    }
   }
 }
 
@@ -165,16 +168,19 @@ void NeighbourInputs(const NeighbourKey* keys, const Reservoir* current, const S
       const hn::Mask<DI> inside = hn::And(inUse, hn::AndNot(hn::And(hn::Eq(nx, px), hn::Eq(ny, py)), inImage));
       // Lanes not in use read pixel 0 (their disc points may be stale).
       const VI q = hn::IfThenElseZero(inUse, hn::IfThenElse(inside, hn::Add(hn::Mul(ny, vW), nx), centre));
-      const VI k4 = hn::ShiftLeft<2>(q), r5 = hn::Add(k4, q);
+      const VI k4 = hn::ShiftLeft<2>(q), r6 = hn::Mul(q, hn::Set(di, 6));
       const VF kn[3] = {FieldF(keys, k4, 0), FieldF(keys, k4, 1), FieldF(keys, k4, 2)};
       const MF use = hn::And(hn::RebindMask(d, inside), SimilarLanes(n, depth, kn, FieldF(keys, k4, 3), sim));
-      hn::Store(hn::BitCast(DU(), FieldI(current, r5, 0)), DU(), slot.emitter + l0);
-      hn::Store(FieldF(current, r5, 1), d, slot.bx + l0);
-      hn::Store(FieldF(current, r5, 2), d, slot.by + l0);
-      hn::Store(FieldF(current, r5, 3), d, slot.W + l0);
-      hn::Store(FieldF(current, r5, 4), d, slot.M + l0);
+      hn::Store(hn::BitCast(DU(), FieldI(current, r6, 0)), DU(), slot.emitter + l0);
+      hn::Store(FieldF(current, r6, 1), d, slot.bx + l0);
+      hn::Store(FieldF(current, r6, 2), d, slot.by + l0);
+      hn::Store(FieldF(current, r6, 3), d, slot.W + l0);
+      hn::Store(FieldF(current, r6, 4), d, slot.M + l0);
       hn::Store(hn::BitCast(DU(), hn::IfThenElseZero(hn::RebindMask(di, use), hn::Set(di, 1))), DU(), slot.use + l0);
-      if (points) StoreDomains(points, hn::Mul(q, hn::Set(di, 11)), slot, l0);
+      if (points) {  // unbiased weights: the domains, and the targets there
+        StoreDomains(points, hn::Mul(q, hn::Set(di, 11)), slot, l0);
+        hn::Store(FieldF(current, r6, 5), d, slot.pHat + l0);
+      }
     }
   }
 }
@@ -196,10 +202,10 @@ bool loadReceivers(const SurfacePoint* points, size_t count, const size_t* pixel
 }
 
 namespace {
-/// 32-bit gather indices: 5 words per reservoir of a width x height image, and 11 per surface
+/// 32-bit gather indices: 6 words per reservoir of a width x height image, and 11 per surface
 /// point where the domains are gathered.
 bool indexable(int width, int height, bool points) {
-  return uint64_t(width) * uint64_t(height) * (points ? 11 : 5) <= uint64_t(INT32_MAX);
+  return uint64_t(width) * uint64_t(height) * (points ? 11 : 6) <= uint64_t(INT32_MAX);
 }
 }  // namespace
 
