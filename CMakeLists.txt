@@ -52,6 +52,11 @@ endif()
 if(RESTIR_ARCH)
   target_compile_options(restir_options INTERFACE -march=${RESTIR_ARCH})
 endif()
+# On 64-bit ARM the kernels run on NEON: they hold vectors in arrays, which SVE's sizeless
+# vector types cannot be (scripts/arm64-check.sh builds for ARM and tests there under QEMU).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "aarch64|arm64")
+  target_compile_definitions(restir_options INTERFACE "HWY_DISABLED_TARGETS=(HWY_SVE|HWY_SVE2|HWY_SVE_256|HWY_SVE2_128)")
+endif()
 if(RESTIR_ARCH STREQUAL "native")
   # This machine only: the kernels for its own instruction set, no dispatch.
   target_compile_definitions(restir_options INTERFACE HWY_COMPILE_ONLY_STATIC=1)
