@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Builds ReSTIR Lab for 64-bit ARM Linux (Debian's aarch64 cross compiler and the arm64 libraries
-# of Debian multiarch) and runs, under QEMU's user-mode emulation, the tests that check the SIMD
-# kernels' NEON target against the scalar code and need no ray tracing (Embree hangs at its
-# first device under QEMU user mode on this set-up, so tests with a scene are left out).
+# of Debian multiarch) and runs, under QEMU's user-mode emulation, the tests of the SIMD kernels
+# (NEON against the scalar code, whole images included), the samplers, the ray tracer and reuse
+# in lanes, with Embree on one thread (with more, its scene build hangs under QEMU user mode).
 # A portability check, not a benchmark (emulated timings mean nothing); not part of CI.
 # Needs root: it adds the arm64 architecture and installs packages.
 # Usage: scripts/arm64-check.sh   (build folder: $RESTIR_ARM_BUILD_DIR, default build-arm64)
@@ -38,6 +38,6 @@ if [ ! -f "$BUILD/build.ninja" ]; then
 fi
 cmake --build "$BUILD" --target restir restir_tests
 
-# 3. The kernels' tests (every target the emulated CPU has, against scalar) and the random numbers.
-qemu-aarch64 -L /usr/aarch64-linux-gnu "$BUILD/restir_tests" --gtest_brief=1 \
-  --gtest_filter='Simd.*:Reservoir.*:Target.*:Rng.*:Sampling.*:-Simd.ImagesEqualScalarOnEveryTarget'
+# 3. The tests (every SIMD target the emulated CPU has against scalar; about 2 minutes).
+RESTIR_EMBREE_CONFIG=threads=1 qemu-aarch64 -L /usr/aarch64-linux-gnu "$BUILD/restir_tests" --gtest_brief=1 \
+  --gtest_filter='Simd.*:Reservoir.*:Target.*:Reuse.*:Rng.*:Sampling.*:RayTracer.*:Candidates.*:Analytic.*:Restir.LanesGiveTheSameImage'

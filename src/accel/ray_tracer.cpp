@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <stdexcept>
 #include <string>
 
@@ -18,10 +19,15 @@ void embreeError(void*, RTCError code, const char* str) {
   throw std::runtime_error(std::string("Embree error ") + std::to_string(int(code)) + ": " + (str ? str : ""));
 }
 
+/// The process's one Embree device, made with the configuration in RESTIR_EMBREE_CONFIG if
+/// set (Embree's device options, e.g. `threads=1,verbose=1`).
 RTCDevice sharedDevice() {
   static RTCDevice device = [] {
-    RTCDevice d = rtcNewDevice(nullptr);
-    if (!d) throw std::runtime_error("Embree: cannot create a device");
+    const char* config = std::getenv("RESTIR_EMBREE_CONFIG");
+    RTCDevice d = rtcNewDevice(config && *config ? config : nullptr);
+    if (!d)
+      throw std::runtime_error(std::string("Embree: cannot create a device") +
+                               (config && *config ? std::string(" with RESTIR_EMBREE_CONFIG=") + config : ""));
     rtcSetDeviceErrorFunction(d, embreeError, nullptr);
     return d;
   }();

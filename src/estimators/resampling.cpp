@@ -191,9 +191,7 @@ void targetLanes(const EmitterSet& set, const uint32_t* e, const float* bx, cons
     pHat[l] = targetColumn(Vec3(x[0][l], x[1][l], x[2][l]), Vec3(n[0][l], n[1][l], n[2][l]),
                            Vec3(albedo[0][l], albedo[1][l], albedo[2][l]), soa, kLanes, l, bx[l], by[l]);
 }
-}  // namespace
 
-namespace {
 /// The lanes where slot j's domain takes slot i's sample (slot j in use with M_j > 0, slot i
 /// with a sample) into on[l], with the sample's emitter in e[l] (0 elsewhere); returns their
 /// count.
