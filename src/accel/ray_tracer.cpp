@@ -23,11 +23,12 @@ void embreeError(void*, RTCError code, const char* str) {
 /// set (Embree's device options, e.g. `threads=1,verbose=1`).
 RTCDevice sharedDevice() {
   static RTCDevice device = [] {
-    const char* config = std::getenv("RESTIR_EMBREE_CONFIG");
-    RTCDevice d = rtcNewDevice(config && *config ? config : nullptr);
+    const char* env = std::getenv("RESTIR_EMBREE_CONFIG");
+    const char* config = env && *env ? env : nullptr;
+    RTCDevice d = rtcNewDevice(config);
     if (!d)
       throw std::runtime_error(std::string("Embree: cannot create a device") +
-                               (config && *config ? std::string(" with RESTIR_EMBREE_CONFIG=") + config : ""));
+                               (config ? std::string(" with RESTIR_EMBREE_CONFIG=") + config : ""));
     rtcSetDeviceErrorFunction(d, embreeError, nullptr);
     return d;
   }();

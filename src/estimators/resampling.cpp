@@ -175,7 +175,7 @@ Reservoir combineReservoirs(const SurfacePoint& q, const ReuseInput* inputs, int
   out.y = s.y;
   out.W = s.contributionWeight();
   out.M = Msum;
-  out.pHat = s.y.valid() ? s.pHatY : 0.0f;
+  out.pHat = s.pHatY;  // 0 when nothing was kept
   return out;
 }
 

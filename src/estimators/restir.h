@@ -845,7 +845,7 @@ class Restir final : public Estimator {
   /// M (M + N with its N BSDF candidates), its sample dropped (W = 0) when `reuse.visibility`
   /// finds it occluded.
   Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s, uint32_t N) const {
-    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + N), s.y.valid() ? s.pHatY : 0.0f};
+    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + N), s.pHatY};
     if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
     return r;
   }
