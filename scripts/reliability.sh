@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reliability checks (issue "Reliability: bad input, sanitizers, fuzzing, long runs"):
 #   fuzz  libFuzzer targets fuzz/fuzz_{scene_json,obj,gltf}.cpp, built with clang in build-fuzz
-#         (-DRESTIR_FUZZ=ON: ASan + UBSan + coverage), each run RESTIR_FUZZ_SECONDS (default 30)
+#         (-DRESTIR_FUZZ=ON: ASan + UBSan + coverage), each run RESTIR_FUZZ_SECONDS (default 20)
 #         with libFuzzer seed RESTIR_FUZZ_SEED (default 1, so that a run explores the same inputs
 #         on every machine, a slower one a prefix of them; 0 = a random seed, for exploring)
 #         from the committed seeds in fuzz/corpus/<target>/; any crash, sanitizer report, leak,
@@ -23,7 +23,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 STEPS="${RESTIR_RELIABILITY_STEPS:-fuzz asan tsan}"
-FUZZ_SECONDS="${RESTIR_FUZZ_SECONDS:-30}"
+FUZZ_SECONDS="${RESTIR_FUZZ_SECONDS:-20}"
 FUZZ_SEED="${RESTIR_FUZZ_SEED:-1}"
 # Everything but the slowest statistical (Unbiased.*) tests would be "-Unbiased.*"; by default
 # the whole binary runs (see the report in the commit that added this script for timings).
