@@ -91,7 +91,7 @@ TEST(Simd, CandidateNumbersAndWeightsEqualScalar) {
       const float invM = 1.0f / float(1 + rng.nextIndex(64));
       if (simd::risWeights(pHat.data(), pmf.data(), area.data(), invM, nb, w.data())) {
         for (int j = 0; j < nb; ++j) {
-          const float ref = pHat[j] > 0 ? pHat[j] * invM / (pmf[j] / area[j]) : 0.0f;
+          const float ref = pHat[j] > 0 ? pHat[j] * invM * area[j] / pmf[j] : 0.0f;
           ASSERT_TRUE(sameBits(w[j], ref)) << j << ": " << w[j] << " vs " << ref;
         }
         ASSERT_EQ(w[nb], -1.0f);

@@ -32,12 +32,11 @@ void loadEmitterColumns(const EmitterSet& set, Index idx, int n, float* soa, int
   float dy = ((f(1) + f(4) * bx) + f(7) * by) - x.y;
   float dz = ((f(2) + f(5) * bx) + f(8) * by) - x.z;
   float dist2 = dx * dx + dy * dy + dz * dz;
-  float invDist = 1.0f / std::sqrt(dist2);
-  float wx = dx * invDist, wy = dy * invDist, wz = dz * invDist;
-  float cosX = nx.x * wx + nx.y * wy + nx.z * wz;
-  float cosY = -(f(9) * wx + f(10) * wy + f(11) * wz);
+  float invDist2 = 1.0f / dist2;
+  float cosX = nx.x * dx + nx.y * dy + nx.z * dz;  // cosines scaled by |d|
+  float cosY = -(f(9) * dx + f(10) * dy + f(11) * dz);
   cosY = f(15) < 0 ? std::fabs(cosY) : cosY;
-  float s = kInvPi * cosX * cosY / dist2;
+  float s = kInvPi * cosX * cosY * invDist2 * invDist2;
   float lum = 0.2126f * ((a.x * f(12)) * s) + 0.7152f * ((a.y * f(13)) * s) + 0.0722f * ((a.z * f(14)) * s);
   bool zero = !(dist2 > 0) || cosX <= 0 || cosY <= 0;
   return zero ? 0.0f : lum;

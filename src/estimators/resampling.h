@@ -44,11 +44,12 @@ inline float targetPdf(const SurfacePoint& sp, const EmitterSet& set, const Ligh
 /// direction from sp (the BSDF candidates' technique): cos_x / pi |cos_y| / d^2 where cos_x > 0
 /// and d^2 > 0, else 0; visibility left out (where it would matter, the integrand is zero).
 inline float cosineLobeDensity(const SurfacePoint& sp, const Emitter& em, Vec2 b) {
+  // As unshadowedContribution: the cosines scaled by |d|, divided by |d|^4.
   const Vec3 d = em.point(b) - sp.x;
   const float dist2 = dot(d, d);
-  const Vec3 wi = d * (1.0f / std::sqrt(dist2));
-  const float cosX = dot(sp.n, wi), cosY = std::fabs(dot(em.n, wi));
-  return cosX > 0 && dist2 > 0 ? cosX * kInvPi * cosY / dist2 : 0.0f;
+  const float cosX = dot(sp.n, d), cosY = std::fabs(dot(em.n, d));
+  const float invDist2 = 1.0f / dist2;
+  return cosX > 0 && dist2 > 0 ? kInvPi * cosX * cosY * invDist2 * invDist2 : 0.0f;
 }
 
 /// Largest batch of targetPdfBatch.

@@ -494,8 +494,7 @@ class Restir final : public Estimator {
       float area[kTargetBatch], pB[kTargetBatch];
       targetPdfBatch(sp, set_, e + i0, bx + i0, by + i0, nb, pHat + i0, area, N > 0 ? pB : nullptr);
       if ((N == 0 || wBoth != w) && !simd::risWeights(pHat + i0, pmf + i0, area, invM, nb, w + i0))
-        for (int j = 0; j < nb; ++j)
-          w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM / (pmf[i0 + j] / area[j]) : 0.0f;
+        for (int j = 0; j < nb; ++j) w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM * area[j] / pmf[i0 + j] : 0.0f;
       if (N == 0) continue;
       for (int j = 0; j < nb; ++j) {
         const float p = pHat[i0 + j];

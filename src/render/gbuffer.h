@@ -60,16 +60,16 @@ SurfacePoint surfaceAt(const Scene& scene, uint32_t prim, float u, float v, Vec3
 /// Unshadowed contribution f_r(x) L_e(y) G(x, y) of emitter point y (area measure);
 /// zero below the receiver's surface or behind a one-sided emitter.
 inline Vec3 unshadowedContribution(const SurfacePoint& sp, const Emitter& e, Vec3 y) {
+  // The cosines scaled by |d| (no square root): cos_x cos_y / |d|^2 = (d.n_x)(-d.n_y) / |d|^4.
   Vec3 d = y - sp.x;
   float dist2 = dot(d, d);
   if (!(dist2 > 0)) return Vec3(0.0f);
-  float invDist = 1.0f / std::sqrt(dist2);
-  Vec3 wi = d * invDist;
-  float cosX = dot(sp.n, wi);
-  float cosY = -dot(e.n, wi);
+  float cosX = dot(sp.n, d);
+  float cosY = -dot(e.n, d);
   if (e.twoSided()) cosY = std::fabs(cosY);
   if (cosX <= 0 || cosY <= 0) return Vec3(0.0f);
-  return sp.albedo * e.Le * (kInvPi * cosX * cosY / dist2);
+  float invDist2 = 1.0f / dist2;
+  return sp.albedo * e.Le * (kInvPi * cosX * cosY * invDist2 * invDist2);
 }
 
 /// Seed-independent stream tags: each stage draws from its own sample slot (the values are

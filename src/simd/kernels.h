@@ -36,7 +36,8 @@ bool streamLanes(const float* w, const float* u, int n, float* wSum, int32_t* ke
 /// barycentrics (bx[j], by[j]) = sampleTriangleUniform(second(h[2j]), first(h[2j + 1])).
 bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by, float* uR);
 
-/// RIS resampling weights w[j] = pHat[j] M^-1 / (pmf[j] / area[j]), 0 where pHat[j] <= 0.
+/// RIS resampling weights w[j] = pHat[j] M^-1 area[j] / pmf[j] (pHat / (M p), p = pmf / area), 0
+/// where pHat[j] <= 0.
 bool risWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w);
 
 /// One slot of combineLanes' resampling in the 16 lanes: w = m pHat W where sample[l] and

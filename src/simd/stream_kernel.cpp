@@ -113,7 +113,7 @@ void CandidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by
 template <class D>
 HWY_INLINE void RisWeightsOf(D d, const float* pHat, const float* pmf, const float* area, float invM, float* w) {
   const auto p = hn::LoadU(d, pHat);
-  const auto v = hn::Div(hn::Mul(p, hn::Set(d, invM)), hn::Div(hn::LoadU(d, pmf), hn::LoadU(d, area)));
+  const auto v = hn::Div(hn::Mul(hn::Mul(p, hn::Set(d, invM)), hn::LoadU(d, area)), hn::LoadU(d, pmf));
   hn::StoreU(hn::IfThenElseZero(hn::Gt(p, hn::Zero(d)), v), d, w);
 }
 
