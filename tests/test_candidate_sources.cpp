@@ -282,6 +282,46 @@ TEST(BvhFallback, TilesPmfMatchesFrequenciesOverFrames) {
     }
 }
 
+// The region cache turns itself off where it misses often and on again where it hits: R(x) is
+// the uncached one's either way. Scattered points (a new cube each) make the probe bypass it;
+// then points packed into one cube are served from it once the bypass has run out.
+TEST(BvhCache, BypassWhereItMissesKeepsRelevantSets) {
+  Scene s = loadBuiltin("fairground", {{"emitters", "20000"}}, 8, 8);
+  EmitterSet set(s);
+  RayTracer tracer(s);
+  Params cached, direct;
+  direct.set("bvh.cache", "false");
+  const BvhSource a = makeBvhSource(set, tracer, cached), b = makeBvhSource(set, tracer, direct);
+  BvhSource::Scratch sa, sb;
+  size_t nonEmpty = 0;
+  auto same = [&](const SurfacePoint& sp) {
+    const auto la = a.prepare(sp, sa), lb = b.prepare(sp, sb);
+    ASSERT_EQ(std::vector<uint32_t>(la.relevant, la.relevant + la.count),
+              std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count));
+    nonEmpty += la.count > 0;
+  };
+  const std::vector<SurfacePoint> scattered = pointsNear(set, 2 * int(BvhSource::kProbePoints), 71, 0.5f);
+  for (const SurfacePoint& sp : scattered) same(sp);
+  EXPECT_GT(sa.bypassed, 0u) << "scattered points did not turn the cache off";
+  EXPECT_EQ(sb.bypassed, 0u);
+  // Points within a tiny cube around one emitter's front, past the bypass: nearly all hits.
+  const uint64_t bypassEnd = BvhSource::kBypassPoints + BvhSource::kProbePoints;
+  SurfacePoint p0 = scattered.front();
+  const Emitter& em = set.emitters[0];
+  p0.x = em.p0 + (em.e1 + em.e2) * (1.0f / 3.0f) + em.n * 0.01f;
+  Sampler rng(72, 0, 0, 0);
+  uint64_t missesBefore = 0, bypassedBefore = 0;
+  for (uint64_t i = 0; i < 2 * bypassEnd; ++i) {
+    if (i == bypassEnd) missesBefore = sa.misses, bypassedBefore = sa.bypassed;
+    SurfacePoint sp = p0;
+    sp.x = p0.x + Vec3(rng.next(), rng.next(), rng.next()) * 1e-4f;
+    same(sp);
+  }
+  EXPECT_EQ(sa.bypassed, bypassedBefore) << "the cache stayed off where it hits";
+  EXPECT_LE(sa.misses - missesBefore, 2u);
+  EXPECT_GT(nonEmpty, 0u);
+}
+
 TEST(BvhFallback, DefensiveIsUnbiased) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);

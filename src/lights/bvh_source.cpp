@@ -273,10 +273,10 @@ void BvhSource::update() {
 }
 
 nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const {
-  uint64_t points = 0, sum = 0, mx = 0, empty = 0, misses = 0;
+  uint64_t points = 0, sum = 0, mx = 0, empty = 0, misses = 0, bypassed = 0;
   std::vector<const GridSource::Scratch*> grids;
   for (const Scratch* s : scratches) {
-    points += s->points, sum += s->relevantSum, empty += s->empty, misses += s->misses;
+    points += s->points, sum += s->relevantSum, empty += s->empty, misses += s->misses, bypassed += s->bypassed;
     mx = std::max(mx, s->relevantMax);
     if (s->grid) grids.push_back(s->grid.get());
   }
@@ -285,7 +285,8 @@ nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const
                       {"relevant_mean", points ? double(sum) / double(points) : 0.0},
                       {"relevant_max", mx},
                       {"relevant_empty_fraction", points ? double(empty) / double(points) : 0.0},
-                      {"region_queries_per_point", points ? double(misses) / double(points) : 0.0}};
+                      {"region_queries_per_point", points ? double(misses) / double(points) : 0.0},
+                      {"direct_queries_per_point", points ? double(bypassed) / double(points) : 0.0}};
   if (grid_) j.update(grid_->stats(std::span<const GridSource::Scratch* const>(grids)));
   if (tree_) j.update(tree_->stats({}));  // tree_build_ms and the tree's size
   return j;

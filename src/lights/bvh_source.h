@@ -75,6 +75,12 @@ class BvhSource {
   };
   /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
   static constexpr uint32_t kCacheCells = 128;
+  /// The region cache turns itself off where it misses often: a miss (region query, sort and
+  /// the SIMD filter's rows) costs more than a direct point query, so where more than one point
+  /// in kMaxMissShare of a probe of kProbePoints misses (cubes far smaller than a pixel's
+  /// footprint: `fairground`'s tiny boxes), the next kBypassPoints query directly. R(x) is the
+  /// same either way, so the image does not depend on it.
+  static constexpr uint32_t kProbePoints = 256, kBypassPoints = 4096, kMaxMissShare = 8;
   /// Per-thread state of prepare(): the relevant list, and a cache of the sorted lists of the
   /// boxes overlapping cubes of a fixed grid. Shading points of nearby pixels mostly fall in
   /// cubes already cached, so one Embree query serves many of them; the result is exact
@@ -103,6 +109,10 @@ class BvhSource {
     LightCut cut;                  // the cut of B_all
     std::vector<std::pair<float, uint32_t>> heap;
     uint64_t misses = 0;  // region queries run
+    // The cache's probe: of its last `probed` points (at most kProbePoints), `probeMisses`
+    // missed; where too many do, the next kBypassPoints points query directly (`bypassLeft`).
+    uint32_t probed = 0, probeMisses = 0, bypassLeft = 0;
+    uint64_t bypassed = 0;  // points that queried directly with the cache on
     // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
     uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
     std::unique_ptr<GridSource::Scratch> grid;  // with the grid fallback
@@ -177,7 +187,9 @@ class BvhSource {
     Local l;
     l.relevant = scratch.relevant.data(), l.x = sp.x;
     if (!sp.valid) return l;
-    if (cell_ <= 0) {
+    if (cell_ <= 0 || scratch.bypassLeft > 0) {
+      // Direct: without the cache, or while the probe says it misses too often.
+      if (cell_ > 0) --scratch.bypassLeft, ++scratch.bypassed;
       query_->query(sp.x, scratch.relevant);
       std::sort(scratch.relevant.begin(), scratch.relevant.end());
     } else {
@@ -194,9 +206,13 @@ class BvhSource {
         query_->queryRegion(c.region, c.overlapping);
         std::sort(c.overlapping.begin(), c.overlapping.end());
         fillBounds(c);
-        ++scratch.misses;
+        ++scratch.misses, ++scratch.probeMisses;
       }
       containing(c, sp.x, scratch.relevant);
+      if (++scratch.probed == kProbePoints) {
+        if (scratch.probeMisses * kMaxMissShare > kProbePoints) scratch.bypassLeft = kBypassPoints;
+        scratch.probed = scratch.probeMisses = 0;
+      }
     }
     l.relevant = scratch.relevant.data(), l.count = uint32_t(scratch.relevant.size());
     if (l.count > 0) l.index = ListIndex(l.count);
