@@ -361,7 +361,9 @@ TEST(Unbiased, MovingLights) {
   // omission fails here (history targets from this frame's emitters: pixels at |t| 6.0 with the
   // balance heuristic; no Jacobian: many pixels). The run distribution has a heavy right tail
   // (over 1536 seeds of the balance heuristic at 3 fps, two runs at +7 and +5 sigma of the
-  // image mean; seeds 1..1536 gave image t +3.5, seeds 100001..101536 gave -0.35), so 384 runs.
+  // image mean; seeds 1..1536 gave image t +3.5, seeds 100001..101536 gave -0.35), so 768 runs
+  // (with 384, the tiles case's heaviest pixel reached |t| 5.45 over seeds 1..384 where seeds
+  // from 100001 and from 200001 gave at most 3.2 and 4.0: a tail, not a bias).
   const Scene s = movingLamps(16, 16);
   const double fps = 5;
   for (const UnbiasedCase& c : std::vector<UnbiasedCase>{
@@ -383,7 +385,7 @@ TEST(Unbiased, MovingLights) {
            {"ris", {}, true},
            {"restir", {"reuse.weights=biased"}, false},  // measured and printed
        })
-    testAgainstReference(s, c, 384, 4, 8192, 0, fps);
+    testAgainstReference(s, c, 768, 4, 8192, 0, fps);
 }
 
 }  // namespace restir::test

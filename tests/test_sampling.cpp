@@ -64,23 +64,34 @@ TEST(Sampling, CosineHemisphere) {
   EXPECT_EQ(cosineHemispherePdf(-0.1f), 0.0f);
 }
 
-TEST(Sampling, DiscRejectionUniform) {
+TEST(Sampling, DiscOffsetsUniform) {
   // Bins of equal area: R rings (r^2 uniform) times P sectors, each of probability 1 / (R P).
+  // Each of a pixel's k points separately (independent over the pixels), and the table itself.
   const int R = 8, P = 16, k = 8, draws = 50000;
-  std::vector<double> obs(R * P, 0), prob(R * P, 1.0 / (R * P));
+  auto bin = [&](Vec2 p) {
+    const double r2 = double(p.x) * p.x + double(p.y) * p.y;
+    double phi = std::atan2(p.y, p.x);
+    if (phi < 0) phi += 2 * M_PI;
+    return std::min(R - 1, int(r2 * R)) * P + std::min(P - 1, int(phi / (2 * M_PI) * P));
+  };
+  const std::vector<double> prob(R * P, 1.0 / (R * P));
+  std::vector<std::vector<double>> obs(k, std::vector<double>(R * P, 0));
   Vec2 d[k];
   for (int s = 0; s < draws; ++s) {
     Sampler rng(13, 0, uint64_t(s), 0);
-    sampleDiscRejection(rng, k, d);
-    for (const Vec2& p : d) {
-      double r2 = double(p.x) * p.x + double(p.y) * p.y, phi = std::atan2(p.y, p.x);
-      ASSERT_LE(r2, 1.0);
-      if (phi < 0) phi += 2 * M_PI;
-      int i = std::min(R - 1, int(r2 * R)), j = std::min(P - 1, int(phi / (2 * M_PI) * P));
-      obs[i * P + j] += 1;
+    sampleDiscOffsets(rng, k, d);
+    ASSERT_EQ(rng.dimension(), 1u);  // one dimension a pixel
+    for (int i = 0; i < k; ++i) {
+      ASSERT_LE(double(d[i].x) * d[i].x + double(d[i].y) * d[i].y, 1.0);
+      obs[i][bin(d[i])] += 1;
     }
+    for (int i = 1; i < k; ++i) ASSERT_FALSE(d[i].x == d[0].x && d[i].y == d[0].y) << "a point twice";
   }
-  EXPECT_GT(chiSquarePValue(obs, prob, double(draws) * k), kLevel);
+  for (int i = 0; i < k; ++i) EXPECT_GT(chiSquarePValue(obs[i], prob, double(draws)), kLevel) << "point " << i;
+  // The table alone: a low-discrepancy set, so every bin within a few points of its share.
+  std::vector<double> table(R * P, 0);
+  for (uint32_t j = 0; j < kDiscTableSize; ++j) table[bin({discTable()[2 * j], discTable()[2 * j + 1]})] += 1;
+  for (double c : table) EXPECT_NEAR(c, double(kDiscTableSize) / (R * P), 8.0);
 }
 
 TEST(Sampling, AliasTableMatchesWeights) {
@@ -231,33 +242,11 @@ TEST(Rng, HashBlockEqualsNext2) {
   for (int i = 0; i < 16; ++i) ASSERT_EQ(a.next(), Sampler::first(h[i]));
 }
 
-TEST(Rng, DiscBlockEqualsOneTryAtATime) {
-  // sampleDiscRejection against the plain loop: one next2() per try, rejected outside the
-  // disc. The same points, and the stream goes on at the same dimension (k > 16 spans blocks).
-  for (int k : {1, 3, 8, 16, 40, 64}) {
-    for (uint64_t pixel = 0; pixel < 200; ++pixel) {
-      Sampler a(3, 1, pixel, 5, 7), b(3, 1, pixel, 5, 7);
-      Vec2 d[64];
-      sampleDiscRejection(b, k, d);
-      for (int i = 0; i < k; ++i) {
-        Vec2 e;
-        do {
-          e = a.next2();
-          e = {2 * e.x - 1, 2 * e.y - 1};
-        } while (e.x * e.x + e.y * e.y > 1);
-        ASSERT_EQ(e.x, d[i].x);
-        ASSERT_EQ(e.y, d[i].y);
-      }
-      ASSERT_EQ(a.dimension(), b.dimension()) << "k " << k << " pixel " << pixel;
-    }
-  }
-}
-
-TEST(Rng, DiscLanesEqualSampleDiscRejection) {
-  forEachSimdTarget([&](const std::string&) {
-    // sampleDiscRejectionLanes against sampleDiscRejection lane by lane: every lane count, streams
-    // starting at different dimensions, k up to 64 (many tries past the first 16). The same points
-    // bit for bit, the same dimensions after, and rows past k and lanes past `lanes` untouched.
+TEST(Rng, DiscLanesEqualSampleDiscOffsets) {
+  {
+    // sampleDiscOffsetsLanes against sampleDiscOffsets lane by lane: every lane count, streams
+    // starting at different dimensions, k up to 64. The same points bit for bit, the same
+    // dimensions after, and rows past k and lanes past `lanes` untouched.
     Sampler pick(11, 0, 0, 0);
     for (int k : {1, 2, 8, 13, 33, 64}) {
       for (int lanes = 1; lanes <= kDiscLanes; ++lanes) {
@@ -269,7 +258,7 @@ TEST(Rng, DiscLanesEqualSampleDiscRejection) {
         float dx[64][kDiscLanes], dy[64][kDiscLanes];
         for (int i = 0; i < 64; ++i)
           for (int l = 0; l < kDiscLanes; ++l) dx[i][l] = dy[i][l] = -7.0f;
-        sampleDiscRejectionLanes(key, dim, lanes, k, dx, dy);
+        sampleDiscOffsetsLanes(key, dim, lanes, k, dx, dy);
         for (int l = 0; l < kDiscLanes; ++l) {
           if (l >= lanes) {
             ASSERT_EQ(dim[l], dim0[l]);
@@ -278,7 +267,7 @@ TEST(Rng, DiscLanesEqualSampleDiscRejection) {
           }
           Sampler rng = Sampler::resume(key[l], dim0[l]);
           Vec2 d[64];
-          sampleDiscRejection(rng, k, d);
+          sampleDiscOffsets(rng, k, d);
           for (int i = 0; i < k; ++i) {
             ASSERT_EQ(d[i].x, dx[i][l]) << "k " << k << " lanes " << lanes << " lane " << l << " point " << i;
             ASSERT_EQ(d[i].y, dy[i][l]);
@@ -291,5 +280,5 @@ TEST(Rng, DiscLanesEqualSampleDiscRejection) {
     // A fresh Sampler and resume(keyOf(...), 0) are the same stream.
     Sampler a(FrameKey(2, 3), 4, 5), b = Sampler::resume(Sampler::keyOf(FrameKey(2, 3), 4, 5), 0);
     for (int i = 0; i < 8; ++i) ASSERT_EQ(a.next(), b.next());
-  });
+  }
 }

@@ -3,23 +3,35 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <vector>
 
 #include "simd/kernels.h"
 
 namespace restir {
 
-void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[kDiscLanes],
-                              float (*dy)[kDiscLanes]) {
+const float* discTable() {
+  static const std::vector<float> table = [] {
+    // R2: the n-th point (frac(1/2 + n / g), frac(1/2 + n / g^2)), g the plastic number, the
+    // real root of g^3 = g + 1 (Roberts 2018), in doubles; n from 1 on.
+    const double g = 1.32471795724474602596, a1 = 1.0 / g, a2 = 1.0 / (g * g);
+    std::vector<float> t;
+    t.reserve(2 * kDiscTableSize);
+    for (uint64_t n = 1; t.size() < 2 * kDiscTableSize; ++n) {
+      const double x = 0.5 + a1 * double(n), y = 0.5 + a2 * double(n);
+      const float px = float(2.0 * (x - std::floor(x)) - 1.0), py = float(2.0 * (y - std::floor(y)) - 1.0);
+      if (!(px * px + py * py > 1.0f)) t.push_back(px), t.push_back(py);
+    }
+    return t;
+  }();
+  return table.data();
+}
+
+void sampleDiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[kDiscLanes],
+                            float (*dy)[kDiscLanes]) {
   if (lanes <= 0 || k <= 0) return;
-  if (lanes > kDiscLanes || k > 64) throw std::logic_error("sampleDiscRejectionLanes: more than 16 lanes or 64 points");
-  if (simd::discLanes(key, dim, lanes, k, dx, dy)) return;
-  for (int l = 0; l < lanes; ++l) {
-    Sampler rng = Sampler::resume(key[l], dim[l]);
-    Vec2 d[64];
-    sampleDiscRejection(rng, k, d);
-    for (int i = 0; i < k; ++i) dx[i][l] = d[i].x, dy[i][l] = d[i].y;
-    dim[l] = rng.dimension();
-  }
+  if (lanes > kDiscLanes || k > 64) throw std::logic_error("sampleDiscOffsetsLanes: more than 16 lanes or 64 points");
+  for (int l = 0; l < lanes; ++l)
+    discOffsetsOf(Sampler::hash(key[l], dim[l]++), k, [&](int i, float x, float y) { dx[i][l] = x, dy[i][l] = y; });
 }
 
 ListIndex::ListIndex(uint32_t n) : n_(n) {
@@ -36,7 +48,7 @@ UniformIndex::UniformIndex(uint32_t n) : widths_(n), wide_((size_t(n) + 31) / 32
 }
 
 void UniformIndex::sampleBlock(const float* u, int n, uint32_t* index, float* pmf) const {
-  if (simd::uniformIndices(wide_.data(), widths_.size(), widths_.pNarrow(), widths_.pWide(), u, n, index, pmf)) return;
+  if (simd::uniformIndices(widths_, u, n, index, pmf)) return;
   for (int j = 0; j < n; ++j) pmf[j] = this->pmf(index[j] = sample(u[j]));
 }
 

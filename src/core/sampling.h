@@ -2,6 +2,7 @@
 // the density it returns, so that tests can compare frequencies with densities.
 #pragma once
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -33,42 +34,48 @@ inline Vec2 sampleDiscUniform(float u1, float u2) {
   return {r * std::cos(phi), r * std::sin(phi)};
 }
 
-/// k points uniform in the unit disc (density 1/pi per unit area) by rejection from the square
-/// [-1, 1)^2, one next2() dimension per try, the accepted tries in order. The one sampler that
-/// takes the stream, because rejection uses a variable number of dimensions. Hashes 16 tries
-/// at a time and leaves the stream just after the k-th accepted try: the same points and the
-/// same stream position as one next2() call per try, without a branch on each outcome.
-inline void sampleDiscRejection(Sampler& rng, int k, Vec2* d) {
-  constexpr int kTries = 16;
-  int got = 0;
-  while (got < k) {
-    uint64_t h[kTries];
-    float x[kTries], y[kTries];
-    uint32_t accepted = 0;
-    const uint32_t d0 = rng.dimension();
-    rng.nextHashes(h, kTries);
-    for (int j = 0; j < kTries; ++j) {
-      x[j] = 2 * Sampler::first(h[j]) - 1, y[j] = 2 * Sampler::second(h[j]) - 1;
-      accepted |= uint32_t(!(x[j] * x[j] + y[j] * y[j] > 1)) << j;
-    }
-    int last = 0;
-    for (; accepted != 0 && got < k; accepted &= accepted - 1) {
-      last = __builtin_ctz(accepted);
-      d[got++] = {x[last], y[last]};
-    }
-    rng.seek(got == k ? d0 + uint32_t(last) + 1 : d0 + kTries);
+/// The spatial reuse's neighbour offsets (as RTXDI's neighbour offset buffer): kDiscTableSize
+/// points of the unit disc, the R2 low-discrepancy sequence (Roberts 2018) in [-1, 1)^2 where it
+/// falls inside the disc, so that consecutive entries spread over the disc: entry j at
+/// (discTable()[2 j], discTable()[2 j + 1]). Made once, the same on every machine.
+constexpr uint32_t kDiscTableSize = 8192;
+const float* discTable();
+
+/// The k <= kDiscTableSize points of one pixel from one 64-bit hash h of its stream: the table's
+/// entries from a uniform start on (consecutive, mod its size), all under one of the square's 8
+/// symmetries (swap x and y, negate x, negate y; 3 more bits of h). Each point is a uniform table
+/// entry under a uniform symmetry, an even spread over the disc, and a pixel's k points are
+/// spread like consecutive points of the sequence (no two alike). No rejection loop: one hash a
+/// pixel, where rejection took about 1.3 k.
+template <class Out>
+inline void discOffsetsOf(uint64_t h, int k, Out&& out) {
+  const float* table = discTable();
+  // 13 bits of start, then the symmetry without branches: which coordinate comes first, and
+  // the sign bits to flip. out(i, x, y) takes point i.
+  const uint32_t start = uint32_t(h >> 51), swap = uint32_t(h >> 48) & 1u;
+  const uint32_t flipX = (uint32_t(h >> 49) & 1u) << 31, flipY = (uint32_t(h >> 50) & 1u) << 31;
+  for (int i = 0; i < k; ++i) {
+    const float* p = table + 2 * ((start + uint32_t(i)) & (kDiscTableSize - 1));
+    out(i, std::bit_cast<float>(std::bit_cast<uint32_t>(p[swap]) ^ flipX),
+        std::bit_cast<float>(std::bit_cast<uint32_t>(p[swap ^ 1u]) ^ flipY));
   }
 }
 
-/// Streams that sampleDiscRejectionLanes runs side by side.
+/// k <= kDiscTableSize disc points (discOffsetsOf) from the stream's next dimension.
+inline void sampleDiscOffsets(Sampler& rng, int k, Vec2* d) {
+  uint64_t h;
+  rng.nextHashes(&h, 1);
+  discOffsetsOf(h, k, [&](int i, float x, float y) { d[i] = {x, y}; });
+}
+
+/// Streams that sampleDiscOffsetsLanes runs side by side.
 constexpr int kDiscLanes = 16;
 
-/// sampleDiscRejection for the streams of lanes < kDiscLanes pixels at once, k <= 64: lane l
-/// draws from the stream (key[l], from dimension dim[l] on) its points i < k to (dx[i][l],
-/// dy[i][l]), and dim[l] goes on as the stream does. The same points and dimensions as
-/// sampleDiscRejection; the SIMD kernel (simd::discLanes) runs the tries of every lane at once.
-void sampleDiscRejectionLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[kDiscLanes],
-                              float (*dy)[kDiscLanes]);
+/// sampleDiscOffsets for the streams of lanes <= kDiscLanes pixels at once, k <= 64: lane l
+/// draws from the stream (key[l], dimension dim[l]) its points i < k to (dx[i][l], dy[i][l]),
+/// and dim[l] goes on by one, as the stream does.
+void sampleDiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[kDiscLanes],
+                            float (*dy)[kDiscLanes]);
 
 /// The sampler's uniform numbers are k / 2^24, k < 2^24 (Sampler::first): k of u.
 constexpr uint32_t kUnitBits = 24;

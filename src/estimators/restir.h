@@ -108,7 +108,7 @@ inline bool similar(Vec3 nA, const NeighbourKey& b, float depthA, const RestirOp
   return normal & depth;  // both evaluated: no branch on the first
 }
 
-static_assert(kLanes == kDiscLanes, "the disc points of a CombineLanes' lanes come from sampleDiscRejectionLanes");
+static_assert(kLanes == kDiscLanes, "the disc points of a CombineLanes' lanes come from sampleDiscOffsetsLanes");
 
 /// Lanes l < lanes of cl receive at the surface points of pixel[l]: their points, normals and
 /// albedos (and in depth[l], when given, their depths). Returns the mask of the lanes whose
@@ -365,7 +365,7 @@ class Restir final : public Estimator {
             }
             Sampler rng(frameKey, p, slot);
             Uninitialized<Vec2, 64> disc;
-            sampleDiscRejection(rng, opt_.k, disc);
+            sampleDiscOffsets(rng, opt_.k, disc);
             Uninitialized<ReuseInput, 65> inputs;
             int count = 0;
             inputs[count++] = {&canonical(p), &sp};
@@ -723,7 +723,7 @@ class Restir final : public Estimator {
       cl.lanes = lanes, cl.slots = opt_.k + 1, cl.domains = opt_.combine.weights->needsDomains;
       for (int l = 0; l < lanes; ++l) cl.setInput(0, l, canonical(pixel[l]), (valid >> l) & 1u, g.points[pixel[l]]);
       cl.setStreams(frameKey, pixel, slot);
-      sampleDiscRejectionLanes(cl.key, cl.dim, lanes, opt_.k, nb.dx, nb.dy);
+      sampleDiscOffsetsLanes(cl.key, cl.dim, lanes, opt_.k, nb.dx, nb.dy);
       gatherNeighbours(g, nb, valid, cl);
       Reservoir out[kLanes];
       combineLanes(cl, set_, *opt_.combine.weights, out);

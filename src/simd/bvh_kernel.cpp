@@ -86,22 +86,25 @@ HWY_INLINE VD ListPmfHalf(DD dd, VD i, const ListWidths& w) {
   return hn::IfThenElse(hn::Lt(rest, hn::Set(dd, w.r)), hn::Set(dd, w.pWide), hn::Set(dd, w.pNarrow));
 }
 
+/// ListIndex::pmf of one vector of indices i < w.n (ListPmfHalf on each half).
+HWY_INLINE VF ListPmfVector(VI i, const ListWidths& w) {
+  const hn::Half<DF> dh;
+  const hn::Half<DI> dhi;
+  const hn::Rebind<double, hn::Half<DF>> dd;
+  const auto pLo = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::LowerHalf(dhi, i)), w));
+  const auto pHi = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::UpperHalf(dhi, i)), w));
+  return hn::Combine(DF(), pHi, pLo);
+}
+
 void DrawFromList(const uint32_t* list, uint32_t count, uint32_t r, uint32_t s, float pNarrow, float pWide,
                   const float* u, int n, uint32_t* emitter, float* pmf) {
   const ListWidths w{double(count), 1.0 / double(count), double(r), double(s), double(pNarrow), double(pWide)};
   const int32_t* words = reinterpret_cast<const int32_t*>(list);
   ForEachVector(u, n, emitter, pmf, [&](const float* uj, uint32_t* ej, float* pj) {
-    const DF d;
-    const DI di;
-    const hn::Half<DF> dh;
-    const hn::Half<DI> dhi;
-    const hn::Rebind<double, hn::Half<DF>> dd;
     // The index in the list, the list gathered, each index's pmf.
     const VI i = UniformIndexVector(uj, w.n);
-    hn::StoreU(hn::BitCast(DU(), hn::GatherIndex(di, words, i)), DU(), ej);
-    const auto pLo = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::LowerHalf(dhi, i)), w));
-    const auto pHi = hn::DemoteTo(dh, ListPmfHalf(dd, hn::PromoteTo(dd, hn::UpperHalf(dhi, i)), w));
-    hn::StoreU(hn::Combine(d, pHi, pLo), d, pj);
+    hn::StoreU(hn::BitCast(DU(), hn::GatherIndex(DI(), words, i)), DU(), ej);
+    hn::StoreU(ListPmfVector(i, w), DF(), pj);
   });
 }
 
@@ -116,13 +119,13 @@ HWY_INLINE VF UniformPmfVector(const int32_t* words, VI i, float pNarrow, float 
   return hn::IfThenElse(hn::RebindMask(d, hn::Ne(bit, hn::Zero(du))), hn::Set(d, pWide), hn::Set(d, pNarrow));
 }
 
-void UniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
+void UniformIndices(uint32_t count, uint32_t r, uint32_t s, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf) {
-  const int32_t* words = reinterpret_cast<const int32_t*>(wideBits);
+  const ListWidths w{double(count), 1.0 / double(count), double(r), double(s), double(pNarrow), double(pWide)};
   ForEachVector(u, n, index, pmf, [&](const float* uj, uint32_t* ij, float* pj) {
-    const VI i = UniformIndexVector(uj, double(count));
+    const VI i = UniformIndexVector(uj, w.n);
     hn::StoreU(hn::BitCast(DU(), i), DU(), ij);
-    hn::StoreU(UniformPmfVector(words, i, pNarrow, pWide), DF(), pj);
+    hn::StoreU(ListPmfVector(i, w), DF(), pj);
   });
 }
 
@@ -197,10 +200,10 @@ bool aliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, cons
   return true;
 }
 
-bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
-                    uint32_t* index, float* pmf) {
-  if (scalarPinned() || count == 0 || count > (1u << 24)) return false;
-  HWY_DYNAMIC_DISPATCH(UniformIndices)(wideBits, count, pNarrow, pWide, u, n, index, pmf);
+bool uniformIndices(const ListIndex& widths, const float* u, int n, uint32_t* index, float* pmf) {
+  if (scalarPinned() || widths.size() == 0) return false;
+  HWY_DYNAMIC_DISPATCH(UniformIndices)
+  (widths.size(), widths.r(), widths.s(), widths.pNarrow(), widths.pWide(), u, n, index, pmf);
   return true;
 }
 

@@ -67,10 +67,6 @@ bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t*
 /// The 16 lanes' keep numbers u[l] = Sampler::first(Sampler::hash(key[l], dim[l] + offset[l])).
 bool laneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offset, float* u);
 
-/// sampleDiscRejectionLanes (core/sampling.h): lane l < lanes draws its k <= 64 disc points
-/// from the stream (key[l], dim[l]) to (dx[i][l], dy[i][l]) and dim[l] goes on.
-bool discLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]);
-
 // --- layout (transpose_kernel.cpp) ---
 
 /// 16 rows of n floats (row l at in + l * stride) to n rows of 16: out[i * 16 + l] =
@@ -136,10 +132,10 @@ bool neighbourInputs(const NeighbourKey* keys, const Reservoir* current, const S
 bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, uint32_t n, const float* x, uint32_t* out,
                      uint32_t* count);
 
-/// UniformIndex::sampleBlock (core/sampling.h): index[j] = min(floor(u[j] count), count - 1)
-/// (in doubles) and pmf[j] = pWide where bit index[j] of wideBits is set, else pNarrow.
-bool uniformIndices(const uint32_t* wideBits, uint32_t count, float pNarrow, float pWide, const float* u, int n,
-                    uint32_t* index, float* pmf);
+/// UniformIndex::sampleBlock (core/sampling.h): index[j] = min(floor(u[j] n), n - 1) (in
+/// doubles) for the n = widths.size() indices and pmf[j] = widths.pmf(index[j]), by arithmetic
+/// (ListIndex::wide, as drawFromList: no table to gather from).
+bool uniformIndices(const ListIndex& widths, const float* u, int n, uint32_t* index, float* pmf);
 
 /// UniformIndex::pmfBlock (core/sampling.h): pmf[j] = pWide where bit index[j] of wideBits is
 /// set, else pNarrow (the indices below the map's count).

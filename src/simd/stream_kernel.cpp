@@ -1,5 +1,5 @@
 // Random streams and weighted reservoirs in lanes: the hashes of a block of dimensions, the 16
-// lanes' running sums of StreamingLanes, and the disc points of sampleDiscRejectionLanes.
+// lanes' running sums of StreamingLanes. (The disc points of spatial reuse come from a table: core/sampling.h.)
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "simd/stream_kernel.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
@@ -260,49 +260,6 @@ void LaneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offs
   }
 }
 
-void DiscLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]) {
-  const DF d;
-  const DI di;
-  const DU du;
-  const size_t N = hn::Lanes(d);
-  // Row 64 takes the points that are not accepted (no masked scatter on every target).
-  HWY_ALIGN float px[65][16], py[65][16];
-  HWY_ALIGN uint64_t keys[16] = {};
-  HWY_ALIGN uint32_t dims[16] = {};
-  std::copy_n(key, lanes, keys);
-  std::copy_n(dim, lanes, dims);
-  for (size_t l0 = 0; l0 < size_t(lanes); l0 += N) {
-    // Try t of every lane of the vector at once, until each has its k points.
-    const VI lane = hn::Iota(di, int32_t(l0)), count = hn::Set(di, k), one = hn::Set(di, 1);
-    const MF active = hn::RebindMask(d, hn::Lt(lane, hn::Set(di, lanes)));
-    const VU d0 = hn::LoadU(du, dims + l0);
-    VI got = hn::Zero(di), last = hn::Zero(di);
-    for (uint32_t t = 0;; ++t) {
-      const MF need = hn::And(active, hn::RebindMask(d, hn::Lt(got, count)));
-      if (hn::AllFalse(d, need)) break;
-      const VU dt = hn::Add(d0, hn::Set(du, t));
-      VF x, y;
-      LaneNumbers(dt, keys + l0, x, y);
-      // 2 u - 1 of each (sampleDiscRejection's operations).
-      x = hn::Sub(hn::Mul(hn::Set(d, 2.0f), x), hn::Set(d, 1.0f));
-      y = hn::Sub(hn::Mul(hn::Set(d, 2.0f), y), hn::Set(d, 1.0f));
-      const VF r2 = hn::Add(hn::Mul(x, x), hn::Mul(y, y));
-      const MF take = hn::AndNot(hn::Gt(r2, hn::Set(d, 1.0f)), need);  // !(r2 > 1)
-      const hn::Mask<DI> takeI = hn::RebindMask(di, take);
-      const VI at = hn::Add(hn::ShiftLeft<4>(hn::IfThenElse(takeI, got, hn::Set(di, 64))), lane);
-      hn::ScatterIndex(x, d, &px[0][0], at);
-      hn::ScatterIndex(y, d, &py[0][0], at);
-      got = hn::IfThenElse(takeI, hn::Add(got, one), got);
-      last = hn::IfThenElse(takeI, hn::BitCast(di, dt), last);
-    }
-    // The stream goes on just after the k-th accepted try.
-    hn::StoreU(hn::BitCast(du, hn::Add(last, one)), du, dims + l0);
-  }
-  std::copy_n(dims, lanes, dim);
-  for (int i = 0; i < k; ++i)
-    for (int l = 0; l < lanes; ++l) dx[i][l] = px[i][l], dy[i][l] = py[i][l];
-}
-
 }  // namespace restir::simd::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -324,7 +281,6 @@ bool risWeights(const float* pHat, const float* pmf, const float* area, float in
   HWY_DYNAMIC_DISPATCH(RisWeights)(pHat, pmf, area, invM, n, w);
   return true;
 }
-HWY_EXPORT(DiscLanes);
 HWY_EXPORT(LaneUniforms);
 HWY_EXPORT(ResampleSlot);
 HWY_EXPORT(LaneKeys);
@@ -396,10 +352,5 @@ bool streamLanes(const float* w, const float* u, int n, float* wSum, int32_t* ke
   return true;
 }
 
-bool discLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, float (*dx)[16], float (*dy)[16]) {
-  if (scalarPinned() || lanes <= 0 || lanes > 16 || k <= 0 || k > 64) return false;
-  HWY_DYNAMIC_DISPATCH(DiscLanes)(key, dim, lanes, k, dx, dy);
-  return true;
-}
 }  // namespace restir::simd
 #endif
