@@ -315,20 +315,25 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
   BvhSource source(set, tracer, io, mode, fraction, cache);
   if (weighting == "bound") source.setWeighting(BvhSource::Weighting::Bound);
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
+  // Each fallback source built on its own (designated initializers that leave members out
+  // draw -Wmissing-field-initializers from GCC 12).
+  BvhSource::FallbackSource behind;
   if (fallback == "grid") {
-    source.setFallback(BvhSource::Fallback::Grid,
-                       {.grid = std::make_unique<GridSource>(makeGridSource(set, tracer, params))});
+    behind.grid = std::make_unique<GridSource>(makeGridSource(set, tracer, params));
+    source.setFallback(BvhSource::Fallback::Grid, std::move(behind));
     if (moving)
       source.remakeGrid = [&set, &tracer, keys = params]() mutable {
         return std::make_unique<GridSource>(makeGridSource(set, tracer, keys));
       };
   }
-  if (fallback == "tiles")
-    source.setFallback(BvhSource::Fallback::Tiles,
-                       {.tiles = std::make_unique<TileSource>(makeTileSource(set, tracer, params))});
-  if (fallback == "tree")
-    source.setFallback(BvhSource::Fallback::Tree,
-                       {.tree = std::make_unique<TreeSource>(makeTreeSource(set, tracer, params))});
+  if (fallback == "tiles") {
+    behind.tiles = std::make_unique<TileSource>(makeTileSource(set, tracer, params));
+    source.setFallback(BvhSource::Fallback::Tiles, std::move(behind));
+  }
+  if (fallback == "tree") {
+    behind.tree = std::make_unique<TreeSource>(makeTreeSource(set, tracer, params));
+    source.setFallback(BvhSource::Fallback::Tree, std::move(behind));
+  }
   if (moving || params.has("bvh.update")) {
     const std::string u = params.getString("bvh.update", "two-level", {"rebuild", "refit", "two-level"});
     source.setUpdate(u == "rebuild" ? BvhSource::Update::Rebuild
