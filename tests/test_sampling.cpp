@@ -128,7 +128,9 @@ TEST(Sampling, IndexPmfsAreExactOverEveryUniformNumber) {
     for (uint32_t i = 0; i < n; ++i) {
       ASSERT_EQ(double(pmf(i)) * double(S), double(count[i])) << "n " << n << " index " << i;
       sum += double(pmf(i));
-      if (weights) ASSERT_EQ((*weights)[i] > 0, count[i] > 0) << "index " << i;
+      if (weights) {
+        ASSERT_EQ((*weights)[i] > 0, count[i] > 0) << "index " << i;
+      }
     }
     EXPECT_EQ(sum, 1.0);
   };
@@ -243,42 +245,40 @@ TEST(Rng, HashBlockEqualsNext2) {
 }
 
 TEST(Rng, DiscLanesEqualSampleDiscOffsets) {
-  {
-    // sampleDiscOffsetsLanes against sampleDiscOffsets lane by lane: every lane count, streams
-    // starting at different dimensions, k up to 64. The same points bit for bit, the same
-    // dimensions after, and rows past k and lanes past `lanes` untouched.
-    Sampler pick(11, 0, 0, 0);
-    for (int k : {1, 2, 8, 13, 33, 64}) {
-      for (int lanes = 1; lanes <= kDiscLanes; ++lanes) {
-        uint64_t key[kDiscLanes];
-        uint32_t dim[kDiscLanes], dim0[kDiscLanes];
-        for (int l = 0; l < kDiscLanes; ++l)
-          key[l] = Sampler::keyOf(FrameKey(5, uint32_t(k)), uint64_t(lanes * 100 + l), 3),
-          dim[l] = dim0[l] = pick.nextIndex(40);
-        float dx[64][kDiscLanes], dy[64][kDiscLanes];
-        for (int i = 0; i < 64; ++i)
-          for (int l = 0; l < kDiscLanes; ++l) dx[i][l] = dy[i][l] = -7.0f;
-        sampleDiscOffsetsLanes(key, dim, lanes, k, dx, dy);
-        for (int l = 0; l < kDiscLanes; ++l) {
-          if (l >= lanes) {
-            ASSERT_EQ(dim[l], dim0[l]);
-            for (int i = 0; i < 64; ++i) ASSERT_EQ(dx[i][l], -7.0f);
-            continue;
-          }
-          Sampler rng = Sampler::resume(key[l], dim0[l]);
-          Vec2 d[64];
-          sampleDiscOffsets(rng, k, d);
-          for (int i = 0; i < k; ++i) {
-            ASSERT_EQ(d[i].x, dx[i][l]) << "k " << k << " lanes " << lanes << " lane " << l << " point " << i;
-            ASSERT_EQ(d[i].y, dy[i][l]);
-          }
-          for (int i = k; i < 64; ++i) ASSERT_EQ(dx[i][l], -7.0f);
-          ASSERT_EQ(rng.dimension(), dim[l]) << "k " << k << " lanes " << lanes << " lane " << l;
+  // sampleDiscOffsetsLanes against sampleDiscOffsets lane by lane: every lane count, streams
+  // starting at different dimensions, k up to 64. The same points bit for bit, the same
+  // dimensions after, and rows past k and lanes past `lanes` untouched.
+  Sampler pick(11, 0, 0, 0);
+  for (int k : {1, 2, 8, 13, 33, 64}) {
+    for (int lanes = 1; lanes <= kDiscLanes; ++lanes) {
+      uint64_t key[kDiscLanes];
+      uint32_t dim[kDiscLanes], dim0[kDiscLanes];
+      for (int l = 0; l < kDiscLanes; ++l)
+        key[l] = Sampler::keyOf(FrameKey(5, uint32_t(k)), uint64_t(lanes * 100 + l), 3),
+        dim[l] = dim0[l] = pick.nextIndex(40);
+      float dx[64][kDiscLanes], dy[64][kDiscLanes];
+      for (int i = 0; i < 64; ++i)
+        for (int l = 0; l < kDiscLanes; ++l) dx[i][l] = dy[i][l] = -7.0f;
+      sampleDiscOffsetsLanes(key, dim, lanes, k, dx, dy);
+      for (int l = 0; l < kDiscLanes; ++l) {
+        if (l >= lanes) {
+          ASSERT_EQ(dim[l], dim0[l]);
+          for (int i = 0; i < 64; ++i) ASSERT_EQ(dx[i][l], -7.0f);
+          continue;
         }
+        Sampler rng = Sampler::resume(key[l], dim0[l]);
+        Vec2 d[64];
+        sampleDiscOffsets(rng, k, d);
+        for (int i = 0; i < k; ++i) {
+          ASSERT_EQ(d[i].x, dx[i][l]) << "k " << k << " lanes " << lanes << " lane " << l << " point " << i;
+          ASSERT_EQ(d[i].y, dy[i][l]);
+        }
+        for (int i = k; i < 64; ++i) ASSERT_EQ(dx[i][l], -7.0f);
+        ASSERT_EQ(rng.dimension(), dim[l]) << "k " << k << " lanes " << lanes << " lane " << l;
       }
     }
-    // A fresh Sampler and resume(keyOf(...), 0) are the same stream.
-    Sampler a(FrameKey(2, 3), 4, 5), b = Sampler::resume(Sampler::keyOf(FrameKey(2, 3), 4, 5), 0);
-    for (int i = 0; i < 8; ++i) ASSERT_EQ(a.next(), b.next());
   }
+  // A fresh Sampler and resume(keyOf(...), 0) are the same stream.
+  Sampler a(FrameKey(2, 3), 4, 5), b = Sampler::resume(Sampler::keyOf(FrameKey(2, 3), 4, 5), 0);
+  for (int i = 0; i < 8; ++i) ASSERT_EQ(a.next(), b.next());
 }

@@ -77,6 +77,10 @@ HWY_INLINE VI UniformIndexVector(const float* u, double count) {
 /// product with a rounded 1/n (at most 2^-28 below 2^24).
 struct ListWidths {
   double n, invN, r, s, pNarrow, pWide;
+  /// From ListIndex's n (count), r, s and its two pmfs.
+  static ListWidths of(uint32_t count, uint32_t r, uint32_t s, float pNarrow, float pWide) {
+    return {double(count), 1.0 / double(count), double(r), double(s), double(pNarrow), double(pWide)};
+  }
 };
 template <class DD, class VD>
 HWY_INLINE VD ListPmfHalf(DD dd, VD i, const ListWidths& w) {
@@ -98,7 +102,7 @@ HWY_INLINE VF ListPmfVector(VI i, const ListWidths& w) {
 
 void DrawFromList(const uint32_t* list, uint32_t count, uint32_t r, uint32_t s, float pNarrow, float pWide,
                   const float* u, int n, uint32_t* emitter, float* pmf) {
-  const ListWidths w{double(count), 1.0 / double(count), double(r), double(s), double(pNarrow), double(pWide)};
+  const ListWidths w = ListWidths::of(count, r, s, pNarrow, pWide);
   const int32_t* words = reinterpret_cast<const int32_t*>(list);
   ForEachVector(u, n, emitter, pmf, [&](const float* uj, uint32_t* ej, float* pj) {
     // The index in the list, the list gathered, each index's pmf.
@@ -121,7 +125,7 @@ HWY_INLINE VF UniformPmfVector(const int32_t* words, VI i, float pNarrow, float 
 
 void UniformIndices(uint32_t count, uint32_t r, uint32_t s, float pNarrow, float pWide, const float* u, int n,
                     uint32_t* index, float* pmf) {
-  const ListWidths w{double(count), 1.0 / double(count), double(r), double(s), double(pNarrow), double(pWide)};
+  const ListWidths w = ListWidths::of(count, r, s, pNarrow, pWide);
   ForEachVector(u, n, index, pmf, [&](const float* uj, uint32_t* ij, float* pj) {
     const VI i = UniformIndexVector(uj, w.n);
     hn::StoreU(hn::BitCast(DU(), i), DU(), ij);

@@ -1,5 +1,5 @@
 // Random streams and weighted reservoirs in lanes: the hashes of a block of dimensions, the 16
-// lanes' running sums of StreamingLanes. (The disc points of spatial reuse come from a table: core/sampling.h.)
+// lanes' running sums of StreamingLanes.
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "simd/stream_kernel.cpp"
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
