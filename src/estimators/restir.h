@@ -705,14 +705,16 @@ class Restir final : public Estimator {
     CombineLanes& cl = lanes_.local();
     const int lanes = (x1 - x0) * (y1 - y0);
     // Prefetch what the next block (right of this one) reads first: its surface points, and
-    // the neighbours' keys and reservoirs that no block of the block row above read (rows y0 + 5
-    // to y0 + 8 of its new columns, for the default radius of 5).
+    // the neighbours' keys and reservoirs (and, for weights over the neighbours' domains, their
+    // surface points) that no block of the block row above read (rows y0 + 5 to y0 + 8 of its
+    // new columns, for the default radius of 5).
     prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
     if (x1 + 5 < g.width) {
       const int c0 = x1 + 5, c1 = std::min(x1 + 9, g.width);
       for (int py = y0 + 5; py < std::min(y0 + 9, g.height); ++py) {
         prefetchRange(&g.keys[size_t(py) * g.width + c0], size_t(c1 - c0));
         prefetchRange(&current_[size_t(py) * g.width + c0], size_t(c1 - c0));
+        if (opt_.combine.weights->needsDomains) prefetchRange(&g.points[size_t(py) * g.width + c0], size_t(c1 - c0));
       }
     }
     size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (loadReceivers reads them)
