@@ -3,45 +3,42 @@
 usage: python scripts/study_table.py results/quick/summary.json
 Per scene and method: RMSE of the accumulated image at frame 1 and at the last frame, the median
 frame time (min-max) and the relative bias of the bias accumulation; the RMSE at equal time (the
-wall-clock of restir[biased]'s frames); then the BVH build times.
+time restir[biased] takes for its frames, by the variants' median frame costs); then the BVH
+build times.
 """
 import json
 import sys
 from pathlib import Path
 
 from restir_study.presets import display_label
-from restir_study.results import setup_ms
+from restir_study.results import FrameCost
 
 
 def fmt(x, spec=".4f"):
     return "-" if x is None else format(x, spec)
 
 
-def equal_time(sc, root: Path, baseline: str = "restir[biased]"):
-    """Each run's RMSE at the wall-clock its scene's `baseline` run took for all its frames.
-
-    Wall-clock: the set-up (restir_study.results.setup_ms) + the frames' ms (what the study's
-    RMSE-against-time figure plots). A run whose first frame ends after the budget gets None,
-    with its first frame's end."""
-    def wall(run):
-        j = json.loads((root / run["json"]).read_text()) if not Path(run["json"]).is_absolute() else \
-            json.loads(Path(run["json"]).read_text())
-        t, out = setup_ms(j), []
-        for f in j["frames"]:
-            t += f["ms"]
-            out.append((t, f.get("rmse")))
-        return out
+def equal_time(sc, baseline: str = "restir[biased]"):
+    """Each variant's RMSE (the mean over the seeds) at the last frame it finishes within the
+    time its scene's `baseline` takes for all its frames, both by their frame cost (summary.json's
+    `frame_cost_ms`: the set-up, frame 1 and the later frames, medians over every seed's run;
+    restir_study.results.FrameCost). A variant whose first frame ends after the budget gets
+    None, with its first frame's end."""
     base = next((r for r in sc["runs"] if r["label"] == baseline), None)
     if base is None:
         return None, {}
-    budget = wall(base)[-1][0]
+    if "frame_cost_ms" not in base:
+        raise SystemExit("summary.json has no frame_cost_ms (made by an older restir-study): run "
+                         "`restir-study --report-only` with the same options to remake it")
+    frames = len(base["rmse_curve_mean"])
+    budget = FrameCost(**base["frame_cost_ms"]).wall_ms(frames)
     res = {}
     for r in sc["runs"]:
-        if r.get("sweep"):
+        if r.get("sweep") or r.get("frame_cost_ms") is None:
             continue
-        w = wall(r)
-        done = [e for t, e in w if t <= budget]
-        res[r["label"]] = (done[-1], len(done)) if done else (None, w[0][0])
+        cost = FrameCost(**r["frame_cost_ms"])
+        n = cost.frames_within(budget, len(r["rmse_curve_mean"]))
+        res[r["label"]] = (r["rmse_curve_mean"][n - 1], n) if n > 0 else (None, cost.wall_ms(1))
     return budget, res
 
 
@@ -51,8 +48,8 @@ COMPACT_GROUPS = ((("city", "mess", "fairground"), 3), (("monkey", "atrium"), 4)
 
 
 def compact(s, equal: dict) -> None:
-    """Per method and scene: RMSE at frame 1 / the last frame (the mean over the seeds) / equal
-    time (the first seed's run; equal[scene] as equal_time gives it) / the median frame ms; the
+    """Per method and scene: RMSE at frame 1 / the last frame / equal time (the means over the
+    seeds; equal[scene] as equal_time gives it) / the median frame ms; the
     lowest of each in bold."""
     scenes = {sc["scene"]: sc for sc in s["scenes"]}
     groups = [([n for n in names if n in scenes], dec) for names, dec in COMPACT_GROUPS]
@@ -108,10 +105,11 @@ def main() -> int:
             print(f"| {display_label(r['label'])} | {fmt(r['rmse_first'])} | {fmt(r['rmse_final'])} | "
                   f"{fmt(r['median_frame_ms'], '.0f')} ({fmt(r['min_frame_ms'], '.0f')}-{fmt(r['max_frame_ms'], '.0f')}) | {bias} |")
         print()
-        budget, res = equal_time(sc, path.parent)
+        budget, res = equal_time(sc)
         equal[sc["scene"]] = res
         if budget is not None:
-            print(f"Equal time, {budget:.0f} ms (the wall-clock of restir[biased]'s {last} frames, set-up included):\n")
+            print(f"Equal time, {budget:.0f} ms (restir[biased]'s {last} frames, set-up included; frame costs the "
+                  "medians over the seeds' runs):\n")
             print("| method | RMSE | frames done |")
             print("| --- | --- | --- |")
             best = min((v[0] for v in res.values() if v[0] is not None), default=None)

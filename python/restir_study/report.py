@@ -290,9 +290,12 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
             parts.append(f"<h3>{html.escape(s['scene'])}</h3>")
             parts.append(_table(["method"] + [c for _, c in cols], rows))
     parts.append("<h2 id='equal-time'>Equal time: RMSE after a wall-clock budget</h2><p>Each method's RMSE after "
-                 "the last frame it finished within the budget on this machine, scene and light-structure builds "
-                 f"included ({seeds_note}); <b>bold</b>: the lowest of the column; &ndash;: not even one frame "
-                 "within the budget." + (" With moving lights that is the error of the frame on screen at that "
+                 "the last frame it finishes within the budget on this machine, scene and light-structure builds "
+                 f"included ({seeds_note}); when each frame finishes comes from the method's median set-up, first "
+                 "frame and later frame over all its runs, so that a burst of load on a shared machine during one "
+                 "run moves the verdict little (each run's own clock: <code>equal_time_measured</code> in "
+                 "summary.json, the RMSE-against-time figure); <b>bold</b>: the lowest of the column; &ndash;: not "
+                 "even one frame within the budget." + (" With moving lights that is the error of the frame on screen at that "
                  "time, not of an accumulation." if preset.dynamic else "") + "</p>")
     budgets = [f"{t:g} s" for t in summary.get("budgets_s", [])]
     for s in summary["scenes"]:

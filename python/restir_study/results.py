@@ -25,7 +25,11 @@
   estimated and only the reference's error counts), e_ref the reference's own standard error.
   A variant is called biased only where the interval excludes zero.
 * Equal time: the RMSE after a wall-clock budget is that of the last frame finished within it
-  (build times included); none where even the first frame takes longer.
+  (build times included), the mean over the seeds; none where even the first frame takes
+  longer. When frame n finishes comes from the variant's frame cost (FrameCost): the set-up,
+  frame 1 and the later frames, each the median over all its seeds' runs, so that a burst of
+  load on a shared machine during one run moves the verdict little. `equal_time_measured` is
+  the same with each run's own clock (what the RMSE-against-time figure plots).
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ import numpy as np
 from .exr import read_exr
 from .runner import Run, SceneInstance, Study, load_json
 
-__all__ = ["rmse", "relative_bias", "bias_interval", "flip_error", "RunResult", "SceneResult", "collect", "STAGES"]
+__all__ = ["rmse", "relative_bias", "bias_interval", "flip_error", "FrameCost", "RunResult", "SceneResult", "collect",
+           "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
 
@@ -156,6 +161,56 @@ class RunResult:
         return (self.setup_ms + np.cumsum(self.frame_ms)) / 1000.0
 
 
+@dataclass(frozen=True)
+class FrameCost:
+    """A variant's time model, from all its seeds' runs: frame n finishes at setup + first +
+    (n - 1) later ms after the start. `setup` and `first` are the medians over the runs of the
+    set-up and frame 1 (which pays one-time costs: first touches of the buffers), `later` the
+    median of every run's frames 2 to n."""
+    setup: float
+    first: float
+    later: float
+
+    @staticmethod
+    def of(runs: list["RunResult"]) -> "FrameCost | None":
+        timed = [r for r in runs if len(r.frame_ms)]
+        if not timed:
+            return None
+        later = np.concatenate([r.frame_ms[1:] for r in timed])
+        first = float(np.median([r.frame_ms[0] for r in timed]))
+        return FrameCost(float(np.median([r.setup_ms for r in timed])), first,
+                         float(np.median(later)) if len(later) else first)
+
+    def wall_ms(self, n: int) -> float:
+        """When frame n (1-based) finishes."""
+        return self.setup + self.first + (n - 1) * self.later
+
+    def frames_within(self, ms: float, frames: int) -> int:
+        """How many of `frames` frames finish within `ms` (0: not even the first)."""
+        if self.wall_ms(1) > ms:
+            return 0
+        return min(frames, 1 + int((ms - self.setup - self.first) // self.later) if self.later > 0 else frames)
+
+    def as_dict(self) -> dict:
+        return {"setup": self.setup, "first": self.first, "later": self.later}
+
+
+def mean_rmse_at(runs: list["RunResult"], frame: int) -> float | None:
+    """The seeds' mean RMSE at `frame` (None where a run has none there)."""
+    xs = [r.rmse_at(frame) for r in runs]
+    return float(np.mean(xs)) if xs and all(x is not None for x in xs) else None
+
+
+def rmse_at_equal_time(runs: list["RunResult"], seconds: float) -> float | None:
+    """The seeds' mean RMSE at the last frame that finishes within `seconds` by the runs'
+    FrameCost (None: not even the first)."""
+    cost = FrameCost.of(runs)
+    if cost is None:
+        return None
+    n = cost.frames_within(1000.0 * seconds, min(len(r.frame_ms) for r in runs))
+    return mean_rmse_at(runs, n) if n > 0 else None
+
+
 @dataclass
 class SceneResult:
     inst: SceneInstance
@@ -253,7 +308,10 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
                 "relmse_final_mean": mean([x.json.get("relmse") for x in seeds]),
                 "flip_first": sr.flip.get(rr.label, {}).get("first"),
                 "flip_final": sr.flip.get(rr.label, {}).get("final"),
-                "equal_time": {fmt_budget(t): mean([x.rmse_within(t) for x in seeds]) for t in p.budgets_s},
+                "equal_time": {fmt_budget(t): rmse_at_equal_time(seeds, t) for t in p.budgets_s},
+                "equal_time_measured": {fmt_budget(t): mean([x.rmse_within(t) for x in seeds]) for t in p.budgets_s},
+                "frame_cost_ms": cost.as_dict() if (cost := FrameCost.of(seeds)) else None,
+                "rmse_curve_mean": [mean_rmse_at(seeds, n) for n in range(1, len(rr.frame_ms) + 1)],
                 "median_frame_ms": float(np.median(rr.frame_ms)) if len(rr.frame_ms) else None,
                 "median_update_ms": float(np.median(rr.stage_ms("update"))) if len(rr.frame_ms) else None,
                 "light_update_ms": j.get("light_update_ms"),

@@ -241,6 +241,7 @@ class Study:
         # Method sweeps: product over the user's method keys with several values.
         runs: list[Run] = []
         for inst in self.scenes:
+            first = len(runs)
             for v in self.variants:
                 keys = mkeys[v.method]
                 fixed = self._method_sets(v, keys)
@@ -272,6 +273,11 @@ class Study:
                     sets["bvh.boxes"] = boxes
                     out = self.out / "runs" / inst.slug / "bvh" / f"boxes_{boxes}.exr"
                     runs.append(Run(inst, bv, "bvh", f"restir-bvh[{boxes} boxes]", sets, {}, 1, out, (), p.seed))
+            # A scene's runs seed by seed (every variant's first seed, then every second seed):
+            # each variant's runs then lie minutes apart, and its frame cost (the median over
+            # them) rides out a stretch of load on a shared machine.
+            order = {seed: i for i, seed in enumerate(self.seeds())}
+            runs[first:] = sorted(runs[first:], key=lambda r: order.get(r.seed, 0))
         self.runs = runs
         return runs
 

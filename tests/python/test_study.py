@@ -15,7 +15,7 @@ import pytest
 from conftest import SEEDS, TINY_SCENES, read_stats, restir_bin, study_args
 from restir_study import cli, read_exr
 from restir_study.presets import VARIANTS, get_preset, slugify
-from restir_study.results import bias_interval, flip_error, relative_bias, rmse
+from restir_study.results import FrameCost, RunResult, bias_interval, flip_error, relative_bias, rmse, rmse_at_equal_time
 from restir_study.runner import SceneInstance, Study
 
 FIGS_PER_SCENE = ("rmse_frames", "frame_time", "crops", "rmse_time", "relmse_frames", "flip")
@@ -76,7 +76,16 @@ def test_end_to_end_outputs(tiny_study: Path):
             assert r["seeds"] == [1, 2]
             assert r["rmse_final_mean"] == pytest.approx(np.mean(r["rmse_final_per_seed"]))
             assert r["relmse_final_mean"] > 0 and 0 < r["flip_final"] < 1 and 0 < r["flip_first"] < 1
-            assert set(r["equal_time"]) == {"0.01 s", "0.05 s", "0.2 s"}
+            assert set(r["equal_time"]) == set(r["equal_time_measured"]) == {"0.01 s", "0.05 s", "0.2 s"}
+            cost = r["frame_cost_ms"]
+            assert 0 < cost["later"] and 0 < cost["first"] and 0 <= cost["setup"]
+            assert len(r["rmse_curve_mean"]) == 3
+            assert r["rmse_curve_mean"][-1] == pytest.approx(r["rmse_final_mean"], rel=1e-9)
+    # A scene's runs seed by seed: every first-seed render before the scene's second-seed ones.
+    renders = [c for c in commands if c[1:2] == ["render"]]
+    for scene in TINY_SCENES:
+        seeds = [int(c[c.index("--seed") + 1]) for c in renders if c[2] == scene and "--seed" in c]
+        assert seeds and seeds == sorted(seeds), (scene, seeds)
     # The second seed's runs: their own folder, --seed 2, another image.
     for scene in TINY_SCENES:
         for v in VARIANTS[:3]:
@@ -113,6 +122,33 @@ def test_rmse_from_images_matches_renderer(tiny_study: Path):
         assert j["frames"][-1]["rmse"] == pytest.approx(j["rmse"], rel=1e-9)
         checked += 1
     assert checked == len(TINY_SCENES) * len(VARIANTS)
+
+
+def _timed_run(frame_ms, rmse, setup=10.0):
+    """A RunResult of a made-up run JSON: its frames' ms and RMSE, its set-up."""
+    frames = [{"frame": i + 1, "ms": ms, "rmse": e} for i, (ms, e) in enumerate(zip(frame_ms, rmse))]
+    return RunResult(None, {"timings_ms": {"build": setup}, "frames": frames})
+
+
+def test_frame_cost_rides_out_a_burst_of_load():
+    # Two seeds of 10 frames, frame 1 dearer (first touches); the second seed's frames 3-6 ran
+    # under a burst of load, 4x slower.
+    e = [1.0 / (i + 1) for i in range(10)]
+    a = _timed_run([30.0] + [20.0] * 9, e)
+    b = _timed_run([34.0, 20.0, 80.0, 80.0, 80.0, 80.0, 20.0, 20.0, 20.0, 20.0], [x * 1.1 for x in e], setup=14.0)
+    cost = FrameCost.of([a, b])
+    assert (cost.setup, cost.first, cost.later) == (12.0, 32.0, 20.0)  # medians; later over 18 frames
+    assert cost.wall_ms(1) == 44.0 and cost.wall_ms(10) == 44.0 + 9 * 20.0
+    assert cost.frames_within(43.9, 10) == 0 and cost.frames_within(44.0, 10) == 1
+    assert cost.frames_within(44.0 + 4 * 20.0, 10) == 5 and cost.frames_within(1e9, 10) == 10
+    # Equal time: the seeds' mean RMSE at the frame the model says is done (frame 5 here), where
+    # each run's own clock would put the slow seed at frame 2.
+    t = (44.0 + 4 * 20.0 + 1.0) / 1000.0
+    assert rmse_at_equal_time([a, b], t) == pytest.approx((e[4] + 1.1 * e[4]) / 2)
+    assert b.rmse_within(t) == pytest.approx(1.1 * e[1])
+    assert rmse_at_equal_time([a, b], 0.040) is None
+    # One frame each: the later frames' cost is the first's.
+    assert FrameCost.of([_timed_run([5.0], [1.0])]).later == 5.0
 
 
 def test_bias_interval():
