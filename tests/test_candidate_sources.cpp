@@ -291,17 +291,20 @@ TEST(BvhCache, BypassWhereItMissesKeepsRelevantSets) {
   RayTracer tracer(s);
   Params cached, direct;
   direct.set("bvh.cache", "false");
+  for (Params* p : {&cached, &direct}) p->set("bvh.threshold", "1");  // small boxes, as with many emitters
   const BvhSource a = makeBvhSource(set, tracer, cached), b = makeBvhSource(set, tracer, direct);
   BvhSource::Scratch sa, sb;
-  size_t nonEmpty = 0;
+  size_t nonEmpty = 0, relevant = 0;
   auto same = [&](const SurfacePoint& sp) {
     const auto la = a.prepare(sp, sa), lb = b.prepare(sp, sb);
     ASSERT_EQ(std::vector<uint32_t>(la.relevant, la.relevant + la.count),
               std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count));
-    nonEmpty += la.count > 0;
+    nonEmpty += la.count > 0, relevant += la.count;
   };
+  // Points scattered far from the emitters: each in a cube of its own, R(x) mostly empty.
   const std::vector<SurfacePoint> scattered = pointsNear(set, 2 * int(BvhSource::kProbePoints), 71, 0.5f);
   for (const SurfacePoint& sp : scattered) same(sp);
+  ASSERT_LT(relevant, scattered.size()) << "the scattered points' R(x) hold an emitter each on average";
   EXPECT_GT(sa.bypassed, 0u) << "scattered points did not turn the cache off";
   EXPECT_EQ(sb.bypassed, 0u);
   // Points within a tiny cube around one emitter's front, past the bypass: nearly all hits.
@@ -320,6 +323,59 @@ TEST(BvhCache, BypassWhereItMissesKeepsRelevantSets) {
   EXPECT_EQ(sa.bypassed, bypassedBefore) << "the cache stayed off where it hits";
   EXPECT_LE(sa.misses - missesBefore, 2u);
   EXPECT_GT(nonEmpty, 0u);
+}
+
+// The cube lists are shared by the threads and kept from frame to frame: a second scratch (another
+// thread, or the next frame's) over the same points runs no region query, and R(x) is the uncached
+// source's at every point; moving the emitters empties the cache.
+TEST(BvhCache, SharedListsServeEveryThreadAndFrame) {
+  Params keys;
+  keys.set("animate", "true");
+  keys.set("emitters", "2000");
+  Scene s = loadScene("fairground", keys);
+  RayTracer tracer(s);
+  EmitterSet set(s);
+  SceneMotion motion(s, tracer, set, 2.0, 0.0);
+  Params cached, direct;
+  direct.set("bvh.cache", "false");
+  BvhSource a = makeBvhSource(set, tracer, cached), b = makeBvhSource(set, tracer, direct);
+  // Points as a frame's pixels give them: ten in a tiny cube around each of 60 places.
+  std::vector<SurfacePoint> points;
+  Sampler rng(74, 0, 0, 0);
+  for (const SurfacePoint& centre : pointsNear(set, 60, 73, 0.5f))
+    for (int k = 0; k < 10; ++k) {
+      SurfacePoint sp = centre;
+      sp.x = centre.x + Vec3(rng.next(), rng.next(), rng.next()) * 1e-4f;
+      points.push_back(sp);
+    }
+  size_t nonEmpty = 0;
+  auto pass = [&](BvhSource::Scratch& sa) {
+    BvhSource::Scratch sb;
+    for (const SurfacePoint& sp : points) {
+      const auto la = a.prepare(sp, sa), lb = b.prepare(sp, sb);
+      ASSERT_EQ(std::vector<uint32_t>(la.relevant, la.relevant + la.count),
+                std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count));
+      nonEmpty += la.count > 0;
+    }
+  };
+  BvhSource::Scratch first, second;
+  pass(first);
+  EXPECT_GT(first.misses, 0u);
+  EXPECT_EQ(first.bypassed, 0u) << "a cache with room turned itself off";
+  pass(second);
+  EXPECT_EQ(second.misses, 0u) << "the second scratch did not find the first one's lists";
+  const BvhSource::Scratch* both[] = {&first, &second};
+  const nlohmann::json st = a.stats(both);
+  EXPECT_GT(st["region_cache_cubes"].get<size_t>(), 0u);
+  EXPECT_GT(st["region_cache_mb"].get<double>(), 0.0);
+  EXPECT_GT(nonEmpty, 0u);
+  // The emitters move: the lists go, and R(x) follows the new boxes.
+  ASSERT_TRUE(motion.pose(7));
+  a.update(), b.update();
+  EXPECT_EQ(a.stats({})["region_cache_cubes"].get<size_t>(), 0u);
+  BvhSource::Scratch third;
+  pass(third);
+  EXPECT_GT(third.misses, 0u);
 }
 
 TEST(BvhFallback, DefensiveIsUnbiased) {

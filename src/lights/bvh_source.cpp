@@ -14,7 +14,7 @@
 
 namespace restir {
 
-void BvhSource::fillBounds(Scratch::Cell& c) const {
+void BvhSource::fillBounds(CubeList& c) const {
   const size_t n = c.overlapping.size();
   c.stride = (n + 15) / 16 * 16;
   c.bounds.assign(6 * c.stride, 0.0f);
@@ -24,7 +24,31 @@ void BvhSource::fillBounds(Scratch::Cell& c) const {
   }
 }
 
-void BvhSource::containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const {
+const BvhSource::CubeList& BvhSource::cubeList(const std::array<int32_t, 3>& cube, CubeList& own,
+                                               Scratch& scratch) const {
+  if (const auto it = cubes_->lists.find(cube); it != cubes_->lists.end()) return *it->second;
+  // A region query over the cube into the cell's own list (its corners rounded to the nearest
+  // floats: the float box still holds every point whose cube this is, the rounding being
+  // monotonic).
+  const double h = cell_;
+  own.region = Box{Vec3(float(cube[0] * h), float(cube[1] * h), float(cube[2] * h)),
+                   Vec3(float((cube[0] + 1) * h), float((cube[1] + 1) * h), float((cube[2] + 1) * h))};
+  own.overlapping.clear();
+  query_->queryRegion(own.region, own.overlapping);
+  std::sort(own.overlapping.begin(), own.overlapping.end());
+  fillBounds(own);
+  ++scratch.misses, ++scratch.probeQueries;
+  // Kept for every thread, unless the cache is full or this thread's cubes were too many to
+  // share at its last probe (then the list serves the cell's points until its next cube).
+  const size_t bytes = own.bytes();
+  if (scratch.listAlone || cubes_->bytes.load(std::memory_order_relaxed) + bytes > cacheBytes_) return own;
+  // Another thread may have listed the same cube meanwhile: then its list (the same) serves.
+  const auto [it, inserted] = cubes_->lists.emplace(cube, std::make_unique<const CubeList>(std::move(own)));
+  if (inserted) cubes_->bytes.fetch_add(bytes, std::memory_order_relaxed);
+  return *it->second;
+}
+
+void BvhSource::containing(const CubeList& c, Vec3 x, std::vector<uint32_t>& out) const {
   const uint32_t n = uint32_t(c.overlapping.size());
   // Box::contains for many boxes at a time (simd::boxesContaining), the ids that pass in order.
   out.resize(n);
@@ -124,6 +148,7 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
     shareCell_ = cell_ > 0 ? cell_ : 1.0f;
     if (!cache) cell_ = 0;
   }
+  if (cell_ > 0) cubes_ = std::make_unique<CubeCache>();
   boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
   buildMs_ = boxesMs_ + query_->buildMs() + (shareTree_ ? shareTree_->buildMs() : 0.0);
 }
@@ -262,6 +287,7 @@ void BvhSource::update() {
   if (power_) power_ = std::make_unique<EmitterSelector>(set_, EmitterSelector::Kind::Power);
   if (shareTree_) shareTree_->refit(set_);
   if (shares_) shares_->clear();
+  if (cubes_) cubes_->lists.clear(), cubes_->bytes = 0;  // the scratches, which point into it, go too
   if (tiles_) tiles_->update(), fallbackFull_ = tiles_->fullSupport();
   if (tree_) tree_->update();
   if (grid_) {
@@ -286,7 +312,9 @@ nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const
                       {"relevant_max", mx},
                       {"relevant_empty_fraction", points ? double(empty) / double(points) : 0.0},
                       {"region_queries_per_point", points ? double(misses) / double(points) : 0.0},
-                      {"direct_queries_per_point", points ? double(bypassed) / double(points) : 0.0}};
+                      {"direct_queries_per_point", points ? double(bypassed) / double(points) : 0.0},
+                      {"region_cache_cubes", cubes_ ? cubes_->lists.size() : 0},
+                      {"region_cache_mb", cubes_ ? double(cubes_->bytes.load()) / double(1 << 20) : 0.0}};
   if (grid_) j.update(grid_->stats(std::span<const GridSource::Scratch* const>(grids)));
   if (tree_) j.update(tree_->stats({}));  // tree_build_ms and the tree's size
   return j;
@@ -312,7 +340,9 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
         "bvh.boxes=visibility needs rays from every emitter each frame in an animated scene; use "
         "bvh.boxes=simple");
   const std::string weighting = params.getString("bvh.weighting", "uniform", {"uniform", "bound"});
+  const uint32_t cacheMb = uint32_t(params.getInt("bvh.cache_mb", BvhSource::kCacheMb, 0, 1 << 20));
   BvhSource source(set, tracer, io, mode, fraction, cache);
+  source.setCacheBytes(size_t(cacheMb) << 20);
   if (weighting == "bound") source.setWeighting(BvhSource::Weighting::Bound);
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
   // Each fallback source built on its own (designated initializers that leave members out

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -75,25 +76,41 @@ class BvhSource {
   };
   /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
   static constexpr uint32_t kCacheCells = 128;
-  /// The region cache turns itself off where it misses often: a miss (region query, sort and
-  /// the SIMD filter's rows) costs more than a direct point query, so where more than one point
-  /// in kMaxMissShare of a probe of kProbePoints misses (cubes far smaller than a pixel's
-  /// footprint: `fairground`'s tiny boxes), the next kBypassPoints query directly. R(x) is the
-  /// same either way, so the image does not depend on it.
-  static constexpr uint32_t kProbePoints = 256, kBypassPoints = 4096, kMaxMissShare = 8;
-  /// Per-thread state of prepare(): the relevant list, and a cache of the sorted lists of the
-  /// boxes overlapping cubes of a fixed grid. Shading points of nearby pixels mostly fall in
-  /// cubes already cached, so one Embree query serves many of them; the result is exact
-  /// either way.
+  /// The region cache turns itself off where it does not pay: where the cubes are far smaller
+  /// than a pixel's footprint, most points fall in a cube other than their thread's recent ones
+  /// and look it up in the shared lists, or list it, which costs more than a direct point query
+  /// (`fairground`'s tiny boxes at 1M emitters); a lookup costs more too where R(x) is mostly
+  /// empty. So where, of a probe of kProbePoints points, more than one in kMaxListShare listed
+  /// a cube (a list for a point or two: there, too, later lists stay with the thread), or more
+  /// than one in kMaxMissShare missed the thread's cells and R(x) held fewer than one emitter
+  /// on average, the next kBypassPoints query directly. Where R(x) is large (`mess`, `city`)
+  /// the shared lists pay even where the threads' cells miss, and a frame that lists many
+  /// cubes is paid back by the frames after it. R(x) is the same either way, so the image does
+  /// not depend on it.
+  static constexpr uint32_t kProbePoints = 256, kBypassPoints = 4096, kMaxMissShare = 8, kMaxListShare = 2;
+  /// The boxes that overlap one cube of the cache's grid, in increasing emitter order, with
+  /// their bounds as rows lo.x, lo.y, lo.z, hi.x, hi.y, hi.z of `stride` floats (structure of
+  /// arrays, for the SIMD filter). Any region containing x serves x exactly.
+  struct CubeList {
+    Box region;
+    std::vector<uint32_t> overlapping;
+    std::vector<float> bounds;
+    size_t stride = 0;
+    size_t bytes() const { return sizeof(CubeList) + overlapping.size() * 4 + bounds.size() * 4; }
+  };
+  /// The cubes' lists that the threads share and keep from frame to frame until the emitters
+  /// move (a list depends on the cube and the boxes alone), up to `bvh.cache_mb` (setCacheBytes;
+  /// kCacheMb by default); a cube past that is queried into the thread's own cell.
+  static constexpr uint32_t kCacheMb = 256;
+  /// Per-thread state of prepare(): the relevant list, and a direct-mapped cache of pointers to
+  /// the shared cube lists. Shading points of nearby pixels mostly fall in cubes already
+  /// listed, so one Embree query serves many of them, this frame and the next; the result is
+  /// exact either way.
   struct Scratch {
     struct Cell {
-      Box region;  // a grid cube (widened to the point that filled it, should rounding leave it
-                   // out); empty until filled. Any region containing x serves x exactly.
-      std::vector<uint32_t> overlapping;
-      // The boxes of `overlapping` as rows lo.x, lo.y, lo.z, hi.x, hi.y, hi.z of `stride` floats
-      // (structure of arrays, for the SIMD filter).
-      std::vector<float> bounds;
-      size_t stride = 0;
+      std::array<int32_t, 3> cube{};
+      const CubeList* list = nullptr;  // null until filled
+      CubeList own;                    // the cube's list where the shared cache is full
     };
     std::vector<uint32_t> relevant;
     std::vector<float> cdf;  // bound weighting
@@ -108,10 +125,14 @@ class BvhSource {
     std::vector<uint32_t> centre;  // R(c) of a cube's centre
     LightCut cut;                  // the cut of B_all
     std::vector<std::pair<float, uint32_t>> heap;
-    uint64_t misses = 0;  // region queries run
+    uint64_t misses = 0;  // region queries run (cubes no thread had listed)
     // The cache's probe: of its last `probed` points (at most kProbePoints), `probeMisses`
-    // missed; where too many do, the next kBypassPoints points query directly (`bypassLeft`).
-    uint32_t probed = 0, probeMisses = 0, bypassLeft = 0;
+    // missed the thread's cells, `probeQueries` listed a cube, and their R(x) held
+    // `probeRelevant` emitters in all; where that says the cache does not pay, the next
+    // kBypassPoints points query directly (`bypassLeft`).
+    uint32_t probed = 0, probeMisses = 0, probeQueries = 0, bypassLeft = 0;
+    bool listAlone = false;  // the last probe listed too many cubes: list them in the cells only
+    uint64_t probeRelevant = 0;
     uint64_t bypassed = 0;  // points that queried directly with the cache on
     // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
     uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
@@ -130,6 +151,8 @@ class BvhSource {
   /// Candidates from outside R(x) from `fallback` instead of uniformly: power (an alias table),
   /// or the grid, tiles or tree source of `source`, which must be given.
   void setFallback(Fallback fallback, FallbackSource source = {});
+  /// The shared cube lists' budget in bytes (`bvh.cache_mb`).
+  void setCacheBytes(size_t bytes) { cacheBytes_ = bytes; }
   /// The tiles fallback: this frame's tiles (tile_source.h).
   void beginFrame(FrameKey frame) {
     if (tiles_) tiles_->beginFrame(frame);
@@ -193,25 +216,26 @@ class BvhSource {
       query_->query(sp.x, scratch.relevant);
       std::sort(scratch.relevant.begin(), scratch.relevant.end());
     } else {
-      // The grid cube of x: its cached list, or a region query (every box containing a point
-      // of the cube overlaps it).
-      const int32_t i = gridCell(sp.x.x, cell_), j = gridCell(sp.x.y, cell_), k = gridCell(sp.x.z, cell_);
-      auto& c = scratch.cells[gridHash(i, j, k) & (kCacheCells - 1)];
-      if (!c.region.contains(sp.x)) {
-        const double h = cell_;
-        c.region = Box{Vec3(float(i * h), float(j * h), float(k * h)),
-                       Vec3(float((i + 1) * h), float((j + 1) * h), float((k + 1) * h))};
-        c.region.extend(sp.x);
-        c.overlapping.clear();
-        query_->queryRegion(c.region, c.overlapping);
-        std::sort(c.overlapping.begin(), c.overlapping.end());
-        fillBounds(c);
-        ++scratch.misses, ++scratch.probeMisses;
+      // The grid cube of x: its list (every box containing a point of the cube overlaps it).
+      const std::array<int32_t, 3> cube{gridCell(sp.x.x, cell_), gridCell(sp.x.y, cell_), gridCell(sp.x.z, cell_)};
+      auto& c = scratch.cells[gridHash(cube[0], cube[1], cube[2]) & (kCacheCells - 1)];
+      if (!c.list || c.cube != cube) {
+        c.cube = cube, c.list = &cubeList(cube, c.own, scratch);
+        ++scratch.probeMisses;
       }
-      containing(c, sp.x, scratch.relevant);
+      if (c.list->region.contains(sp.x)) {
+        containing(*c.list, sp.x, scratch.relevant);
+      } else {  // not expected (the cube's float bounds hold the points of the cube), but exact
+        query_->query(sp.x, scratch.relevant);
+        std::sort(scratch.relevant.begin(), scratch.relevant.end());
+      }
+      scratch.probeRelevant += scratch.relevant.size();
       if (++scratch.probed == kProbePoints) {
-        if (scratch.probeMisses * kMaxMissShare > kProbePoints) scratch.bypassLeft = kBypassPoints;
-        scratch.probed = scratch.probeMisses = 0;
+        const bool listing = scratch.probeQueries * kMaxListShare > kProbePoints;
+        const bool lookingUp = scratch.probeMisses * kMaxMissShare > kProbePoints;
+        if (listing || (lookingUp && scratch.probeRelevant < kProbePoints)) scratch.bypassLeft = kBypassPoints;
+        scratch.listAlone = listing;
+        scratch.probed = scratch.probeMisses = scratch.probeQueries = 0, scratch.probeRelevant = 0;
       }
     }
     l.relevant = scratch.relevant.data(), l.count = uint32_t(scratch.relevant.size());
@@ -343,7 +367,10 @@ class BvhSource {
 
  private:
   /// c.bounds and c.stride from c.overlapping.
-  void fillBounds(Scratch::Cell& c) const;
+  void fillBounds(CubeList& c) const;
+  /// The list of `cube`: the shared one, or a region query made into the shared cache (into
+  /// `own` where the cache is full).
+  const CubeList& cubeList(const std::array<int32_t, 3>& cube, CubeList& own, Scratch& scratch) const;
   /// Bound weighting: l's running sums of R(x)'s weights (in R(x)'s order) into the scratch.
   void weigh(Local& l, Vec3 n, Scratch& scratch) const {
     scratch.cdf.resize(l.count);
@@ -385,7 +412,7 @@ class BvhSource {
   }
   /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
   /// test 16 boxes at once and compress the ids that pass; the same list either way).
-  void containing(const Scratch::Cell& c, Vec3 x, std::vector<uint32_t>& out) const;
+  void containing(const CubeList& c, Vec3 x, std::vector<uint32_t>& out) const;
 
   /// The two-level query's groups: emitters by animation (the static ones last), with local
   /// bounds that contain the world box at every pose of the animation.
@@ -427,6 +454,13 @@ class BvhSource {
   };
   using ShareMap = tbb::concurrent_unordered_map<std::array<int32_t, 3>, double, CubeHash>;
   std::unique_ptr<ShareMap> shares_;
+  // The shared cube lists (cell_ > 0), and their bytes.
+  struct CubeCache {
+    tbb::concurrent_unordered_map<std::array<int32_t, 3>, std::unique_ptr<const CubeList>, CubeHash> lists;
+    std::atomic<size_t> bytes{0};
+  };
+  std::unique_ptr<CubeCache> cubes_;
+  size_t cacheBytes_ = size_t(kCacheMb) << 20;
 };
 static_assert(CandidateSource<BvhSource>);
 
