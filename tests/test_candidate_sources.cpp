@@ -35,6 +35,21 @@ std::vector<SurfacePoint> pointsNear(const EmitterSet& set, int count, uint64_t 
   return out;
 }
 
+/// `fairground` with 2,000 emitters, animated: the scene, its tracer and emitters, and the
+/// motion that poses them.
+struct MovingFairground {
+  Params keys = [] {
+    Params k;
+    k.set("animate", "true");
+    k.set("emitters", "2000");
+    return k;
+  }();
+  Scene s = loadScene("fairground", keys);
+  RayTracer tracer{s};
+  EmitterSet set{s};
+  SceneMotion motion{s, tracer, set, 2.0, 0.0};
+};
+
 struct SceneCase {
   const char* name;
   std::vector<std::pair<std::string, std::string>> keys;
@@ -151,13 +166,9 @@ TEST(TreeSource, ZeroOnlyWhereNoEmitterPointLights) {
 // Moving lights: the refit tree (tree.update=refit) bounds the emitters at their new places,
 // samples as its pmf says, and cuts only what cannot light.
 TEST(TreeSource, RefitFollowsMovingEmitters) {
-  Params keys;
-  keys.set("animate", "true");
-  keys.set("emitters", "2000");
-  Scene s = loadScene("fairground", keys);
-  RayTracer tracer(s);
-  EmitterSet set(s);
-  SceneMotion motion(s, tracer, set, 2.0, 0.0);
+  MovingFairground m;
+  EmitterSet& set = m.set;
+  SceneMotion& motion = m.motion;
   for (int cut : {0, 32}) {
     TreeSource tree(set, cut, TreeSource::Update::Refit);
     ASSERT_TRUE(motion.pose(uint32_t(7 + cut)));  // 3.5 s, 19.5 s: every part has moved
@@ -329,16 +340,12 @@ TEST(BvhCache, BypassWhereItMissesKeepsRelevantSets) {
 // thread, or the next frame's) over the same points runs no region query, and R(x) is the uncached
 // source's at every point; moving the emitters empties the cache.
 TEST(BvhCache, SharedListsServeEveryThreadAndFrame) {
-  Params keys;
-  keys.set("animate", "true");
-  keys.set("emitters", "2000");
-  Scene s = loadScene("fairground", keys);
-  RayTracer tracer(s);
-  EmitterSet set(s);
-  SceneMotion motion(s, tracer, set, 2.0, 0.0);
+  MovingFairground m;
+  EmitterSet& set = m.set;
+  SceneMotion& motion = m.motion;
   Params cached, direct;
   direct.set("bvh.cache", "false");
-  BvhSource a = makeBvhSource(set, tracer, cached), b = makeBvhSource(set, tracer, direct);
+  BvhSource a = makeBvhSource(set, m.tracer, cached), b = makeBvhSource(set, m.tracer, direct);
   // Points as a frame's pixels give them: ten in a tiny cube around each of 60 places.
   std::vector<SurfacePoint> points;
   Sampler rng(74, 0, 0, 0);
