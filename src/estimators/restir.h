@@ -50,6 +50,9 @@
 
 namespace restir {
 
+/// The most BSDF candidates a pixel draws (`candidates.bsdf`).
+inline constexpr uint32_t kMaxBsdf = 64;
+
 struct RestirOptions {
   uint32_t M = 32;     // `candidates.count`
   uint32_t bsdf = 0;   // `candidates.bsdf`: BSDF-sampled candidates per pixel (N)
@@ -72,7 +75,7 @@ struct RestirOptions {
   static RestirOptions read(Params& p, bool withReuse) {
     RestirOptions o;
     o.M = uint32_t(p.getInt("candidates.count", 32, 1, 4096));
-    o.bsdf = uint32_t(p.getInt("candidates.bsdf", 0, 0, 64));
+    o.bsdf = uint32_t(p.getInt("candidates.bsdf", 0, 0, kMaxBsdf));
     o.bsdfNear = float(p.getFloat("candidates.bsdf_near", 0.0, 0.0, 1e6));
     const std::string rays =
         p.getString("candidates.bsdf_rays", "emitters-visible", {"scene", "emitters", "emitters-visible"});
@@ -630,9 +633,11 @@ class Restir final : public Estimator {
   /// candidates: the emitter that each of N cosine-distributed rays hits first.
   void drawBsdfCandidates(const SurfacePoint& sp, const typename Source::Local& local, Sampler& rng, uint32_t N,
                           BsdfCandidate* out) const {
+    // Candidate j's two dimensions, 2j and 2j + 1 from here, in one block of hashes.
+    uint64_t hashes[2 * kMaxBsdf];
+    rng.nextHashes(hashes, int(2 * N));
     for (uint32_t j = 0; j < N; ++j) {
-      uint64_t h[2];
-      rng.nextHashes(h, 2);
+      const uint64_t* h = hashes + 2 * j;
       BsdfCandidate& b = out[j];
       b = {};
       if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), b.y, b.pHat)) {
@@ -683,7 +688,7 @@ class Restir final : public Estimator {
         const int keptB = sB.updateWeights(wB, pHat, uR, nb);
         if (keptB >= 0) sB.y = {e[keptB], {bx[keptB], by[keptB]}};
       }
-      Uninitialized<BsdfCandidate, 64> bsdf;
+      Uninitialized<BsdfCandidate, kMaxBsdf> bsdf;
       drawBsdfCandidates(sp, local, rng, N, bsdf);
       StreamingReservoir& withBsdf = ownBsdf_ ? sB : s;
       for (uint32_t j = 0; j < N; ++j) withBsdf.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
