@@ -24,9 +24,9 @@ void BvhSource::fillBounds(CubeList& c) const {
   }
 }
 
-const BvhSource::CubeList& BvhSource::cubeList(const std::array<int32_t, 3>& cube, CubeList& own,
+const BvhSource::CubeList* BvhSource::cubeList(const std::array<int32_t, 3>& cube, CubeList& own,
                                                Scratch& scratch) const {
-  if (const auto it = cubes_->lists.find(cube); it != cubes_->lists.end()) return *it->second;
+  if (const auto it = cubes_->lists.find(cube); it != cubes_->lists.end()) return it->second.get();
   // A region query over the cube into the cell's own list (its corners rounded to the nearest
   // floats: the float box still holds every point whose cube this is, the rounding being
   // monotonic).
@@ -41,11 +41,11 @@ const BvhSource::CubeList& BvhSource::cubeList(const std::array<int32_t, 3>& cub
   // Kept for every thread, unless the cache is full or this thread's cubes were too many to
   // share at its last probe (then the list serves the cell's points until its next cube).
   const size_t bytes = own.bytes();
-  if (scratch.listAlone || cubes_->bytes.load(std::memory_order_relaxed) + bytes > cacheBytes_) return own;
+  if (scratch.listAlone || cubes_->bytes.load(std::memory_order_relaxed) + bytes > cacheBytes_) return nullptr;
   // Another thread may have listed the same cube meanwhile: then its list (the same) serves.
   const auto [it, inserted] = cubes_->lists.emplace(cube, std::make_unique<const CubeList>(std::move(own)));
   if (inserted) cubes_->bytes.fetch_add(bytes, std::memory_order_relaxed);
-  return *it->second;
+  return it->second.get();
 }
 
 void BvhSource::containing(const CubeList& c, Vec3 x, std::vector<uint32_t>& out) const {

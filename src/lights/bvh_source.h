@@ -109,8 +109,10 @@ class BvhSource {
   struct Scratch {
     struct Cell {
       std::array<int32_t, 3> cube{};
-      const CubeList* list = nullptr;  // null until filled
-      CubeList own;                    // the cube's list where the shared cache is full
+      bool filled = false;
+      const CubeList* shared = nullptr;  // the cube's shared list, or null: the list is `own`
+      CubeList own;                      // where the shared cache is full or the thread lists alone
+      const CubeList& list() const { return shared ? *shared : own; }
     };
     std::vector<uint32_t> relevant;
     std::vector<float> cdf;  // bound weighting
@@ -219,12 +221,12 @@ class BvhSource {
       // The grid cube of x: its list (every box containing a point of the cube overlaps it).
       const std::array<int32_t, 3> cube{gridCell(sp.x.x, cell_), gridCell(sp.x.y, cell_), gridCell(sp.x.z, cell_)};
       auto& c = scratch.cells[gridHash(cube[0], cube[1], cube[2]) & (kCacheCells - 1)];
-      if (!c.list || c.cube != cube) {
-        c.cube = cube, c.list = &cubeList(cube, c.own, scratch);
+      if (!c.filled || c.cube != cube) {
+        c.cube = cube, c.filled = true, c.shared = cubeList(cube, c.own, scratch);
         ++scratch.probeMisses;
       }
-      if (c.list->region.contains(sp.x)) {
-        containing(*c.list, sp.x, scratch.relevant);
+      if (c.list().region.contains(sp.x)) {
+        containing(c.list(), sp.x, scratch.relevant);
       } else {  // not expected (the cube's float bounds hold the points of the cube), but exact
         query_->query(sp.x, scratch.relevant);
         std::sort(scratch.relevant.begin(), scratch.relevant.end());
@@ -368,9 +370,9 @@ class BvhSource {
  private:
   /// c.bounds and c.stride from c.overlapping.
   void fillBounds(CubeList& c) const;
-  /// The list of `cube`: the shared one, or a region query made into the shared cache (into
-  /// `own` where the cache is full).
-  const CubeList& cubeList(const std::array<int32_t, 3>& cube, CubeList& own, Scratch& scratch) const;
+  /// The shared list of `cube`, or a region query made into the shared cache; null where it is
+  /// made into `own` instead (the cache full, or the thread listing alone).
+  const CubeList* cubeList(const std::array<int32_t, 3>& cube, CubeList& own, Scratch& scratch) const;
   /// Bound weighting: l's running sums of R(x)'s weights (in R(x)'s order) into the scratch.
   void weigh(Local& l, Vec3 n, Scratch& scratch) const {
     scratch.cdf.resize(l.count);
