@@ -293,9 +293,10 @@ TEST(BvhFallback, TilesPmfMatchesFrequenciesOverFrames) {
     }
 }
 
-// The region cache turns itself off where it misses often and on again where it hits: R(x) is
-// the uncached one's either way. Scattered points (a new cube each) make the probe bypass it;
-// then points packed into one cube are served from it once the bypass has run out.
+// The region cache turns itself off where it does not pay and on again where it hits: R(x) is
+// the uncached one's either way. Scattered points (a new cube each, R(x) mostly empty) make the
+// probe bypass it; then points packed into one cube are served from it once the bypass has run
+// out.
 TEST(BvhCache, BypassWhereItMissesKeepsRelevantSets) {
   Scene s = loadBuiltin("fairground", {{"emitters", "20000"}}, 8, 8);
   EmitterSet set(s);
@@ -312,7 +313,7 @@ TEST(BvhCache, BypassWhereItMissesKeepsRelevantSets) {
               std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count));
     nonEmpty += la.count > 0, relevant += la.count;
   };
-  // Points scattered far from the emitters: each in a cube of its own, R(x) mostly empty.
+  // Points scattered among the emitters, whose boxes are small: each in a cube of its own.
   const std::vector<SurfacePoint> scattered = pointsNear(set, 2 * int(BvhSource::kProbePoints), 71, 0.5f);
   for (const SurfacePoint& sp : scattered) same(sp);
   ASSERT_LT(relevant, scattered.size()) << "the scattered points' R(x) hold an emitter each on average";
