@@ -201,10 +201,10 @@ def mean_rmse_at(runs: list["RunResult"], frame: int) -> float | None:
     return float(np.mean(xs)) if xs and all(x is not None for x in xs) else None
 
 
-def rmse_at_equal_time(runs: list["RunResult"], seconds: float) -> float | None:
+def rmse_at_equal_time(runs: list["RunResult"], seconds: float, cost: FrameCost | None = None) -> float | None:
     """The seeds' mean RMSE at the last frame that finishes within `seconds` by the runs'
-    FrameCost (None: not even the first)."""
-    cost = FrameCost.of(runs)
+    FrameCost (`cost`, made from the runs where not given; None: not even the first)."""
+    cost = cost or FrameCost.of(runs)
     if cost is None:
         return None
     n = cost.frames_within(1000.0 * seconds, min(len(r.frame_ms) for r in runs))
@@ -297,6 +297,7 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
             j = rr.json
             seeds = sr.seeded.get(rr.label, [rr])
             mean = lambda xs: float(np.mean(xs)) if xs and all(x is not None for x in xs) else None  # noqa: E731
+            cost = FrameCost.of(seeds)
             s["runs"].append({
                 "label": rr.label, "method": rr.run.variant.method, "sweep": rr.run.sweep,
                 "json": str(rr.run.json_path), "seeds": [x.run.seed for x in seeds],
@@ -308,9 +309,9 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
                 "relmse_final_mean": mean([x.json.get("relmse") for x in seeds]),
                 "flip_first": sr.flip.get(rr.label, {}).get("first"),
                 "flip_final": sr.flip.get(rr.label, {}).get("final"),
-                "equal_time": {fmt_budget(t): rmse_at_equal_time(seeds, t) for t in p.budgets_s},
+                "equal_time": {fmt_budget(t): rmse_at_equal_time(seeds, t, cost) for t in p.budgets_s},
                 "equal_time_measured": {fmt_budget(t): mean([x.rmse_within(t) for x in seeds]) for t in p.budgets_s},
-                "frame_cost_ms": cost.as_dict() if (cost := FrameCost.of(seeds)) else None,
+                "frame_cost_ms": cost.as_dict() if cost else None,
                 "rmse_curve_mean": [mean_rmse_at(seeds, n) for n in range(1, len(rr.frame_ms) + 1)],
                 "median_frame_ms": float(np.median(rr.frame_ms)) if len(rr.frame_ms) else None,
                 "median_update_ms": float(np.median(rr.stage_ms("update"))) if len(rr.frame_ms) else None,

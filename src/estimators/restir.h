@@ -716,10 +716,13 @@ class Restir final : public Estimator {
     prefetchNextBlock(g.width, x1, y0, y1, g.points.data());
     if (x1 + 5 < g.width) {
       const int c0 = x1 + 5, c1 = std::min(x1 + 9, g.width);
+      const size_t count = size_t(c1 - c0);
+      const bool points = opt_.combine.weights->needsDomains;
       for (int py = y0 + 5; py < std::min(y0 + 9, g.height); ++py) {
-        prefetchRange(&g.keys[size_t(py) * g.width + c0], size_t(c1 - c0));
-        prefetchRange(&current_[size_t(py) * g.width + c0], size_t(c1 - c0));
-        if (opt_.combine.weights->needsDomains) prefetchRange(&g.points[size_t(py) * g.width + c0], size_t(c1 - c0));
+        const size_t first = size_t(py) * g.width + c0;
+        prefetchRange(&g.keys[first], count);
+        prefetchRange(&current_[first], count);
+        if (points) prefetchRange(&g.points[first], count);
       }
     }
     size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (loadReceivers reads them)
