@@ -21,6 +21,11 @@ runs=(
   "ff fairground --method restir-bvh --set scene.emitters=5000"
   "ris monkey --method ris"
   "pw atrium --method power"
+  "ba city --method restir-bvh --set bvh.mode=adaptive --set reuse.weights=pairwise"
+  "bb atrium --method restir-bvh --set bvh.mode=adaptive --set candidates.bsdf=4 --set candidates.bsdf_near=4 --set reuse.weights=pairwise --set reuse.temporal=false"
+  "tr mess --method restir --set candidates.source=tree --set reuse.weights=pairwise"
+  "gr fairground --method restir --set candidates.source=grid --set reuse.weights=pairwise"
+  "bw mess --method restir-bvh --set bvh.mode=adaptive --set bvh.weighting=bound"
 )
 status=0
 for run in "${runs[@]}"; do

@@ -174,7 +174,7 @@ double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
   double in = 0, all = 0;
   for (uint32_t e : scratch.centre) in += lightTreeImportance(nodes[shareTree_->leafOf(e)], q);
   shareTree_->buildCut(q, 32, scratch.cut, scratch.heap);
-  for (const LightCut::Entry& en : scratch.cut.entries) all += lightTreeImportance(nodes[en.node], q);
+  for (const LightCut::Entry& en : scratch.cut.entries) all += en.importance;
   const double share = all > 0 ? 1.0 - std::min(in / all, 1.0) : 1.0;
   cached = {i, j, k, std::max(share, 1.0 / 64.0)};
   shares_->emplace(cube, cached.s);  // another thread may have put the same value first

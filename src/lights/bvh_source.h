@@ -126,7 +126,7 @@ class BvhSource {
     std::vector<Share> shares = std::vector<Share>(kShareCells);
     std::vector<uint32_t> centre;  // R(c) of a cube's centre
     LightCut cut;                  // the cut of B_all
-    std::vector<std::pair<float, uint32_t>> heap;
+    LightCut::Heap heap;
     uint64_t misses = 0;  // region queries run (cubes no thread had listed)
     // The cache's probe: of its last `probed` points (at most kProbePoints), `probeMisses`
     // missed the thread's cells, `probeQueries` listed a cube, and their R(x) held

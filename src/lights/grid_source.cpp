@@ -45,7 +45,7 @@ GridSource::GridSource(const EmitterSet& set, double cell, int cut)
 GridSource::GridSource(GridSource&&) noexcept = default;
 GridSource::~GridSource() = default;
 
-void GridSource::build(const CellKey& key, Cell& c, std::vector<std::pair<float, uint32_t>>& heap) const {
+void GridSource::build(const CellKey& key, Cell& c, LightCut::Heap& heap) const {
   // The query: every point of the cell (its bounding sphere, a little wider), every normal of
   // the direction's cone.
   static const Vec3 axes[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};

@@ -46,7 +46,7 @@ class GridSource {
       const Cell* cell = nullptr;
     };
     std::vector<Front> front = std::vector<Front>(kFrontCells);
-    std::vector<std::pair<float, uint32_t>> heap;
+    LightCut::Heap heap;
     uint64_t built = 0;    // cells this thread made
     uint64_t buildNs = 0;  // the time it took
   };
@@ -69,7 +69,7 @@ class GridSource {
  private:
   /// The shared cell of key, made on first use (by one thread; the others wait for it).
   const Cell& cellOf(const CellKey& key, Scratch& s) const;
-  void build(const CellKey& key, Cell& c, std::vector<std::pair<float, uint32_t>>& heap) const;
+  void build(const CellKey& key, Cell& c, LightCut::Heap& heap) const;
   struct Cells;  // the shared cells (a concurrent hash map), made as shading points reach them
   LightTree tree_;
   double cell_;

@@ -28,35 +28,54 @@ Vec3 rotateAbout(Vec3 v, Vec3 k, double angle) {  // Rodrigues, k a unit axis
               float(v.z * c + kxv.z * s + k.z * kv * (1 - c)));
 }
 
-/// The smallest cone (of this construction) holding both, widened by a little so that float
-/// rounding never leaves a normal outside.
-Cone coneUnion(const Cone& a, const Cone& b) {
-  if (a.empty) return b;
-  if (b.empty) return a;
+/// a becomes the smallest cone (of this construction) holding a and b, widened by a little so
+/// that float rounding never leaves a normal outside. In place: where a holds b (most calls of
+/// a build) nothing is copied.
+void unite(Cone& a, const Cone& b) {
+  if (b.empty) return;
+  if (a.empty) {
+    a = b;
+    return;
+  }
+  // A cone of every direction holds the other (the tests below, without the arccosine).
+  if (a.theta >= kPiD) return;
+  if (b.theta >= kPiD) {
+    a = b;
+    return;
+  }
   constexpr double kWiden = 1e-5;
   const double cosD = std::clamp(double(dot(a.w, b.w)), -1.0, 1.0);
   const double thetaD = std::acos(cosD);
-  if (std::min(thetaD + b.theta, kPiD) <= a.theta) return a;
-  if (std::min(thetaD + a.theta, kPiD) <= b.theta) return b;
+  if (std::min(thetaD + b.theta, kPiD) <= a.theta) return;
+  if (std::min(thetaD + a.theta, kPiD) <= b.theta) {
+    a = b;
+    return;
+  }
   const double thetaO = (a.theta + thetaD + b.theta) / 2 + kWiden;
-  Cone out;
-  out.empty = false;
   const Vec3 axis = cross(a.w, b.w);
   if (thetaO >= kPiD || dot(axis, axis) < 1e-12f) {
-    out.w = a.w, out.theta = kPiD;
-    return out;
+    a.theta = kPiD;  // a.w kept
+    return;
   }
-  out.w = normalize(rotateAbout(a.w, normalize(axis), thetaO - kWiden - a.theta));
-  out.theta = thetaO;
-  return out;
+  a.w = normalize(rotateAbout(a.w, normalize(axis), thetaO - kWiden - a.theta));
+  a.theta = thetaO;
 }
 
 /// pbrt-v4's orientation measure of a cone of normals with emission spread pi/2.
-double orientationMeasure(const Cone& c) {
-  const double thetaO = c.theta, thetaW = std::min(thetaO + kPiD / 2, kPiD);
+double orientationMeasureOf(double thetaO) {
+  const double thetaW = std::min(thetaO + kPiD / 2, kPiD);
   return 2 * kPiD * (1 - std::cos(thetaO)) + kPiD / 2 *
                                                  (2 * thetaW * std::sin(thetaO) - std::cos(thetaO - 2 * thetaW) -
                                                   2 * thetaO * std::sin(thetaO) + std::cos(thetaO));
+}
+
+/// orientationMeasureOf(c.theta), the two angles most cones have (one normal, every normal)
+/// computed once.
+double orientationMeasure(const Cone& c) {
+  static const double kOne = orientationMeasureOf(0.0), kEvery = orientationMeasureOf(kPiD);
+  if (c.theta == 0.0) return kOne;
+  if (c.theta == kPiD) return kEvery;
+  return orientationMeasureOf(c.theta);
 }
 
 double surfaceArea(const Box& b) {
@@ -73,7 +92,7 @@ struct Bounds {
   bool twoSided = false;
   void add(const Bounds& o) {
     box.extend(o.box.lo), box.extend(o.box.hi);
-    cone = coneUnion(cone, o.cone);
+    unite(cone, o.cone);
     phi += o.phi;
     twoSided |= o.twoSided;
   }
@@ -292,14 +311,16 @@ void LightTree::refit(const EmitterSet& set) {
   buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-void LightTree::childProbabilities(uint32_t node, const TreeQuery& q, float& p0, float& p1) const {
+void LightTree::childProbabilities(uint32_t node, const TreeQuery& q, float& p0, float& p1, float& i0,
+                                   float& i1) const {
   const LightTreeNode& c0 = nodes_[node + 1];
   const LightTreeNode& c1 = nodes_[nodes_[node].second];
-  float i0 = lightTreeImportance(c0, q), i1 = lightTreeImportance(c1, q);
-  if (!(i0 + i1 > 0)) i0 = c0.phi, i1 = c1.phi;
-  if (!(i0 + i1 > 0)) i0 = i1 = 1.0f;
-  const float sum = i0 + i1;
-  p0 = i0 / sum, p1 = i1 / sum;
+  i0 = lightTreeImportance(c0, q), i1 = lightTreeImportance(c1, q);
+  float w0 = i0, w1 = i1;
+  if (!(w0 + w1 > 0)) w0 = c0.phi, w1 = c1.phi;
+  if (!(w0 + w1 > 0)) w0 = w1 = 1.0f;
+  const float sum = w0 + w1;
+  p0 = w0 / sum, p1 = w1 / sum;
 }
 
 uint32_t LightTree::descend(const TreeQuery& q, uint64_t word, float& pmf) const {
@@ -355,30 +376,33 @@ bool LightTree::descentReaches(const TreeQuery& q, uint32_t e) const {
   return true;
 }
 
-void LightTree::buildCut(const TreeQuery& q, int size, LightCut& cut,
-                         std::vector<std::pair<float, uint32_t>>& heap) const {
+void LightTree::buildCut(const TreeQuery& q, int size, LightCut& cut, LightCut::Heap& heap) const {
   cut.clear();
   heap.clear();
   if (nodes_.empty()) return;
-  // Max-heap of (P, node) of the nodes still to split; leaves and the rest go to the cut.
-  heap.push_back({1.0f, 0u});
+  // Max-heap of (P, node) of the nodes still to split; leaves and the rest go to the cut, with
+  // the importance their parent's split evaluated.
+  heap.push_back({1.0f, 0u, -1.0f});
   int total = 1;
-  auto finish = [&](float P, uint32_t node) {
-    if (P > 0) cut.entries.push_back({nodes_[node].firstLeaf, nodes_[node].leafCount, node, P, 0.0f});
+  auto finish = [&](const LightCut::Pending& n) {
+    if (!(n.P > 0)) return;
+    const float I = n.importance >= 0 ? n.importance : lightTreeImportance(nodes_[n.node], q);
+    cut.entries.push_back({nodes_[n.node].firstLeaf, nodes_[n.node].leafCount, n.node, n.P, 0.0f, I});
   };
   while (!heap.empty()) {
     std::pop_heap(heap.begin(), heap.end());
-    const auto [P, node] = heap.back();
+    const LightCut::Pending n = heap.back();
     heap.pop_back();
-    if (nodes_[node].leaf() || total >= size) {
-      finish(P, node);
+    if (nodes_[n.node].leaf() || total >= size) {
+      finish(n);
       continue;
     }
-    float p0, p1;
-    childProbabilities(node, q, p0, p1);
-    for (auto [p, child] : {std::pair{p0, node + 1}, std::pair{p1, nodes_[node].second}}) {
-      if (!(P * p > 0)) continue;  // a child the descent never reaches
-      heap.push_back({P * p, child});
+    float p0, p1, i0, i1;
+    childProbabilities(n.node, q, p0, p1, i0, i1);
+    for (const LightCut::Pending child :
+         {LightCut::Pending{n.P * p0, n.node + 1, i0}, LightCut::Pending{n.P * p1, nodes_[n.node].second, i1}}) {
+      if (!(child.P > 0)) continue;  // a child the descent never reaches
+      heap.push_back(child);
       std::push_heap(heap.begin(), heap.end());
     }
     ++total;

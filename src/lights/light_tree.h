@@ -57,9 +57,18 @@ struct LightCut {
   struct Entry {
     uint32_t firstLeaf, leafCount, node;
     float P, cdf;
+    float importance;  // lightTreeImportance of the node for the cut's query
   };
   std::vector<Entry> entries;  // kept between cuts: no allocation once grown
   void clear() { entries.clear(); }
+  /// A node still to split while a cut is built, ordered by (P, node).
+  struct Pending {
+    float P;
+    uint32_t node;
+    float importance;  // negative: not evaluated yet (the root)
+    bool operator<(const Pending& o) const { return P < o.P || (P == o.P && node < o.node); }
+  };
+  using Heap = std::vector<Pending>;
 };
 
 class LightTree {
@@ -78,7 +87,12 @@ class LightTree {
   uint32_t leafOf(uint32_t e) const { return leafOf_[e]; }
 
   /// The probabilities of node's two children for q (in proportion to importance, or power).
-  void childProbabilities(uint32_t node, const TreeQuery& q, float& p0, float& p1) const;
+  void childProbabilities(uint32_t node, const TreeQuery& q, float& p0, float& p1) const {
+    float i0, i1;
+    childProbabilities(node, q, p0, p1, i0, i1);
+  }
+  /// The same, with the children's importances (before the fallbacks to power) in i0, i1.
+  void childProbabilities(uint32_t node, const TreeQuery& q, float& p0, float& p1, float& i0, float& i1) const;
 
   /// Stochastic descent from the root for q with 64 random bits: the emitter and its pmf. The
   /// descent rescales a 53-bit uniform number level by level and takes fresh bits from the
@@ -92,7 +106,7 @@ class LightTree {
   /// The cut of at most `size` nodes that greedy refinement of the descent's distribution
   /// reaches: the node of largest P is split until the cut has `size` nodes or only leaves.
   /// `heap` is working memory.
-  void buildCut(const TreeQuery& q, int size, LightCut& cut, std::vector<std::pair<float, uint32_t>>& heap) const;
+  void buildCut(const TreeQuery& q, int size, LightCut& cut, LightCut::Heap& heap) const;
   /// An emitter from a cut with 64 random bits (32 for the node, 32 for the emitter in it).
   uint32_t sampleCut(const LightCut& cut, uint64_t word, float& pmf) const;
   float cutPmf(const LightCut& cut, uint32_t e) const;

@@ -26,7 +26,7 @@ class TreeSource {
   };
   struct Scratch {
     LightCut cut;
-    std::vector<std::pair<float, uint32_t>> heap;
+    LightCut::Heap heap;
   };
   /// How update() follows moving emitters (`tree.update`): a new tree, or the refit of this one.
   enum class Update { Rebuild, Refit };
