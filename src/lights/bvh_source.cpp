@@ -173,8 +173,12 @@ double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
   const auto& nodes = shareTree_->nodes();
   double in = 0, all = 0;
   for (uint32_t e : scratch.centre) in += lightTreeImportance(nodes[shareTree_->leafOf(e)], q);
-  shareTree_->buildCut(q, 32, scratch.cut, scratch.heap);
-  for (const LightCut::Entry& en : scratch.cut.entries) all += en.importance;
+  // B_in = 0 (no box holds the centre, as for most cubes where the boxes are small) makes the
+  // share 1 whatever B_all is: no cut then.
+  if (in > 0) {
+    shareTree_->buildCut(q, 32, scratch.cut, scratch.heap);
+    for (const LightCut::Entry& en : scratch.cut.entries) all += en.importance;
+  }
   const double share = all > 0 ? 1.0 - std::min(in / all, 1.0) : 1.0;
   cached = {i, j, k, std::max(share, 1.0 / 64.0)};
   shares_->emplace(cube, cached.s);  // another thread may have put the same value first
