@@ -96,6 +96,17 @@ TEST(Simd, CandidateNumbersAndWeightsEqualScalar) {
         }
         ASSERT_EQ(w[nb], -1.0f);
       }
+      // Both techniques' weights (BSDF densities, some zero), as Restir's scalar loop forms them.
+      std::vector<float> pB(nb), wB(nb + 1, -1);
+      for (int j = 0; j < nb; ++j) pB[j] = rng.next() < 0.2f ? 0.0f : 5 * rng.next();
+      const float M = float(1 + rng.nextIndex(64)), N = float(1 + rng.nextIndex(16));
+      if (simd::bothWeights(pHat.data(), pmf.data(), area.data(), pB.data(), M, N, nb, wB.data())) {
+        for (int j = 0; j < nb; ++j) {
+          const float ref = pHat[j] > 0 ? pHat[j] / (M * (pmf[j] / area[j]) + N * pB[j]) : 0.0f;
+          ASSERT_TRUE(sameBits(wB[j], ref)) << j << ": " << wB[j] << " vs " << ref;
+        }
+        ASSERT_EQ(wB[nb], -1.0f);
+      }
     }
   });
 }

@@ -498,7 +498,7 @@ class Restir final : public Estimator {
       targetPdfBatch(sp, set_, e + i0, bx + i0, by + i0, nb, pHat + i0, area, N > 0 ? pB : nullptr);
       if ((N == 0 || wBoth != w) && !simd::risWeights(pHat + i0, pmf + i0, area, invM, nb, w + i0))
         for (int j = 0; j < nb; ++j) w[i0 + j] = pHat[i0 + j] > 0 ? pHat[i0 + j] * invM * area[j] / pmf[i0 + j] : 0.0f;
-      if (N == 0) continue;
+      if (N == 0 || simd::bothWeights(pHat + i0, pmf + i0, area, pB, fM, fN, nb, wBoth + i0)) continue;
       for (int j = 0; j < nb; ++j) {
         const float p = pHat[i0 + j];
         wBoth[i0 + j] = p > 0 ? p / bothDensities(fM, pmf[i0 + j], area[j], fN, pB[j]) : 0.0f;
@@ -613,7 +613,8 @@ class Restir final : public Estimator {
     return bothDensities(float(opt_.M), pmf, em.area(), float(N), cosineLobeDensity(sp, em, b));
   }
   /// M p_L + N p_B with p_L = pmf / area: candidateDensity's sum, which weighCandidates forms
-  /// from the p_B the target kernel gives (one expression, so both give the same bits).
+  /// from the p_B the target kernel gives (one expression, so both give the same bits; the
+  /// lanes of simd::bothWeights form it in the same order).
   static float bothDensities(float M, float pmf, float area, float N, float pB) { return M * (pmf / area) + N * pB; }
 
   /// N(x), the BSDF candidates of the pixel at sp (prepared as `local`): `candidates.bsdf`, or

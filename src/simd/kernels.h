@@ -40,6 +40,11 @@ bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by
 /// where pHat[j] <= 0.
 bool risWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w);
 
+/// The resampling weights of both techniques, w[j] = pHat[j] / (M (pmf[j] / area[j]) + N pB[j])
+/// (the balance heuristic's pHat / (M p_L + N p_B), p_L = pmf / area), 0 where pHat[j] <= 0.
+bool bothWeights(const float* pHat, const float* pmf, const float* area, const float* pB, float M, float N, int n,
+                 float* w);
+
 /// One slot of combineLanes' resampling in the 16 lanes: w = m pHat W where sample[l] and
 /// pHat > 0 (else 0), then the running sum wSum += w (+ 0 where w <= 0) and the keep test
 /// u wSum < w, which sets kept[l] = slot and pHatY[l] = pHat[l].

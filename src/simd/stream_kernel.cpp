@@ -109,27 +109,44 @@ void CandidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by
   std::memcpy(uR + j, out[3], rest * sizeof(float));
 }
 
-/// RisWeights of one vector at pHat, pmf, area.
-template <class D>
-HWY_INLINE void RisWeightsOf(D d, const float* pHat, const float* pmf, const float* area, float invM, float* w) {
-  const auto p = hn::LoadU(d, pHat);
-  const auto v = hn::Div(hn::Mul(hn::Mul(p, hn::Set(d, invM)), hn::LoadU(d, area)), hn::LoadU(d, pmf));
-  hn::StoreU(hn::IfThenElseZero(hn::Gt(p, hn::Zero(d)), v), d, w);
+/// op(d, at, out + j) for the vectors of n floats, at[k] = in[k] + j; the last, partial vector
+/// through zero-filled buffers (only its first lanes reach out).
+template <size_t K, class Op>
+HWY_INLINE void ForEachVector(const float* const (&in)[K], int n, float* out, const Op& op) {
+  const hn::ScalableTag<float> d;
+  const size_t N = hn::Lanes(d), count = size_t(n);
+  const float* at[K];
+  size_t j = 0;
+  for (; j + N <= count; j += N) {
+    for (size_t k = 0; k < K; ++k) at[k] = in[k] + j;
+    op(d, at, out + j);
+  }
+  if (j == count) return;
+  const size_t rest = count - j;
+  HWY_ALIGN float buffer[K][HWY_MAX_BYTES / 4] = {}, result[HWY_MAX_BYTES / 4];
+  for (size_t k = 0; k < K; ++k) std::memcpy(buffer[k], in[k] + j, rest * sizeof(float)), at[k] = buffer[k];
+  op(d, at, result);
+  std::memcpy(out + j, result, rest * sizeof(float));
 }
 
 void RisWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w) {
-  const hn::ScalableTag<float> d;
-  const size_t N = hn::Lanes(d);
-  size_t j = 0;
-  for (; j + N <= size_t(n); j += N) RisWeightsOf(d, pHat + j, pmf + j, area + j, invM, w + j);
-  if (j == size_t(n)) return;
-  const size_t rest = size_t(n) - j;
-  HWY_ALIGN float in[3][HWY_MAX_BYTES / 4] = {}, out[HWY_MAX_BYTES / 4];
-  std::memcpy(in[0], pHat + j, rest * sizeof(float));
-  std::memcpy(in[1], pmf + j, rest * sizeof(float));
-  std::memcpy(in[2], area + j, rest * sizeof(float));
-  RisWeightsOf(d, in[0], in[1], in[2], invM, out);
-  std::memcpy(w + j, out, rest * sizeof(float));
+  const float* const in[3] = {pHat, pmf, area};
+  ForEachVector(in, n, w, [invM](auto d, const float* const* at, float* out) {
+    const auto p = hn::LoadU(d, at[0]);
+    const auto v = hn::Div(hn::Mul(hn::Mul(p, hn::Set(d, invM)), hn::LoadU(d, at[2])), hn::LoadU(d, at[1]));
+    hn::StoreU(hn::IfThenElseZero(hn::Gt(p, hn::Zero(d)), v), d, out);
+  });
+}
+
+void BothWeights(const float* pHat, const float* pmf, const float* area, const float* pB, float M, float N, int n,
+                 float* w) {
+  const float* const in[4] = {pHat, pmf, area, pB};
+  ForEachVector(in, n, w, [M, N](auto d, const float* const* at, float* out) {
+    const auto p = hn::LoadU(d, at[0]);
+    const auto pL = hn::Div(hn::LoadU(d, at[1]), hn::LoadU(d, at[2]));
+    const auto both = hn::Add(hn::Mul(hn::Set(d, M), pL), hn::Mul(hn::Set(d, N), hn::LoadU(d, at[3])));
+    hn::StoreU(hn::IfThenElseZero(hn::Gt(p, hn::Zero(d)), hn::Div(p, both)), d, out);
+  });
 }
 
 void StreamLanes(const float* w, const float* u, int n, float* wSum, int32_t* kept) {
@@ -269,6 +286,7 @@ HWY_EXPORT(Hashes);
 HWY_EXPORT(StreamLanes);
 HWY_EXPORT(CandidateNumbers);
 HWY_EXPORT(RisWeights);
+HWY_EXPORT(BothWeights);
 
 bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by, float* uR) {
   if (scalarPinned()) return false;
@@ -279,6 +297,13 @@ bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by
 bool risWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w) {
   if (scalarPinned()) return false;
   HWY_DYNAMIC_DISPATCH(RisWeights)(pHat, pmf, area, invM, n, w);
+  return true;
+}
+
+bool bothWeights(const float* pHat, const float* pmf, const float* area, const float* pB, float M, float N, int n,
+                 float* w) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(BothWeights)(pHat, pmf, area, pB, M, N, n, w);
   return true;
 }
 HWY_EXPORT(LaneUniforms);
