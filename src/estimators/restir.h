@@ -637,25 +637,28 @@ class Restir final : public Estimator {
     // Candidate j's two dimensions, 2j and 2j + 1 from here, in one block of hashes.
     uint64_t hashes[2 * kMaxBsdf];
     rng.nextHashes(hashes, int(2 * N));
+    // The directions first, side by side (independent of the rays), then the rays.
+    const Frame frame(sp.n);
+    Uninitialized<Vec3, kMaxBsdf> wi;
+    for (uint32_t j = 0; j < N; ++j)
+      wi[j] = frame.toWorld(sampleCosineHemisphere(Sampler::first(hashes[2 * j]), Sampler::second(hashes[2 * j])));
+    const Vec3 o = sp.x + sp.n * tracer_.epsilon();
     for (uint32_t j = 0; j < N; ++j) {
-      const uint64_t* h = hashes + 2 * j;
       BsdfCandidate& b = out[j];
       b = {};
-      if (bsdfCandidate(sp, Sampler::first(h[0]), Sampler::second(h[0]), b.y, b.pHat)) {
+      if (bsdfCandidate(sp, o, wi[j], b.y, b.pHat)) {
         b.w = b.pHat / candidateDensity(sp, source_->pmf(local, b.y.emitter, opt_.M), b.y.emitter, b.y.b, N);
-        b.u = Sampler::first(h[1]);
+        b.u = Sampler::first(hashes[2 * j + 1]);
       }
     }
   }
 
-  /// A BSDF candidate from (u1, u2): the emitter point a cosine-distributed ray from sp hits
-  /// first (of the scene, or of the emitters: `candidates.bsdf_rays`), with its target; false
-  /// where the ray misses, hits no emitter (or with `emitters-visible`, one that something
-  /// else blocks) or the target is 0.
-  bool bsdfCandidate(const SurfacePoint& sp, float u1, float u2, LightSample& y, float& pHat) const {
-    const Vec3 wi = Frame(sp.n).toWorld(sampleCosineHemisphere(u1, u2));
+  /// A BSDF candidate along direction wi from origin o (sp's point moved off its surface): the
+  /// emitter point the ray hits first (of the scene, or of the emitters: `candidates.bsdf_rays`),
+  /// with its target; false where wi is not above the surface, the ray misses, hits no emitter
+  /// (or with `emitters-visible`, one that something else blocks) or the target is 0.
+  bool bsdfCandidate(const SurfacePoint& sp, Vec3 o, Vec3 wi, LightSample& y, float& pHat) const {
     if (!(dot(sp.n, wi) > 0)) return false;
-    const Vec3 o = sp.x + sp.n * tracer_.epsilon();
     const Hit h = bsdfTracer().intersect(o, wi);
     const int32_t e = h.valid() ? set_.ofTriangle[h.prim] : -1;
     if (e < 0) return false;
