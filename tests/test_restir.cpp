@@ -328,6 +328,64 @@ TEST(LightBvh, PointQueryMatchesBruteForce) {
   }
 }
 
+// Small boxes far apart leave most of the space empty: the occupancy grid answers most queries
+// without Embree, and must never drop a box, on a box's faces and corners, at the bounds'
+// extreme corner, just outside a box, nor after a refit moves the boxes.
+TEST(LightBvh, OccupancyGridKeepsEveryBox) {
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    std::vector<Box> boxes = randomBoxes(seed, 5, 0.05f);
+    for (bool refit : {false, true}) {
+      BoxQuery q(boxes, refit);
+      if (refit) {  // the same boxes, each moved by up to 2 m
+        for (size_t i = 0; i < boxes.size(); ++i) {
+          Sampler r(seed, 7, uint64_t(i), 0);
+          const Vec3 d(2 * r.next(), 2 * r.next(), -2 * r.next());
+          boxes[i] = {boxes[i].lo + d, boxes[i].hi + d};
+        }
+        q.refit(boxes);
+      }
+      ASSERT_GT(q.occupancyCells(), 0u) << "the grid is off: this test would not test it";
+      Box all;
+      for (const Box& b : boxes) all.extend(b);
+      std::vector<uint32_t> got;
+      int inside = 0;
+      for (int k = 0; k < 6000; ++k) {
+        Sampler r(seed, 6, uint64_t(k), 0);
+        const Box& b = boxes[size_t(r.nextIndex(uint32_t(boxes.size())))];
+        Vec3 p(100 * r.next(), 100 * r.next(), 100 * r.next());
+        switch (k % 6) {
+          case 1:
+            p = b.lo;
+            break;
+          case 2:
+            p = b.hi;
+            break;
+          case 3:
+            p = Vec3(b.lo.x, b.hi.y, b.center().z);
+            break;
+          case 4:
+            p = Vec3(std::nextafter(b.hi.x, kInf), b.hi.y, b.hi.z);
+            break;  // just outside
+          case 5:
+            p = k % 12 == 5 ? all.hi : all.lo;
+            break;
+          default:
+            break;
+        }
+        got.clear();
+        q.query(p, got);
+        std::sort(got.begin(), got.end());
+        std::vector<uint32_t> expected;
+        for (uint32_t i = 0; i < boxes.size(); ++i)
+          if (boxes[i].contains(p)) expected.push_back(i);
+        inside += !expected.empty();
+        ASSERT_EQ(got, expected) << "seed " << seed << " refit " << refit << " point " << k;
+      }
+      EXPECT_GT(inside, 2000);  // the corner and face points
+    }
+  }
+}
+
 TEST(LightBvh, RegionQueryMatchesBruteForce) {
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     std::vector<Box> boxes = randomBoxes(seed, 3, 10.0f);

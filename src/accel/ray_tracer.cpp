@@ -298,9 +298,100 @@ void RayTracer::visible16(const Vec3* x, const Vec3* nx, const Vec3* y, const Ve
 // ---------------------------------------------------------------------------------------------
 // Point queries over boxes: a user geometry whose bounds are the boxes.
 
+namespace {
+/// A conservative test in front of the point queries: one bit per cell of a grid over the
+/// boxes' bounds, set where some box overlaps the cell; a point outside the bounds, or in a cell
+/// without its bit, lies in no box (where small boxes leave most of the space empty, as many
+/// small emitters' boxes do, most queries end here). A cell's index per axis is
+/// clamp(floor((v - lo) s)), monotonic in v, so a point inside a box (lo_b <= v <= hi_b) falls
+/// between the cells of the box's corners, which the box marked.
+class Occupancy {
+ public:
+  /// Over `boxes`: at most kMaxCells cells over their bounds; off (holds() always true) where the
+  /// boxes would mark too many cells even at the coarsest grid, the bounds are not finite, or
+  /// the bits would be mostly set.
+  void build(const std::vector<Box>& boxes) {
+    bits_.clear();
+    bounds_ = Box();
+    for (const Box& b : boxes) bounds_.extend(b);
+    const Vec3 extent = bounds_.diagonal();
+    const float longest = std::max({extent.x, extent.y, extent.z});
+    if (bounds_.empty() || !std::isfinite(longest) || !(longest > 0)) return;
+    // Cells of side `side` (flat axes counted as 1/4096 of the longest), coarser by 2 per axis
+    // while there are more than kMaxCells, or (at most kCoarsenings times) while the boxes would
+    // mark more than kMarksPerBox cells each on average.
+    auto atLeast = [&](float e) { return std::max(e, longest / 4096); };
+    float side = std::cbrt(atLeast(extent.x) * atLeast(extent.y) * atLeast(extent.z) / float(kMaxCells));
+    for (int coarsened = 0;; side *= 2) {
+      for (int a = 0; a < 3; ++a) {
+        n_[a] = int(std::clamp(std::ceil(extent[a] / side), 1.0f, float(kMaxAxisCells)));
+        scale_[a] = extent[a] > 0 ? float(n_[a]) / extent[a] : 0.0f;
+      }
+      if (uint64_t(n_[0]) * uint64_t(n_[1]) * uint64_t(n_[2]) > kMaxCells) continue;
+      uint64_t marks = 0;
+      for (const Box& b : boxes) marks += b.empty() ? 0 : cellsOf(b).count();
+      if (marks <= kMarksPerBox * boxes.size()) break;
+      if (++coarsened > kCoarsenings) return;
+    }
+    const size_t cells = size_t(n_[0]) * size_t(n_[1]) * size_t(n_[2]);
+    bits_.assign((cells + 63) / 64, 0);
+    for (const Box& b : boxes) {
+      if (b.empty()) continue;  // holds no point
+      const Cells c = cellsOf(b);
+      for (int k = c.lo[2]; k <= c.hi[2]; ++k)
+        for (int j = c.lo[1]; j <= c.hi[1]; ++j)
+          for (int i = c.lo[0]; i <= c.hi[0]; ++i) {
+            const size_t at = index(i, j, k);
+            bits_[at >> 6] |= uint64_t(1) << (at & 63);
+          }
+    }
+    size_t set = 0;
+    for (uint64_t w : bits_) set += size_t(__builtin_popcountll(w));
+    if (2 * set > cells) bits_.clear();  // mostly full: the test would rarely spare a query
+  }
+  /// False only where no box contains p.
+  bool holds(Vec3 p) const {
+    if (bits_.empty()) return true;
+    if (!bounds_.contains(p)) return false;
+    const size_t at = index(cell(p.x, 0), cell(p.y, 1), cell(p.z, 2));
+    return (bits_[at >> 6] >> (at & 63)) & 1;
+  }
+  size_t cells() const { return bits_.empty() ? 0 : size_t(n_[0]) * size_t(n_[1]) * size_t(n_[2]); }
+
+ private:
+  static constexpr size_t kMaxCells = size_t(1) << 24;  // 2 MB of bits
+  static constexpr int kMaxAxisCells = 1 << 16;
+  static constexpr uint64_t kMarksPerBox = 64;
+  static constexpr int kCoarsenings = 3;
+  struct Cells {
+    int lo[3], hi[3];
+    uint64_t count() const {
+      return uint64_t(hi[0] - lo[0] + 1) * uint64_t(hi[1] - lo[1] + 1) * uint64_t(hi[2] - lo[2] + 1);
+    }
+  };
+  int cell(float v, int a) const {
+    const float c = std::floor((v - bounds_.lo[a]) * scale_[a]);
+    return int(std::clamp(c, 0.0f, float(n_[a] - 1)));  // NaN-free: v is finite
+  }
+  Cells cellsOf(const Box& b) const {
+    Cells c;
+    for (int a = 0; a < 3; ++a) c.lo[a] = cell(b.lo[a], a), c.hi[a] = cell(b.hi[a], a);
+    return c;
+  }
+  size_t index(int i, int j, int k) const {
+    return (size_t(k) * size_t(n_[1]) + size_t(j)) * size_t(n_[0]) + size_t(i);
+  }
+  Box bounds_;
+  int n_[3] = {1, 1, 1};
+  float scale_[3] = {0, 0, 0};
+  std::vector<uint64_t> bits_;
+};
+}  // namespace
+
 struct BoxQuery::Impl {
   RTCScene scene = nullptr;
   std::vector<Box> storage;    // the boxes in world space (the exact test)
+  Occupancy occupancy;         // the flat forms' (the two-level form has none)
   RTCGeometry flat = nullptr;  // refittable flat geometry
   // Two levels: the groups' scenes and instances, and group g's box ids.
   std::vector<RTCScene> groups;
@@ -383,6 +474,7 @@ BoxQuery::BoxQuery(const std::vector<Box>& boxes, bool refittable) : impl_(std::
       rtcReleaseGeometry(geom);
   }
   rtcCommitScene(impl_->scene);
+  impl_->occupancy.build(impl_->storage);
   buildMs_ = msSince(t0);
 }
 
@@ -424,6 +516,7 @@ void BoxQuery::refit(const std::vector<Box>& boxes) {
   impl_->storage = boxes;
   rtcCommitGeometry(impl_->flat);
   rtcCommitScene(impl_->scene);
+  impl_->occupancy.build(impl_->storage);
 }
 
 void BoxQuery::move(const std::vector<Box>& boxes, const std::vector<Affine>& toWorld) {
@@ -442,7 +535,7 @@ BoxQuery::~BoxQuery() {
 }
 
 void BoxQuery::query(Vec3 p, std::vector<uint32_t>& out) const {
-  if (impl_->storage.empty()) return;
+  if (impl_->storage.empty() || !impl_->occupancy.holds(p)) return;
   RTCPointQuery q;
   q.x = p.x;
   q.y = p.y;
@@ -454,6 +547,8 @@ void BoxQuery::query(Vec3 p, std::vector<uint32_t>& out) const {
   QueryState st{impl_.get(), &out, p};
   rtcPointQuery(impl_->scene, &q, &ctx, boxPointQuery, &st);
 }
+
+size_t BoxQuery::occupancyCells() const { return impl_->occupancy.cells(); }
 
 void BoxQuery::queryRegion(const Box& region, std::vector<uint32_t>& out) const {
   if (impl_->storage.empty() || region.empty()) return;

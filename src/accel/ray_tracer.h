@@ -86,6 +86,9 @@ class BoxQuery {
   /// Appends to `out` the index of every box that overlaps `region` (closed boxes: touching
   /// counts), each exactly once. A superset of query(p) for every p in region.
   void queryRegion(const Box& region, std::vector<uint32_t>& out) const;
+  /// The cells of the occupancy grid that answers query() for points in no box without Embree
+  /// (flat forms, where small boxes leave most cells empty; 0: none).
+  size_t occupancyCells() const;
   double buildMs() const { return buildMs_; }
 
   struct Impl;  // public for the query callbacks
