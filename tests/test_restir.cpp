@@ -306,23 +306,28 @@ std::vector<Box> randomBoxes(uint64_t seed, uint32_t stream, float maxHalf) {
   }
   return boxes;
 }
+
+/// q's answer at p, sorted, and the boxes that contain p (by brute force).
+std::pair<std::vector<uint32_t>, std::vector<uint32_t>> queryAndBruteForce(const BoxQuery& q,
+                                                                           const std::vector<Box>& boxes, Vec3 p) {
+  std::vector<uint32_t> got, expected;
+  q.query(p, got);
+  std::sort(got.begin(), got.end());
+  for (uint32_t i = 0; i < boxes.size(); ++i)
+    if (boxes[i].contains(p)) expected.push_back(i);
+  return {got, expected};
+}
 }  // namespace
 
 TEST(LightBvh, PointQueryMatchesBruteForce) {
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     std::vector<Box> boxes = randomBoxes(seed, 1, 20.0f);
     BoxQuery q(boxes);
-    std::vector<uint32_t> got;
     for (int k = 0; k < 2000; ++k) {
       Sampler r(seed, 2, uint64_t(k), 0);
       Vec3 p(100 * r.next(), 100 * r.next(), 100 * r.next());
       if (k % 10 == 0) p = boxes[size_t(k) % boxes.size()].hi;  // exactly on a corner
-      got.clear();
-      q.query(p, got);
-      std::sort(got.begin(), got.end());
-      std::vector<uint32_t> expected;
-      for (uint32_t i = 0; i < boxes.size(); ++i)
-        if (boxes[i].contains(p)) expected.push_back(i);
+      const auto [got, expected] = queryAndBruteForce(q, boxes, p);
       ASSERT_EQ(got, expected) << "seed " << seed << " point " << k;
     }
   }
@@ -347,7 +352,6 @@ TEST(LightBvh, OccupancyGridKeepsEveryBox) {
       ASSERT_GT(q.occupancyCells(), 0u) << "the grid is off: this test would not test it";
       Box all;
       for (const Box& b : boxes) all.extend(b);
-      std::vector<uint32_t> got;
       int inside = 0;
       for (int k = 0; k < 6000; ++k) {
         Sampler r(seed, 6, uint64_t(k), 0);
@@ -372,12 +376,7 @@ TEST(LightBvh, OccupancyGridKeepsEveryBox) {
           default:
             break;
         }
-        got.clear();
-        q.query(p, got);
-        std::sort(got.begin(), got.end());
-        std::vector<uint32_t> expected;
-        for (uint32_t i = 0; i < boxes.size(); ++i)
-          if (boxes[i].contains(p)) expected.push_back(i);
+        const auto [got, expected] = queryAndBruteForce(q, boxes, p);
         inside += !expected.empty();
         ASSERT_EQ(got, expected) << "seed " << seed << " refit " << refit << " point " << k;
       }
