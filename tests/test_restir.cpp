@@ -367,9 +367,9 @@ TEST(LightBvh, OccupancyGridKeepsEveryBox) {
           case 3:
             p = Vec3(b.lo.x, b.hi.y, b.center().z);
             break;
-          case 4:
+          case 4:  // just outside
             p = Vec3(std::nextafter(b.hi.x, kInf), b.hi.y, b.hi.z);
-            break;  // just outside
+            break;
           case 5:
             p = k % 12 == 5 ? all.hi : all.lo;
             break;
