@@ -168,8 +168,7 @@ double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
   const Vec3 c(float((i + 0.5) * h), float((j + 0.5) * h), float((k + 0.5) * h));
   const TreeQuery q{c, Vec3(0, 0, 1), float(0.8661 * h), -1.0f};
   scratch.centre.clear();
-  query_->query(c, scratch.centre);
-  std::sort(scratch.centre.begin(), scratch.centre.end());  // the sum's order, whatever Embree's
+  sortedQuery(c, scratch.centre);  // the sum's order
   const auto& nodes = shareTree_->nodes();
   double in = 0, all = 0;
   for (uint32_t e : scratch.centre) in += lightTreeImportance(nodes[shareTree_->leafOf(e)], q);

@@ -215,8 +215,7 @@ class BvhSource {
     if (cell_ <= 0 || scratch.bypassLeft > 0) {
       // Direct: without the cache, or while the probe says it misses too often.
       if (cell_ > 0) --scratch.bypassLeft, ++scratch.bypassed;
-      query_->query(sp.x, scratch.relevant);
-      std::sort(scratch.relevant.begin(), scratch.relevant.end());
+      sortedQuery(sp.x, scratch.relevant);
     } else {
       // The grid cube of x: its list (every box containing a point of the cube overlaps it).
       const std::array<int32_t, 3> cube{gridCell(sp.x.x, cell_), gridCell(sp.x.y, cell_), gridCell(sp.x.z, cell_)};
@@ -228,8 +227,7 @@ class BvhSource {
       if (c.list().region.contains(sp.x)) {
         containing(c.list(), sp.x, scratch.relevant);
       } else {  // not expected (the cube's float bounds hold the points of the cube), but exact
-        query_->query(sp.x, scratch.relevant);
-        std::sort(scratch.relevant.begin(), scratch.relevant.end());
+        sortedQuery(sp.x, scratch.relevant);
       }
       scratch.probeRelevant += scratch.relevant.size();
       if (++scratch.probed == kProbePoints) {
@@ -368,6 +366,13 @@ class BvhSource {
   const std::vector<Box>& boxes() const { return boxes_; }
 
  private:
+  /// Appends the boxes containing x to out in increasing emitter order, whatever the order of
+  /// Embree's traversal.
+  void sortedQuery(Vec3 x, std::vector<uint32_t>& out) const {
+    const size_t first = out.size();
+    query_->query(x, out);
+    std::sort(out.begin() + ptrdiff_t(first), out.end());
+  }
   /// c.bounds and c.stride from c.overlapping.
   void fillBounds(CubeList& c) const;
   /// The shared list of `cube`, or a region query made into the shared cache; null where it is
