@@ -436,11 +436,13 @@ TEST(BvhWeighting, BoundIsUnbiased) {
 
 // candidates.bsdf: N cosine-distributed rays per pixel, the emitter each hits first a candidate,
 // light and BSDF candidates weighted by the balance heuristic over both densities. (Weighing the
-// BSDF candidates as if p_B were 0 fails this test.) Unbiased in RIS, and in ReSTIR where the
-// BSDF candidates stay the pixel's own (a full-support source: restir.h); where a reservoir with
-// BSDF candidates is reused (truncated boxes) the visibility left out of their density biases
-// the image a little (docs/results.md), below what these small scenes resolve: those are
-// measured, not claimed.
+// BSDF candidates as if p_B were 0 fails this test.) Unbiased in RIS, and in ReSTIR with the
+// visibility-aware weights of a reused reservoir (`candidates.bsdf_reuse=shared`, the default:
+// restir.h sharedWeights), truncated boxes included (the reuse weights test the BSDF support by
+// a ray), or where the BSDF candidates stay the pixel's own (`own`, a full-support source).
+// `own` on truncated boxes reuses a reservoir whose BSDF candidates' density leaves visibility
+// out, which biases the image a little (docs/results.md), below what these small scenes
+// resolve: those are measured, not claimed.
 TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
   for (const SceneCase& c : sourceScenes()) {
     Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
@@ -451,7 +453,7 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
           UnbiasedCase{"restir", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
           UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=unbiased"}, true},
           // The study's best unbiased configuration: adaptive boxes, spatial reuse only, pairwise
-          // in lanes (defensive boxes that way: BsdfCandidates.StayThePixelsOwnUnderReuse).
+          // in lanes (defensive boxes that way: BsdfCandidates.ReusedWithoutBias).
           UnbiasedCase{"restir-bvh",
                        {"candidates.bsdf=4", "bvh.mode=adaptive", "reuse.weights=pairwise", "reuse.temporal=false"},
                        true},
@@ -483,8 +485,22 @@ TEST(BsdfCandidates, UnbiasedInRisAndRestir) {
                        {"candidates.bsdf=4", "candidates.bsdf_near=2", "bvh.mode=adaptive", "reuse.weights=pairwise",
                         "reuse.temporal=false", "candidates.bsdf_rays=emitters"},
                        true},
-          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=pairwise"}, false},
-          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=unbiased"}, false}})
+          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=pairwise"}, true},
+          UnbiasedCase{"restir-bvh", {"candidates.bsdf=4", "reuse.weights=unbiased", "reuse.temporal=false"}, true},
+          // The best unbiased configuration with its BSDF candidates the pixel's own, and with one
+          // BSDF candidate where no emitter is near (candidates.bsdf_far) and a higher cutoff.
+          UnbiasedCase{"restir-bvh",
+                       {"candidates.bsdf=4", "candidates.bsdf_near=2", "bvh.mode=adaptive", "reuse.weights=pairwise",
+                        "reuse.temporal=false", "candidates.bsdf_reuse=own"},
+                       true},
+          UnbiasedCase{"restir-bvh",
+                       {"candidates.bsdf=4", "candidates.bsdf_near=2", "candidates.bsdf_far=1", "bvh.mode=adaptive",
+                        "reuse.weights=pairwise", "candidates.bsdf_cutoff=0.5"},
+                       true},
+          UnbiasedCase{
+              "restir-bvh", {"candidates.bsdf=4", "reuse.weights=pairwise", "candidates.bsdf_reuse=own"}, false},
+          UnbiasedCase{
+              "restir-bvh", {"candidates.bsdf=4", "reuse.weights=unbiased", "candidates.bsdf_reuse=own"}, false}})
       testAgainstReference(s, u, 96, 3, 8192);
   }
 }
@@ -548,31 +564,40 @@ TEST(BsdfCandidates, NearEmitterSplitsThePoints) {
   Scene s = loadBuiltin("cornell", {}, 8, 8);
   const std::vector<std::string> truncated = {"candidates.bsdf=4", "candidates.bsdf_near=4"};
   EXPECT_THROW(renderWith(s, "restir-bvh", 1, 1, 1, truncated), InputError);
+  // candidates.bsdf_far needs bsdf_near, and at most candidates.bsdf of them.
+  const std::vector<std::string> farAlone = {"bvh.mode=adaptive", "candidates.bsdf=4", "candidates.bsdf_far=1"};
+  EXPECT_THROW(renderWith(s, "restir-bvh", 1, 1, 1, farAlone), InputError);
+  const std::vector<std::string> farMore = {"bvh.mode=adaptive", "candidates.bsdf=2", "candidates.bsdf_near=4",
+                                            "candidates.bsdf_far=3"};
+  EXPECT_THROW(renderWith(s, "restir-bvh", 1, 1, 1, farMore), InputError);
 }
 
-// Under reuse, a pixel's BSDF candidates must stay its own: their balance-heuristic weights
-// leave visibility out of the BSDF density, which is exact where the pixel shades but leaves its
-// reservoir short of the emitters it cannot see and a neighbour (or the next frame) can. Reusing
-// that reservoir darkened the full `mess` here: spatially by 0.5% (image t -4.0 against a
-// threshold of 3.4), and with temporal reuse too by 0.8% (t -6.2); the neighbours and the next
-// frame now reuse the pixel's light-only reservoir. Spatial reuse only, and temporal reuse too,
-// both in lanes (Restir.LanesGiveTheSameImage compares the lanes with the per-pixel path, the
-// temporal case included). The image mean is tested here, not each
-// pixel: at this size a few pixels see an emitter's surface where ReSTIR finds reflected light of
-// 2e-6 of the emission that the reference's 4096 samples never find (its variance there is 0),
-// which the per-pixel test cannot weigh (docs/testing.md).
-TEST(BsdfCandidates, StayThePixelsOwnUnderReuse) {
+// Under reuse, a reservoir with BSDF candidates must not be weighted with the BSDF density
+// unshadowed: that is exact where the pixel shades but leaves its reservoir short of the emitters
+// it cannot see and a neighbour (or the next frame) can. Reusing such a reservoir darkened the
+// full `mess` here: spatially by 0.5% (image t -4.0 against a threshold of 3.4), and with temporal
+// reuse too by 0.8% (t -6.2). Both ways out are tested: the visibility-aware weights of a shared
+// reservoir (`candidates.bsdf_reuse=shared`; without their visibility rays, t -3.1 spatially and
+// -4.0 with temporal reuse, which fails), and the BSDF candidates the pixel's own (`own`). Spatial reuse only, and
+// temporal reuse too, both in lanes (Restir.LanesGiveTheSameImage compares the lanes with the per-pixel path, the
+// temporal case included). The image mean is tested here, not each pixel: at this size a few
+// pixels see an emitter's surface where ReSTIR finds reflected light of 2e-6 of the emission that
+// the reference's 4096 samples never find (its variance there is 0), which the per-pixel test
+// cannot weigh (docs/testing.md).
+TEST(BsdfCandidates, ReusedWithoutBias) {
   Scene s = loadBuiltin("mess", {}, 80, 45);
   const int runs = scaledRuns(96);
-  for (const char* temporal : {"reuse.temporal=false", "reuse.temporal=true"}) {
-    double t = 0;
-    testAgainstReference(
-        s, {"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", temporal}, false}, runs,
-        3, 4096, 0, 30, &t);
-    if (statisticsTested()) {
-      EXPECT_LT(std::fabs(t), tThreshold(kAlpha, 1, runs - 1)) << temporal;
+  for (const char* reuse : {"candidates.bsdf_reuse=shared", "candidates.bsdf_reuse=own"})
+    for (const char* temporal : {"reuse.temporal=false", "reuse.temporal=true"}) {
+      double t = 0;
+      testAgainstReference(
+          s,
+          {"restir-bvh", {"candidates.bsdf=4", "bvh.mode=defensive", "reuse.weights=pairwise", reuse, temporal}, false},
+          runs, 3, 4096, 0, 30, &t);
+      if (statisticsTested()) {
+        EXPECT_LT(std::fabs(t), tThreshold(kAlpha, 1, runs - 1)) << reuse << " " << temporal;
+      }
     }
-  }
 }
 
 TEST(TileSource, CandidatesAreMarginallyDistributedByThePmf) {

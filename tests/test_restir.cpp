@@ -867,10 +867,18 @@ TEST(Restir, LanesGiveTheSameImage) {
     spec.sets = {"candidates.count=40", "candidates.bsdf=3", "reuse.weights=pairwise", mode};
     expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", std::string(mode) + " + bsdf");
   }
-  // Spatial reuse only: the BSDF candidates stay each pixel's own (a second reservoir).
-  spec.sets = {"candidates.count=40", "candidates.bsdf=3", "reuse.weights=pairwise", "bvh.mode=defensive",
-               "reuse.temporal=false"};
-  expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", "own BSDF candidates");
+  // Spatial reuse only: the BSDF candidates in the reused reservoir (the default, with a
+  // cutoff that sends many light candidates' visibility rays), and each pixel's own (a second
+  // reservoir), temporal reuse on and off.
+  spec.sets = {"candidates.count=40", "candidates.bsdf=3",    "reuse.weights=pairwise",
+               "bvh.mode=defensive",  "reuse.temporal=false", "candidates.bsdf_cutoff=0.01"};
+  expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", "shared BSDF candidates");
+  for (const char* temporal : {"reuse.temporal=false", "reuse.temporal=true"}) {
+    spec.sets = {"candidates.count=40", "candidates.bsdf=3",         "reuse.weights=pairwise",
+                 "bvh.mode=defensive",  "candidates.bsdf_reuse=own", temporal};
+    expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false",
+                    std::string("own BSDF candidates, ") + temporal);
+  }
   // BSDF candidates only near an emitter (candidates.bsdf_near): lanes with and without them in
   // one block, temporal reuse on and off.
   for (const char* temporal : {"reuse.temporal=false", "reuse.temporal=true"}) {

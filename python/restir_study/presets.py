@@ -72,13 +72,14 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir-bvh[adaptive]", "restir-bvh", (("bvh.mode", "adaptive"), ("reuse.weights", "pairwise"))),
     Variant("restir-bvh[defensive,grid]", "restir-bvh",
             (("bvh.mode", "defensive"), ("bvh.fallback", "grid"), ("reuse.weights", "pairwise"))),
-    # The poster's truncated boxes plus 4 BSDF candidates: RIS over them is unbiased; the reused
-    # reservoirs hold BSDF candidates, a small bias (docs/results.md).
+    # The poster's truncated boxes plus 4 BSDF candidates: every emitter a point sees can be drawn,
+    # and the reused reservoirs' visibility-aware weights (candidates.bsdf_reuse=shared) keep
+    # reuse unbiased; reuse runs pixel by pixel, testing the BSDF support by rays.
     Variant("restir-bvh[truncated+bsdf]", "restir-bvh",
             (("bvh.mode", "truncated"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
-    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes, and each
-    # pixel's BSDF candidates stay its own (the reused reservoirs and the history hold its light
-    # candidates only: unbiased, docs/results.md).
+    # The defensive boxes plus 4 BSDF candidates: full support, so reuse runs in lanes; the
+    # reused reservoirs hold the BSDF candidates with visibility-aware weights (unbiased,
+    # docs/results.md).
     Variant("restir-bvh[defensive+bsdf]", "restir-bvh",
             (("bvh.mode", "defensive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"))),
     # The same with spatial reuse only: its accumulated frames are independent.
@@ -96,6 +97,11 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir-bvh[adaptive+bsdf-near,spatial]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
              ("reuse.weights", "pairwise"), ("reuse.temporal", "false"))),
+    # The same with each pixel's BSDF candidates its own (candidates.bsdf_reuse=own): its
+    # neighbours reuse its light-only reservoir.
+    Variant("restir-bvh[adaptive+bsdf-near,own,spatial]", "restir-bvh",
+            (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
+             ("candidates.bsdf_reuse", "own"), ("reuse.weights", "pairwise"), ("reuse.temporal", "false"))),
 )
 
 # The configuration docs/results.md names the best unbiased one; the report and

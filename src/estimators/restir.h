@@ -16,12 +16,14 @@
 // BSDF candidates (`candidates.bsdf`) weigh every candidate by the balance heuristic over both
 // techniques with the BSDF density unshadowed, which is exact for the pixel's own estimate (an
 // occluded emitter contributes nothing there) but leaves a reservoir short of the occluded
-// emitters that a neighbour, or the same pixel a frame later, may see. So where that matters and
-// can be avoided (reuse on, a full-support source) the BSDF candidates stay the pixel's own, in
-// its frame: its neighbours reuse its light-only reservoir (current_), and so does the next
-// frame (the history is current_ after temporal reuse, before spatial); the pixel's own estimate
-// combines its reservoir with its BSDF candidates (own_, which takes the same history) with its
-// neighbours' light-only ones.
+// emitters that a neighbour, or the same pixel a frame later, may see. Under reuse, two ways
+// out (`candidates.bsdf_reuse`): `shared` (the default) puts visibility into the density where
+// the BSDF's share of the balance heuristic is large and leaves the BSDF technique out where it
+// is small (sharedWeights), so the one reservoir is unbiased for every pixel that reuses it;
+// `own` keeps the BSDF candidates the pixel's own (a full-support source): its neighbours reuse
+// its light-only reservoir (current_), and so does the next frame (the history is current_ after
+// temporal reuse, before spatial); the pixel's own estimate combines its reservoir with its BSDF
+// candidates (own_, which takes the same history) with its neighbours' light-only ones.
 #pragma once
 #include <tbb/enumerable_thread_specific.h>
 
@@ -49,18 +51,27 @@
 #include "simd/kernels.h"
 
 namespace restir {
-
 /// The most BSDF candidates a pixel draws (`candidates.bsdf`).
 inline constexpr uint32_t kMaxBsdf = 64;
 
 struct RestirOptions {
-  uint32_t M = 32;     // `candidates.count`
-  uint32_t bsdf = 0;   // `candidates.bsdf`: BSDF-sampled candidates per pixel (N)
-  float bsdfNear = 0;  // `candidates.bsdf_near`: kappa > 0, N only near an emitter (else everywhere)
+  uint32_t M = 32;       // `candidates.count`
+  uint32_t bsdf = 0;     // `candidates.bsdf`: BSDF-sampled candidates per pixel (N)
+  float bsdfNear = 0;    // `candidates.bsdf_near`: kappa > 0, N only near an emitter (else everywhere)
+  uint32_t bsdfFar = 0;  // `candidates.bsdf_far`: with bsdf_near, the BSDF candidates elsewhere (<= N)
   /// `candidates.bsdf_rays`: what a BSDF ray hits first: the scene's closest surface (`scene`),
   /// the closest emitter (`emitters`, occluders ignored), or the closest emitter and then a
   /// shadow ray to it (`emitters-visible`: the candidates of `scene`, for cheaper rays).
   enum class BsdfRays { Scene, Emitters, EmittersVisible } bsdfRays = BsdfRays::EmittersVisible;
+  /// `candidates.bsdf_reuse`: under reuse, a pixel's BSDF candidates go into the one reservoir
+  /// that its neighbours and the next frame reuse (`shared`), with visibility-aware weights
+  /// (sharedWeights) that keep it unbiased, or stay its own (`own`: a second reservoir; on a
+  /// source without full support they are shared without those weights, with a small bias).
+  enum class BsdfReuse { Own, Shared } bsdfReuse = BsdfReuse::Shared;
+  /// `candidates.bsdf_cutoff`: `shared` weights: the BSDF technique's balance share above which
+  /// a light candidate's weight counts its visibility, and below which a BSDF candidate's
+  /// weight is zero.
+  float bsdfCutoff = 0.1f;
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
@@ -77,6 +88,11 @@ struct RestirOptions {
     o.M = uint32_t(p.getInt("candidates.count", 32, 1, 4096));
     o.bsdf = uint32_t(p.getInt("candidates.bsdf", 0, 0, kMaxBsdf));
     o.bsdfNear = float(p.getFloat("candidates.bsdf_near", 0.0, 0.0, 1e6));
+    o.bsdfFar = uint32_t(p.getInt("candidates.bsdf_far", 0, 0, kMaxBsdf));
+    if (o.bsdfFar > 0 && (o.bsdfNear <= 0 || o.bsdfFar > o.bsdf))
+      throw InputError("candidates.bsdf_far=" + std::to_string(o.bsdfFar) +
+                       " needs candidates.bsdf_near > 0 and at most candidates.bsdf (" + std::to_string(o.bsdf) +
+                       ") BSDF candidates");
     const std::string rays =
         p.getString("candidates.bsdf_rays", "emitters-visible", {"scene", "emitters", "emitters-visible"});
     o.bsdfRays = rays == "scene"      ? BsdfRays::Scene
@@ -86,6 +102,9 @@ struct RestirOptions {
       o.temporal = o.spatial = false;
       return o;
     }
+    o.bsdfReuse = p.getString("candidates.bsdf_reuse", "shared", {"shared", "own"}) == "shared" ? BsdfReuse::Shared
+                                                                                                : BsdfReuse::Own;
+    o.bsdfCutoff = float(p.getFloat("candidates.bsdf_cutoff", 0.1, 0.0, 1.0));
     o.temporal = p.getBool("reuse.temporal", true);
     o.spatial = p.getBool("reuse.spatial", true);
     o.k = int(p.getInt("reuse.k", 8, 0, 64));
@@ -290,11 +309,13 @@ class Restir final : public Estimator {
     current_.resize(n);
     final_.resize(n);
     prevFinal_.resize(n);
-    ownBsdf_ = opt_.bsdf > 0 && (opt_.temporal || (opt_.spatial && opt_.k > 0)) && hasFullSupport(*source_);
+    const bool reuse = opt_.temporal || (opt_.spatial && opt_.k > 0);
+    const bool shared = opt_.bsdfReuse == RestirOptions::BsdfReuse::Shared;
+    ownBsdf_ = opt_.bsdf > 0 && reuse && !shared && hasFullSupport(*source_);
+    sharedBsdf_ = opt_.bsdf > 0 && reuse && shared;
     if (ownBsdf_) own_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
-    // What a BSDF ray can reach: what the scene lets it see, or with `emitters`, the emitters do.
-    const RayTracer& reach = opt_.bsdfRays == RestirOptions::BsdfRays::Emitters ? bsdfTracer() : tracer_;
+    const RayTracer& reach = bsdfReach();
     const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, reach, opt_.bsdf > 0 && !ownBsdf_);
 
     // prevFinal_ and prevRelevant_ are the last frame's, whose G-buffer is in.previous.
@@ -534,8 +555,10 @@ class Restir final : public Estimator {
       if (!sp.valid) return;
       // With own BSDF candidates, both techniques' weights beside the light-only ones.
       weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), c.count[l], &c.pHat[row], &c.w[row],
-                      ownBsdf_ ? &c.wB[row] : &c.w[row]);
+                      ownBsdf_ || sharedBsdf_ ? &c.wB[row] : &c.w[row]);
       if (c.count[l] == 0 && ownBsdf_) std::copy_n(&c.w[row], M, &c.wB[row]);
+      if (c.count[l] > 0 && sharedBsdf_)
+        sharedWeights(sp, &c.e[row], &c.bx[row], &c.by[row], &c.pHat[row], &c.wB[row], int(M), &c.w[row]);
     };
     for (int py = y0; py < y1; ++py)
       for (int px = x0; px < x1; ++px) {
@@ -617,15 +640,61 @@ class Restir final : public Estimator {
   /// lanes of simd::bothWeights form it in the same order).
   static float bothDensities(float M, float pmf, float area, float N, float pB) { return M * (pmf / area) + N * pB; }
 
+  /// `candidates.bsdf_reuse=shared`: the weights of a reservoir that its neighbours and the
+  /// next frame reuse. The balance heuristic above leaves out visibility in p_B, but a BSDF ray
+  /// reaches y only where y is visible (to `bsdfReach()`): a reservoir with those weights
+  /// under-weighs the samples its pixel cannot see, which a neighbour may see. So, with the
+  /// BSDF's balance share s_B(y) = N p_B / (M p_L + N p_B) and the cutoff tau:
+  ///   s_B(y) >  tau:  light candidate  w = pHat / (M p_L + N p_B V(y))  (one visibility ray)
+  ///                   BSDF candidate   w = pHat / (M p_L + N p_B)       (V = 1: the ray found y)
+  ///   s_B(y) <= tau:  light candidate  w = pHat / (M p_L),  BSDF candidate w = 0.
+  /// The two techniques' weights sum to 1 at every y, visible or not, so the reservoir's
+  /// contribution weight is unbiased over the whole domain, for any pixel that reuses it; the
+  /// rays go only to the candidates where the BSDF density is a large part of the sum (near
+  /// emitters, and the fallback's rare candidates), where the tempering matters.
+  /// In: the light-only weights w (pHat / (M p_L)) and both techniques' wB of n candidates;
+  /// out: w as above.
+  void sharedWeights(const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by, const float* pHat,
+                     const float* wB, int n, float* w) const {
+    const float keep = 1.0f - opt_.bsdfCutoff;  // s_B > tau  <=>  wB < (1 - tau) w
+    for (int j0 = 0; j0 < n; j0 += 64) {
+      // 1. The candidates that need a ray (few: a loop without branches finds them).
+      int need[64];
+      int count = 0;
+      for (int j = j0; j < std::min(n, j0 + 64); ++j) {
+        need[count] = j;
+        count += int(pHat[j] > 0 && wB[j] < keep * w[j]);
+      }
+      // 2. Their visibility, 16 rays a packet.
+      for (int i0 = 0; i0 < count; i0 += 16) {
+        const int m = std::min(16, count - i0);
+        Uninitialized<Vec3, 16> x, nx, y, ny;
+        bool vis[16];
+        for (int i = 0; i < m; ++i) {
+          const Emitter& em = set_.emitters[e[need[i0 + i]]];
+          x[i] = sp.x, nx[i] = sp.n, y[i] = em.point({bx[need[i0 + i]], by[need[i0 + i]]}), ny[i] = em.n;
+        }
+        bsdfReach().visible16(x, nx, y, ny, m, vis);
+        for (int i = 0; i < m; ++i)
+          if (vis[i]) w[need[i0 + i]] = wB[need[i0 + i]];
+      }
+    }
+  }
+  /// sharedWeights' test for a BSDF candidate: s_B > tau, i.e. M p_L < (1 - tau) (M p_L + N p_B),
+  /// with `density` = bothDensities (M p_L + N p_B).
+  bool bsdfCounts(float pmf, float area, float density) const {
+    return float(opt_.M) * (pmf / area) < (1.0f - opt_.bsdfCutoff) * density;
+  }
+
   /// N(x), the BSDF candidates of the pixel at sp (prepared as `local`): `candidates.bsdf`, or
   /// with `candidates.bsdf_near` those only where the source has an emitter within kappa times
-  /// its size of x (and none elsewhere). N(x) is a function of x alone, and the light
-  /// candidates reach every emitter without them (full support), so the balance heuristic
-  /// with N(x) in it stays exact.
-  /// `count` counts the points, and those with BSDF candidates.
+  /// its size of x (and `candidates.bsdf_far`, by default none, elsewhere). N(x) is a function of x alone, and the
+  /// light candidates reach every emitter without them (full support), so the balance heuristic with N(x) in it stays
+  /// exact. `count` counts the points, and those with BSDF candidates.
   uint32_t bsdfCount(const SurfacePoint& sp, const typename Source::Local& local, BsdfPoints& count) const {
     if (opt_.bsdf == 0) return 0;
-    const uint32_t N = opt_.bsdfNear > 0 && !sourceNearEmitter(*source_, local, sp, opt_.bsdfNear) ? 0 : opt_.bsdf;
+    const uint32_t N =
+        opt_.bsdfNear > 0 && !sourceNearEmitter(*source_, local, sp, opt_.bsdfNear) ? opt_.bsdfFar : opt_.bsdf;
     count.with += N > 0, ++count.all;
     return N;
   }
@@ -647,7 +716,11 @@ class Restir final : public Estimator {
       BsdfCandidate& b = out[j];
       b = {};
       if (bsdfCandidate(sp, o, wi[j], b.y, b.pHat)) {
-        b.w = b.pHat / candidateDensity(sp, source_->pmf(local, b.y.emitter, opt_.M), b.y.emitter, b.y.b, N);
+        const float pmf = source_->pmf(local, b.y.emitter, opt_.M);
+        const float density = candidateDensity(sp, pmf, b.y.emitter, b.y.b, N);
+        // `shared`: zero where the BSDF's balance share is at most the cutoff (sharedWeights).
+        const bool counts = !sharedBsdf_ || bsdfCounts(pmf, set_.emitters[b.y.emitter].area(), density);
+        b.w = counts ? b.pHat / density : 0.0f;
         b.u = Sampler::first(hashes[2 * j + 1]);
       }
     }
@@ -684,8 +757,9 @@ class Restir final : public Estimator {
         uint32_t e[kBlock];
         float pmf[kBlock], bx[kBlock], by[kBlock], pHat[kBlock], w[kBlock], wB[kBlock], uR[kBlock];
         drawCandidates(local, rng, i0, nb, e, pmf, bx, by, uR);
-        weighCandidates(sp, e, pmf, bx, by, nb, N, pHat, w, ownBsdf_ ? wB : w);
+        weighCandidates(sp, e, pmf, bx, by, nb, N, pHat, w, ownBsdf_ || sharedBsdf_ ? wB : w);
         if (N == 0 && ownBsdf_) std::copy_n(w, nb, wB);
+        if (N > 0 && sharedBsdf_) sharedWeights(sp, e, bx, by, pHat, wB, nb, w);
         const int kept = s.updateWeights(w, pHat, uR, nb);
         if (kept >= 0) s.y = {e[kept], {bx[kept], by[kept]}};
         if (!ownBsdf_) continue;
@@ -890,6 +964,10 @@ class Restir final : public Estimator {
   std::unique_ptr<RayTracer> emitterTracer_;  // over the emitters alone (`candidates.bsdf_rays` not `scene`)
   /// The tracer of the BSDF rays.
   const RayTracer& bsdfTracer() const { return emitterTracer_ ? *emitterTracer_ : tracer_; }
+  /// What a BSDF ray can reach: what the scene lets it see, or with `emitters`, the emitters do.
+  const RayTracer& bsdfReach() const {
+    return opt_.bsdfRays == RestirOptions::BsdfRays::Emitters ? bsdfTracer() : tracer_;
+  }
   RestirOptions opt_;
   std::optional<Source> source_;
   std::function<Source()> rebuild_;
@@ -902,6 +980,9 @@ class Restir final : public Estimator {
   // after temporal reuse: its spatial reuse's canonical input.
   LargeArray<Reservoir> current_, final_, prevFinal_, own_;  // on huge pages (reuse reads them at random)
   bool ownBsdf_ = false;
+  // BSDF candidates in the reused reservoir (`candidates.bsdf_reuse=shared` under reuse):
+  // the weights of sharedWeights.
+  bool sharedBsdf_ = false;
   /// The canonical input of pixel p's spatial reuse.
   const Reservoir& canonical(size_t p) const { return ownBsdf_ ? own_[p] : current_[p]; }
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
