@@ -658,12 +658,17 @@ class Restir final : public Estimator {
                      const float* wB, int n, float* w) const {
     const float keep = 1.0f - opt_.bsdfCutoff;  // s_B > tau  <=>  wB < (1 - tau) w
     for (int j0 = 0; j0 < n; j0 += 64) {
-      // 1. The candidates that need a ray (few: a loop without branches finds them).
+      // 1. The candidates that need a ray: mostly none (a loop that vectorises says so), else
+      //    few (a loop without branches finds them).
+      const int j1 = std::min(n, j0 + 64);
+      int any = 0;
+      for (int j = j0; j < j1; ++j) any |= int(pHat[j] > 0) & int(wB[j] < keep * w[j]);
+      if (!any) continue;
       int need[64];
       int count = 0;
-      for (int j = j0; j < std::min(n, j0 + 64); ++j) {
+      for (int j = j0; j < j1; ++j) {
         need[count] = j;
-        count += int(pHat[j] > 0 && wB[j] < keep * w[j]);
+        count += int(pHat[j] > 0) & int(wB[j] < keep * w[j]);
       }
       // 2. Their visibility, 16 rays a packet.
       for (int i0 = 0; i0 < count; i0 += 16) {
