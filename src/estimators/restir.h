@@ -51,6 +51,7 @@
 #include "simd/kernels.h"
 
 namespace restir {
+
 /// The most BSDF candidates a pixel draws (`candidates.bsdf`).
 inline constexpr uint32_t kMaxBsdf = 64;
 
@@ -693,9 +694,10 @@ class Restir final : public Estimator {
 
   /// N(x), the BSDF candidates of the pixel at sp (prepared as `local`): `candidates.bsdf`, or
   /// with `candidates.bsdf_near` those only where the source has an emitter within kappa times
-  /// its size of x (and `candidates.bsdf_far`, by default none, elsewhere). N(x) is a function of x alone, and the
-  /// light candidates reach every emitter without them (full support), so the balance heuristic with N(x) in it stays
-  /// exact. `count` counts the points, and those with BSDF candidates.
+  /// its size of x (and `candidates.bsdf_far`, by default none, elsewhere). N(x) is a function
+  /// of x alone, and the light candidates reach every emitter without them (full support), so
+  /// the balance heuristic with N(x) in it stays exact.
+  /// `count` counts the points, and those with BSDF candidates.
   uint32_t bsdfCount(const SurfacePoint& sp, const typename Source::Local& local, BsdfPoints& count) const {
     if (opt_.bsdf == 0) return 0;
     const uint32_t N =
