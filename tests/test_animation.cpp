@@ -372,8 +372,9 @@ TEST(Unbiased, MovingLights) {
            {"restir", {"reuse.weights=pairwise", "candidates.source=tree"}, true},
            {"restir", {"reuse.weights=pairwise", "candidates.source=power"}, true},  // areas change: a new table
            {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.update=two-level"}, true},
-           // BSDF candidates against moving emitters, with the light-only history moved into the
-           // new frame (pixel by pixel); light tiles remade from the new areas.
+           // BSDF candidates against moving emitters, with the history (which holds them, with
+           // the shared weights: candidates.bsdf_reuse=shared) moved into the new frame (pixel by
+           // pixel); light tiles remade from the new areas.
            {"restir-bvh", {"bvh.mode=defensive", "candidates.bsdf=4", "reuse.weights=pairwise"}, true},
            // The same with the BSDF rays against the moving emitters alone (their own tracer).
            {"restir-bvh",
