@@ -722,28 +722,32 @@ class Restir final : public Estimator {
     for (uint32_t j = 0; j < N; ++j) {
       BsdfCandidate& b = out[j];
       b = {};
-      if (bsdfCandidate(sp, o, wi[j], b.y, b.pHat)) {
-        const float pmf = source_->pmf(local, b.y.emitter, opt_.M);
-        const float density = candidateDensity(sp, pmf, b.y.emitter, b.y.b, N);
-        // `shared`: zero where the BSDF's balance share is at most the cutoff (sharedWeights).
-        const bool counts = !sharedBsdf_ || bsdfCounts(pmf, set_.emitters[b.y.emitter].area(), density);
-        b.w = counts ? b.pHat / density : 0.0f;
-        b.u = Sampler::first(hashes[2 * j + 1]);
+      float t;
+      if (!bsdfHit(sp, o, wi[j], b.y, b.pHat, t)) continue;
+      const float pmf = source_->pmf(local, b.y.emitter, opt_.M);
+      const float density = candidateDensity(sp, pmf, b.y.emitter, b.y.b, N);
+      // `shared`: none where the BSDF's balance share is at most the cutoff (sharedWeights),
+      // so no shadow ray there; `emitters-visible`: none where something blocks the emitter.
+      if ((sharedBsdf_ && !bsdfCounts(pmf, set_.emitters[b.y.emitter].area(), density)) ||
+          (opt_.bsdfRays == RestirOptions::BsdfRays::EmittersVisible && tracer_.occludedBefore(o, wi[j], t))) {
+        b = {};
+        continue;
       }
+      b.w = b.pHat / density;
+      b.u = Sampler::first(hashes[2 * j + 1]);
     }
   }
 
-  /// A BSDF candidate along direction wi from origin o (sp's point moved off its surface): the
-  /// emitter point the ray hits first (of the scene, or of the emitters: `candidates.bsdf_rays`),
-  /// with its target; false where wi is not above the surface, the ray misses, hits no emitter
-  /// (or with `emitters-visible`, one that something else blocks) or the target is 0.
-  bool bsdfCandidate(const SurfacePoint& sp, Vec3 o, Vec3 wi, LightSample& y, float& pHat) const {
+  /// The emitter point that a BSDF ray along direction wi from origin o (sp's point moved off
+  /// its surface) hits first, of the scene or of the emitters (`candidates.bsdf_rays`), with its
+  /// target and distance t; false where wi is not above the surface, the ray misses or hits no
+  /// emitter, or the target is 0. With `emitters-visible` the caller then tests what blocks it.
+  bool bsdfHit(const SurfacePoint& sp, Vec3 o, Vec3 wi, LightSample& y, float& pHat, float& t) const {
     if (!(dot(sp.n, wi) > 0)) return false;
     const Hit h = bsdfTracer().intersect(o, wi);
     const int32_t e = h.valid() ? set_.ofTriangle[h.prim] : -1;
     if (e < 0) return false;
-    if (opt_.bsdfRays == RestirOptions::BsdfRays::EmittersVisible && tracer_.occludedBefore(o, wi, h.t)) return false;
-    y = {uint32_t(e), {h.u, h.v}};
+    y = {uint32_t(e), {h.u, h.v}}, t = h.t;
     pHat = targetPdf(sp, set_, y);
     return pHat > 0;
   }
