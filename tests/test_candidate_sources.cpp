@@ -575,15 +575,16 @@ TEST(BsdfCandidates, NearEmitterSplitsThePoints) {
 // Under reuse, a reservoir with BSDF candidates must not be weighted with the BSDF density
 // unshadowed: that is exact where the pixel shades but leaves its reservoir short of the emitters
 // it cannot see and a neighbour (or the next frame) can. Reusing such a reservoir darkened the
-// full `mess` here: spatially by 0.5% (image t -4.0 against a threshold of 3.4), and with temporal
-// reuse too by 0.8% (t -6.2). Both ways out are tested: the visibility-aware weights of a shared
-// reservoir (`candidates.bsdf_reuse=shared`; without their visibility rays, t -3.1 spatially and
-// -4.0 with temporal reuse, which fails), and the BSDF candidates the pixel's own (`own`). Spatial reuse only, and
-// temporal reuse too, both in lanes (Restir.LanesGiveTheSameImage compares the lanes with the per-pixel path, the
-// temporal case included). The image mean is tested here, not each pixel: at this size a few
-// pixels see an emitter's surface where ReSTIR finds reflected light of 2e-6 of the emission that
-// the reference's 4096 samples never find (its variance there is 0), which the per-pixel test
-// cannot weigh (docs/testing.md).
+// full `mess` here: spatially by 0.5% (image t -4.0 against a threshold of 3.4), and with
+// temporal reuse too by 0.8% (t -6.2). Both ways out are tested: the visibility-aware weights of
+// a shared reservoir (`candidates.bsdf_reuse=shared`; without their visibility rays, t -3.1
+// spatially and -4.0 with temporal reuse, which fails), and the BSDF candidates the pixel's own
+// (`own`). Spatial reuse only, and temporal reuse too, both in lanes
+// (Restir.LanesGiveTheSameImage compares the lanes with the per-pixel path, the temporal case
+// included). The image mean is tested here, not each pixel: at this size a few pixels see an
+// emitter's surface where ReSTIR finds reflected light of 2e-6 of the emission that the
+// reference's 4096 samples never find (its variance there is 0), which the per-pixel test cannot
+// weigh (docs/testing.md).
 TEST(BsdfCandidates, ReusedWithoutBias) {
   Scene s = loadBuiltin("mess", {}, 80, 45);
   const int runs = scaledRuns(96);
