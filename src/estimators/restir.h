@@ -554,7 +554,7 @@ class Restir final : public Estimator {
       const SurfacePoint& sp = g.points[pixel[l]];
       const size_t row = size_t(l) * M;
       if (!sp.valid) return;
-      // With own BSDF candidates, both techniques' weights beside the light-only ones.
+      // With own or shared BSDF candidates, both techniques' weights beside the light-only ones.
       weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), c.count[l], &c.pHat[row], &c.w[row],
                       ownBsdf_ || sharedBsdf_ ? &c.wB[row] : &c.w[row]);
       if (c.count[l] == 0 && ownBsdf_) std::copy_n(&c.w[row], M, &c.wB[row]);
@@ -657,19 +657,20 @@ class Restir final : public Estimator {
   /// out: w as above.
   void sharedWeights(const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by, const float* pHat,
                      const float* wB, int n, float* w) const {
-    const float keep = 1.0f - opt_.bsdfCutoff;  // s_B > tau  <=>  wB < (1 - tau) w
+    const float keep = 1.0f - opt_.bsdfCutoff;
+    auto needsRay = [&](int j) { return int(pHat[j] > 0) & int(wB[j] < keep * w[j]); };  // s_B > tau
     for (int j0 = 0; j0 < n; j0 += 64) {
       // 1. The candidates that need a ray: mostly none (a loop that vectorises says so), else
       //    few (a loop without branches finds them).
       const int j1 = std::min(n, j0 + 64);
       int any = 0;
-      for (int j = j0; j < j1; ++j) any |= int(pHat[j] > 0) & int(wB[j] < keep * w[j]);
+      for (int j = j0; j < j1; ++j) any |= needsRay(j);
       if (!any) continue;
       int need[64];
       int count = 0;
       for (int j = j0; j < j1; ++j) {
         need[count] = j;
-        count += int(pHat[j] > 0) & int(wB[j] < keep * w[j]);
+        count += needsRay(j);
       }
       // 2. Their visibility, 16 rays a packet.
       for (int i0 = 0; i0 < count; i0 += 16) {
