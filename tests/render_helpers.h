@@ -20,7 +20,8 @@ struct RenderSpec {
   float orbitDegPerFrame = 0;     // camera motion about the target
   bool lastFrameOnly = false;     // keep only the last frame's image
   bool jitter = true;
-  SceneMotion* motion = nullptr;  // an animated scene's motion (over the scene, tracer and emitters given)
+  SceneMotion* motion = nullptr;    // an animated scene's motion (over the scene, tracer and emitters given)
+  nlohmann::json* stats = nullptr;  // where given: the estimator's stats() after the frames
 };
 
 /// Camera of frame f orbiting the scene camera's target.
@@ -47,6 +48,7 @@ inline Rendered renderWith(const Scene& scene, const RayTracer& tracer, const Em
         if (spec.lastFrameOnly && r.frame + 1 < spec.frames) film.clear();
         return true;
       });
+  if (spec.stats) *spec.stats = est->stats();
   return {film.mean(), film.varianceOfMean()};
 }
 

@@ -816,6 +816,40 @@ TEST(Restir, EmittersVisibleBsdfRaysGiveTheSameImage) {
     }
 }
 
+// candidates.bsdf_bound skips a point's BSDF rays only where no candidate can pass the shared
+// weights' cutoff (bsdfMayCount: a bound on p_B over each emitter), which leaves every
+// reservoir as it was: the same image, with and without the bound, where the bound skips many
+// points and traces others (both counted). A bound that skipped a point where some candidate
+// counts would change that pixel's reservoir. `monkey` (6 emitters) with BSDF candidates near
+// its emitters and everywhere, `atrium` (12), temporal reuse on and off, and a cutoff that
+// lets more candidates count.
+TEST(Restir, BsdfBoundGivesTheSameImage) {
+  struct Case {
+    const char* scene;
+    std::vector<std::string> sets;
+  };
+  const std::vector<Case> all = {
+      {"monkey", {"candidates.bsdf_near=4", "reuse.temporal=false"}},
+      {"monkey", {"reuse.temporal=true"}},
+      {"atrium", {"reuse.temporal=false"}},
+      {"atrium", {"reuse.temporal=true", "candidates.bsdf_cutoff=0.02"}},
+  };
+  for (const Case& c : all) {
+    Scene s = loadBuiltin(c.scene, {}, 64, 36);
+    RenderSpec spec;
+    spec.frames = 3;
+    spec.sets = {"bvh.mode=adaptive", "candidates.bsdf=4", "reuse.weights=pairwise"};
+    spec.sets.insert(spec.sets.end(), c.sets.begin(), c.sets.end());
+    nlohmann::json stats;
+    spec.stats = &stats;  // the last render's: with the bound
+    const std::string what = std::string(c.scene) + " " + c.sets.back();
+    expectSameImage(s, "restir-bvh", spec, "candidates.bsdf_bound=false", "candidates.bsdf_bound=true", what);
+    const double with = stats.at("bsdf_points_fraction"), traced = stats.at("bsdf_traced_fraction");
+    EXPECT_GT(traced, 0.02 * with) << what;
+    EXPECT_LT(traced, 0.95 * with) << what;
+  }
+}
+
 TEST(Restir, SplitStageTimerSharesTheStagesTime) {
   // A step without cycles leaves the stage all its time; a step with more cycles than the
   // threads had takes it all (clamped), never more. The two parts always add up to the time.

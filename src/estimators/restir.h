@@ -73,6 +73,9 @@ struct RestirOptions {
   /// a light candidate's weight counts its visibility, and below which a BSDF candidate's
   /// weight is zero.
   float bsdfCutoff = 0.1f;
+  /// `candidates.bsdf_bound`: with `shared` weights and a cutoff, skip a point's BSDF rays where
+  /// no candidate of any emitter can pass the cutoff (bsdfMayCount; the same image).
+  bool bsdfBound = true;
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
@@ -106,6 +109,7 @@ struct RestirOptions {
     o.bsdfReuse = p.getString("candidates.bsdf_reuse", "shared", {"shared", "own"}) == "shared" ? BsdfReuse::Shared
                                                                                                 : BsdfReuse::Own;
     o.bsdfCutoff = float(p.getFloat("candidates.bsdf_cutoff", 0.1, 0.0, 1.0));
+    o.bsdfBound = p.getBool("candidates.bsdf_bound", true);
     o.temporal = p.getBool("reuse.temporal", true);
     o.spatial = p.getBool("reuse.spatial", true);
     o.k = int(p.getInt("reuse.k", 8, 0, 64));
@@ -245,6 +249,7 @@ class Restir final : public Estimator {
       for (size_t t = 0; t < keep.size(); ++t) keep[t] = set_.ofTriangle[t] >= 0;
       emitterTracer_ = std::make_unique<RayTracer>(scene_, keep);
     }
+    makeBound();
   }
 
   /// The emitters moved: the source follows them (its update(), else rebuilt), and the history
@@ -262,6 +267,7 @@ class Restir final : public Estimator {
     }
     scratch_.clear();
     if (emitterTracer_) emitterTracer_->update(scene_);
+    makeBound();
     updateMs_.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     // 2. The history's samples follow their emitters: their targets at the history's domains
     //    come from the previous frame's emitters (ReuseInput::set), and their densities change
@@ -292,9 +298,11 @@ class Restir final : public Estimator {
       j["light_update_ms"] = ms[ms.size() / 2];  // median over the frames that moved
     }
     if (opt_.bsdf > 0) {  // the share of the shading points that drew BSDF candidates (bsdfCount)
-      uint64_t with = 0, all = 0;
-      for (const CandidateLanes& c : candidateLanes_) with += c.bsdfPoints.with, all += c.bsdfPoints.all;
+      uint64_t with = 0, traced = 0, all = 0;
+      for (const CandidateLanes& c : candidateLanes_)
+        with += c.bsdfPoints.with, traced += c.bsdfPoints.traced, all += c.bsdfPoints.all;
       j["bsdf_points_fraction"] = all > 0 ? double(with) / double(all) : 0.0;
+      j["bsdf_traced_fraction"] = all > 0 ? double(traced) / double(all) : 0.0;  // bsdfMayCount
       if (emitterTracer_) j["emitter_tracer_build_ms"] = emitterTracer_->buildMs();
     }
     return j;
@@ -457,7 +465,7 @@ class Restir final : public Estimator {
   };
   /// Shading points that drew BSDF candidates, and all (for stats()).
   struct BsdfPoints {
-    uint64_t with = 0, all = 0;
+    uint64_t with = 0, traced = 0, all = 0;
   };
   /// Per-thread buffers of the candidate lanes: the samples, pmf, pHat, weights and keep
   /// numbers of the kLanes pixels' M candidates, lane-major ([l * M + i]: candidate i of lane
@@ -578,8 +586,9 @@ class Restir final : public Estimator {
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
                            &c.bx[row + i0], &c.by[row + i0], &c.u[row + i0]);
-          c.count[l] = bsdfCount(sp, local, c.bsdfPoints);
-          drawBsdfCandidates(sp, local, rng, c.count[l], c.bsdf.data() + size_t(l) * opt_.bsdf);
+          bool trace;
+          c.count[l] = bsdfCount(sp, local, c.bsdfPoints, trace);
+          drawBsdfCandidates(sp, local, rng, c.count[l], trace, c.bsdf.data() + size_t(l) * opt_.bsdf);
         }
         if (l > 0) weigh(l - 1);
       }
@@ -698,19 +707,68 @@ class Restir final : public Estimator {
   /// its size of x (and `candidates.bsdf_far`, by default none, elsewhere). N(x) is a function
   /// of x alone, and the light candidates reach every emitter without them (full support), so
   /// the balance heuristic with N(x) in it stays exact.
-  /// `count` counts the points, and those with BSDF candidates.
-  uint32_t bsdfCount(const SurfacePoint& sp, const typename Source::Local& local, BsdfPoints& count) const {
+  /// `trace`: whether their rays are worth tracing (bsdfMayCount). `count` counts the points,
+  /// those with BSDF candidates and those that trace them.
+  uint32_t bsdfCount(const SurfacePoint& sp, const typename Source::Local& local, BsdfPoints& count,
+                     bool& trace) const {
+    trace = false;
     if (opt_.bsdf == 0) return 0;
     const uint32_t N =
         opt_.bsdfNear > 0 && !sourceNearEmitter(*source_, local, sp, opt_.bsdfNear) ? opt_.bsdfFar : opt_.bsdf;
-    count.with += N > 0, ++count.all;
+    trace = N > 0 && (!sharedBsdf_ || bsdfMayCount(sp, local, N));
+    count.with += N > 0, count.traced += trace, ++count.all;
     return N;
+  }
+
+  /// `shared` weights: can a candidate at sp pass the cutoff, s_B(y) > tau for some point y of
+  /// some emitter e? s_B > tau iff tau M p_L(y) < (1 - tau) N p_B(y) (bsdfCounts), with
+  /// p_L = pmf_e / A_e and p_B(y) = cos_x |cos_y| / (pi d^2). Over the points of e:
+  /// d >= d_min, the larger of the distances to e's bounding sphere and to its plane (h);
+  /// d cos_y = h, and d cos_x <= h_x, how far e's sphere rises above x's tangent plane; so
+  /// pi p_B <= min(1, h_x / d_min) min(1, h / d_min) / d_min^2. None can where all of e lies
+  /// below x's horizon or x lies behind a one-sided e (pHat = 0 there, which sharedWeights'
+  /// rays and bsdfHit require). Where none can, every BSDF candidate's weight is 0 and no light
+  /// candidate takes a visibility ray: skipping the BSDF rays leaves the reservoir as it was
+  /// (N stays the pixel's count, in its confidence M + N and its light candidates' densities).
+  /// Margins keep the bound above the floats' rounding. It scans every emitter with its exact
+  /// pmf, so it is made only for few emitters (kBoundEmitters; `bound_` empty otherwise: true).
+  bool bsdfMayCount(const SurfacePoint& sp, const typename Source::Local& local, uint32_t N) const {
+    if (bound_.empty()) return true;
+    const float tau = opt_.bsdfCutoff, bsdfSide = 1.001f * (1.0f - tau) * float(N),
+                lightSide = tau * float(opt_.M) * kPi;
+    for (uint32_t e = 0; e < bound_.size(); ++e) {
+      const Emitter& em = set_.emitters[e];
+      const Vec3 d = bound_[e].centre - sp.x;
+      const float dist = length(d), r = bound_[e].radius, slack = 1e-4f * (dist + r);
+      const float hx = dot(sp.n, d) + r + slack, plane = dot(em.n, sp.x - em.p0);
+      if (hx <= 0) continue;                           // below the horizon
+      if (!em.twoSided() && plane < -slack) continue;  // behind a one-sided emitter
+      const float h = std::fabs(plane) + slack, dMin = std::max(std::max(0.0f, dist - r - slack), h);
+      const float d2 = dMin * dMin;
+      if (lightSide * source_->pmf(local, e, opt_.M) * d2 * d2 <
+          bsdfSide * em.area() * std::min(dMin, hx) * std::min(dMin, h))
+        return true;
+    }
+    return false;
+  }
+  /// bsdfMayCount's emitters, at most this many (a scan per point).
+  static constexpr size_t kBoundEmitters = 64;
+  /// Each emitter's bounding sphere for bsdfMayCount, where it scans them.
+  void makeBound() {
+    bound_.clear();
+    if (opt_.bsdf == 0 || !opt_.bsdfBound || !(opt_.bsdfCutoff > 0) || set_.size() > kBoundEmitters) return;
+    for (const Emitter& em : set_.emitters) bound_.push_back({em.centroid(), em.boundingRadius()});
   }
 
   /// The N BSDF candidates of the pixel at sp (prepared as `local`), from rng after its light
   /// candidates: the emitter that each of N cosine-distributed rays hits first.
+  /// Without `trace` (bsdfCount) none: N empty candidates.
   void drawBsdfCandidates(const SurfacePoint& sp, const typename Source::Local& local, Sampler& rng, uint32_t N,
-                          BsdfCandidate* out) const {
+                          bool trace, BsdfCandidate* out) const {
+    if (!trace) {
+      std::fill_n(out, N, BsdfCandidate{});
+      return;
+    }
     // Candidate j's two dimensions, 2j and 2j + 1 from here, in one block of hashes.
     uint64_t hashes[2 * kMaxBsdf];
     rng.nextHashes(hashes, int(2 * N));
@@ -763,7 +821,8 @@ class Restir final : public Estimator {
       recordPoint(*source_, local, scratch);
       Sampler rng(frameKey, p, slot);
       StreamingReservoir s, sB;  // sB: with own BSDF candidates (ownBsdf_)
-      const uint32_t N = opt_.bsdf > 0 ? bsdfCount(sp, local, candidateLanes_.local().bsdfPoints) : 0;
+      bool trace;
+      const uint32_t N = bsdfCount(sp, local, candidateLanes_.local().bsdfPoints, trace);
       for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
         const int nb = int(std::min(kBlock, opt_.M - i0));
         uint32_t e[kBlock];
@@ -779,7 +838,7 @@ class Restir final : public Estimator {
         if (keptB >= 0) sB.y = {e[keptB], {bx[keptB], by[keptB]}};
       }
       Uninitialized<BsdfCandidate, kMaxBsdf> bsdf;
-      drawBsdfCandidates(sp, local, rng, N, bsdf);
+      drawBsdfCandidates(sp, local, rng, N, trace, bsdf);
       StreamingReservoir& withBsdf = ownBsdf_ ? sB : s;
       for (uint32_t j = 0; j < N; ++j) withBsdf.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
       r = finishInitial(sp, s, ownBsdf_ ? 0 : N);
@@ -995,6 +1054,11 @@ class Restir final : public Estimator {
   // BSDF candidates in the reused reservoir (`candidates.bsdf_reuse=shared` under reuse):
   // the weights of sharedWeights.
   bool sharedBsdf_ = false;
+  struct Sphere {
+    Vec3 centre;
+    float radius;
+  };
+  std::vector<Sphere> bound_;  // makeBound
   /// The canonical input of pixel p's spatial reuse.
   const Reservoir& canonical(size_t p) const { return ownBsdf_ ? own_[p] : current_[p]; }
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
