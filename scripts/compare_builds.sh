@@ -26,6 +26,11 @@ runs=(
   "tr mess --method restir --set candidates.source=tree --set reuse.weights=pairwise"
   "gr fairground --method restir --set candidates.source=grid --set reuse.weights=pairwise"
   "bw mess --method restir-bvh --set bvh.mode=adaptive --set bvh.weighting=bound"
+  "fg city --method restir-bvh --set bvh.mode=adaptive --set bvh.fallback=grid --set reuse.weights=pairwise"
+  "fp mess --method restir-bvh --set bvh.mode=defensive --set bvh.fallback=power --set reuse.weights=pairwise"
+  "ft city --method restir-bvh --set bvh.mode=adaptive --set bvh.fallback=tree --set reuse.weights=pairwise"
+  "fd mess --method restir-bvh --set bvh.mode=defensive --set bvh.fallback=tree --set tree.cut=0"
+  "fl fairground --method restir-bvh --set bvh.mode=adaptive --set bvh.fallback=tiles --set scene.emitters=5000"
 )
 status=0
 for run in "${runs[@]}"; do

@@ -260,7 +260,7 @@ class BvhSource {
       tiles_->sampleBlock(l.tile, i0, M, u, n, emitter, pmf);
       return;
     }
-    if (l.cdf || (l.count == 0 && fallback_ != Fallback::Uniform)) {
+    if (l.cdf) {
       for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
       return;
     }
@@ -268,26 +268,24 @@ class BvhSource {
     const uint32_t nUni = uniformCount(l, M);
     const float fM = float(M), fUni = float(nUni);
     if (l.count == 0) {
-      uniform_.sampleBlock(u, n, emitter, pmf);
+      sampleFallbackBlock(l, u, n, emitter, pmf);
       for (int j = 0; j < n; ++j) pmf[j] = mix(pmf[j], pmf[j], fM, fUni);
       return;
     }
-    // The fallback's ones drawn (their boxes prefetched), then those from R(x) (p_R by their
-    // position in R(x), without the box test) while the boxes arrive, then the fallback's box
-    // tests.
+    // The fallback's ones drawn with their fallback pmfs (their boxes prefetched), then those
+    // from R(x) (p_R by their position in R(x), without the box test) while the boxes arrive,
+    // then the fallback's box tests.
     const int fromFallback = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
-    for (int j = 0; j < fromFallback; ++j) {
-      emitter[j] = sampleFallback(l, u[j]);
-      __builtin_prefetch(&boxes_[emitter[j]]);
-    }
+    float pFallback[kMaxSampleBlock];
+    sampleFallbackBlock(l, u, fromFallback, emitter, pFallback);
+    for (int j = 0; j < fromFallback; ++j) __builtin_prefetch(&boxes_[emitter[j]]);
     int j = fromFallback;
     if (j < n && !simd::drawFromList(l.relevant, l.index, u + j, n - j, emitter + j, pmf + j))
       for (int k = j; k < n; ++k) {
         const uint32_t at = l.index.sample(u[k]);
         emitter[k] = l.relevant[at], pmf[k] = l.index.pmf(at);
       }
-    for (int k = 0; k < fromFallback; ++k)
-      pmf[k] = mix(relevantPmf(l, emitter[k]), fallbackPmf(l, emitter[k]), fM, fUni);
+    for (int k = 0; k < fromFallback; ++k) pmf[k] = mix(relevantPmf(l, emitter[k]), pFallback[k], fM, fUni);
     if (j == n || mode_ == Mode::Truncated) return;
     if (fallback_ == Fallback::Uniform) {
       // The fallback's pmfs first, then the mixture in a loop that vectorises.
@@ -389,26 +387,20 @@ class BvhSource {
   /// Adaptive mode: the fallback share s of x's grid cube (cached in the scratch).
   double adaptiveShare(Vec3 x, Scratch& scratch) const;
   uint32_t sampleFallback(const Local& l, float u) const {
-    if (fallback_ == Fallback::Power) return power_->sample(u);
-    if (fallback_ == Fallback::Grid) {
-      uint32_t e;
-      float p;
-      grid_->sampleBlock(l.grid, 0, 1, &u, 1, &e, &p);
-      return e;
-    }
-    if (fallback_ == Fallback::Tiles) {
-      uint32_t e;
-      float p;
-      tiles_->sampleBlock(l.tile, 0, 1, &u, 1, &e, &p);
-      return e;
-    }
-    if (fallback_ == Fallback::Tree) {
-      uint32_t e;
-      float p;
-      tree_->sampleBlock(l.tree, 0, 1, &u, 1, &e, &p);
-      return e;
-    }
-    return uniform_.sample(u);
+    uint32_t e;
+    float pF;
+    sampleFallbackBlock(l, &u, 1, &e, &pF);
+    return e;
+  }
+  /// The fallback's emitters for u[0..n), with each one's fallbackPmf (the fallback's own draw
+  /// gives the same bits).
+  void sampleFallbackBlock(const Local& l, const float* u, int n, uint32_t* emitter, float* pF) const {
+    if (n <= 0) return;
+    if (fallback_ == Fallback::Power) return power_->sampleBlock(u, n, emitter, pF);
+    if (fallback_ == Fallback::Grid) return grid_->sampleBlock(l.grid, 0, 1, u, n, emitter, pF);
+    if (fallback_ == Fallback::Tiles) return tiles_->sampleBlock(l.tile, 0, 1, u, n, emitter, pF);
+    if (fallback_ == Fallback::Tree) return tree_->sampleBlock(l.tree, 0, 1, u, n, emitter, pF);
+    uniform_.sampleBlock(u, n, emitter, pF);
   }
   float fallbackPmf(const Local& l, uint32_t e) const {
     if (fallback_ == Fallback::Power) return power_->pmf(e);

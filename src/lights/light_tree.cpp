@@ -411,7 +411,7 @@ void LightTree::buildCut(const TreeQuery& q, int size, LightCut& cut, LightCut::
   std::sort(cut.entries.begin(), cut.entries.end(),
             [](const LightCut::Entry& a, const LightCut::Entry& b) { return a.firstLeaf < b.firstLeaf; });
   float sum = 0;
-  for (LightCut::Entry& e : cut.entries) e.cdf = sum += e.P;
+  for (LightCut::Entry& e : cut.entries) e.cdf = sum += e.P, cut.first.push_back(e.firstLeaf);
 }
 
 uint32_t LightTree::sampleCut(const LightCut& cut, uint64_t word, float& pmf) const {
@@ -430,17 +430,28 @@ uint32_t LightTree::sampleCut(const LightCut& cut, uint64_t word, float& pmf) co
 }
 
 int LightTree::cutEntryOf(const LightCut& cut, uint32_t e) const {
-  const auto& entries = cut.entries;
-  if (entries.empty()) return -1;
+  const size_t n = cut.first.size();
+  if (n == 0) return -1;
   const uint32_t pos = leafPos_[e];
-  // The last cut node starting at or before pos, if its range holds pos.
-  size_t lo = 0, hi = entries.size();
-  while (hi - lo > 1) {
-    const size_t mid = (lo + hi) / 2;
-    (entries[mid].firstLeaf <= pos ? lo : hi) = mid;
+  // The last cut node starting at or before pos, if its range holds pos: in a small cut (as
+  // the grid's and the adaptive share's), the count of starts at or before pos, a loop without
+  // branches that vectorises; in a large one, a binary search.
+  size_t at;
+  if (n <= kLinearCut) {
+    uint32_t before = 0;
+    for (size_t i = 0; i < n; ++i) before += uint32_t(cut.first[i] <= pos);
+    if (before == 0) return -1;
+    at = before - 1;
+  } else {
+    size_t lo = 0, hi = n;
+    while (hi - lo > 1) {
+      const size_t mid = (lo + hi) / 2;
+      (cut.first[mid] <= pos ? lo : hi) = mid;
+    }
+    at = lo;
   }
-  const LightCut::Entry& c = entries[lo];
-  return pos < c.firstLeaf || pos >= c.firstLeaf + c.leafCount ? -1 : int(lo);
+  const LightCut::Entry& c = cut.entries[at];
+  return pos < c.firstLeaf || pos >= c.firstLeaf + c.leafCount ? -1 : int(at);
 }
 
 float LightTree::cutPmf(const LightCut& cut, uint32_t e) const {

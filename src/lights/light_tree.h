@@ -60,7 +60,9 @@ struct LightCut {
     float importance;  // lightTreeImportance of the node for the cut's query
   };
   std::vector<Entry> entries;  // kept between cuts: no allocation once grown
-  void clear() { entries.clear(); }
+  /// The entries' firstLeaf alone, in their order (cutEntryOf's search reads only these).
+  std::vector<uint32_t> first;
+  void clear() { entries.clear(), first.clear(); }
   /// A node still to split while a cut is built, ordered by (P, node).
   struct Pending {
     float P;
@@ -112,6 +114,8 @@ class LightTree {
   float cutPmf(const LightCut& cut, uint32_t e) const;
   /// The index of the cut entry whose node holds emitter e (-1: none).
   int cutEntryOf(const LightCut& cut, uint32_t e) const;
+  /// Cuts of at most this many nodes are searched by a count, larger ones by bisection.
+  static constexpr size_t kLinearCut = 64;
   /// An emitter of cut entry c's node, uniformly, from the low 32 bits of word.
   uint32_t emitterInNode(const LightCut::Entry& c, uint64_t word) const {
     const uint32_t k = std::min(uint32_t(double(uint32_t(word)) * 0x1p-32 * c.leafCount), c.leafCount - 1);
