@@ -267,9 +267,10 @@ class BvhSource {
     // The mixture's weights, once for the block.
     const uint32_t nUni = uniformCount(l, M);
     const float fM = float(M), fUni = float(nUni);
-    if (l.count == 0) {
+    if (l.count == 0) {  // all from the fallback (truncated: its pmfs as they are, as mix(l, ...) gives them)
       sampleFallbackBlock(l, u, n, emitter, pmf);
-      for (int j = 0; j < n; ++j) pmf[j] = mix(pmf[j], pmf[j], fM, fUni);
+      if (mode_ != Mode::Truncated)
+        for (int j = 0; j < n; ++j) pmf[j] = mix(pmf[j], pmf[j], fM, fUni);
       return;
     }
     // The fallback's ones drawn with their fallback pmfs (their boxes prefetched), then those
