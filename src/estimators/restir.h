@@ -821,8 +821,8 @@ class Restir final : public Estimator {
       recordPoint(*source_, local, scratch);
       Sampler rng(frameKey, p, slot);
       StreamingReservoir s, sB;  // sB: with own BSDF candidates (ownBsdf_)
-      bool trace;
-      const uint32_t N = bsdfCount(sp, local, candidateLanes_.local().bsdfPoints, trace);
+      bool trace = false;
+      const uint32_t N = opt_.bsdf > 0 ? bsdfCount(sp, local, candidateLanes_.local().bsdfPoints, trace) : 0;
       for (uint32_t i0 = 0; i0 < opt_.M; i0 += kBlock) {
         const int nb = int(std::min(kBlock, opt_.M - i0));
         uint32_t e[kBlock];
