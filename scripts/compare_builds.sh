@@ -31,6 +31,9 @@ runs=(
   "ft city --method restir-bvh --set bvh.mode=adaptive --set bvh.fallback=tree --set reuse.weights=pairwise"
   "fd mess --method restir-bvh --set bvh.mode=defensive --set bvh.fallback=tree --set tree.cut=0"
   "fl fairground --method restir-bvh --set bvh.mode=adaptive --set bvh.fallback=tiles --set scene.emitters=5000"
+  "bm monkey --method restir-bvh --set bvh.mode=adaptive --set candidates.bsdf=4 --set candidates.bsdf_near=4 --set reuse.weights=pairwise"
+  "bs monkey --method restir-bvh --set bvh.mode=defensive --set bvh.fallback=power --set reuse.weights=unbiased"
+  "bo atrium --method restir-bvh --set bvh.mode=adaptive --set candidates.bsdf=4 --set candidates.bsdf_reuse=own"
 )
 status=0
 for run in "${runs[@]}"; do

@@ -254,7 +254,9 @@ nlohmann::json benchJson(const std::string& args, const fs::path& d) {
 TEST(Cli, BenchWritesTimingsAndLimitRun) {
   fs::path d = tempDir("bench");
   nlohmann::json j = benchJson(
-      "cornell --method restir-bvh --set bvh.boxes=visibility --width 32 --height 32 --warmup 1 --frames 3", d);
+      "cornell --method restir-bvh --set bvh.boxes=visibility --set bvh.small=false --width 32 --height 32 --warmup 1 "
+      "--frames 3",
+      d);
   ASSERT_FALSE(j.is_null());
   for (const char* k : {"median_ms", "limit_ms", "overhead_ratio", "frame_ms", "stages_median_ms", "per_frame",
                         "primary_rays_per_s", "shadow_rays_per_s", "bvh_build_ms", "relevant_mean"})
@@ -269,7 +271,8 @@ TEST(Cli, BenchWritesTimingsAndLimitRun) {
   // gives it its time. Every timed frame has a previous one.
   EXPECT_GT(j["stages_median_ms"]["temporal"].get<double>(), 0.0);
   EXPECT_GT(j["stages_median_ms"]["candidates"].get<double>(), 0.0);
-  // The region cache: some point ran a query (the first of each cube), most did not.
+  // The region cache (not the small-set path, which has none): some point ran a query (the
+  // first of each cube), most did not.
   EXPECT_GT(j["region_queries_per_point"].get<double>(), 0.0);
   EXPECT_LT(j["region_queries_per_point"].get<double>(), 0.5);
   EXPECT_EQ(run("bench cornell --out " + (d / "b.txt").string()).code, 2);

@@ -143,6 +143,13 @@ TEST(Sampling, IndexPmfsAreExactOverEveryUniformNumber) {
     const ListIndex list(n);
     check(
         n, [&](float x) { return list.sample(x); }, [&](uint32_t i) { return list.pmf(i); }, nullptr);
+    // pmfs() visits every index with pmf(i), in order.
+    uint32_t next = 0;
+    list.pmfs([&](uint32_t i, float p) {
+      ASSERT_EQ(i, next++);
+      ASSERT_EQ(p, list.pmf(i)) << "n " << n << " index " << i;
+    });
+    EXPECT_EQ(next, n);
   }
   for (uint32_t n : {5u, 24000u, 300007u}) {
     // Weights over 6 decades, some zero.

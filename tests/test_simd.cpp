@@ -173,6 +173,45 @@ TEST(Simd, ListDrawsEqualScalar) {
   });
 }
 
+TEST(Simd, ShortListDrawsEqualScalar) {
+  // The small-set source's draws (the first ones uniform over all emitters, the others from a
+  // list; lists and pmf tables of at most two vectors looked up in registers, longer ones
+  // gathered) against UniformIndex's and ListIndex's sample and the table, at every list length
+  // to 40 and a few longer, tables short and long, with both ends of [0, 1); nothing written past
+  // the block. Arrays padded to kShortList entries, as the contract asks.
+  forEachSimdTarget([&](const std::string&) {
+    Sampler rng(94, 0, 0, 0);
+    std::vector<uint32_t> sizes;
+    for (uint32_t c = 0; c <= 40; ++c) sizes.push_back(c);
+    for (uint32_t c : {63u, 64u, 1000u, 24000u}) sizes.push_back(c);
+    for (uint32_t count : sizes)
+      for (uint32_t tableSize : {8u, 16u, 17u, 32u, 64u, 30000u}) {
+        std::vector<uint32_t> list(std::max(count, simd::kShortList), 0u);
+        std::vector<float> table(std::max(tableSize, simd::kShortList), 0.0f);
+        for (float& p : table) p = rng.next();
+        for (uint32_t i = 0; i < count; ++i) list[i] = rng.nextIndex(tableSize);
+        const int m = 1 + int(rng.nextIndex(70));
+        // From all: none, some, every one (the only choice for an empty list).
+        const int fromAll = count == 0 ? m : int(rng.nextIndex(uint32_t(m) + 1));
+        std::vector<float> u(m), pmf(m + 1, -1);
+        for (float& v : u) v = rng.next();
+        u[0] = 0.99999994f;
+        if (m > 1) u[1] = 0.0f;
+        std::vector<uint32_t> e(m + 1, 7);
+        if (!simd::shortList(list.data(), count, fromAll, tableSize, table.data(), tableSize, u.data(), m, e.data(),
+                             pmf.data()))
+          continue;
+        for (int j = 0; j < m; ++j) {
+          const uint32_t want = j < fromAll ? ListIndex(tableSize).sample(u[j]) : list[ListIndex(count).sample(u[j])];
+          ASSERT_EQ(e[j], want) << count << " " << tableSize << " " << j;
+          ASSERT_EQ(pmf[j], table[want]) << count << " " << tableSize << " " << j;
+        }
+        ASSERT_EQ(e[m], 7u);
+        ASSERT_EQ(pmf[m], -1.0f);
+      }
+  });
+}
+
 namespace {
 /// An index map's sampleBlock (its SIMD kernel) against its sample and pmf, number by number,
 /// for up to 70 numbers from rng with both ends of [0, 1), writing nothing past the block.

@@ -102,6 +102,17 @@ class ListIndex {
   /// made at a shading point; construction costs one division).
   bool wide(uint32_t i) const { return (uint64_t(i) * s_) % n_ < r_; }
   float pmf(uint32_t i) const { return wide(i) ? pWide_ : pNarrow_; }
+  /// visit(i, pmf(i)) for every index i < n, in order (the same values, without a division
+  /// each: (i s) mod n grows by s a step).
+  template <class Visit>
+  void pmfs(const Visit& visit) const {
+    uint32_t rest = 0;  // (i s) mod n
+    for (uint32_t i = 0; i < n_; ++i) {
+      visit(i, rest < r_ ? pWide_ : pNarrow_);
+      rest += s_;
+      if (rest >= n_) rest -= n_;
+    }
+  }
   /// What the SIMD kernel (simd::drawFromList) takes: n, r, n - r (mod n) and the two pmfs.
   uint32_t r() const { return r_; }
   uint32_t s() const { return s_; }

@@ -477,6 +477,7 @@ class Restir final : public Estimator {
     std::vector<uint32_t> e;
     std::vector<BsdfCandidate> bsdf;  // [l * N + j]: lane l's BSDF candidate j (j < count[l])
     uint32_t count[kLanes] = {};      // lane l's BSDF candidates (bsdfCount)
+    bool trace[kLanes] = {};          // whether lane l traces them (bsdfCount)
     uint64_t temporalCycles = 0;      // this frame's cycles in temporalLanes, for the stage split
     BsdfPoints bsdfPoints;            // this thread's, over every frame (the pixel path's too)
     void resize(uint32_t M, uint32_t N) {
@@ -562,11 +563,14 @@ class Restir final : public Estimator {
       const SurfacePoint& sp = g.points[pixel[l]];
       const size_t row = size_t(l) * M;
       if (!sp.valid) return;
-      // With own or shared BSDF candidates, both techniques' weights beside the light-only ones.
-      weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), c.count[l], &c.pHat[row], &c.w[row],
-                      ownBsdf_ || sharedBsdf_ ? &c.wB[row] : &c.w[row]);
-      if (c.count[l] == 0 && ownBsdf_) std::copy_n(&c.w[row], M, &c.wB[row]);
-      if (c.count[l] > 0 && sharedBsdf_)
+      // With own or shared BSDF candidates, both techniques' weights beside the light-only ones;
+      // shared ones where no candidate can pass the cutoff (bsdfMayCount) keep the light-only
+      // weights, which sharedWeights would leave as they are.
+      const uint32_t N = sharedBsdf_ && !c.trace[l] ? 0u : c.count[l];
+      weighCandidates(sp, &c.e[row], &c.pmf[row], &c.bx[row], &c.by[row], int(M), N, &c.pHat[row], &c.w[row],
+                      ownBsdf_ || (sharedBsdf_ && N > 0) ? &c.wB[row] : &c.w[row]);
+      if (N == 0 && ownBsdf_) std::copy_n(&c.w[row], M, &c.wB[row]);
+      if (N > 0 && sharedBsdf_)
         sharedWeights(sp, &c.e[row], &c.bx[row], &c.by[row], &c.pHat[row], &c.wB[row], int(M), &c.w[row]);
     };
     for (int py = y0; py < y1; ++py)
@@ -575,7 +579,7 @@ class Restir final : public Estimator {
         const size_t p = pixel[l] = size_t(py) * g.width + px;
         const SurfacePoint& sp = g.points[p];
         const size_t row = size_t(l) * M;
-        c.count[l] = 0;
+        c.count[l] = 0, c.trace[l] = false;
         if (!sp.valid) {
           std::fill_n(&c.w[row], M, 0.0f);  // never kept
           if (ownBsdf_) std::fill_n(&c.wB[row], M, 0.0f);
@@ -586,9 +590,8 @@ class Restir final : public Estimator {
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
                            &c.bx[row + i0], &c.by[row + i0], &c.u[row + i0]);
-          bool trace;
-          c.count[l] = bsdfCount(sp, local, c.bsdfPoints, trace);
-          drawBsdfCandidates(sp, local, rng, c.count[l], trace, c.bsdf.data() + size_t(l) * opt_.bsdf);
+          c.count[l] = bsdfCount(sp, local, c.bsdfPoints, c.trace[l]);
+          drawBsdfCandidates(sp, local, rng, c.count[l], c.trace[l], c.bsdf.data() + size_t(l) * opt_.bsdf);
         }
         if (l > 0) weigh(l - 1);
       }
@@ -736,6 +739,8 @@ class Restir final : public Estimator {
     if (bound_.empty()) return true;
     const float tau = opt_.bsdfCutoff, bsdfSide = 1.001f * (1.0f - tau) * float(N),
                 lightSide = tau * float(opt_.M) * kPi;
+    float pmf[kBoundEmitters];
+    sourcePmfs(*source_, local, opt_.M, uint32_t(bound_.size()), pmf);
     for (uint32_t e = 0; e < bound_.size(); ++e) {
       const Emitter& em = set_.emitters[e];
       const Vec3 d = bound_[e].centre - sp.x;
@@ -745,14 +750,13 @@ class Restir final : public Estimator {
       if (!em.twoSided() && plane < -slack) continue;  // behind a one-sided emitter
       const float h = std::fabs(plane) + slack, dMin = std::max(std::max(0.0f, dist - r - slack), h);
       const float d2 = dMin * dMin;
-      if (lightSide * source_->pmf(local, e, opt_.M) * d2 * d2 <
-          bsdfSide * em.area() * std::min(dMin, hx) * std::min(dMin, h))
-        return true;
+      if (lightSide * pmf[e] * d2 * d2 < bsdfSide * em.area() * std::min(dMin, hx) * std::min(dMin, h)) return true;
     }
     return false;
   }
   /// bsdfMayCount's emitters, at most this many (a scan per point).
   static constexpr size_t kBoundEmitters = 64;
+  static_assert(kBoundEmitters >= simd::kShortList, "sourcePmfs' room");
   /// Each emitter's bounding sphere for bsdfMayCount, where it scans them.
   void makeBound() {
     bound_.clear();

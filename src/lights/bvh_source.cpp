@@ -115,13 +115,14 @@ std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& o
 }
 
 BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
-                     double defensiveFraction, bool cache)
+                     double defensiveFraction, bool cache, bool small)
     : set_(set),
       tracer_(tracer),
       opt_(opt),
       n_(uint32_t(set.size())),
       mode_(mode),
       fraction_(defensiveFraction),
+      allowSmall_(small),
       uniform_(set, EmitterSelector::Kind::Uniform) {
   auto t0 = std::chrono::steady_clock::now();
   boxes_ = influenceBoxes(set, opt, tracer);
@@ -151,6 +152,20 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
   if (cell_ > 0) cubes_ = std::make_unique<CubeCache>();
   boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
   buildMs_ = boxesMs_ + query_->buildMs() + (shareTree_ ? shareTree_->buildMs() : 0.0);
+  chooseSmallSet();
+}
+
+void BvhSource::chooseSmallSet() {
+  small_ = allowSmall_ && n_ > 0 && n_ <= kSmallSet && weighting_ == Weighting::Uniform &&
+           (fallback_ == Fallback::Uniform || fallback_ == Fallback::Power);
+  all_ = CubeList{};
+  smallFallback_.clear();
+  if (!small_) return;
+  smallPad_ = std::max(n_, simd::kShortList);
+  smallFallback_.assign(smallPad_, 0.0f);
+  Local none;  // the uniform and power fallbacks' pmfs do not depend on the point
+  for (uint32_t e = 0; e < n_; ++e) smallFallback_[e] = fallbackPmf(none, e), all_.overlapping.push_back(e);
+  fillBounds(all_);
 }
 
 double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
@@ -190,6 +205,7 @@ void BvhSource::setWeighting(Weighting w) {
     shareTree_ = std::make_unique<LightTree>(set_);
     buildMs_ += shareTree_->buildMs();
   }
+  chooseSmallSet();
 }
 
 void BvhSource::setFallback(Fallback fallback, FallbackSource source) {
@@ -214,6 +230,7 @@ void BvhSource::setFallback(Fallback fallback, FallbackSource source) {
     tree_ = std::move(source.tree);
     fallbackFull_ = tree_->fullSupport();
   }
+  chooseSmallSet();
 }
 
 std::vector<Affine> BvhSource::groupPoses() const {
@@ -297,6 +314,7 @@ void BvhSource::update() {
     if (!remakeGrid) throw std::logic_error("BvhSource::update: the grid fallback cannot be remade");
     grid_ = remakeGrid();
   }
+  chooseSmallSet();  // the boxes and the power fallback's pmfs anew
   boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
   buildMs_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -335,6 +353,7 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
                                               : BvhSource::Mode::Adaptive;
   const double fraction = params.getFloat("bvh.defensive_fraction", 0.125, 0.0, 1.0);
   const bool cache = params.getBool("bvh.cache", true);
+  const bool small = params.getBool("bvh.small", true);
   const std::string fallback =
       params.getString("bvh.fallback", "uniform", {"uniform", "power", "grid", "tiles", "tree"});
   const bool moving = !set.animationOf.empty();
@@ -344,7 +363,7 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
         "bvh.boxes=simple");
   const std::string weighting = params.getString("bvh.weighting", "uniform", {"uniform", "bound"});
   const uint32_t cacheMb = uint32_t(params.getInt("bvh.cache_mb", BvhSource::kCacheMb, 0, 1 << 20));
-  BvhSource source(set, tracer, io, mode, fraction, cache);
+  BvhSource source(set, tracer, io, mode, fraction, cache, small);
   source.setCacheBytes(size_t(cacheMb) << 20);
   if (weighting == "bound") source.setWeighting(BvhSource::Weighting::Bound);
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);

@@ -1,7 +1,7 @@
 // `candidates.source=bvh`, the poster's candidate source (Gardishyan et al.): a BVH over the
 // emitters' influence boxes, candidates uniform among the emitters whose box contains the
 // shading point. Keys (makeBvhSource): bvh.threshold, bvh.mode, bvh.defensive_fraction,
-// bvh.boxes, bvh.vis_rays, bvh.clip, bvh.cache (docs/usage.md).
+// bvh.boxes, bvh.vis_rays, bvh.clip, bvh.cache, bvh.small (docs/usage.md).
 #pragma once
 #include <tbb/concurrent_unordered_map.h>
 
@@ -59,6 +59,13 @@ class BvhSource {
   /// How candidates inside R(x) are drawn (`bvh.weighting`): uniformly (the poster), or in
   /// proportion to each emitter's irradiance bound at x (boundWeight).
   enum class Weighting { Uniform, Bound };
+  /// Small sets (`bvh.small`): with at most kSmallSet emitters, uniform weighting and the
+  /// uniform or power fallback, R(x) comes from testing every box (no region query, no cube
+  /// lists), p_R from a table of every emitter made at prepare(), and a block's pmfs from a
+  /// table of pmf(l, e, M) over all emitters (smallTable), instead of a box test, a search and
+  /// a mixture per candidate. R(x) and every pmf are the same, bit for bit (the same tests,
+  /// the same expressions).
+  static constexpr uint32_t kSmallSet = 64;
   struct Local {
     const uint32_t* relevant = nullptr;
     uint32_t count = 0;
@@ -73,6 +80,8 @@ class BvhSource {
     Vec3 n;
     const float* cdf = nullptr;
     float total = 0;
+    // Small sets: p_R(e) of every emitter (zero outside R(x)), in the scratch.
+    const float* pR = nullptr;
   };
   /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
   static constexpr uint32_t kCacheCells = 128;
@@ -116,6 +125,9 @@ class BvhSource {
     };
     std::vector<uint32_t> relevant;
     std::vector<float> cdf;  // bound weighting
+    // Small sets: R(x) and p_R by emitter, padded for simd::shortList (initialised throughout).
+    std::array<uint32_t, kSmallSet + simd::kShortList> smallList{};
+    std::array<float, kSmallSet + simd::kShortList> smallPR{};
     std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
     // Adaptive mode: the share s of recently seen grid cubes (direct-mapped by coordinates).
     struct Share {
@@ -141,9 +153,10 @@ class BvhSource {
     std::unique_ptr<GridSource::Scratch> grid;  // with the grid fallback
     std::unique_ptr<TreeSource::Scratch> tree;  // with the tree fallback
   };
-  /// `cache`: use the per-thread region cache (`bvh.cache`); the result does not depend on it.
+  /// `cache`: use the per-thread region cache (`bvh.cache`); `small`: the small-set path where
+  /// it applies (`bvh.small`). The result depends on neither.
   BvhSource(const EmitterSet& set, const RayTracer& tracer, const InfluenceOptions& opt, Mode mode,
-            double defensiveFraction, bool cache = true);
+            double defensiveFraction, bool cache = true, bool small = true);
   /// The source behind a grid, tiles or tree fallback (the one `setFallback` names).
   struct FallbackSource {
     std::unique_ptr<GridSource> grid;
@@ -208,6 +221,7 @@ class BvhSource {
   }
   /// prepare()'s R(x) part.
   Local prepareBoxes(const SurfacePoint& sp, Scratch& scratch) const {
+    if (smallSet() && sp.valid) return prepareSmall(sp, scratch);
     scratch.relevant.clear();
     Local l;
     l.relevant = scratch.relevant.data(), l.x = sp.x;
@@ -267,6 +281,22 @@ class BvhSource {
     // The mixture's weights, once for the block.
     const uint32_t nUni = uniformCount(l, M);
     const float fM = float(M), fUni = float(nUni);
+    if (smallSet()) {
+      // The emitters as below, their pmfs from the point's table: the fallback's first, then
+      // R(x)'s.
+      const int fromFallback = l.count == 0 ? n : int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
+      float table[kSmallSet + simd::kShortList];
+      smallTable(l, fM, fUni, table);
+      if (fallback_ == Fallback::Uniform) {  // UniformIndex's draws, then R(x)'s, in one pass
+        drawShort(l.relevant, l.count, fromFallback, table, u, n, emitter, pmf);
+      } else {
+        sampleFallbackBlock(l, u, fromFallback, emitter, pmf);
+        for (int k = 0; k < fromFallback; ++k) pmf[k] = table[emitter[k]];
+        drawShort(l.relevant, l.count, 0, table, u + fromFallback, n - fromFallback, emitter + fromFallback,
+                  pmf + fromFallback);
+      }
+      return;
+    }
     if (l.count == 0) {  // all from the fallback (truncated: its pmfs as they are, as mix(l, ...) gives them)
       sampleFallbackBlock(l, u, n, emitter, pmf);
       if (mode_ != Mode::Truncated)
@@ -297,6 +327,12 @@ class BvhSource {
     }
     for (; j < n; ++j) pmf[j] = mix(pmf[j], fallbackPmf(l, emitter[j]), fM, fUni);
   }
+  /// pmf(l, e, M) of every emitter (n of them) in one table (sourcePmfs), for small sets.
+  bool pmfs(const Local& l, uint32_t M, uint32_t n, float* out) const {
+    if (!smallSet() || n != n_) return false;
+    smallTable(l, float(M), float(uniformCount(l, M)), out);
+    return true;
+  }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {
     const float pF = fallbackPmf(l, e);
@@ -306,6 +342,7 @@ class BvhSource {
   /// Uniform weighting: the pmf of e's position in R(x) (ListIndex, exact under the 2^24
   /// numbers; R(x) is sorted).
   float relevantPmf(const Local& l, uint32_t e) const {
+    if (l.pR) return l.pR[e];
     if (!boxes_[e].contains(l.x)) return 0.0f;
     if (l.cdf) return boundWeight(e, l.x, l.n) / l.total;
     return l.index.pmf(uint32_t(std::lower_bound(l.relevant, l.relevant + l.count, e) - l.relevant));
@@ -374,6 +411,53 @@ class BvhSource {
   }
   /// c.bounds and c.stride from c.overlapping.
   void fillBounds(CubeList& c) const;
+  /// The small-set path applies (see kSmallSet).
+  bool smallSet() const { return small_; }
+  /// Decides smallSet() for the current weighting and fallback, and makes its tables.
+  void chooseSmallSet();
+  /// pmf(l, e, uint32_t(fM)) for every emitter e into table (smallSet(); fM and fUni as
+  /// sampleBlock forms them): p_F from the fallback's per-emitter table, p_R by each member's
+  /// position in R(x) (relevantPmf's value; zero elsewhere), mixed alike.
+  /// prepareBoxes() for small sets: R(x) by testing every box, and p_R of every emitter.
+  Local prepareSmall(const SurfacePoint& sp, Scratch& scratch) const {
+    Local l;
+    l.x = sp.x;
+    uint32_t* list = scratch.smallList.data();
+    if (!simd::boxesContaining(all_.bounds.data(), all_.stride, all_.overlapping.data(), n_, &sp.x.x, list, &l.count)) {
+      l.count = 0;
+      for (uint32_t e = 0; e < n_; ++e)
+        if (boxes_[e].contains(sp.x)) list[l.count++] = e;
+    }
+    l.relevant = list;
+    float* pR = scratch.smallPR.data();
+    std::fill_n(pR, n_, 0.0f);
+    if (l.count > 0) {
+      l.index = ListIndex(l.count);
+      l.index.pmfs([&](uint32_t i, float p) { pR[list[i]] = p; });  // relevantPmf's values
+    }
+    l.pR = pR;
+    return l;
+  }
+  /// simd::shortList (the first fromAll draws uniform over all emitters, the others from the
+  /// list), or the same values one by one.
+  void drawShort(const uint32_t* list, uint32_t count, int fromAll, const float* table, const float* u, int n,
+                 uint32_t* emitter, float* pmf) const {
+    if (n <= 0 || simd::shortList(list, count, fromAll, n_, table, n_, u, n, emitter, pmf)) return;
+    for (int j = 0; j < n; ++j)
+      pmf[j] = table[emitter[j] = j < fromAll ? uniformIndexOf(u[j], n_) : list[uniformIndexOf(u[j], count)]];
+  }
+  /// pmf(l, e, uint32_t(fM)) of every emitter e into table, zeros past them to smallPad_
+  /// entries (smallSet(); fM and fUni as sampleBlock forms them): mix() of p_R (l.pR) and p_F
+  /// (the fallback's, the same at every point).
+  void smallTable(const Local& l, float fM, float fUni, float* table) const {
+    const float* pF = smallFallback_.data();
+    const float* pR = l.count == 0 ? pF : l.pR;  // pmf(): p_R = p_F where R(x) is empty
+    if (mode_ == Mode::Truncated) {
+      for (uint32_t e = 0; e < smallPad_; ++e) table[e] = pR[e];
+      return;
+    }
+    for (uint32_t e = 0; e < smallPad_; ++e) table[e] = mix(pR[e], pF[e], fM, fUni);
+  }
   /// The shared list of `cube`, or a region query made into the shared cache; null where it is
   /// made into `own` instead (the cache full, or the thread listing alone).
   const CubeList* cubeList(const std::array<int32_t, 3>& cube, CubeList& own, Scratch& scratch) const;
@@ -435,6 +519,12 @@ class BvhSource {
   std::vector<Sphere> spheres_;
   void makeSpheres();
   std::unique_ptr<BoxQuery> query_;
+  // Small sets (smallSet()): every box (all emitters' ids and rows for simd::boxesContaining),
+  // and the fallback's pmfs (the same at every point), zeros past n to smallPad_ entries.
+  bool allowSmall_ = true, small_ = false;  // bvh.small; the small-set path applies
+  CubeList all_;
+  std::vector<float> smallFallback_;
+  uint32_t smallPad_ = 0;
   float cell_ = 0;       // side of the cache's cubes (0: no cache)
   float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)
   double boxesMs_ = 0, buildMs_ = 0;

@@ -143,6 +143,18 @@ bool sourceNearEmitter(const S& s, const typename S::Local& l, const SurfacePoin
     return true;
 }
 
+/// pmf(l, e, M) of the emitters e < n into out (room for max(n, simd::kShortList) floats): in
+/// one table where the source makes one (`bool pmfs(l, M, n, out)`, returning false where it
+/// does not apply), else one by one; the same values either way.
+template <CandidateSource S>
+void sourcePmfs(const S& s, const typename S::Local& l, uint32_t M, uint32_t n, float* out) {
+  if constexpr (requires {
+                  { s.pmfs(l, M, n, out) } -> std::same_as<bool>;
+                })
+    if (s.pmfs(l, M, n, out)) return;
+  for (uint32_t e = 0; e < n; ++e) out[e] = s.pmf(l, e, M);
+}
+
 template <CandidateSource S>
 nlohmann::json sourceStats(const S& s, std::span<const typename S::Scratch* const> scratches) {
   if constexpr (requires {

@@ -112,6 +112,44 @@ void DrawFromList(const uint32_t* list, uint32_t count, uint32_t r, uint32_t s, 
   });
 }
 
+/// The lanes i of a table of at most two vectors (t0, t1): a lookup in registers.
+template <class D, class V = hn::Vec<D>>
+HWY_INLINE V LookUp2(D d, V t0, V t1, VI i) {
+  const VI lane = hn::And(i, hn::Set(DI(), int32_t(hn::Lanes(d)) - 1));
+  const auto second = hn::RebindMask(d, hn::Gt(i, hn::Set(DI(), int32_t(hn::Lanes(d)) - 1)));  // i >= N
+  return hn::IfThenElse(second, hn::TableLookupLanes(t1, hn::IndicesFromVec(d, lane)),
+                        hn::TableLookupLanes(t0, hn::IndicesFromVec(d, lane)));
+}
+
+void ShortList(const uint32_t* list, uint32_t count, int fromAll, uint32_t all, const float* table, uint32_t tableSize,
+               const float* u, int n, uint32_t* emitter, float* pmf) {
+  const DF d;
+  const DI di;
+  const size_t N = hn::Lanes(d);
+  const double c = double(count), cAll = double(all);
+  const int32_t* words = reinterpret_cast<const int32_t*>(list);
+  // Tables of at most two vectors in registers (their arrays padded: the contract), longer
+  // ones gathered.
+  const bool shortList = count <= 2 * N, shortTable = tableSize <= 2 * N;
+  const VI l0 = shortList ? hn::LoadU(di, words) : hn::Zero(di), l1 = shortList ? hn::LoadU(di, words + N) : l0;
+  const VF t0 = shortTable ? hn::LoadU(d, table) : hn::Zero(d), t1 = shortTable ? hn::LoadU(d, table + N) : t0;
+  const VI lane = hn::Iota(di, 0);
+  size_t j = 0;  // the vector's first draw
+  ForEachVector(u, n, emitter, pmf, [&](const float* uj, uint32_t* ej, float* pj) {
+    // Draws j + lane < fromAll: i itself, uniform over all; the others: list entry i.
+    const auto fromAllLanes = hn::Lt(hn::Add(lane, hn::Set(di, int32_t(j))), hn::Set(di, fromAll));
+    VI e = hn::Zero(di);
+    if (int(j + N) > fromAll) {
+      const VI i = UniformIndexVector(uj, count > 0 ? c : 1.0);
+      e = shortList ? LookUp2(di, l0, l1, i) : hn::GatherIndex(di, words, hn::IfThenZeroElse(fromAllLanes, i));
+    }
+    if (int(j) < fromAll) e = hn::IfThenElse(fromAllLanes, UniformIndexVector(uj, cAll), e);
+    hn::StoreU(hn::BitCast(DU(), e), DU(), ej);
+    hn::StoreU(shortTable ? LookUp2(d, t0, t1, e) : hn::GatherIndex(d, table, e), d, pj);
+    j += N;
+  });
+}
+
 /// UniformIndex::pmf of one vector of indices i: pWide where bit i of the wide bits is set, else
 /// pNarrow.
 HWY_INLINE VF UniformPmfVector(const int32_t* words, VI i, float pNarrow, float pWide) {
@@ -193,6 +231,7 @@ HWY_AFTER_NAMESPACE();
 namespace restir::simd {
 HWY_EXPORT(BoxesContaining);
 HWY_EXPORT(DrawFromList);
+HWY_EXPORT(ShortList);
 HWY_EXPORT(UniformIndices);
 HWY_EXPORT(UniformPmfs);
 HWY_EXPORT(AliasIndices);
@@ -221,6 +260,15 @@ bool boxesContaining(const float* bounds, size_t stride, const uint32_t* ids, ui
                      uint32_t* count) {
   if (scalarPinned()) return false;
   HWY_DYNAMIC_DISPATCH(BoxesContaining)(bounds, stride, ids, n, x, out, count);
+  return true;
+}
+
+bool shortList(const uint32_t* list, uint32_t count, int fromAll, uint32_t all, const float* table, uint32_t tableSize,
+               const float* u, int n, uint32_t* emitter, float* pmf) {
+  if (scalarPinned() || count > (1u << 24) || all > (1u << 24) || (count == 0 && fromAll < n) ||
+      (all == 0 && fromAll > 0))
+    return false;
+  HWY_DYNAMIC_DISPATCH(ShortList)(list, count, fromAll, all, table, tableSize, u, n, emitter, pmf);
   return true;
 }
 

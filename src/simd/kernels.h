@@ -156,4 +156,14 @@ bool aliasIndices(const uint32_t* bins, const float* pmfOf, uint32_t count, cons
 /// pmf[j] = index.pmf of that position, for j < n (the same values).
 bool drawFromList(const uint32_t* list, const ListIndex& index, const float* u, int n, uint32_t* emitter, float* pmf);
 
+/// Draws from a short list with a table of pmfs by emitter: for j < n, with
+/// i = min(floor(u[j] k), k - 1) (in doubles, as ListIndex::sample), emitter[j] = i with k = all
+/// for j < fromAll (uniform over all emitters, as UniformIndex), emitter[j] = list[i] with
+/// k = count after them; pmf[j] = table[emitter[j]]. A list or table of at most kShortList
+/// entries is looked up in registers instead of gathered: then its array must be readable (and
+/// initialised) to kShortList entries.
+constexpr uint32_t kShortList = 32;
+bool shortList(const uint32_t* list, uint32_t count, int fromAll, uint32_t all, const float* table, uint32_t tableSize,
+               const float* u, int n, uint32_t* emitter, float* pmf);
+
 }  // namespace restir::simd
