@@ -26,12 +26,24 @@ HWY_INLINE MF SimilarLanes(const VF* n, VF depth, const VF* kn, VF kDepth, Simil
                  hn::Le(diff, hn::Mul(hn::Set(d, sim.depthRel), depth)));
 }
 
-/// Field f of records of `words` 32-bit words at `base`, record indices `index`.
-HWY_INLINE VF FieldF(const void* base, VI wordIndex, int f) {
-  return hn::GatherIndex(DF(), static_cast<const float*>(base) + f, wordIndex);
+/// Words first..first + 3 of records of `words` 32-bit words at `base`, lane l from record at[l]
+/// (l < the vector's lanes): one vector per word, by quads transposed (LoadQuadsTransposed;
+/// cheaper than a gather per word).
+HWY_INLINE void RecordQuads(const void* base, const int32_t* at, size_t words, size_t first, VF* out) {
+  const float* f = static_cast<const float*>(base);
+  LoadQuadsTransposed([&](size_t l) { return f + size_t(at[l]) * words + first; }, out);
 }
-HWY_INLINE VI FieldI(const void* base, VI wordIndex, int f) {
-  return hn::GatherIndex(DI(), static_cast<const int32_t*>(base) + f, wordIndex);
+
+/// A SurfacePoint's 11 words (x, n, albedo, depth, valid), lane l from points[at[l]]: the quads
+/// of words 0-3, 4-7 and 7-10.
+HWY_INLINE void PointWords(const SurfacePoint* points, const int32_t* at, VF* w) {
+  static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, depth) == 36 &&
+                offsetof(SurfacePoint, valid) == 40);
+  VF q[4];
+  RecordQuads(points, at, 11, 0, w);
+  RecordQuads(points, at, 11, 4, w + 4);
+  RecordQuads(points, at, 11, 7, q);
+  w[8] = q[1], w[9] = q[2], w[10] = q[3];
 }
 
 void LoadReceivers(const SurfacePoint* points, const size_t* pixel, int lanes, CombineLanes& cl, float* depth,
@@ -39,32 +51,33 @@ void LoadReceivers(const SurfacePoint* points, const size_t* pixel, int lanes, C
   const DF d;
   const DI di;
   // SurfacePoint: 11 words, `valid` the low byte of word 10.
-  static_assert(sizeof(SurfacePoint) == 44 && offsetof(SurfacePoint, depth) == 36 &&
-                offsetof(SurfacePoint, valid) == 40);
-  HWY_ALIGN int32_t words[16];
-  for (int l = 0; l < 16; ++l) words[l] = int32_t(pixel[l] * 11);
+  HWY_ALIGN int32_t at[16];
+  for (int l = 0; l < 16; ++l) at[l] = int32_t(pixel[l]);
   uint32_t bits = 0;
   for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
-    const VI w = hn::Load(di, words + l0);
+    VF w[11];
+    PointWords(points, at + l0, w);
     for (int c = 0; c < 3; ++c) {
-      hn::Store(FieldF(points, w, c), d, cl.x[c] + l0);
-      hn::Store(FieldF(points, w, 3 + c), d, cl.n[c] + l0);
-      hn::Store(FieldF(points, w, 6 + c), d, cl.albedo[c] + l0);
+      hn::Store(w[c], d, cl.x[c] + l0);
+      hn::Store(w[3 + c], d, cl.n[c] + l0);
+      hn::Store(w[6 + c], d, cl.albedo[c] + l0);
     }
-    if (depth) hn::StoreU(FieldF(points, w, 9), d, depth + l0);
-    const VI validWord = FieldI(points, w, 10);
+    if (depth) hn::StoreU(w[9], d, depth + l0);
+    const VI validWord = hn::BitCast(di, w[10]);
     bits |= BitsOf(hn::RebindMask(d, hn::Ne(hn::And(validWord, hn::Set(di, 0xff)), hn::Zero(di)))) << l0;
   }
   *valid = bits & ((1u << lanes) - 1u);
 }
 
-/// Slot s's domain arrays, lanes l0..: the surface points at words w (11 a point) of `points`.
-HWY_INLINE void StoreDomains(const SurfacePoint* points, VI w, CombineLanes::Slot& s, size_t l0) {
+/// Slot s's domain arrays, lanes l0..: the surface points points[at[l]].
+HWY_INLINE void StoreDomains(const SurfacePoint* points, const int32_t* at, CombineLanes::Slot& s, size_t l0) {
   const DF d;
+  VF w[11];
+  PointWords(points, at, w);
   for (int c = 0; c < 3; ++c) {
-    hn::Store(FieldF(points, w, c), d, s.x[c] + l0);
-    hn::Store(FieldF(points, w, 3 + c), d, s.n[c] + l0);
-    hn::Store(FieldF(points, w, 6 + c), d, s.albedo[c] + l0);
+    hn::Store(w[c], d, s.x[c] + l0);
+    hn::Store(w[3 + c], d, s.n[c] + l0);
+    hn::Store(w[6 + c], d, s.albedo[c] + l0);
   }
 }
 
@@ -103,40 +116,45 @@ void TemporalInputs(const Reprojection& cam, Similarity sim, float cap, const Ne
     const VI pp = hn::IfThenElseZero(
         insideI, hn::Add(hn::Mul(hn::ConvertTo(di, hn::IfThenElseZero(inside, qy)), hn::Set(di, cam.width)),
                          hn::ConvertTo(di, hn::IfThenElseZero(inside, qx))));
-    const VI k4 = hn::ShiftLeft<2>(pp);
-    const VF kn[3] = {FieldF(prevKeys, k4, 0), FieldF(prevKeys, k4, 1), FieldF(prevKeys, k4, 2)};
-    const VF depth = hn::Sqrt(Dot3(dv, dv));
-    const MF use = hn::And(inside, SimilarLanes(n, depth, kn, FieldF(prevKeys, k4, 3), sim));
-    hn::Store(hn::BitCast(DU(), hn::IfThenElseZero(hn::RebindMask(di, use), hn::Set(di, 1))), DU(), pass + l0);
     hn::Store(pp, di, pps + l0);
+    VF key[4];
+    RecordQuads(prevKeys, pps + l0, 4, 0, key);
+    const VF depth = hn::Sqrt(Dot3(dv, dv));
+    const MF use = hn::And(inside, SimilarLanes(n, depth, key, key[3], sim));
+    hn::Store(hn::BitCast(DU(), hn::IfThenElseZero(hn::RebindMask(di, use), hn::Set(di, 1))), DU(), pass + l0);
     any |= BitsOf(use);
   }
   if (any == 0) return;
   // 2. The inputs: r[l] (slot 0) and the history prevFinal[pp] (slot 1), its M capped
   //    (std::min(h.M, cap M): cap M where it is less).
   CombineLanes::Slot &s0 = cl.slot[0], &s1 = cl.slot[1];
+  HWY_ALIGN int32_t self[16];  // r[l] for lane l
+  for (int l = 0; l < 16; ++l) self[l] = l;
   for (size_t l0 = 0; l0 < 16; l0 += N) {
-    const VI r6 = hn::Mul(hn::Iota(di, int32_t(l0)), hn::Set(di, 6));
-    const VI pp = hn::Load(di, pps + l0);
-    const VI h6 = hn::Mul(pp, hn::Set(di, 6));
-    hn::Store(hn::BitCast(DU(), FieldI(r, r6, 0)), DU(), s0.emitter + l0);
-    hn::Store(FieldF(r, r6, 1), d, s0.bx + l0);
-    hn::Store(FieldF(r, r6, 2), d, s0.by + l0);
-    hn::Store(FieldF(r, r6, 3), d, s0.W + l0);
-    const VF M0 = FieldF(r, r6, 4);
+    // The reservoirs' words 0-3 and 2-5 (emitter, bx, by, W, M, pHat): r[l] and prevFinal[pp].
+    VF r03[4], r25[4], h03[4], h25[4];
+    RecordQuads(r, self + l0, 6, 0, r03);
+    RecordQuads(r, self + l0, 6, 2, r25);
+    RecordQuads(prevFinal, pps + l0, 6, 0, h03);
+    RecordQuads(prevFinal, pps + l0, 6, 2, h25);
+    hn::Store(hn::BitCast(DU(), r03[0]), DU(), s0.emitter + l0);
+    hn::Store(r03[1], d, s0.bx + l0);
+    hn::Store(r03[2], d, s0.by + l0);
+    hn::Store(r03[3], d, s0.W + l0);
+    const VF M0 = r25[2];
     hn::Store(M0, d, s0.M + l0);
-    hn::Store(hn::BitCast(DU(), FieldI(prevFinal, h6, 0)), DU(), s1.emitter + l0);
-    hn::Store(FieldF(prevFinal, h6, 1), d, s1.bx + l0);
-    hn::Store(FieldF(prevFinal, h6, 2), d, s1.by + l0);
-    hn::Store(FieldF(prevFinal, h6, 3), d, s1.W + l0);
-    const VF capM = hn::Mul(hn::Set(d, cap), M0), hM = FieldF(prevFinal, h6, 4);
+    hn::Store(hn::BitCast(DU(), h03[0]), DU(), s1.emitter + l0);
+    hn::Store(h03[1], d, s1.bx + l0);
+    hn::Store(h03[2], d, s1.by + l0);
+    hn::Store(h03[3], d, s1.W + l0);
+    const VF capM = hn::Mul(hn::Set(d, cap), M0), hM = h25[2];
     hn::Store(hn::IfThenElse(hn::Lt(capM, hM), capM, hM), d, s1.M + l0);
     const VU p = hn::Load(DU(), pass + l0);
     hn::Store(p, DU(), s0.use + l0);
     hn::Store(p, DU(), s1.use + l0);
     if (prevPoints) {  // unbiased weights: the domains, and the targets there (slot 0's is pHat_q)
-      StoreDomains(prevPoints, hn::Mul(pp, hn::Set(di, 11)), s1, l0);
-      hn::Store(FieldF(prevFinal, h6, 5), d, s1.pHat + l0);
+      StoreDomains(prevPoints, pps + l0, s1, l0);
+      hn::Store(h25[3], d, s1.pHat + l0);
     }
   }
 }
@@ -168,18 +186,23 @@ void NeighbourInputs(const NeighbourKey* keys, const Reservoir* current, const S
       const hn::Mask<DI> inside = hn::And(inUse, hn::AndNot(hn::And(hn::Eq(nx, px), hn::Eq(ny, py)), inImage));
       // Lanes not in use read pixel 0 (their disc points may be stale).
       const VI q = hn::IfThenElseZero(inUse, hn::IfThenElse(inside, hn::Add(hn::Mul(ny, vW), nx), centre));
-      const VI k4 = hn::ShiftLeft<2>(q), r6 = hn::Mul(q, hn::Set(di, 6));
-      const VF kn[3] = {FieldF(keys, k4, 0), FieldF(keys, k4, 1), FieldF(keys, k4, 2)};
-      const MF use = hn::And(hn::RebindMask(d, inside), SimilarLanes(n, depth, kn, FieldF(keys, k4, 3), sim));
-      hn::Store(hn::BitCast(DU(), FieldI(current, r6, 0)), DU(), slot.emitter + l0);
-      hn::Store(FieldF(current, r6, 1), d, slot.bx + l0);
-      hn::Store(FieldF(current, r6, 2), d, slot.by + l0);
-      hn::Store(FieldF(current, r6, 3), d, slot.W + l0);
-      hn::Store(FieldF(current, r6, 4), d, slot.M + l0);
+      // The neighbours' records by quads of words: the key, the reservoir's words 0-3 and 2-5.
+      HWY_ALIGN int32_t at[16];
+      hn::Store(q, di, at);
+      VF key[4], r03[4], r25[4];
+      RecordQuads(keys, at, 4, 0, key);
+      RecordQuads(current, at, 6, 0, r03);
+      RecordQuads(current, at, 6, 2, r25);
+      const MF use = hn::And(hn::RebindMask(d, inside), SimilarLanes(n, depth, key, key[3], sim));
+      hn::Store(hn::BitCast(DU(), r03[0]), DU(), slot.emitter + l0);
+      hn::Store(r03[1], d, slot.bx + l0);
+      hn::Store(r03[2], d, slot.by + l0);
+      hn::Store(r03[3], d, slot.W + l0);
+      hn::Store(r25[2], d, slot.M + l0);
       hn::Store(hn::BitCast(DU(), hn::IfThenElseZero(hn::RebindMask(di, use), hn::Set(di, 1))), DU(), slot.use + l0);
       if (points) {  // unbiased weights: the domains, and the targets there
-        StoreDomains(points, hn::Mul(q, hn::Set(di, 11)), slot, l0);
-        hn::Store(FieldF(current, r6, 5), d, slot.pHat + l0);
+        StoreDomains(points, at, slot, l0);
+        hn::Store(r25[3], d, slot.pHat + l0);
       }
     }
   }
