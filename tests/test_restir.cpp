@@ -647,6 +647,7 @@ TEST(Candidates, BvhSmallSetEqualsGeneral) {
         BvhSource general(b.set, b.tracer, b.io, mode, 0.125, true, false);
         if (fallback == F::Power) small.setFallback(fallback), general.setFallback(fallback);
         uint32_t empty = 0, longest = 0;
+        BvhSource::Scratch sa, sb;  // one per source: the small path's state carries over points
         for (uint32_t k = 0; k < 64; ++k) {
           Sampler pr(17, 0, k, 0);
           SurfacePoint sp;
@@ -654,7 +655,6 @@ TEST(Candidates, BvhSmallSetEqualsGeneral) {
           sp.x = Vec3(-2 + 14 * pr.next(), -2 + 14 * pr.next(), -2 + 14 * pr.next());
           if (k % 8 == 7) sp.x = Vec3(300.0f + float(k), 100.0f, 100.0f);  // far from every box
           sp.n = Vec3(0, 1, 0);
-          BvhSource::Scratch sa, sb;
           const auto la = small.prepare(sp, sa), lb = general.prepare(sp, sb);
           ASSERT_EQ(la.count, lb.count) << "point " << k;
           for (uint32_t i = 0; i < la.count; ++i) ASSERT_EQ(la.relevant[i], lb.relevant[i]);

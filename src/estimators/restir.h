@@ -756,7 +756,6 @@ class Restir final : public Estimator {
   }
   /// bsdfMayCount's emitters, at most this many (a scan per point).
   static constexpr size_t kBoundEmitters = 64;
-  static_assert(kBoundEmitters >= simd::kShortList, "sourcePmfs' room");
   /// Each emitter's bounding sphere for bsdfMayCount, where it scans them.
   void makeBound() {
     bound_.clear();

@@ -160,9 +160,9 @@ void BvhSource::chooseSmallSet() {
            (fallback_ == Fallback::Uniform || fallback_ == Fallback::Power);
   all_ = CubeList{};
   smallFallback_.clear();
+  ++generation_;
   if (!small_) return;
-  smallPad_ = std::max(n_, simd::kShortList);
-  smallFallback_.assign(smallPad_, 0.0f);
+  smallFallback_.assign(n_, 0.0f);
   Local none;  // the uniform and power fallbacks' pmfs do not depend on the point
   for (uint32_t e = 0; e < n_; ++e) smallFallback_[e] = fallbackPmf(none, e), all_.overlapping.push_back(e);
   fillBounds(all_);

@@ -66,6 +66,18 @@ class BvhSource {
   /// a mixture per candidate. R(x) and every pmf are the same, bit for bit (the same tests,
   /// the same expressions).
   static constexpr uint32_t kSmallSet = 64;
+  /// Small sets, per thread: R(x) of the last point prepared, and what it determines, made again
+  /// only where R(x) (its bits), or for the table n_uni and M, differ from the last ones: p_R by
+  /// emitter, R(x)'s ListIndex, and the table of pmf(l, e, M) by emitter. Arrays padded for
+  /// simd::shortList and initialised throughout (zeros past the emitters).
+  struct SmallScratch {
+    std::array<uint32_t, kSmallSet + simd::kShortList> list{};
+    std::array<float, kSmallSet + simd::kShortList> pR{}, table{};
+    ListIndex index;
+    uint64_t mask = 0, generation = 0;  // generation: the source's (small_.generation) when p_R was made
+    uint32_t tableUni = 0, tableM = 0;
+    bool filled = false, tableFilled = false;
+  };
   struct Local {
     const uint32_t* relevant = nullptr;
     uint32_t count = 0;
@@ -80,8 +92,10 @@ class BvhSource {
     Vec3 n;
     const float* cdf = nullptr;
     float total = 0;
-    // Small sets: p_R(e) of every emitter (zero outside R(x)), in the scratch.
+    // Small sets: p_R(e) of every emitter (zero outside R(x)), and the scratch's state behind
+    // it (the pmf table, which sampleBlock makes when it needs it).
     const float* pR = nullptr;
+    SmallScratch* small = nullptr;
   };
   /// Cubes in the per-thread cache of prepare() (direct-mapped by grid coordinates).
   static constexpr uint32_t kCacheCells = 128;
@@ -125,9 +139,7 @@ class BvhSource {
     };
     std::vector<uint32_t> relevant;
     std::vector<float> cdf;  // bound weighting
-    // Small sets: R(x) and p_R by emitter, padded for simd::shortList (initialised throughout).
-    std::array<uint32_t, kSmallSet + simd::kShortList> smallList{};
-    std::array<float, kSmallSet + simd::kShortList> smallPR{};
+    SmallScratch small;      // small sets (smallSet())
     std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
     // Adaptive mode: the share s of recently seen grid cubes (direct-mapped by coordinates).
     struct Share {
@@ -281,12 +293,11 @@ class BvhSource {
     // The mixture's weights, once for the block.
     const uint32_t nUni = uniformCount(l, M);
     const float fM = float(M), fUni = float(nUni);
-    if (smallSet()) {
-      // The emitters as below, their pmfs from the point's table: the fallback's first, then
+    if (l.small) {
+      // Small sets: the emitters as below, their pmfs from the point's table: the fallback's first, then
       // R(x)'s.
       const int fromFallback = l.count == 0 ? n : int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
-      float table[kSmallSet + simd::kShortList];
-      smallTable(l, fM, fUni, table);
+      const float* table = smallTable(l, M, nUni);
       if (fallback_ == Fallback::Uniform) {  // UniformIndex's draws, then R(x)'s, in one pass
         drawShort(l.relevant, l.count, fromFallback, table, u, n, emitter, pmf);
       } else {
@@ -329,8 +340,8 @@ class BvhSource {
   }
   /// pmf(l, e, M) of every emitter (n of them) in one table (sourcePmfs), for small sets.
   bool pmfs(const Local& l, uint32_t M, uint32_t n, float* out) const {
-    if (!smallSet() || n != n_) return false;
-    smallTable(l, float(M), float(uniformCount(l, M)), out);
+    if (!smallSet() || !l.small || n != n_) return false;
+    std::copy_n(smallTable(l, M, uniformCount(l, M)), n, out);
     return true;
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
@@ -415,27 +426,30 @@ class BvhSource {
   bool smallSet() const { return small_; }
   /// Decides smallSet() for the current weighting and fallback, and makes its tables.
   void chooseSmallSet();
-  /// pmf(l, e, uint32_t(fM)) for every emitter e into table (smallSet(); fM and fUni as
-  /// sampleBlock forms them): p_F from the fallback's per-emitter table, p_R by each member's
-  /// position in R(x) (relevantPmf's value; zero elsewhere), mixed alike.
-  /// prepareBoxes() for small sets: R(x) by testing every box, and p_R of every emitter.
+  /// prepareBoxes() for small sets: R(x) by testing every box, and p_R of every emitter (as
+  /// relevantPmf gives it; the last point's where R(x) is the same).
   Local prepareSmall(const SurfacePoint& sp, Scratch& scratch) const {
+    SmallScratch& s = scratch.small;
     Local l;
     l.x = sp.x;
-    uint32_t* list = scratch.smallList.data();
+    uint32_t* list = s.list.data();
     if (!simd::boxesContaining(all_.bounds.data(), all_.stride, all_.overlapping.data(), n_, &sp.x.x, list, &l.count)) {
       l.count = 0;
       for (uint32_t e = 0; e < n_; ++e)
         if (boxes_[e].contains(sp.x)) list[l.count++] = e;
     }
-    l.relevant = list;
-    float* pR = scratch.smallPR.data();
-    std::fill_n(pR, n_, 0.0f);
-    if (l.count > 0) {
-      l.index = ListIndex(l.count);
-      l.index.pmfs([&](uint32_t i, float p) { pR[list[i]] = p; });  // relevantPmf's values
+    uint64_t mask = 0;
+    for (uint32_t i = 0; i < l.count; ++i) mask |= uint64_t(1) << list[i];
+    if (!s.filled || s.mask != mask || s.generation != generation_) {
+      std::fill_n(s.pR.data(), n_, 0.0f);
+      if (l.count > 0) {
+        s.index = ListIndex(l.count);
+        s.index.pmfs([&](uint32_t i, float p) { s.pR[list[i]] = p; });
+      }
+      s.mask = mask, s.generation = generation_, s.filled = true, s.tableFilled = false;
     }
-    l.pR = pR;
+    l.relevant = list, l.pR = s.pR.data(), l.small = &s;
+    if (l.count > 0) l.index = s.index;
     return l;
   }
   /// simd::shortList (the first fromAll draws uniform over all emitters, the others from the
@@ -446,17 +460,23 @@ class BvhSource {
     for (int j = 0; j < n; ++j)
       pmf[j] = table[emitter[j] = j < fromAll ? uniformIndexOf(u[j], n_) : list[uniformIndexOf(u[j], count)]];
   }
-  /// pmf(l, e, uint32_t(fM)) of every emitter e into table, zeros past them to smallPad_
-  /// entries (smallSet(); fM and fUni as sampleBlock forms them): mix() of p_R (l.pR) and p_F
-  /// (the fallback's, the same at every point).
-  void smallTable(const Local& l, float fM, float fUni, float* table) const {
+  /// The table of pmf(l, e, M) of every emitter e (smallSet(); l the scratch's last point,
+  /// nUni = uniformCount(l, M)): mix() of p_R (l.pR) and p_F (the fallback's, the same at every
+  /// point), in sampleBlock's expression; made where the last one was for another R(x), n_uni or
+  /// M.
+  const float* smallTable(const Local& l, uint32_t M, uint32_t nUni) const {
+    SmallScratch& s = *l.small;
+    if (s.tableFilled && s.tableUni == nUni && s.tableM == M) return s.table.data();
+    const float fM = float(M), fUni = float(nUni);
     const float* pF = smallFallback_.data();
     const float* pR = l.count == 0 ? pF : l.pR;  // pmf(): p_R = p_F where R(x) is empty
-    if (mode_ == Mode::Truncated) {
-      for (uint32_t e = 0; e < smallPad_; ++e) table[e] = pR[e];
-      return;
-    }
-    for (uint32_t e = 0; e < smallPad_; ++e) table[e] = mix(pR[e], pF[e], fM, fUni);
+    float* table = s.table.data();
+    if (mode_ == Mode::Truncated)
+      for (uint32_t e = 0; e < n_; ++e) table[e] = pR[e];
+    else
+      for (uint32_t e = 0; e < n_; ++e) table[e] = mix(pR[e], pF[e], fM, fUni);
+    s.tableUni = nUni, s.tableM = M, s.tableFilled = true;
+    return table;
   }
   /// The shared list of `cube`, or a region query made into the shared cache; null where it is
   /// made into `own` instead (the cache full, or the thread listing alone).
@@ -520,11 +540,12 @@ class BvhSource {
   void makeSpheres();
   std::unique_ptr<BoxQuery> query_;
   // Small sets (smallSet()): every box (all emitters' ids and rows for simd::boxesContaining),
-  // and the fallback's pmfs (the same at every point), zeros past n to smallPad_ entries.
+  // the fallback's pmfs (the same at every point), and a count of the changes (chooseSmallSet)
+  // that tells the scratches' state to start again.
   bool allowSmall_ = true, small_ = false;  // bvh.small; the small-set path applies
   CubeList all_;
   std::vector<float> smallFallback_;
-  uint32_t smallPad_ = 0;
+  uint64_t generation_ = 1;
   float cell_ = 0;       // side of the cache's cubes (0: no cache)
   float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)
   double boxesMs_ = 0, buildMs_ = 0;
