@@ -354,6 +354,71 @@ TEST(Animation, BvhUpdatesGiveTheRebuildsRelevantSet) {
   }
 }
 
+// The BVH source's small-set path (at most 64 emitters: every box tested, per-thread tables kept
+// from point to point) follows moving emitters: after each update() the same R(x), emitters and
+// pmfs as the general path, with the power fallback, whose pmfs move with the emitters, and the
+// scratches made anew after each update (as the estimators make them).
+TEST(Animation, BvhSmallSetFollowsMovingEmitters) {
+  const std::string path = writeScene("moving_small.json", R"({"meshes": [
+    {"builtin": "cornell"},
+    {"file": "quad.obj", "transform": {"translate": [0.5, 0.5, 0.5], "scale": 0.2},
+     "animation": {"keyframes": [{"time": 0}, {"time": 1, "translate": [0, 1, 0], "scale": 3}]}}
+  ]})");
+  Params p;
+  Scene s = loadScene(path, p);
+  RayTracer tracer(s);
+  EmitterSet emitters(s);
+  ASSERT_LE(emitters.size(), BvhSource::kSmallSet);
+  SceneMotion motion(s, tracer, emitters, 4.0, 0.0);
+  auto make = [&](const char* small, const char* threshold) {
+    Params keys;
+    keys.set("bvh.mode", "adaptive");
+    keys.set("bvh.fallback", "power");
+    keys.set("bvh.threshold", threshold);
+    keys.set("bvh.small", small);
+    return makeBvhSource(emitters, tracer, keys);
+  };
+  // Small boxes, and boxes that hold the whole scene (R(x) the same everywhere).
+  BvhSource small = make("true", "0.1"), general = make("false", "0.1");
+  BvhSource allSmall = make("true", "1e-6"), allGeneral = make("false", "1e-6");
+  const Box bounds = s.bounds();
+  for (uint32_t f = 0; f < 4; ++f) {
+    if (f > 0) {
+      ASSERT_TRUE(motion.pose(f));
+      small.update(), general.update(), allSmall.update(), allGeneral.update();
+    }
+    BvhSource::Scratch a, b, c, d;
+    Sampler rng(12, f, 0, 0);
+    for (int i = 0; i < 300; ++i) {
+      SurfacePoint sp;
+      sp.valid = true;
+      sp.n = {0, 1, 0};
+      for (int k = 0; k < 3; ++k) sp.x[k] = bounds.lo[k] + rng.next() * (bounds.hi[k] - bounds.lo[k]);
+      constexpr uint32_t M = 32;
+      float u[M];
+      for (float& v : u) v = rng.next();
+      auto expectSame = [&](const BvhSource& one, BvhSource::Scratch& sa, const BvhSource& other,
+                            BvhSource::Scratch& sb) {
+        const auto la = one.prepare(sp, sa), lb = other.prepare(sp, sb);
+        ASSERT_EQ(std::vector<uint32_t>(la.relevant, la.relevant + la.count),
+                  std::vector<uint32_t>(lb.relevant, lb.relevant + lb.count))
+            << "frame " << f << " point " << i;
+        float pa[M], pb[M];
+        uint32_t ea[M], eb[M];
+        one.sampleBlock(la, 0, M, u, int(M), ea, pa);
+        other.sampleBlock(lb, 0, M, u, int(M), eb, pb);
+        for (uint32_t j = 0; j < M; ++j) {
+          ASSERT_EQ(ea[j], eb[j]) << "frame " << f << " point " << i;
+          ASSERT_EQ(pa[j], pb[j]) << "frame " << f << " point " << i;
+          ASSERT_EQ(pa[j], other.pmf(lb, ea[j], M));
+        }
+      };
+      expectSame(small, a, general, b);
+      expectSame(allSmall, c, allGeneral, d);
+    }
+  }
+}
+
 TEST(Unbiased, MovingLights) {
   // Six lamps move, turn and grow over four frames (0.2 s apart): temporal reuse reads its
   // history's targets with the previous frame's emitters and the history's W takes the area

@@ -160,7 +160,6 @@ void BvhSource::chooseSmallSet() {
            (fallback_ == Fallback::Uniform || fallback_ == Fallback::Power);
   all_ = CubeList{};
   smallFallback_.clear();
-  ++generation_;
   if (!small_) return;
   smallFallback_.assign(n_, 0.0f);
   Local none;  // the uniform and power fallbacks' pmfs do not depend on the point

@@ -69,12 +69,13 @@ class BvhSource {
   /// Small sets, per thread: R(x) of the last point prepared, and what it determines, made again
   /// only where R(x) (its bits), or for the table n_uni and M, differ from the last ones: p_R by
   /// emitter, R(x)'s ListIndex, and the table of pmf(l, e, M) by emitter. Arrays padded for
-  /// simd::shortList and initialised throughout (zeros past the emitters).
+  /// simd::shortList and initialised throughout (zeros past the emitters). Like the cube
+  /// cache's cells, it is made anew after update() (a new scratch).
   struct SmallScratch {
     std::array<uint32_t, kSmallSet + simd::kShortList> list{};
     std::array<float, kSmallSet + simd::kShortList> pR{}, table{};
     ListIndex index;
-    uint64_t mask = 0, generation = 0;  // generation: the source's (small_.generation) when p_R was made
+    uint64_t mask = 0;
     uint32_t tableUni = 0, tableM = 0;
     bool filled = false, tableFilled = false;
   };
@@ -440,13 +441,13 @@ class BvhSource {
     }
     uint64_t mask = 0;
     for (uint32_t i = 0; i < l.count; ++i) mask |= uint64_t(1) << list[i];
-    if (!s.filled || s.mask != mask || s.generation != generation_) {
+    if (!s.filled || s.mask != mask) {
       std::fill_n(s.pR.data(), n_, 0.0f);
       if (l.count > 0) {
         s.index = ListIndex(l.count);
         s.index.pmfs([&](uint32_t i, float p) { s.pR[list[i]] = p; });
       }
-      s.mask = mask, s.generation = generation_, s.filled = true, s.tableFilled = false;
+      s.mask = mask, s.filled = true, s.tableFilled = false;
     }
     l.relevant = list, l.pR = s.pR.data(), l.small = &s;
     if (l.count > 0) l.index = s.index;
@@ -540,12 +541,10 @@ class BvhSource {
   void makeSpheres();
   std::unique_ptr<BoxQuery> query_;
   // Small sets (smallSet()): every box (all emitters' ids and rows for simd::boxesContaining),
-  // the fallback's pmfs (the same at every point), and a count of the changes (chooseSmallSet)
-  // that tells the scratches' state to start again.
+  // and the fallback's pmfs (the same at every point).
   bool allowSmall_ = true, small_ = false;  // bvh.small; the small-set path applies
   CubeList all_;
   std::vector<float> smallFallback_;
-  uint64_t generation_ = 1;
   float cell_ = 0;       // side of the cache's cubes (0: no cache)
   float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)
   double boxesMs_ = 0, buildMs_ = 0;
