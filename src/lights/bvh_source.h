@@ -295,8 +295,8 @@ class BvhSource {
     const uint32_t nUni = uniformCount(l, M);
     const float fM = float(M), fUni = float(nUni);
     if (l.small) {
-      // Small sets: the emitters as below, their pmfs from the point's table: the fallback's first, then
-      // R(x)'s.
+      // Small sets: the emitters as below, their pmfs from the point's table (the fallback's
+      // draws first, then R(x)'s).
       const int fromFallback = l.count == 0 ? n : int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
       const float* table = smallTable(l, M, nUni);
       if (fallback_ == Fallback::Uniform) {  // UniformIndex's draws, then R(x)'s, in one pass

@@ -143,9 +143,9 @@ bool sourceNearEmitter(const S& s, const typename S::Local& l, const SurfacePoin
     return true;
 }
 
-/// pmf(l, e, M) of the emitters e < n into out (room for n floats): in
-/// one table where the source makes one (`bool pmfs(l, M, n, out)`, returning false where it
-/// does not apply), else one by one; the same values either way.
+/// pmf(l, e, M) of the emitters e < n into out (room for n floats): in one table where the
+/// source makes one (`bool pmfs(l, M, n, out)`, returning false where it does not apply), else
+/// one by one; the same values either way.
 template <CandidateSource S>
 void sourcePmfs(const S& s, const typename S::Local& l, uint32_t M, uint32_t n, float* out) {
   if constexpr (requires {
