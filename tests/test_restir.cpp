@@ -638,53 +638,54 @@ TEST(Candidates, BvhBlockEqualsOneAtATime) {
 // the one-at-a-time and block draws, lists longer and shorter than two vectors.
 TEST(Candidates, BvhSmallSetEqualsGeneral) {
   using F = BvhSource::Fallback;
-  for (int emitters : {5, 12, 40, 64}) {
-    BvhScene b(emitters, 11);
-    b.io.threshold = 3e-4;  // large boxes: long lists
-    for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive, BvhSource::Mode::Adaptive})
-      for (F fallback : {F::Uniform, F::Power}) {
-        BvhSource small(b.set, b.tracer, b.io, mode, 0.125, true, true);
-        BvhSource general(b.set, b.tracer, b.io, mode, 0.125, true, false);
-        if (fallback == F::Power) small.setFallback(fallback), general.setFallback(fallback);
-        uint32_t empty = 0, longest = 0;
-        BvhSource::Scratch sa, sb;  // one per source: the small path's state carries over points
-        for (uint32_t k = 0; k < 64; ++k) {
-          Sampler pr(17, 0, k, 0);
-          SurfacePoint sp;
-          sp.valid = true;
-          sp.x = Vec3(-2 + 14 * pr.next(), -2 + 14 * pr.next(), -2 + 14 * pr.next());
-          if (k % 8 == 7) sp.x = Vec3(300.0f + float(k), 100.0f, 100.0f);  // far from every box
-          sp.n = Vec3(0, 1, 0);
-          const auto la = small.prepare(sp, sa), lb = general.prepare(sp, sb);
-          ASSERT_EQ(la.count, lb.count) << "point " << k;
-          for (uint32_t i = 0; i < la.count; ++i) ASSERT_EQ(la.relevant[i], lb.relevant[i]);
-          ASSERT_EQ(la.share, lb.share);
-          empty += la.count == 0, longest = std::max(longest, la.count);
-          for (uint32_t M : {1u, 8u, 40u}) {
-            Sampler rng(5, k, uint64_t(M), 0);
-            std::vector<float> u(M);
-            for (float& v : u) v = rng.next();
-            u[0] = 0.0f, u[M - 1] = 0x1.fffffep-1f;  // the ends of [0, 1)
-            for (uint32_t i0 = 0; i0 < M; i0 += 32) {
-              const int n = int(std::min(M - i0, 32u));
-              uint32_t ea[32], eb[32];
-              float pa[32], pb[32];
-              small.sampleBlock(la, i0, M, &u[i0], n, ea, pa);
-              general.sampleBlock(lb, i0, M, &u[i0], n, eb, pb);
-              for (int j = 0; j < n; ++j) {
-                ASSERT_EQ(ea[j], eb[j]) << emitters << " emitters, point " << k << ", M " << M << " i " << i0 + j;
-                ASSERT_EQ(pa[j], pb[j]);
-                ASSERT_EQ(pa[j], small.pmf(la, ea[j], M));
+  for (int emitters : {5, 12, 40, 64})
+    for (double threshold : {3e-4, 3e-6}) {  // large boxes, and boxes that hold the whole scene
+      BvhScene b(emitters, 11);
+      b.io.threshold = threshold;
+      for (auto mode : {BvhSource::Mode::Truncated, BvhSource::Mode::Defensive, BvhSource::Mode::Adaptive})
+        for (F fallback : {F::Uniform, F::Power}) {
+          BvhSource small(b.set, b.tracer, b.io, mode, 0.125, true, true);
+          BvhSource general(b.set, b.tracer, b.io, mode, 0.125, true, false);
+          if (fallback == F::Power) small.setFallback(fallback), general.setFallback(fallback);
+          uint32_t empty = 0, longest = 0;
+          BvhSource::Scratch sa, sb;  // one per source: the small path's state carries over points
+          for (uint32_t k = 0; k < 64; ++k) {
+            Sampler pr(17, 0, k, 0);
+            SurfacePoint sp;
+            sp.valid = true;
+            sp.x = Vec3(-2 + 14 * pr.next(), -2 + 14 * pr.next(), -2 + 14 * pr.next());
+            if (k % 8 == 7) sp.x = Vec3(300.0f + float(k), 100.0f, 100.0f);  // far from every box
+            sp.n = Vec3(0, 1, 0);
+            const auto la = small.prepare(sp, sa), lb = general.prepare(sp, sb);
+            ASSERT_EQ(la.count, lb.count) << "point " << k;
+            for (uint32_t i = 0; i < la.count; ++i) ASSERT_EQ(la.relevant[i], lb.relevant[i]);
+            ASSERT_EQ(la.share, lb.share);
+            empty += la.count == 0, longest = std::max(longest, la.count);
+            for (uint32_t M : {1u, 8u, 40u}) {
+              Sampler rng(5, k, uint64_t(M), 0);
+              std::vector<float> u(M);
+              for (float& v : u) v = rng.next();
+              u[0] = 0.0f, u[M - 1] = 0x1.fffffep-1f;  // the ends of [0, 1)
+              for (uint32_t i0 = 0; i0 < M; i0 += 32) {
+                const int n = int(std::min(M - i0, 32u));
+                uint32_t ea[32], eb[32];
+                float pa[32], pb[32];
+                small.sampleBlock(la, i0, M, &u[i0], n, ea, pa);
+                general.sampleBlock(lb, i0, M, &u[i0], n, eb, pb);
+                for (int j = 0; j < n; ++j) {
+                  ASSERT_EQ(ea[j], eb[j]) << emitters << " emitters, point " << k << ", M " << M << " i " << i0 + j;
+                  ASSERT_EQ(pa[j], pb[j]);
+                  ASSERT_EQ(pa[j], small.pmf(la, ea[j], M));
+                }
               }
             }
           }
+          EXPECT_GT(empty, 0u) << emitters;  // points with R(x) empty
+          if (emitters >= 40 && threshold < 1e-5) {
+            EXPECT_GT(longest, 16u) << emitters;  // lists past two AVX2 vectors
+          }
         }
-        EXPECT_GT(empty, 0u) << emitters;  // points with R(x) empty
-        if (emitters >= 40) {
-          EXPECT_GT(longest, 16u) << emitters;  // lists past two AVX2 vectors
-        }
-      }
-  }
+    }
 }
 
 // Unbiased reuse asks a domain's support through SourceSupport: for the truncated BVH source it
