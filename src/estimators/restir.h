@@ -739,8 +739,9 @@ class Restir final : public Estimator {
     if (bound_.empty()) return true;
     const float tau = opt_.bsdfCutoff, bsdfSide = 1.001f * (1.0f - tau) * float(N),
                 lightSide = tau * float(opt_.M) * kPi;
-    float pmf[kBoundEmitters];
-    sourcePmfs(*source_, local, opt_.M, uint32_t(bound_.size()), pmf);
+    // The source's table of pmfs where it has one, else pmf() for the emitters past the culls.
+    float pmfs[kBoundEmitters];
+    const bool table = sourcePmfTable(*source_, local, opt_.M, uint32_t(bound_.size()), pmfs);
     for (uint32_t e = 0; e < bound_.size(); ++e) {
       const Emitter& em = set_.emitters[e];
       const Vec3 d = bound_[e].centre - sp.x;
@@ -750,7 +751,8 @@ class Restir final : public Estimator {
       if (!em.twoSided() && plane < -slack) continue;  // behind a one-sided emitter
       const float h = std::fabs(plane) + slack, dMin = std::max(std::max(0.0f, dist - r - slack), h);
       const float d2 = dMin * dMin;
-      if (lightSide * pmf[e] * d2 * d2 < bsdfSide * em.area() * std::min(dMin, hx) * std::min(dMin, h)) return true;
+      const float pmf = table ? pmfs[e] : source_->pmf(local, e, opt_.M);
+      if (lightSide * pmf * d2 * d2 < bsdfSide * em.area() * std::min(dMin, hx) * std::min(dMin, h)) return true;
     }
     return false;
   }

@@ -48,18 +48,14 @@ const BvhSource::CubeList* BvhSource::cubeList(const std::array<int32_t, 3>& cub
   return it->second.get();
 }
 
-void BvhSource::containing(const CubeList& c, Vec3 x, std::vector<uint32_t>& out) const {
+uint32_t BvhSource::containing(const CubeList& c, Vec3 x, uint32_t* out) const {
   const uint32_t n = uint32_t(c.overlapping.size());
   // Box::contains for many boxes at a time (simd::boxesContaining), the ids that pass in order.
-  out.resize(n);
   uint32_t count = 0;
-  if (simd::boxesContaining(c.bounds.data(), c.stride, c.overlapping.data(), n, &x.x, out.data(), &count)) {
-    out.resize(count);
-    return;
-  }
-  out.clear();
+  if (simd::boxesContaining(c.bounds.data(), c.stride, c.overlapping.data(), n, &x.x, out, &count)) return count;
   for (uint32_t e : c.overlapping)
-    if (boxes_[e].contains(x)) out.push_back(e);
+    if (boxes_[e].contains(x)) out[count++] = e;
+  return count;
 }
 
 std::vector<Box> influenceBoxes(const EmitterSet& set, const InfluenceOptions& opt, const RayTracer& tracer) {

@@ -339,9 +339,9 @@ class BvhSource {
     }
     for (; j < n; ++j) pmf[j] = mix(pmf[j], fallbackPmf(l, emitter[j]), fM, fUni);
   }
-  /// pmf(l, e, M) of every emitter (n of them) in one table (sourcePmfs), for small sets.
+  /// pmf(l, e, M) of every emitter (n of them) in one table (sourcePmfTable), for small sets.
   bool pmfs(const Local& l, uint32_t M, uint32_t n, float* out) const {
-    if (!smallSet() || !l.small || n != n_) return false;
+    if (!l.small || n != n_) return false;
     std::copy_n(smallTable(l, M, uniformCount(l, M)), n, out);
     return true;
   }
@@ -434,11 +434,7 @@ class BvhSource {
     Local l;
     l.x = sp.x;
     uint32_t* list = s.list.data();
-    if (!simd::boxesContaining(all_.bounds.data(), all_.stride, all_.overlapping.data(), n_, &sp.x.x, list, &l.count)) {
-      l.count = 0;
-      for (uint32_t e = 0; e < n_; ++e)
-        if (boxes_[e].contains(sp.x)) list[l.count++] = e;
-    }
+    l.count = containing(all_, sp.x, list);
     uint64_t mask = 0;
     for (uint32_t i = 0; i < l.count; ++i) mask |= uint64_t(1) << list[i];
     if (!s.filled || s.mask != mask) {
@@ -517,7 +513,12 @@ class BvhSource {
   }
   /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
   /// test 16 boxes at once and compress the ids that pass; the same list either way).
-  void containing(const CubeList& c, Vec3 x, std::vector<uint32_t>& out) const;
+  void containing(const CubeList& c, Vec3 x, std::vector<uint32_t>& out) const {
+    out.resize(c.overlapping.size());
+    out.resize(containing(c, x, out.data()));
+  }
+  /// The same into out (room for c.overlapping.size() ids); returns their number.
+  uint32_t containing(const CubeList& c, Vec3 x, uint32_t* out) const;
 
   /// The two-level query's groups: emitters by animation (the static ones last), with local
   /// bounds that contain the world box at every pose of the animation.

@@ -143,16 +143,17 @@ bool sourceNearEmitter(const S& s, const typename S::Local& l, const SurfacePoin
     return true;
 }
 
-/// pmf(l, e, M) of the emitters e < n into out (room for n floats): in one table where the
-/// source makes one (`bool pmfs(l, M, n, out)`, returning false where it does not apply), else
-/// one by one; the same values either way.
+/// pmf(l, e, M) of the emitters e < n into out (room for n floats), where the source has them in
+/// one table (`bool pmfs(l, M, n, out)`, returning false where it does not apply); false, out
+/// untouched, where it has none: then ask pmf() for the emitters needed.
 template <CandidateSource S>
-void sourcePmfs(const S& s, const typename S::Local& l, uint32_t M, uint32_t n, float* out) {
+bool sourcePmfTable(const S& s, const typename S::Local& l, uint32_t M, uint32_t n, float* out) {
   if constexpr (requires {
                   { s.pmfs(l, M, n, out) } -> std::same_as<bool>;
                 })
-    if (s.pmfs(l, M, n, out)) return;
-  for (uint32_t e = 0; e < n; ++e) out[e] = s.pmf(l, e, M);
+    return s.pmfs(l, M, n, out);
+  else
+    return false;
 }
 
 template <CandidateSource S>
