@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "core/sampling.h"
+#include "estimators/bsdf_bound.h"
 #include "render_helpers.h"
 #include "simd/kernels.h"
 #include "simd/targets.h"
@@ -242,6 +243,46 @@ void expectBlockEqualsOneByOne(const Map& map, Sampler& rng, uint32_t count) {
   }
 }
 }  // namespace
+
+TEST(Simd, BsdfBoundEqualsScalar) {
+  // The BSDF bound's kernel against its scalar loop (which stops at the first emitter that may
+  // count) at random points near and far from random emitters, one- and two-sided, for sets of
+  // 1 emitter (each emitter's own answer) to 64 (partial vectors, several vectors), points on
+  // an emitter's plane and at its centroid among them. Both answers must occur often.
+  int answers[2] = {0, 0};
+  forEachSimdTarget([&](const std::string&) {
+    Sampler rng(95, 0, 0, 0);
+    auto vec = [&](float s) { return Vec3((rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s); };
+    for (uint32_t count : {1u, 2u, 7u, 15u, 16u, 17u, 33u, 64u})
+      for (int trial = 0; trial < 400; ++trial) {
+        EmitterSet set;
+        set.emitters.resize(count);
+        for (Emitter& em : set.emitters) {
+          const float size = std::exp2(rng.next() * 6.0f - 3.0f);
+          em.p0 = vec(8.0f), em.e1 = vec(size), em.e2 = vec(size);
+          const Vec3 c = cross(em.e1, em.e2);
+          em.n = normalize(c);
+          em.setArea(0.5f * length(c), rng.next() < 0.3f);
+        }
+        BsdfBound bound;
+        bound.build(set);
+        ASSERT_EQ(bound.size(), count);
+        std::vector<float> pmf((count + 15) / 16 * 16, 0.0f);
+        for (uint32_t e = 0; e < count; ++e) pmf[e] = (0.05f + rng.next()) / float(count);
+        const Emitter& near = set.emitters[rng.nextIndex(count)];
+        Vec3 x = near.centroid() + vec(std::exp2(rng.next() * 8.0f - 4.0f));
+        if (trial % 20 == 0) x = near.centroid();
+        if (trial % 20 == 1) x = near.point({rng.next() * 0.5f, rng.next() * 0.5f}) + near.e1 * 3.0f;  // its plane
+        const Vec3 n = normalize(vec(2.0f) + Vec3(0.0f, 0.0f, 1e-3f));
+        const float lightSide = 0.1f * 32.0f * kPi, bsdfSide = 1.001f * 0.9f * 4.0f;
+        const bool want = bound.mayCountScalar(x, n, lightSide, bsdfSide, [&](uint32_t e) { return pmf[e]; });
+        ASSERT_EQ(bound.mayCount(x, n, lightSide, bsdfSide, pmf.data()), want) << count << " " << trial;
+        ++answers[want];
+      }
+  });
+  EXPECT_GT(answers[0], 500);
+  EXPECT_GT(answers[1], 500);
+}
 
 TEST(Simd, UniformIndicesEqualScalar) {
   // The kernels behind UniformIndex::sampleBlock and pmfBlock, at sizes that divide 2^24 and

@@ -43,6 +43,7 @@
 #include "core/prefetch.h"
 #include "core/sampling.h"
 #include "core/transpose.h"
+#include "estimators/bsdf_bound.h"
 #include "estimators/resampling.h"
 #include "estimators/reuse_weights.h"
 #include "lights/candidate_source.h"
@@ -724,45 +725,25 @@ class Restir final : public Estimator {
   }
 
   /// `shared` weights: can a candidate at sp pass the cutoff, s_B(y) > tau for some point y of
-  /// some emitter e? s_B > tau iff tau M p_L(y) < (1 - tau) N p_B(y) (bsdfCounts), with
-  /// p_L = pmf_e / A_e and p_B(y) = cos_x |cos_y| / (pi d^2). Over the points of e:
-  /// d >= d_min, the larger of the distances to e's bounding sphere and to its plane (h);
-  /// d cos_y = h, and d cos_x <= h_x, how far e's sphere rises above x's tangent plane; so
-  /// pi p_B <= min(1, h_x / d_min) min(1, h / d_min) / d_min^2. None can where all of e lies
-  /// below x's horizon or x lies behind a one-sided e (pHat = 0 there, which sharedWeights'
-  /// rays and bsdfHit require). Where none can, every BSDF candidate's weight is 0 and no light
+  /// some emitter (BsdfBound)? Where none can, every BSDF candidate's weight is 0 and no light
   /// candidate takes a visibility ray: skipping the BSDF rays leaves the reservoir as it was
   /// (N stays the pixel's count, in its confidence M + N and its light candidates' densities).
-  /// Margins keep the bound above the floats' rounding. It scans every emitter with its exact
-  /// pmf, so it is made only for few emitters (kBoundEmitters; `bound_` empty otherwise: true).
+  /// The bound scans every emitter with its exact pmf, so it is made only for few emitters
+  /// (BsdfBound::kMaxEmitters; `bound_` empty otherwise: true). With the source's table of pmfs
+  /// it tests all emitters at once (the SIMD kernel); without, it asks pmf() only for the
+  /// emitters past the geometric culls.
   bool bsdfMayCount(const SurfacePoint& sp, const typename Source::Local& local, uint32_t N) const {
     if (bound_.empty()) return true;
     const float tau = opt_.bsdfCutoff, bsdfSide = 1.001f * (1.0f - tau) * float(N),
                 lightSide = tau * float(opt_.M) * kPi;
-    // The source's table of pmfs where it has one, else pmf() for the emitters past the culls.
-    float pmfs[kBoundEmitters];
-    const bool table = sourcePmfTable(*source_, local, opt_.M, uint32_t(bound_.size()), pmfs);
-    for (uint32_t e = 0; e < bound_.size(); ++e) {
-      const Emitter& em = set_.emitters[e];
-      const Vec3 d = bound_[e].centre - sp.x;
-      const float dist = length(d), r = bound_[e].radius, slack = 1e-4f * (dist + r);
-      const float hx = dot(sp.n, d) + r + slack, plane = dot(em.n, sp.x - em.p0);
-      if (hx <= 0) continue;                           // below the horizon
-      if (!em.twoSided() && plane < -slack) continue;  // behind a one-sided emitter
-      const float h = std::fabs(plane) + slack, dMin = std::max(std::max(0.0f, dist - r - slack), h);
-      const float d2 = dMin * dMin;
-      const float pmf = table ? pmfs[e] : source_->pmf(local, e, opt_.M);
-      if (lightSide * pmf * d2 * d2 < bsdfSide * em.area() * std::min(dMin, hx) * std::min(dMin, h)) return true;
-    }
-    return false;
+    if (const float* pmfs = sourcePmfTable(*source_, local, opt_.M, bound_.size()))
+      return bound_.mayCount(sp.x, sp.n, lightSide, bsdfSide, pmfs);
+    return bound_.mayCountScalar(sp.x, sp.n, lightSide, bsdfSide,
+                                 [&](uint32_t e) { return source_->pmf(local, e, opt_.M); });
   }
-  /// bsdfMayCount's emitters, at most this many (a scan per point).
-  static constexpr size_t kBoundEmitters = 64;
-  /// Each emitter's bounding sphere for bsdfMayCount, where it scans them.
   void makeBound() {
-    bound_.clear();
-    if (opt_.bsdf == 0 || !opt_.bsdfBound || !(opt_.bsdfCutoff > 0) || set_.size() > kBoundEmitters) return;
-    for (const Emitter& em : set_.emitters) bound_.push_back({em.centroid(), em.boundingRadius()});
+    bound_ = {};
+    if (opt_.bsdf > 0 && opt_.bsdfBound && opt_.bsdfCutoff > 0) bound_.build(set_);
   }
 
   /// The N BSDF candidates of the pixel at sp (prepared as `local`), from rng after its light
@@ -1059,11 +1040,7 @@ class Restir final : public Estimator {
   // BSDF candidates in the reused reservoir (`candidates.bsdf_reuse=shared` under reuse):
   // the weights of sharedWeights.
   bool sharedBsdf_ = false;
-  struct Sphere {
-    Vec3 centre;
-    float radius;
-  };
-  std::vector<Sphere> bound_;  // makeBound
+  BsdfBound bound_;  // makeBound
   /// The canonical input of pixel p's spatial reuse.
   const Reservoir& canonical(size_t p) const { return ownBsdf_ ? own_[p] : current_[p]; }
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;

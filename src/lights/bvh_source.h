@@ -339,11 +339,11 @@ class BvhSource {
     }
     for (; j < n; ++j) pmf[j] = mix(pmf[j], fallbackPmf(l, emitter[j]), fM, fUni);
   }
-  /// pmf(l, e, M) of every emitter (n of them) in one table (sourcePmfTable), for small sets.
-  bool pmfs(const Local& l, uint32_t M, uint32_t n, float* out) const {
-    if (!l.small || n != n_) return false;
-    std::copy_n(smallTable(l, M, uniformCount(l, M)), n, out);
-    return true;
+  /// pmf(l, e, M) of every emitter (n of them) in one table (sourcePmfTable), for small sets:
+  /// the scratch's, padded with zeros (SmallScratch).
+  const float* pmfs(const Local& l, uint32_t M, uint32_t n) const {
+    static_assert(kSmallSet + simd::kShortList >= (kSmallSet + 15) / 16 * 16, "readable to n rounded up to 16");
+    return l.small && n == n_ ? smallTable(l, M, uniformCount(l, M)) : nullptr;
   }
   /// The (mixture) pmf of emitter e for a candidate of a pixel with state l.
   float pmf(const Local& l, uint32_t e, uint32_t M) const {

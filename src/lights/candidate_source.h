@@ -143,17 +143,17 @@ bool sourceNearEmitter(const S& s, const typename S::Local& l, const SurfacePoin
     return true;
 }
 
-/// pmf(l, e, M) of the emitters e < n into out (room for n floats), where the source has them in
-/// one table (`bool pmfs(l, M, n, out)`, returning false where it does not apply); false, out
-/// untouched, where it has none: then ask pmf() for the emitters needed.
+/// The table of pmf(l, e, M) by emitter e < n, where the source has one (`const float* pmfs(l,
+/// M, n)`, null where it does not apply), readable to n rounded up to 16 entries (zeros past n);
+/// null where it has none: then ask pmf() for the emitters needed.
 template <CandidateSource S>
-bool sourcePmfTable(const S& s, const typename S::Local& l, uint32_t M, uint32_t n, float* out) {
+const float* sourcePmfTable(const S& s, const typename S::Local& l, uint32_t M, uint32_t n) {
   if constexpr (requires {
-                  { s.pmfs(l, M, n, out) } -> std::same_as<bool>;
+                  { s.pmfs(l, M, n) } -> std::same_as<const float*>;
                 })
-    return s.pmfs(l, M, n, out);
+    return s.pmfs(l, M, n);
   else
-    return false;
+    return nullptr;
 }
 
 template <CandidateSource S>

@@ -166,4 +166,20 @@ constexpr uint32_t kShortList = 32;
 bool shortList(const uint32_t* list, uint32_t count, int fromAll, uint32_t all, const float* table, uint32_t tableSize,
                const float* u, int n, uint32_t* emitter, float* pmf);
 
+// --- the BSDF bound (bound_kernel.cpp) ---
+
+/// BsdfBound's fields (estimators/bsdf_bound.h) of n emitters, each array readable to n
+/// rounded up to 16: bounding spheres (cx, cy, cz, r), planes (normal nx, ny, nz through corner
+/// px, py, pz), areas, and oneSided[e] != 0 where light leaves the front side only.
+struct BoundEmitters {
+  const float *cx, *cy, *cz, *r, *nx, *ny, *nz, *px, *py, *pz, *area;
+  const uint32_t* oneSided;
+  uint32_t n;
+};
+
+/// BsdfBound::mayCountScalar (*result) at point x with normal nrm (3 floats each), pmf[e] the
+/// source's pmf of emitter e (readable to n rounded up to 16).
+bool bsdfMayCount(const BoundEmitters& b, const float* x, const float* nrm, float lightSide, float bsdfSide,
+                  const float* pmf, bool* result);
+
 }  // namespace restir::simd
