@@ -5,12 +5,16 @@
 
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <vector>
 
+#include "core/counters.h"
 #include "core/error.h"
 #include "core/rng.h"
 #include "core/sampling.h"
 #include "estimators/bsdf_bound.h"
+#include "estimators/resampling.h"
+#include "estimators/reuse_weights.h"
 #include "render_helpers.h"
 #include "simd/kernels.h"
 #include "simd/targets.h"
@@ -282,6 +286,61 @@ TEST(Simd, BsdfBoundEqualsScalar) {
   });
   EXPECT_GT(answers[0], 500);
   EXPECT_GT(answers[1], 500);
+}
+
+TEST(Simd, PairwiseWeightsEqualScalar) {
+  // Pairwise MIS in lanes (the kernel that makes every slot's weight in one pass) against its
+  // scalar code, bit for bit, on random inputs: 1 to 12 slots, slots and samples in use or not,
+  // M of 0, lanes with one input (weight 1), random domains and targets; and the same count of
+  // target evaluations.
+  const ReuseWeight& pairwise = reuseWeight("pairwise");
+  ASSERT_NE(pairwise.lanes, nullptr);
+  Sampler rng(96, 0, 0, 0);
+  EmitterSet set;
+  set.emitters.resize(40);
+  auto vec = [&](float s) { return Vec3((rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s); };
+  for (Emitter& em : set.emitters) {
+    em.p0 = vec(6.0f) + Vec3(0.0f, 0.0f, 4.0f), em.e1 = vec(1.0f), em.e2 = vec(1.0f), em.Le = Vec3(1.0f) + vec(1.0f);
+    const Vec3 c = cross(em.e1, em.e2);
+    em.n = normalize(c);
+    em.setArea(0.5f * length(c), rng.next() < 0.3f);
+  }
+  for (int trial = 0; trial < 300; ++trial) {
+    auto in = std::make_unique<CombineLanes>();
+    in->lanes = kLanes, in->slots = 1 + int(rng.nextIndex(12)), in->domains = true;
+    alignas(64) float count[kLanes] = {}, Msum[kLanes] = {}, pHatQ[CombineLanes::kSlots][kLanes];
+    alignas(64) uint32_t sample[CombineLanes::kSlots][kLanes];
+    for (int i = 0; i < in->slots; ++i) {
+      CombineLanes::Slot& s = in->slot[i];
+      for (int l = 0; l < kLanes; ++l) {
+        s.use[l] = i == 0 || rng.next() < 0.8f;
+        s.M[l] = rng.next() < 0.1f ? 0.0f : float(1 + rng.nextIndex(20));
+        sample[i][l] = rng.next() < 0.85f;
+        s.emitter[l] = sample[i][l] ? rng.nextIndex(40) : 0xdeadbeefu;  // never read without a sample
+        s.bx[l] = 0.5f * rng.next(), s.by[l] = 0.5f * rng.next(), s.W[l] = rng.next();
+        s.pHat[l] = rng.next() < 0.1f ? 0.0f : rng.next();
+        pHatQ[i][l] = rng.next() < 0.2f ? 0.0f : rng.next();
+        const Vec3 x = vec(4.0f), n = normalize(vec(2.0f) + Vec3(0.0f, 0.0f, 0.5f)), a = Vec3(0.5f) + vec(0.5f);
+        for (int c = 0; c < 3; ++c) s.x[c][l] = x[c], s.n[c][l] = n[c], s.albedo[c][l] = a[c];
+        if (s.use[l]) count[l] += 1.0f, Msum[l] += s.M[l];
+      }
+    }
+    const LaneWeightContext ctx{*in, set, Msum, count, pHatQ, sample};
+    alignas(64) float want[CombineLanes::kSlots][kLanes], got[CombineLanes::kSlots][kLanes];
+    simd::pin("scalar");
+    const uint64_t evals0 = localCounters().targetEvals;
+    pairwise.lanes(ctx, want);
+    const uint64_t wantEvals = localCounters().targetEvals - evals0;
+    forEachSimdTarget([&](const std::string&) {
+      const uint64_t e0 = localCounters().targetEvals;
+      pairwise.lanes(ctx, got);
+      ASSERT_EQ(localCounters().targetEvals - e0, wantEvals) << trial;
+      for (int i = 0; i < in->slots; ++i)
+        for (int l = 0; l < kLanes; ++l)
+          ASSERT_TRUE(sameBits(got[i][l], want[i][l]))
+              << trial << " slot " << i << " lane " << l << ": " << got[i][l] << " against " << want[i][l];
+    });
+  }
 }
 
 TEST(Simd, UniformIndicesEqualScalar) {

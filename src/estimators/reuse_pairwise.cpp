@@ -5,6 +5,7 @@
 // They sum to one for every y and vanish outside each domain's support: unbiased, with O(n)
 // target evaluations (pHat_i(y_i), the target of input i's sample at its own domain, is the
 // value its reservoir stores).
+#include "core/counters.h"
 #include "estimators/reuse_weights.h"
 #include "simd/kernels.h"
 
@@ -35,6 +36,11 @@ void pairwiseWeights(const WeightContext& ctx, float* m) {
 }
 
 void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
+  uint64_t evals = 0;
+  if (simd::pairwiseLanes(ctx.set.emitters.data(), ctx.in, ctx.count, ctx.pHatQ, ctx.sample, m, &evals)) {
+    localCounters().targetEvals += evals;
+    return;
+  }
   const CombineLanes& in = ctx.in;
   const CombineLanes::Slot& s0 = in.slot[0];
   alignas(64) float k[kLanes], c[kLanes], t[kLanes], sum[kLanes];
@@ -42,15 +48,13 @@ void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
   for (int i = 0; i < in.slots; ++i) {
     // c = M_0 / k pHat_0(y_i).
     ctx.target(0, i, t);
-    if (!simd::pairwiseC(s0.M, k, t, c))
-      for (int l = 0; l < kLanes; ++l) c[l] = s0.M[l] / k[l] * t[l];
+    for (int l = 0; l < kLanes; ++l) c[l] = s0.M[l] / k[l] * t[l];
     if (i > 0) {
       ctx.ownTarget(i, t);
-      if (!simd::pairwiseOwn(ctx.count, k, c, in.slot[i].M, t, m[i]))
-        for (int l = 0; l < kLanes; ++l) {
-          const float ai = in.slot[i].M[l] * t[l];
-          m[i][l] = ctx.count[l] == 1.0f ? 1.0f : (ai + c[l] > 0 ? ai / (ai + c[l]) / k[l] : 0.0f);
-        }
+      for (int l = 0; l < kLanes; ++l) {
+        const float ai = in.slot[i].M[l] * t[l];
+        m[i][l] = ctx.count[l] == 1.0f ? 1.0f : (ai + c[l] > 0 ? ai / (ai + c[l]) / k[l] : 0.0f);
+      }
       continue;
     }
     // The canonical sample against every other input, in input order.
@@ -58,7 +62,6 @@ void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
     for (int j = 1; j < in.slots; ++j) {
       ctx.target(j, 0, t);
       const CombineLanes::Slot& sj = in.slot[j];
-      if (simd::pairwiseCanonical(c, sj.M, t, sj.use, sum)) continue;
       for (int l = 0; l < kLanes; ++l) {
         const float aj = sj.M[l] * t[l];
         sum[l] += (sj.use[l] & uint32_t(aj + c[l] > 0)) ? c[l] / (aj + c[l]) : 0.0f;

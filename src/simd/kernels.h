@@ -51,13 +51,13 @@ bool bothWeights(const float* pHat, const float* pmf, const float* area, const f
 bool resampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
                   int32_t slot, float* wSum, int32_t* kept, float* pHatY);
 
-/// pairwiseLanes (reuse_pairwise.cpp) in the 16 lanes: c[l] = M0[l] / k[l] * t0[l].
-bool pairwiseC(const float* M0, const float* k, const float* t0, float* c);
-/// pairwiseLanes' weight of a slot's own sample: with a = Mi ti, m[l] = 1 where count[l] == 1,
-/// else a / (a + c) / k where a + c > 0, else 0.
-bool pairwiseOwn(const float* count, const float* k, const float* c, const float* Mi, const float* ti, float* m);
-/// pairwiseLanes' canonical sum: sum[l] += c / (a + c) where use[l] and a + c > 0 (a = Mj tj).
-bool pairwiseCanonical(const float* c, const float* Mj, const float* tj, const uint32_t* use, float* sum);
+/// pairwiseLanes (estimators/reuse_pairwise.cpp) whole, in one pass: m[i][l], the pairwise MIS
+/// weight of slot i's sample in lane l, from the lanes' inputs `in` (with their domains), each
+/// lane's input count, pHat_q of each slot's sample (pHatQ) and the slots whose samples count
+/// (sample), as LaneWeightContext holds them; *evals the target evaluations at the other slots'
+/// domains (one per lane that takes the canonical sample there).
+bool pairwiseLanes(const Emitter* emitters, const CombineLanes& in, const float* count, const float (*pHatQ)[16],
+                   const uint32_t (*sample)[16], float (*m)[16], uint64_t* evals);
 
 /// LaneWeightContext::target's lanes in the 16 lanes: on[l] = 1 where use[l], sample[l] and
 /// M[l] > 0 (else 0), e[l] = emitter[l] there (else 0); *count the lanes on.

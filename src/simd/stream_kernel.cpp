@@ -200,35 +200,6 @@ void ResampleSlot(const float* m, const float* pHat, const float* W, const uint3
   }
 }
 
-void PairwiseC(const float* M0, const float* k, const float* t0, float* c) {
-  const DF d;
-  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d))
-    hn::StoreU(hn::Mul(hn::Div(hn::LoadU(d, M0 + l0), hn::LoadU(d, k + l0)), hn::LoadU(d, t0 + l0)), d, c + l0);
-}
-
-void PairwiseOwn(const float* count, const float* k, const float* c, const float* Mi, const float* ti, float* m) {
-  const DF d;
-  const VF one = hn::Set(d, 1.0f), zero = hn::Zero(d);
-  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
-    const VF a = hn::Mul(hn::LoadU(d, Mi + l0), hn::LoadU(d, ti + l0));
-    const VF s = hn::Add(a, hn::LoadU(d, c + l0));
-    const VF w = hn::IfThenElseZero(hn::Gt(s, zero), hn::Div(hn::Div(a, s), hn::LoadU(d, k + l0)));
-    hn::StoreU(hn::IfThenElse(hn::Eq(hn::LoadU(d, count + l0), one), one, w), d, m + l0);
-  }
-}
-
-void PairwiseCanonical(const float* c, const float* Mj, const float* tj, const uint32_t* use, float* sum) {
-  const DF d;
-  const DU du;
-  const VF zero = hn::Zero(d);
-  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
-    const VF cl = hn::LoadU(d, c + l0);
-    const VF s = hn::Add(hn::Mul(hn::LoadU(d, Mj + l0), hn::LoadU(d, tj + l0)), cl);
-    const MF on = hn::And(hn::RebindMask(d, hn::Ne(hn::LoadU(du, use + l0), hn::Zero(du))), hn::Gt(s, zero));
-    hn::StoreU(hn::Add(hn::LoadU(d, sum + l0), hn::IfThenElseZero(on, hn::Div(cl, s))), d, sum + l0);
-  }
-}
-
 uint32_t TargetLanesOn(const uint32_t* use, const uint32_t* sample, const float* M, const uint32_t* emitter,
                        uint32_t* on, uint32_t* e) {
   const DF d;
@@ -309,9 +280,6 @@ bool bothWeights(const float* pHat, const float* pmf, const float* area, const f
 HWY_EXPORT(LaneUniforms);
 HWY_EXPORT(ResampleSlot);
 HWY_EXPORT(LaneKeys);
-HWY_EXPORT(PairwiseC);
-HWY_EXPORT(PairwiseOwn);
-HWY_EXPORT(PairwiseCanonical);
 HWY_EXPORT(TargetLanesOn);
 HWY_EXPORT(OnLanes);
 
@@ -325,24 +293,6 @@ bool targetLanesOn(const uint32_t* use, const uint32_t* sample, const float* M, 
 bool onLanes(const uint32_t* on, const float* value, float* out) {
   if (scalarPinned()) return false;
   HWY_DYNAMIC_DISPATCH(OnLanes)(on, value, out);
-  return true;
-}
-
-bool pairwiseC(const float* M0, const float* k, const float* t0, float* c) {
-  if (scalarPinned()) return false;
-  HWY_DYNAMIC_DISPATCH(PairwiseC)(M0, k, t0, c);
-  return true;
-}
-
-bool pairwiseOwn(const float* count, const float* k, const float* c, const float* Mi, const float* ti, float* m) {
-  if (scalarPinned()) return false;
-  HWY_DYNAMIC_DISPATCH(PairwiseOwn)(count, k, c, Mi, ti, m);
-  return true;
-}
-
-bool pairwiseCanonical(const float* c, const float* Mj, const float* tj, const uint32_t* use, float* sum) {
-  if (scalarPinned()) return false;
-  HWY_DYNAMIC_DISPATCH(PairwiseCanonical)(c, Mj, tj, use, sum);
   return true;
 }
 
