@@ -244,59 +244,63 @@ void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeig
   if (!weight.lanes) throw std::logic_error("combineLanes: weight '" + weight.name + "' has no lanes form");
   // 1. M = sum M_i and n over each lane's inputs, in slot order (+ 0 for a slot not taken leaves
   //    the sum as a skipped input does).
-  alignas(64) float Msum[L] = {}, count[L] = {};
-  for (int i = 0; i < in.slots; ++i) {
-    const CombineLanes::Slot& s = in.slot[i];
-    for (int l = 0; l < L; ++l) {
-      const uint32_t use = uint32_t(l < lanes) & s.use[l];
-      Msum[l] += use ? s.M[l] : 0.0f;
-      count[l] += use ? 1.0f : 0.0f;
-    }
-  }
   // 2. Slot by slot across the lanes: the samples that count (combineReservoirs' test, NaN
   //    included: an input counts unless y is invalid or W, M <= 0) and pHat_q of each.
+  //    Both steps in one SIMD pass (simd::combineInputs), or in the scalar form below.
+  alignas(64) float Msum[L] = {}, count[L] = {};
   alignas(64) float pHatQ[CombineLanes::kSlots][L];
-  alignas(64) uint32_t sample[CombineLanes::kSlots][L], e[L];
+  alignas(64) uint32_t sample[CombineLanes::kSlots][L];
   uint64_t evals = 0;
-  for (int i = 0; i < in.slots; ++i) {
-    const CombineLanes::Slot& s = in.slot[i];
-    uint32_t anyValid = 0;
-    for (int l = 0; l < L; ++l) {
-      const uint32_t use = uint32_t(l < lanes) & s.use[l];
-      sample[i][l] = use & uint32_t(s.emitter[l] != UINT32_MAX) & uint32_t(!(s.W[l] <= 0)) & uint32_t(!(s.M[l] <= 0));
-      e[l] = sample[i][l] ? s.emitter[l] : 0u;
-      anyValid += sample[i][l];
+  if (!simd::combineInputs(set.emitters.data(), in, Msum, count, pHatQ, sample, &evals)) {
+    for (int i = 0; i < in.slots; ++i) {
+      const CombineLanes::Slot& s = in.slot[i];
+      for (int l = 0; l < L; ++l) {
+        const uint32_t use = uint32_t(l < lanes) & s.use[l];
+        Msum[l] += use ? s.M[l] : 0.0f;
+        count[l] += use ? 1.0f : 0.0f;
+      }
     }
-    evals += anyValid;
-    if (anyValid > 0) targetLanes(set, e, s.bx, s.by, in.x, in.n, in.albedo, pHatQ[i]);
-    for (int l = 0; l < L; ++l) pHatQ[i][l] = sample[i][l] ? pHatQ[i][l] : 0.0f;
+    alignas(64) uint32_t e[L];
+    for (int i = 0; i < in.slots; ++i) {
+      const CombineLanes::Slot& s = in.slot[i];
+      uint32_t anyValid = 0;
+      for (int l = 0; l < L; ++l) {
+        const uint32_t use = uint32_t(l < lanes) & s.use[l];
+        sample[i][l] = use & uint32_t(s.emitter[l] != UINT32_MAX) & uint32_t(!(s.W[l] <= 0)) & uint32_t(!(s.M[l] <= 0));
+        e[l] = sample[i][l] ? s.emitter[l] : 0u;
+        anyValid += sample[i][l];
+      }
+      evals += anyValid;
+      if (anyValid > 0) targetLanes(set, e, s.bx, s.by, in.x, in.n, in.albedo, pHatQ[i]);
+      for (int l = 0; l < L; ++l) pHatQ[i][l] = sample[i][l] ? pHatQ[i][l] : 0.0f;
+    }
   }
   localCounters().targetEvals += evals;
   // 3. The weights m_i (reuse_*.cpp).
   alignas(64) float m[CombineLanes::kSlots][L];
   weight.lanes(LaneWeightContext{in, set, Msum, count, pHatQ, sample}, m);
   // 4. Resample: w_i = m_i pHat_q(y_i) W_i, the weighted reservoir's running sum and keep test
-  //    (simd::resampleSlot, or its scalar form below). Every lane computes every value; a slot
-  //    not taken, or a sample without weight, contributes w = 0 and is never kept.
+  //    (in one SIMD pass, simd::resampleSlots, or in the scalar form below), the keep numbers
+  //    from each lane's stream, one dimension per input in use. Every lane computes every value;
+  //    a slot not taken, or a sample without weight, contributes w = 0 and is never kept.
   alignas(64) float wSum[L] = {}, pHatY[L] = {};
   alignas(64) int32_t kept[L];
-  alignas(64) uint32_t taken[L] = {};
-  for (int l = 0; l < L; ++l) kept[l] = -1;
-  for (int i = 0; i < in.slots; ++i) {
-    const CombineLanes::Slot& s = in.slot[i];
-    alignas(64) float u[L];
-    if (!simd::laneUniforms(in.key, in.dim, taken, u))
-      for (int l = 0; l < L; ++l) u[l] = Sampler::first(Sampler::hash(in.key[l], in.dim[l] + taken[l]));
-    for (int l = 0; l < L; ++l) taken[l] += uint32_t(l < lanes) & s.use[l];
-    if (simd::resampleSlot(m[i], pHatQ[i], s.W, sample[i], u, i, wSum, kept, pHatY)) continue;
-    for (int l = 0; l < L; ++l) {
-      const float p = pHatQ[i][l];
-      const float w = (sample[i][l] & uint32_t(p > 0)) ? m[i][l] * p * s.W[l] : 0.0f;
-      const float sum = wSum[l] + (w > 0 ? w : 0.0f);
-      wSum[l] = sum;
-      const bool keep = (w > 0) & (u[l] * sum < w);
-      kept[l] = keep ? i : kept[l];
-      pHatY[l] = keep ? p : pHatY[l];
+  if (!simd::resampleSlots(in, m, pHatQ, sample, wSum, kept, pHatY)) {
+    alignas(64) uint32_t taken[L] = {};
+    for (int l = 0; l < L; ++l) kept[l] = -1;
+    for (int i = 0; i < in.slots; ++i) {
+      const CombineLanes::Slot& s = in.slot[i];
+      for (int l = 0; l < L; ++l) {
+        const float u = Sampler::first(Sampler::hash(in.key[l], in.dim[l] + taken[l]));
+        taken[l] += uint32_t(l < lanes) & s.use[l];
+        const float p = pHatQ[i][l];
+        const float w = (sample[i][l] & uint32_t(p > 0)) ? m[i][l] * p * s.W[l] : 0.0f;
+        const float sum = wSum[l] + (w > 0 ? w : 0.0f);
+        wSum[l] = sum;
+        const bool keep = (w > 0) & (u * sum < w);
+        kept[l] = keep ? i : kept[l];
+        pHatY[l] = keep ? p : pHatY[l];
+      }
     }
   }
   // 5. W = wSum / pHat_q(y), M = sum M_i.

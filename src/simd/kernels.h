@@ -45,11 +45,19 @@ bool risWeights(const float* pHat, const float* pmf, const float* area, float in
 bool bothWeights(const float* pHat, const float* pmf, const float* area, const float* pB, float M, float N, int n,
                  float* w);
 
-/// One slot of combineLanes' resampling in the 16 lanes: w = m pHat W where sample[l] and
-/// pHat > 0 (else 0), then the running sum wSum += w (+ 0 where w <= 0) and the keep test
-/// u wSum < w, which sets kept[l] = slot and pHatY[l] = pHat[l].
-bool resampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
-                  int32_t slot, float* wSum, int32_t* kept, float* pHatY);
+// --- the combination of reservoirs in lanes (combine_kernel.cpp) ---
+
+/// combineLanes' (estimators/resampling.cpp) steps 1 and 2 for every slot of `in`: each lane's
+/// sum of M over the inputs in use (Msum) and their count, sample[i][l] = 1 where slot i's
+/// sample counts (in use, a sample, W > 0, M > 0), pHat_q of it at the lane's receiver there
+/// (pHatQ, 0 elsewhere); *evals the target evaluations (the samples that count).
+bool combineInputs(const Emitter* emitters, const CombineLanes& in, float* Msum, float* count, float (*pHatQ)[16],
+                   uint32_t (*sample)[16], uint64_t* evals);
+/// combineLanes' step 4 for every slot: with each lane's keep numbers hashed from its stream
+/// (in.key, in.dim, one dimension per input in use), w = m pHat_q W of the samples that count,
+/// the running sums wSum, the kept slot (kept, -1: none) and its pHat_q (pHatY).
+bool resampleSlots(const CombineLanes& in, const float (*m)[16], const float (*pHatQ)[16], const uint32_t (*sample)[16],
+                   float* wSum, int32_t* kept, float* pHatY);
 
 /// pairwiseLanes (estimators/reuse_pairwise.cpp) whole, in one pass: m[i][l], the pairwise MIS
 /// weight of slot i's sample in lane l, from the lanes' inputs `in` (with their domains), each
@@ -68,9 +76,6 @@ bool onLanes(const uint32_t* on, const float* value, float* out);
 
 /// The 16 lanes' stream keys key[l] = Sampler::keyOf(FrameKey{frameKey}, pixel[l], sample).
 bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key);
-
-/// The 16 lanes' keep numbers u[l] = Sampler::first(Sampler::hash(key[l], dim[l] + offset[l])).
-bool laneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offset, float* u);
 
 // --- layout (transpose_kernel.cpp) ---
 

@@ -11,33 +11,11 @@
 #include "core/rng.h"
 #include "simd/kernels.h"
 #include "simd/ops-inl.h"
+#include "simd/random-inl.h"
 #include "simd/targets.h"
 
 HWY_BEFORE_NAMESPACE();
 namespace restir::simd::HWY_NAMESPACE {
-
-/// Sampler::hash(key, dim) lane by lane, dim already zero-extended to 64 bits.
-template <class D64>
-HWY_INLINE hn::Vec<D64> Hash(D64 d, hn::Vec<D64> key, hn::Vec<D64> dim) {
-  return Mix64(d, hn::Xor(key, MulLo64By32(d, dim, hn::Set(d, Sampler::kDimStep))));
-}
-
-/// The 24-bit integers of Sampler::first(h) (the high 24 of the upper 56 bits) and second(h)
-/// (the low 24), in 32-bit lanes, as many as D64 has.
-template <class D64>
-HWY_INLINE hn::Vec<hn::Rebind<uint32_t, D64>> First24(D64, hn::Vec<D64> h) {
-  return hn::TruncateTo(hn::Rebind<uint32_t, D64>(), hn::ShiftRight<40>(h));
-}
-template <class D64>
-HWY_INLINE hn::Vec<hn::Rebind<uint32_t, D64>> Second24(D64 d, hn::Vec<D64> h) {
-  return hn::TruncateTo(hn::Rebind<uint32_t, D64>(), hn::And(hn::ShiftRight<8>(h), hn::Set(d, 0xffffffull)));
-}
-
-/// A 24-bit integer as the float in [0, 1) it stands for (exactly).
-template <class DF32>
-HWY_INLINE hn::Vec<DF32> Unit24(DF32 d, hn::Vec<hn::RebindToUnsigned<DF32>> v) {
-  return hn::Mul(hn::ConvertTo(d, hn::BitCast(hn::RebindToSigned<DF32>(), v)), hn::Set(d, 0x1p-24f));
-}
 
 /// Stores the n - i (at most Lanes(d)) first lanes of v at h + i.
 template <class D64>
@@ -167,39 +145,6 @@ void StreamLanes(const float* w, const float* u, int n, float* wSum, int32_t* ke
   }
 }
 
-/// Sampler::first(h) and second(h), floats in [0, 1), of the hashes h of the dimensions dim of
-/// the streams key: dim and key for the lanes of one vector of DF.
-HWY_INLINE void LaneNumbers(VU dim, const uint64_t* key, VF& a, VF& b) {
-  const DF d;
-  const DU du;
-  const hn::Repartition<uint64_t, DU> d64;
-  const hn::Half<DU> dh;
-  const auto hLo = Hash(d64, hn::LoadU(d64, key), hn::PromoteTo(d64, hn::LowerHalf(dh, dim)));
-  const auto hHi = Hash(d64, hn::LoadU(d64, key + hn::Lanes(d64)), hn::PromoteTo(d64, hn::UpperHalf(dh, dim)));
-  a = Unit24(d, hn::Combine(du, First24(d64, hHi), First24(d64, hLo)));
-  b = Unit24(d, hn::Combine(du, Second24(d64, hHi), Second24(d64, hLo)));
-}
-
-void ResampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
-                  int32_t slot, float* wSum, int32_t* kept, float* pHatY) {
-  const DF d;
-  const DI di;
-  const DU du;
-  const VF zero = hn::Zero(d);
-  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
-    const VF p = hn::LoadU(d, pHat + l0);
-    const VF wi = hn::Mul(hn::Mul(hn::LoadU(d, m + l0), p), hn::LoadU(d, W + l0));
-    const MF counts = hn::And(hn::RebindMask(d, hn::Ne(hn::LoadU(du, sample + l0), hn::Zero(du))), hn::Gt(p, zero));
-    const VF w = hn::IfThenElseZero(counts, wi);
-    const MF positive = hn::Gt(w, zero);
-    const VF sum = hn::Add(hn::LoadU(d, wSum + l0), hn::IfThenElseZero(positive, w));
-    hn::StoreU(sum, d, wSum + l0);
-    const MF keep = hn::And(positive, hn::Lt(hn::Mul(hn::LoadU(d, u + l0), sum), w));
-    hn::StoreU(hn::IfThenElse(hn::RebindMask(di, keep), hn::Set(di, slot), hn::LoadU(di, kept + l0)), di, kept + l0);
-    hn::StoreU(hn::IfThenElse(keep, p, hn::LoadU(d, pHatY + l0)), d, pHatY + l0);
-  }
-}
-
 uint32_t TargetLanesOn(const uint32_t* use, const uint32_t* sample, const float* M, const uint32_t* emitter,
                        uint32_t* on, uint32_t* e) {
   const DF d;
@@ -238,16 +183,6 @@ void LaneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t*
   }
 }
 
-void LaneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offset, float* u) {
-  const DF d;
-  const DU du;
-  for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
-    VF a, b;
-    LaneNumbers(hn::Add(hn::LoadU(du, dim + l0), hn::LoadU(du, offset + l0)), key + l0, a, b);
-    hn::StoreU(a, d, u + l0);
-  }
-}
-
 }  // namespace restir::simd::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -277,8 +212,6 @@ bool bothWeights(const float* pHat, const float* pmf, const float* area, const f
   HWY_DYNAMIC_DISPATCH(BothWeights)(pHat, pmf, area, pB, M, N, n, w);
   return true;
 }
-HWY_EXPORT(LaneUniforms);
-HWY_EXPORT(ResampleSlot);
 HWY_EXPORT(LaneKeys);
 HWY_EXPORT(TargetLanesOn);
 HWY_EXPORT(OnLanes);
@@ -299,19 +232,6 @@ bool onLanes(const uint32_t* on, const float* value, float* out) {
 bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key) {
   if (scalarPinned()) return false;
   HWY_DYNAMIC_DISPATCH(LaneKeys)(frameKey, pixel, sample, key);
-  return true;
-}
-
-bool resampleSlot(const float* m, const float* pHat, const float* W, const uint32_t* sample, const float* u,
-                  int32_t slot, float* wSum, int32_t* kept, float* pHatY) {
-  if (scalarPinned()) return false;
-  HWY_DYNAMIC_DISPATCH(ResampleSlot)(m, pHat, W, sample, u, slot, wSum, kept, pHatY);
-  return true;
-}
-
-bool laneUniforms(const uint64_t* key, const uint32_t* dim, const uint32_t* offset, float* u) {
-  if (scalarPinned()) return false;
-  HWY_DYNAMIC_DISPATCH(LaneUniforms)(key, dim, offset, u);
   return true;
 }
 
