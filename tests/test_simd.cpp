@@ -288,43 +288,72 @@ TEST(Simd, BsdfBoundEqualsScalar) {
   EXPECT_GT(answers[1], 500);
 }
 
-TEST(Simd, PairwiseWeightsEqualScalar) {
-  // Pairwise MIS in lanes (the kernel that makes every slot's weight in one pass) against its
-  // scalar code, bit for bit, on random inputs: 1 to 12 slots, slots and samples in use or not,
-  // M of 0, lanes with one input (weight 1), random domains and targets; and the same count of
-  // target evaluations.
-  const ReuseWeight& pairwise = reuseWeight("pairwise");
-  ASSERT_NE(pairwise.lanes, nullptr);
-  Sampler rng(96, 0, 0, 0);
-  EmitterSet set;
-  set.emitters.resize(40);
+namespace {
+/// n random emitters in front of the points randomLanes makes, a third two-sided.
+EmitterSet randomEmitters(Sampler& rng, uint32_t n) {
   auto vec = [&](float s) { return Vec3((rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s); };
+  EmitterSet set;
+  set.emitters.resize(n);
   for (Emitter& em : set.emitters) {
     em.p0 = vec(6.0f) + Vec3(0.0f, 0.0f, 4.0f), em.e1 = vec(1.0f), em.e2 = vec(1.0f), em.Le = Vec3(1.0f) + vec(1.0f);
     const Vec3 c = cross(em.e1, em.e2);
     em.n = normalize(c);
     em.setArea(0.5f * length(c), rng.next() < 0.3f);
   }
+  return set;
+}
+
+/// Random lanes of a combination over emitters [0, n): 1 to 12 slots, each lane's slots in use
+/// or not (slot 0 always), M of 0 in some, samples absent (emitter UINT32_MAX) in some, W of 0,
+/// negative or NaN in some; receivers and domains at random points.
+std::unique_ptr<CombineLanes> randomLanes(Sampler& rng, uint32_t n, int lanes) {
+  auto vec = [&](float s) { return Vec3((rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s, (rng.next() - 0.5f) * s); };
+  auto in = std::make_unique<CombineLanes>();
+  in->lanes = lanes, in->slots = 1 + int(rng.nextIndex(12)), in->domains = true;
+  auto point = [&](float* x, float* nrm, float* albedo, int l) {
+    const Vec3 p = vec(4.0f), nv = normalize(vec(2.0f) + Vec3(0.0f, 0.0f, 0.5f)), a = Vec3(0.5f) + vec(0.5f);
+    for (int c = 0; c < 3; ++c) x[c * kLanes + l] = p[c], nrm[c * kLanes + l] = nv[c], albedo[c * kLanes + l] = a[c];
+  };
+  for (int l = 0; l < kLanes; ++l) {
+    point(in->x[0], in->n[0], in->albedo[0], l);
+    in->key[l] = Sampler(97, 0, uint64_t(l), 0).key(), in->dim[l] = rng.nextIndex(100);
+  }
+  for (int i = 0; i < in->slots; ++i) {
+    CombineLanes::Slot& s = in->slot[i];
+    for (int l = 0; l < kLanes; ++l) {
+      s.use[l] = i == 0 || rng.next() < 0.8f;
+      s.M[l] = rng.next() < 0.1f ? 0.0f : float(1 + rng.nextIndex(20));
+      s.emitter[l] = rng.next() < 0.1f ? UINT32_MAX : rng.nextIndex(n);
+      s.bx[l] = 0.5f * rng.next(), s.by[l] = 0.5f * rng.next();
+      const float w = rng.next();
+      s.W[l] = w < 0.05f ? 0.0f : w < 0.08f ? -w : w < 0.1f ? std::nanf("") : 10.0f * w;
+      s.pHat[l] = rng.next() < 0.1f ? 0.0f : rng.next();
+      point(s.x[0], s.n[0], s.albedo[0], l);
+    }
+  }
+  return in;
+}
+}  // namespace
+
+TEST(Simd, PairwiseWeightsEqualScalar) {
+  // Pairwise MIS in lanes (the kernel that makes every slot's weight in one pass) against its
+  // scalar code, bit for bit, on random inputs (randomLanes, samples that count or not, pHat_q
+  // of 0 in some, lanes with one input: weight 1); and the same count of target evaluations.
+  const ReuseWeight& pairwise = reuseWeight("pairwise");
+  ASSERT_NE(pairwise.lanes, nullptr);
+  Sampler rng(96, 0, 0, 0);
+  const EmitterSet set = randomEmitters(rng, 40);
   for (int trial = 0; trial < 300; ++trial) {
-    auto in = std::make_unique<CombineLanes>();
-    in->lanes = kLanes, in->slots = 1 + int(rng.nextIndex(12)), in->domains = true;
+    const auto in = randomLanes(rng, 40, kLanes);
     alignas(64) float count[kLanes] = {}, Msum[kLanes] = {}, pHatQ[CombineLanes::kSlots][kLanes];
     alignas(64) uint32_t sample[CombineLanes::kSlots][kLanes];
-    for (int i = 0; i < in->slots; ++i) {
-      CombineLanes::Slot& s = in->slot[i];
+    for (int i = 0; i < in->slots; ++i)
       for (int l = 0; l < kLanes; ++l) {
-        s.use[l] = i == 0 || rng.next() < 0.8f;
-        s.M[l] = rng.next() < 0.1f ? 0.0f : float(1 + rng.nextIndex(20));
-        sample[i][l] = rng.next() < 0.85f;
-        s.emitter[l] = sample[i][l] ? rng.nextIndex(40) : 0xdeadbeefu;  // never read without a sample
-        s.bx[l] = 0.5f * rng.next(), s.by[l] = 0.5f * rng.next(), s.W[l] = rng.next();
-        s.pHat[l] = rng.next() < 0.1f ? 0.0f : rng.next();
+        const CombineLanes::Slot& s = in->slot[i];
+        sample[i][l] = s.emitter[l] != UINT32_MAX && rng.next() < 0.9f;
         pHatQ[i][l] = rng.next() < 0.2f ? 0.0f : rng.next();
-        const Vec3 x = vec(4.0f), n = normalize(vec(2.0f) + Vec3(0.0f, 0.0f, 0.5f)), a = Vec3(0.5f) + vec(0.5f);
-        for (int c = 0; c < 3; ++c) s.x[c][l] = x[c], s.n[c][l] = n[c], s.albedo[c][l] = a[c];
         if (s.use[l]) count[l] += 1.0f, Msum[l] += s.M[l];
       }
-    }
     const LaneWeightContext ctx{*in, set, Msum, count, pHatQ, sample};
     alignas(64) float want[CombineLanes::kSlots][kLanes], got[CombineLanes::kSlots][kLanes];
     simd::pin("scalar");
@@ -341,6 +370,42 @@ TEST(Simd, PairwiseWeightsEqualScalar) {
               << trial << " slot " << i << " lane " << l << ": " << got[i][l] << " against " << want[i][l];
     });
   }
+}
+
+TEST(Simd, CombineLanesEqualScalar) {
+  // A whole combination in lanes (its inputs' pass and its resampling pass, with each weight of
+  // the registry that has a lanes form) against the scalar code, bit for bit: every reservoir
+  // (sample, W, M, pHat) of random lanes (randomLanes: NaN and negative W, absent samples, M
+  // of 0, 1 to 16 lanes in use), and the same count of target evaluations.
+  Sampler rng(98, 0, 0, 0);
+  const EmitterSet set = randomEmitters(rng, 40);
+  int kept = 0;
+  for (const ReuseWeight& weight : reuseWeights()) {
+    if (!weight.lanes) continue;
+    SCOPED_TRACE("reuse.weights=" + weight.name);
+    for (int trial = 0; trial < 200; ++trial) {
+      const auto in = randomLanes(rng, 40, 1 + int(rng.nextIndex(kLanes)));
+      Reservoir want[kLanes], got[kLanes];
+      simd::pin("scalar");
+      const uint64_t evals0 = localCounters().targetEvals;
+      combineLanes(*in, set, weight, want);
+      const uint64_t wantEvals = localCounters().targetEvals - evals0;
+      for (int l = 0; l < in->lanes; ++l) kept += want[l].y.valid();
+      forEachSimdTarget([&](const std::string&) {
+        const uint64_t e0 = localCounters().targetEvals;
+        combineLanes(*in, set, weight, got);
+        ASSERT_EQ(localCounters().targetEvals - e0, wantEvals) << trial;
+        for (int l = 0; l < in->lanes; ++l) {
+          ASSERT_EQ(got[l].y.emitter, want[l].y.emitter) << trial << " lane " << l;
+          ASSERT_TRUE(sameBits(got[l].y.b.x, want[l].y.b.x) && sameBits(got[l].y.b.y, want[l].y.b.y)) << trial;
+          ASSERT_TRUE(sameBits(got[l].W, want[l].W))
+              << trial << " lane " << l << ": " << got[l].W << " against " << want[l].W;
+          ASSERT_TRUE(sameBits(got[l].M, want[l].M) && sameBits(got[l].pHat, want[l].pHat)) << trial << " lane " << l;
+        }
+      });
+    }
+  }
+  EXPECT_GT(kept, 1000);  // most lanes keep a sample: the resampling is exercised
 }
 
 TEST(Simd, UniformIndicesEqualScalar) {
