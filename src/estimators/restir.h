@@ -578,6 +578,10 @@ class Restir final : public Estimator {
       for (int px = x0; px < x1; ++px) {
         const int l = lanes++;
         const size_t p = pixel[l] = size_t(py) * g.width + px;
+        // The block's next point, while this one draws (the block's prefetch, one block ahead,
+        // has mostly left L1 by now: the emitter records pass through it).
+        const size_t next = px + 1 < x1 ? p + 1 : size_t(py + 1) * g.width + x0;
+        if (px + 1 < x1 || py + 1 < y1) prefetchRange(&g.points[next], 1);
         const SurfacePoint& sp = g.points[p];
         const size_t row = size_t(l) * M;
         c.count[l] = 0, c.trace[l] = false;
