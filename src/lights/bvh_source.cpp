@@ -145,7 +145,7 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
     shareCell_ = cell_ > 0 ? cell_ : 1.0f;
     if (!cache) cell_ = 0;
   }
-  if (cell_ > 0) cubes_ = std::make_unique<CubeCache>();
+  if (cell_ > 0) cubes_ = std::make_unique<CubeCache>(), invCell_ = 1.0 / double(cell_);
   boxesMs_ = std::chrono::duration<double, std::milli>(t1 - t0).count();
   buildMs_ = boxesMs_ + query_->buildMs() + (shareTree_ ? shareTree_->buildMs() : 0.0);
   chooseSmallSet();

@@ -139,6 +139,9 @@ class BvhSource {
       const CubeList& list() const { return shared ? *shared : own; }
     };
     std::vector<uint32_t> relevant;
+    // R(x) from a cube's list: room for the longest list seen, grown only (never cleared, so
+    // that a point's list costs no fill of the room first).
+    std::vector<uint32_t> listed;
     std::vector<float> cdf;  // bound weighting
     SmallScratch small;      // small sets (smallSet())
     std::vector<Cell> cells = std::vector<Cell>(kCacheCells);
@@ -243,20 +246,26 @@ class BvhSource {
       // Direct: without the cache, or while the probe says it misses too often.
       if (cell_ > 0) --scratch.bypassLeft, ++scratch.bypassed;
       sortedQuery(sp.x, scratch.relevant);
+      l.relevant = scratch.relevant.data(), l.count = uint32_t(scratch.relevant.size());
     } else {
       // The grid cube of x: its list (every box containing a point of the cube overlaps it).
-      const std::array<int32_t, 3> cube{gridCell(sp.x.x, cell_), gridCell(sp.x.y, cell_), gridCell(sp.x.z, cell_)};
+      // Near a cube's face x may land in the neighbour, whose region then holds x within its
+      // float bounds or fails the test below: R(x) is exact either way.
+      const std::array<int32_t, 3> cube{gridCellNear(sp.x.x, invCell_), gridCellNear(sp.x.y, invCell_),
+                                        gridCellNear(sp.x.z, invCell_)};
       auto& c = scratch.cells[gridHash(cube[0], cube[1], cube[2]) & (kCacheCells - 1)];
       if (!c.filled || c.cube != cube) {
         c.cube = cube, c.filled = true, c.shared = cubeList(cube, c.own, scratch);
         ++scratch.probeMisses;
       }
-      if (c.list().region.contains(sp.x)) {
-        containing(c.list(), sp.x, scratch.relevant);
+      if (const CubeList& list = c.list(); list.region.contains(sp.x)) {
+        if (scratch.listed.size() < list.overlapping.size()) scratch.listed.resize(list.overlapping.size());
+        l.relevant = scratch.listed.data(), l.count = containing(list, sp.x, scratch.listed.data());
       } else {  // not expected (the cube's float bounds hold the points of the cube), but exact
         sortedQuery(sp.x, scratch.relevant);
+        l.relevant = scratch.relevant.data(), l.count = uint32_t(scratch.relevant.size());
       }
-      scratch.probeRelevant += scratch.relevant.size();
+      scratch.probeRelevant += l.count;
       if (++scratch.probed == kProbePoints) {
         const bool listing = scratch.probeQueries * kMaxListShare > kProbePoints;
         const bool lookingUp = scratch.probeMisses * kMaxMissShare > kProbePoints;
@@ -265,7 +274,6 @@ class BvhSource {
         scratch.probed = scratch.probeMisses = scratch.probeQueries = 0, scratch.probeRelevant = 0;
       }
     }
-    l.relevant = scratch.relevant.data(), l.count = uint32_t(scratch.relevant.size());
     if (l.count > 0) l.index = ListIndex(l.count);
     return l;
   }
@@ -511,13 +519,9 @@ class BvhSource {
     if (fallback_ == Fallback::Tree) return tree_->pmf(l.tree, e, 1);
     return uniform_.pmf(e);
   }
-  /// out = the emitters of c.overlapping whose box contains x, in their order (AVX-512 builds
-  /// test 16 boxes at once and compress the ids that pass; the same list either way).
-  void containing(const CubeList& c, Vec3 x, std::vector<uint32_t>& out) const {
-    out.resize(c.overlapping.size());
-    out.resize(containing(c, x, out.data()));
-  }
-  /// The same into out (room for c.overlapping.size() ids); returns their number.
+  /// The emitters of c.overlapping whose box contains x, in their order, into out (room for
+  /// c.overlapping.size() ids; the SIMD kernel tests a vector of boxes at once and compresses
+  /// the ids that pass, the same list either way); returns their number.
   uint32_t containing(const CubeList& c, Vec3 x, uint32_t* out) const;
 
   /// The two-level query's groups: emitters by animation (the static ones last), with local
@@ -547,6 +551,7 @@ class BvhSource {
   CubeList all_;
   std::vector<float> smallFallback_;
   float cell_ = 0;       // side of the cache's cubes (0: no cache)
+  double invCell_ = 0;   // 1 / cell_
   float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)
   double boxesMs_ = 0, buildMs_ = 0;
   Fallback fallback_ = Fallback::Uniform;
