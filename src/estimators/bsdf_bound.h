@@ -19,7 +19,8 @@ namespace restir {
 /// p_B(y) = cos_x |cos_y| / (pi d^2). Over the points of e: d >= d_min, the larger of the
 /// distances to e's bounding sphere and to its plane (h); d cos_y = h, and d cos_x <= h_x, how far
 /// e's sphere rises above x's tangent plane; so pi p_B <= min(1, h_x / d_min) min(1, h / d_min) /
-/// d_min^2. None can where all of e lies below x's horizon or x lies behind a one-sided e.
+/// d_min^2. None can where all of e lies below x's horizon or x lies behind a one-sided e (pHat
+/// = 0 there, which Restir's sharedWeights rays and bsdfHit require).
 /// Margins (`slack`) keep the bound above the floats' rounding.
 /// With lightSide = tau M pi and bsdfSide = (1 - tau) N (times a margin), e may count where
 ///   lightSide pmf_e d_min^4 < bsdfSide A_e min(d_min, h_x) min(d_min, h).
