@@ -51,8 +51,8 @@ uint64_t CombineInputs(const Emitter* emitters, const CombineLanes& in, float* M
       const VF M = hn::LoadU(d, s.M + l0), W = hn::LoadU(d, s.W + l0);
       sumM = hn::Add(sumM, hn::IfThenElseZero(use, M));
       n = hn::Add(n, hn::IfThenElseZero(use, one));
-      // 2. The samples that count (a sample, W > 0 and M > 0, NaN failing neither) and their
-      //    pHat_q (emitter 0 read where none counts).
+      // 2. The samples that count (a sample, and neither W nor M <= 0: a NaN counts, as in
+      //    combineReservoirs' test) and their pHat_q (emitter 0 read where none counts).
       const VU emitter = hn::LoadU(du, s.emitter + l0);
       const MF counts = hn::And(hn::And(use, hn::RebindMask(d, hn::Ne(emitter, none))),
                                 hn::And(hn::Not(hn::Le(W, zero)), hn::Not(hn::Le(M, zero))));
