@@ -96,17 +96,12 @@ struct Uninitialized {
 
 /// The cell of coordinate v in a grid of side `cell`: floor(v / cell), clamped to +-1e9 (a
 /// NaN goes to the low end).
-inline int32_t gridCell(float v, double cell) {
-  const double t = std::floor(double(v) / cell);
-  return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9));
-}
+inline int32_t clampedCell(double t) { return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9)); }
+inline int32_t gridCell(float v, double cell) { return clampedCell(std::floor(double(v) / cell)); }
 /// gridCell by a multiply with invCell = 1 / cell instead of a division: the same cell but
 /// where v lies within rounding of a boundary, where it may give the neighbour (for caches
 /// that check the cell's bounds before they use it).
-inline int32_t gridCellNear(float v, double invCell) {
-  const double t = std::floor(double(v) * invCell);
-  return int32_t(t >= -1e9 && t <= 1e9 ? t : (t > 0 ? 1e9 : -1e9));
-}
+inline int32_t gridCellNear(float v, double invCell) { return clampedCell(std::floor(double(v) * invCell)); }
 /// A spatial hash of grid cell (i, j, k) and a tag, for direct-mapped caches.
 inline uint32_t gridHash(int32_t i, int32_t j, int32_t k, uint32_t tag = 0) {
   return uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u ^ tag * 2654435761u;

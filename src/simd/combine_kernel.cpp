@@ -23,9 +23,7 @@ namespace restir::simd::HWY_NAMESPACE {
 /// The lanes where slot `dj` takes a sample: in use, with M > 0, and the sample there
 /// (LaneWeightContext::target's test, targetLanesOn).
 HWY_INLINE MF Takes(const CombineLanes::Slot& dj, const uint32_t* sample, size_t l0) {
-  const DU du;
-  const VU both = hn::And(hn::LoadU(du, dj.use + l0), hn::LoadU(du, sample + l0));
-  return hn::And(hn::RebindMask(DF(), hn::Ne(both, hn::Zero(du))), hn::Gt(hn::LoadU(DF(), dj.M + l0), hn::Zero(DF())));
+  return TakesSample(dj.use + l0, sample + l0, dj.M + l0);
 }
 
 /// The lanes l < lanes of a vector starting at lane l0.
@@ -124,8 +122,9 @@ uint64_t PairwiseLanes(const Emitter* emitters, const CombineLanes& in, const fl
     const VF n = hn::LoadU(d, count + l0), k = hn::Sub(n, one), M0 = hn::LoadU(d, s0.M + l0);
     const MF single = hn::Eq(n, one);
     // c = M_0 / k pHat_0(y_i) of slot i's sample (pHat_0 = pHat_q).
+    const VF M0k = hn::Div(M0, k);
     auto c = [&](int i) {
-      return hn::Mul(hn::Div(M0, k), hn::IfThenElseZero(Takes(s0, sample[i], l0), hn::LoadU(d, pHatQ[i] + l0)));
+      return hn::Mul(M0k, hn::IfThenElseZero(Takes(s0, sample[i], l0), hn::LoadU(d, pHatQ[i] + l0)));
     };
     // 1. Each other slot's own sample: m_i = a_i / (a_i + c) / k, a_i = M_i pHat_i(y_i).
     for (int i = 1; i < in.slots; ++i) {

@@ -49,7 +49,7 @@ bool bothWeights(const float* pHat, const float* pmf, const float* area, const f
 
 /// combineLanes' (estimators/resampling.cpp) steps 1 and 2 for every slot of `in`: each lane's
 /// sum of M over the inputs in use (Msum) and their count, sample[i][l] = 1 where slot i's
-/// sample counts (in use, a sample, W > 0, M > 0), pHat_q of it at the lane's receiver there
+/// sample counts (in use, a sample, neither W nor M <= 0), pHat_q of it at the lane's receiver there
 /// (pHatQ, 0 elsewhere); *evals the target evaluations (the samples that count).
 bool combineInputs(const Emitter* emitters, const CombineLanes& in, float* Msum, float* count, float (*pHatQ)[16],
                    uint32_t (*sample)[16], uint64_t* evals);

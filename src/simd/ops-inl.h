@@ -121,6 +121,14 @@ HWY_INLINE VF Dot3(const VF* a, const VF* b) {
   return hn::Add(hn::Add(hn::Mul(a[0], b[0]), hn::Mul(a[1], b[1])), hn::Mul(a[2], b[2]));
 }
 
+/// The lanes of a vector where a domain takes a sample (LaneWeightContext::target's test): use
+/// and sample both set, and M > 0, from the vector's lanes at use, sample and M.
+HWY_INLINE MF TakesSample(const uint32_t* use, const uint32_t* sample, const float* M) {
+  const DU du;
+  const VU both = hn::And(hn::LoadU(du, use), hn::LoadU(du, sample));
+  return hn::And(hn::RebindMask(DF(), hn::Ne(both, hn::Zero(du))), hn::Gt(hn::LoadU(DF(), M), hn::Zero(DF())));
+}
+
 /// The bits of mask m (lane i: bit i), for at most 16 lanes.
 HWY_INLINE uint32_t BitsOf(MF m) {
   uint8_t bytes[8] = {};

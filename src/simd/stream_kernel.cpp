@@ -149,11 +149,10 @@ uint32_t TargetLanesOn(const uint32_t* use, const uint32_t* sample, const float*
                        uint32_t* on, uint32_t* e) {
   const DF d;
   const DU du;
-  const VU zero = hn::Zero(du), one = hn::Set(du, 1u);
+  const VU one = hn::Set(du, 1u);
   uint32_t count = 0;
   for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
-    const MF m = hn::And(hn::RebindMask(d, hn::Ne(hn::And(hn::LoadU(du, use + l0), hn::LoadU(du, sample + l0)), zero)),
-                         hn::Gt(hn::LoadU(d, M + l0), hn::Zero(d)));
+    const MF m = TakesSample(use + l0, sample + l0, M + l0);
     const auto mu = hn::RebindMask(du, m);
     hn::StoreU(hn::IfThenElseZero(mu, one), du, on + l0);
     hn::StoreU(hn::IfThenElseZero(mu, hn::LoadU(du, emitter + l0)), du, e + l0);
