@@ -34,13 +34,7 @@ void sampleDiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k
     discOffsetsOf(Sampler::hash(key[l], dim[l]++), k, [&](int i, float x, float y) { dx[i][l] = x, dy[i][l] = y; });
 }
 
-ListIndex::ListIndex(uint32_t n) : n_(n) {
-  constexpr uint32_t S = uint32_t(kUnits);
-  if (n == 0 || n > S) throw std::invalid_argument("ListIndex, UniformIndex: n must be in [1, 2^24]");
-  const uint32_t q = S / n;  // in 32 bits: made at every shading point
-  r_ = S - q * n, s_ = r_ == 0 ? 0 : n - r_;
-  pWide_ = float(double(q + 1) * 0x1p-24), pNarrow_ = float(double(q) * 0x1p-24);
-}
+void ListIndex::badLength() { throw std::invalid_argument("ListIndex, UniformIndex: n must be in [1, 2^24]"); }
 
 UniformIndex::UniformIndex(uint32_t n) : widths_(n), wide_((size_t(n) + 31) / 32, 0) {
   for (uint32_t i = 0; i < n; ++i)

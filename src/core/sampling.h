@@ -94,7 +94,15 @@ inline uint32_t uniformIndexOf(float u, uint32_t n) { return std::min(uint32_t(d
 class ListIndex {
  public:
   ListIndex() = default;
-  explicit ListIndex(uint32_t n);
+  /// Inline: made at every shading point (its fields read at once, where an out-of-line
+  /// constructor's narrow stores stall the wider loads that copy them).
+  explicit ListIndex(uint32_t n) : n_(n) {
+    constexpr uint32_t S = uint32_t(kUnits);
+    if (n == 0 || n > S) badLength();
+    const uint32_t q = S / n;  // in 32 bits
+    r_ = S - q * n, s_ = r_ == 0 ? 0 : n - r_;
+    pWide_ = float(double(q + 1) * 0x1p-24), pNarrow_ = float(double(q) * 0x1p-24);
+  }
   uint32_t size() const { return n_; }
   uint32_t sample(float u) const { return uniformIndexOf(u, n_); }
   /// Index i takes q + 1 numbers where a multiple of n lies in [i r, (i + 1) r), that is where
@@ -120,6 +128,7 @@ class ListIndex {
   float pNarrow() const { return pNarrow_; }
 
  private:
+  [[noreturn, gnu::cold]] static void badLength();
   uint32_t n_ = 0, r_ = 0, s_ = 0;
   float pWide_ = 0, pNarrow_ = 0;
 };

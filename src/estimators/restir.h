@@ -611,7 +611,7 @@ class Restir final : public Estimator {
     }
     // Lane l's reservoir of the light candidates streamed by `st`, then, with `bsdf`, its BSDF
     // candidates after them.
-    auto reservoir = [&](const StreamingLanes& st, int l, bool bsdf) {
+    auto reservoir = [&](const StreamingLanes& st, int l, bool bsdf, Reservoir& r) {
       StreamingReservoir sr;
       sr.wSum = st.wSum[l];
       if (st.kept[l] >= 0) {
@@ -623,13 +623,13 @@ class Restir final : public Estimator {
         const BsdfCandidate& b = c.bsdf[size_t(l) * opt_.bsdf + j];
         sr.update(b.y, b.w, b.pHat, b.u);
       }
-      return finishInitial(g.points[pixel[l]], sr, N);
+      finishInitial(g.points[pixel[l]], sr, N, r);
     };
     Reservoir r[kLanes], rB[kLanes];  // rB: with own BSDF candidates
     for (int l = 0; l < lanes; ++l) {
       if (!g.points[pixel[l]].valid) continue;
-      r[l] = reservoir(s, l, !ownBsdf_);
-      if (ownBsdf_) rB[l] = reservoir(sB, l, true);
+      reservoir(s, l, !ownBsdf_, r[l]);
+      if (ownBsdf_) reservoir(sB, l, true, rB[l]);
     }
     if (temporal.previous) {
       const uint64_t c0 = cycleCount();
@@ -831,8 +831,8 @@ class Restir final : public Estimator {
       drawBsdfCandidates(sp, local, rng, N, trace, bsdf);
       StreamingReservoir& withBsdf = ownBsdf_ ? sB : s;
       for (uint32_t j = 0; j < N; ++j) withBsdf.update(bsdf[j].y, bsdf[j].w, bsdf[j].pHat, bsdf[j].u);
-      r = finishInitial(sp, s, ownBsdf_ ? 0 : N);
-      if (ownBsdf_) own_[p] = finishInitial(sp, sB, N);
+      finishInitial(sp, s, ownBsdf_ ? 0 : N, r);
+      if (ownBsdf_) finishInitial(sp, sB, N, own_[p]);
     } else if (ownBsdf_) {
       own_[p] = r;
     }
@@ -991,11 +991,11 @@ class Restir final : public Estimator {
 
   /// The initial reservoir of a pixel from its streamed candidates: W = wSum / pHat(y) and
   /// M (M + N with its N BSDF candidates), its sample dropped (W = 0) when `reuse.visibility`
-  /// finds it occluded.
-  Reservoir finishInitial(const SurfacePoint& sp, const StreamingReservoir& s, uint32_t N) const {
-    Reservoir r{s.y, s.contributionWeight(), float(opt_.M + N), s.pHatY};
+  /// finds it occluded. Into r field by field (a Reservoir made on the stack and copied would be
+  /// read back wide from narrow stores, which stalls the candidate stage at every pixel).
+  void finishInitial(const SurfacePoint& sp, const StreamingReservoir& s, uint32_t N, Reservoir& r) const {
+    r.y = s.y, r.W = s.contributionWeight(), r.M = float(opt_.M + N), r.pHat = s.pHatY;
     if (opt_.combine.visibility && r.W > 0 && !sampleVisible(tracer_, sp, set_, r.y)) r.W = 0;
-    return r;
   }
 
   /// Slots 1..k of the lanes of cl: neighbour i of lane l (offsets in nb) with its key test

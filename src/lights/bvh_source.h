@@ -204,7 +204,8 @@ class BvhSource {
   /// R(x) in increasing emitter order (so that candidates are a function of (seed, frame,
   /// pixel) only, whatever Embree's traversal order or the cache's state).
   Local prepare(const SurfacePoint& sp, Scratch& scratch) const {
-    Local l = prepareBoxes(sp, scratch);
+    Local l;  // one Local, filled in place (prepare's one return: no copy of it)
+    prepareBoxes(sp, scratch, l);
     if (weighting_ == Weighting::Bound && l.count > 0) weigh(l, sp.n, scratch);
     if (mode_ == Mode::Defensive) l.share = fraction_;
     if (mode_ == Mode::Adaptive && sp.valid) l.share = adaptiveShare(sp.x, scratch);
@@ -235,13 +236,12 @@ class BvhSource {
     }
     return false;
   }
-  /// prepare()'s R(x) part.
-  Local prepareBoxes(const SurfacePoint& sp, Scratch& scratch) const {
-    if (smallSet() && sp.valid) return prepareSmall(sp, scratch);
+  /// prepare()'s R(x) part, into l (default-made).
+  void prepareBoxes(const SurfacePoint& sp, Scratch& scratch, Local& l) const {
+    if (smallSet() && sp.valid) return prepareSmall(sp, scratch, l);
     scratch.relevant.clear();
-    Local l;
     l.relevant = scratch.relevant.data(), l.x = sp.x;
-    if (!sp.valid) return l;
+    if (!sp.valid) return;
     if (cell_ <= 0 || scratch.bypassLeft > 0) {
       // Direct: without the cache, or while the probe says it misses too often.
       if (cell_ > 0) --scratch.bypassLeft, ++scratch.bypassed;
@@ -275,7 +275,6 @@ class BvhSource {
       }
     }
     if (l.count > 0) l.index = ListIndex(l.count);
-    return l;
   }
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
@@ -437,9 +436,8 @@ class BvhSource {
   void chooseSmallSet();
   /// prepareBoxes() for small sets: R(x) by testing every box, and p_R of every emitter (as
   /// relevantPmf gives it; the last point's where R(x) is the same).
-  Local prepareSmall(const SurfacePoint& sp, Scratch& scratch) const {
+  void prepareSmall(const SurfacePoint& sp, Scratch& scratch, Local& l) const {
     SmallScratch& s = scratch.small;
-    Local l;
     l.x = sp.x;
     uint32_t* list = s.list.data();
     l.count = containing(all_, sp.x, list);
@@ -455,7 +453,6 @@ class BvhSource {
     }
     l.relevant = list, l.pR = s.pR.data(), l.small = &s;
     if (l.count > 0) l.index = s.index;
-    return l;
   }
   /// simd::shortList (the first fromAll draws uniform over all emitters, the others from the
   /// list), or the same values one by one.

@@ -40,9 +40,12 @@ HWY_INLINE hn::Vec<D64> MulLo64(D64 d, hn::Vec<D64> a, hn::Vec<D64> b) {
   // AVX-512DQ, part of Highway's AVX3 target, has the multiply itself.
   if constexpr (hn::MaxLanes(D64()) == 8) return hn::Vec<D64>{_mm512_mullo_epi64(a.raw, b.raw)};
 #endif
+  // The cross terms summed before their one shift (the same bits: the sum is mod 2^64).
   const hn::Repartition<uint32_t, D64> d32;
+  const auto lo = hn::MulEven(hn::BitCast(d32, a), hn::BitCast(d32, b));
+  const auto aLbH = hn::MulEven(hn::BitCast(d32, a), hn::BitCast(d32, hn::ShiftRight<32>(b)));
   const auto aHbL = hn::MulEven(hn::BitCast(d32, hn::ShiftRight<32>(a)), hn::BitCast(d32, b));
-  return hn::Add(MulLo64By32(d, a, b), hn::ShiftLeft<32>(aHbL));
+  return hn::Add(lo, hn::ShiftLeft<32>(hn::Add(aLbH, aHbL)));
 }
 
 /// mix64 (core/rng.h) lane by lane.
