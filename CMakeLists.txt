@@ -70,6 +70,15 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release")
   if(RESTIR_HAVE_VECTOR_WIDTH_512)
     target_compile_options(restir_options INTERFACE -mprefer-vector-width=512)
   endif()
+  # Zeroing a small object (a candidate source's Local at every shading point, the stage
+  # loops' per-block state) in SSE stores up to 256 bytes and by a call to memset past that:
+  # GCC's generic tuning uses `rep stosq` from about 128 bytes, which costs tens of cycles to
+  # start (about 3% of a `restir` frame and 6% of a `restir-bvh` one on `city`, on AMD Zen 5).
+  # x86 GCC only; elsewhere the check fails and the compiler's own choice stands.
+  check_cxx_compiler_flag(-mmemset-strategy=vector_loop:256:noalign,libcall:-1:noalign RESTIR_HAVE_MEMSET_STRATEGY)
+  if(RESTIR_HAVE_MEMSET_STRATEGY)
+    target_compile_options(restir_options INTERFACE -mmemset-strategy=vector_loop:256:noalign,libcall:-1:noalign)
+  endif()
 endif()
 
 # The library: everything but the CLI entry point.

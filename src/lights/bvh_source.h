@@ -254,7 +254,8 @@ class BvhSource {
       const std::array<int32_t, 3> cube{gridCellNear(sp.x.x, invCell_), gridCellNear(sp.x.y, invCell_),
                                         gridCellNear(sp.x.z, invCell_)};
       auto& c = scratch.cells[gridHash(cube[0], cube[1], cube[2]) & (kCacheCells - 1)];
-      if (!c.filled || c.cube != cube) {
+      // Compared coordinate by coordinate (std::array's != is a call to memcmp).
+      if (!c.filled || c.cube[0] != cube[0] || c.cube[1] != cube[1] || c.cube[2] != cube[2]) {
         c.cube = cube, c.filled = true, c.shared = cubeList(cube, c.own, scratch);
         ++scratch.probeMisses;
       }
