@@ -67,6 +67,33 @@ TEST(Simd, HashesEqualSamplerHash) {
   });
 }
 
+TEST(Simd, DiscOffsetsLanesEqualScalar) {
+  // Every lane count and k from random streams, dimensions near 2^32 too: the lanes in use get
+  // discOffsetsOf's points of their stream's next dimension, bit for bit, and only their
+  // dimensions move on.
+  forEachSimdTarget([&](const std::string& target) {
+    for (int t = 0; t < 200; ++t) {
+      Sampler pick(43, 0, uint64_t(t), 0);
+      const int lanes = 1 + int(pick.nextIndex(kDiscLanes)), k = 1 + int(pick.nextIndex(64));
+      alignas(64) uint64_t key[kDiscLanes];
+      alignas(64) uint32_t dim[kDiscLanes], dim0[kDiscLanes];
+      for (int l = 0; l < kDiscLanes; ++l) {
+        key[l] = Sampler::keyOf(FrameKey(9, uint32_t(t)), uint64_t(t) * 131 + uint64_t(l), 3);
+        dim[l] = dim0[l] = t % 4 == 0 ? 0xffffffffu - pick.nextIndex(3) : pick.nextIndex(1u << 20);
+      }
+      alignas(64) float dx[64][kDiscLanes], dy[64][kDiscLanes];
+      sampleDiscOffsetsLanes(key, dim, lanes, k, dx, dy);
+      for (int l = 0; l < kDiscLanes; ++l) {
+        ASSERT_EQ(dim[l], l < lanes ? dim0[l] + 1 : dim0[l]) << target << " lane " << l;
+        if (l >= lanes) continue;
+        discOffsetsOf(Sampler::hash(key[l], dim0[l]), k, [&](int i, float x, float y) {
+          ASSERT_TRUE(sameBits(dx[i][l], x) && sameBits(dy[i][l], y)) << target << " lane " << l << " point " << i;
+        });
+      }
+    }
+  });
+}
+
 TEST(Simd, CandidateNumbersAndWeightsEqualScalar) {
   forEachSimdTarget([&](const std::string&) {
     for (int t = 0; t < 300; ++t) {

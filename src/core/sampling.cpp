@@ -30,6 +30,8 @@ void sampleDiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k
                             float (*dy)[kDiscLanes]) {
   if (lanes <= 0 || k <= 0) return;
   if (lanes > kDiscLanes || k > 64) throw std::logic_error("sampleDiscOffsetsLanes: more than 16 lanes or 64 points");
+  static_assert(kDiscLanes == 16 && (kDiscTableSize & (kDiscTableSize - 1)) == 0, "the kernel's lanes and mask");
+  if (simd::discOffsetsLanes(key, dim, lanes, k, discTable(), kDiscTableSize, dx, dy)) return;
   for (int l = 0; l < lanes; ++l)
     discOffsetsOf(Sampler::hash(key[l], dim[l]++), k, [&](int i, float x, float y) { dx[i][l] = x, dy[i][l] = y; });
 }

@@ -77,6 +77,13 @@ bool onLanes(const uint32_t* on, const float* value, float* out);
 /// The 16 lanes' stream keys key[l] = Sampler::keyOf(FrameKey{frameKey}, pixel[l], sample).
 bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key);
 
+/// sampleDiscOffsetsLanes (core/sampling.h) for all 16 lanes: the k <= 64 disc points of lane l
+/// from the hash of its stream (key[l], dim[l]) and the points' table (discTable(), `size`
+/// points, a power of two) into (dx[i][l], dy[i][l]), the same values; dim[l] goes on by one in
+/// the lanes l < lanes (the others' points are made and not used).
+bool discOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, const float* table, uint32_t size,
+                      float (*dx)[16], float (*dy)[16]);
+
 // --- layout (transpose_kernel.cpp) ---
 
 /// 16 rows of n floats (row l at in + l * stride) to n rows of 16: out[i * 16 + l] =

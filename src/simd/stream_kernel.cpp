@@ -182,6 +182,42 @@ void LaneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t*
   }
 }
 
+/// discOffsetsLanes: each vector of lanes hashes its streams' next dimension, then gathers its
+/// k points from the table with discOffsetsOf's symmetry (the high bits of the hash: 13 of start,
+/// the swap of the coordinates, the two signs).
+void DiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, const float* table, uint32_t size,
+                      float (*dx)[16], float (*dy)[16]) {
+  const DF d;
+  const DU du;
+  const DI di;
+  const hn::Repartition<uint64_t, DU> d64;
+  const hn::Rebind<uint32_t, decltype(d64)> d32;
+  const hn::Half<DU> dh;
+  const size_t N = hn::Lanes(d), N64 = hn::Lanes(d64);
+  const auto one = hn::Set(du, 1u), sign = hn::Set(du, 0x80000000u), mask = hn::Set(du, size - 1);
+  for (size_t l = 0; l < 16; l += N) {
+    const VU dims = hn::LoadU(du, dim + l);
+    const auto hLo = Hash(d64, hn::LoadU(d64, key + l), hn::PromoteTo(d64, hn::LowerHalf(dh, dims)));
+    const auto hHi = Hash(d64, hn::LoadU(d64, key + l + N64), hn::PromoteTo(d64, hn::UpperHalf(dh, dims)));
+    // The hashes' upper 32 bits: h >> 51 is top >> 19, bit 48 of h is bit 16 of top, and so on.
+    const VU top =
+        hn::Combine(du, hn::TruncateTo(d32, hn::ShiftRight<32>(hHi)), hn::TruncateTo(d32, hn::ShiftRight<32>(hLo)));
+    const VU start = hn::ShiftRight<19>(top), swap = hn::And(hn::ShiftRight<16>(top), one);
+    const VU flipX = hn::And(hn::ShiftLeft<14>(top), sign), flipY = hn::And(hn::ShiftLeft<13>(top), sign);
+    for (int i = 0; i < k; ++i) {
+      const VU at = hn::And(hn::Add(start, hn::Set(du, uint32_t(i))), mask);
+      const VU first = hn::Add(hn::Add(at, at), swap);  // 2 at + swap, then 2 at + (swap ^ 1)
+      const VU second = hn::Add(hn::Add(at, at), hn::Xor(swap, one));
+      const VU x = hn::Xor(hn::BitCast(du, hn::GatherIndex(d, table, hn::BitCast(di, first))), flipX);
+      const VU y = hn::Xor(hn::BitCast(du, hn::GatherIndex(d, table, hn::BitCast(di, second))), flipY);
+      hn::StoreU(hn::BitCast(d, x), d, dx[i] + l);
+      hn::StoreU(hn::BitCast(d, y), d, dy[i] + l);
+    }
+    const size_t inUse = size_t(lanes) > l ? size_t(lanes) - l : 0;
+    hn::StoreU(hn::IfThenElse(hn::FirstN(du, inUse), hn::Add(dims, one), dims), du, dim + l);
+  }
+}
+
 }  // namespace restir::simd::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -212,6 +248,7 @@ bool bothWeights(const float* pHat, const float* pmf, const float* area, const f
   return true;
 }
 HWY_EXPORT(LaneKeys);
+HWY_EXPORT(DiscOffsetsLanes);
 HWY_EXPORT(TargetLanesOn);
 HWY_EXPORT(OnLanes);
 
@@ -231,6 +268,13 @@ bool onLanes(const uint32_t* on, const float* value, float* out) {
 bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key) {
   if (scalarPinned()) return false;
   HWY_DYNAMIC_DISPATCH(LaneKeys)(frameKey, pixel, sample, key);
+  return true;
+}
+
+bool discOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, const float* table, uint32_t size,
+                      float (*dx)[16], float (*dy)[16]) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(DiscOffsetsLanes)(key, dim, lanes, k, table, size, dx, dy);
   return true;
 }
 
