@@ -1,6 +1,8 @@
 // Each sampling routine against its density (chi-square, Šidák-corrected over the file).
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "core/rng.h"
 #include "core/sampling.h"
 #include "lights/emitters.h"
@@ -288,4 +290,29 @@ TEST(Rng, DiscLanesEqualSampleDiscOffsets) {
   // A fresh Sampler and resume(keyOf(...), 0) are the same stream.
   Sampler a(FrameKey(2, 3), 4, 5), b = Sampler::resume(Sampler::keyOf(FrameKey(2, 3), 4, 5), 0);
   for (int i = 0; i < 8; ++i) ASSERT_EQ(a.next(), b.next());
+}
+
+TEST(Grid, CellsByMultiplyEqualDivision) {
+  // GridCells against gridCell's division: random coordinates, and coordinates on and next to
+  // cell boundaries (k side, one float step either way), where the product and the quotient
+  // may round to opposite sides; sides of every scale, NaN and infinities.
+  Sampler rng(47, 0, 0, 0);
+  const double sides[] = {1.0, 0.1, 0.37, 1e-6, 3.3e-3, 12.5, 0.2500001, double(0.3f), 1e3};
+  for (double side : sides) {
+    const GridCells cells(side);
+    for (int t = 0; t < 200000; ++t) {
+      float v;
+      if (t % 2 == 0) {
+        v = float((rng.next() * 2.0f - 1.0f) * 1e4f * float(side));
+      } else {
+        const double k = std::floor((rng.next() * 2.0f - 1.0f) * 5000.0f);
+        v = float(k * side);
+        const int step = int(rng.nextIndex(5)) - 2;
+        for (int s = 0; s < std::abs(step); ++s) v = std::nextafter(v, step > 0 ? INFINITY : -INFINITY);
+      }
+      ASSERT_EQ(cells(v), gridCell(v, side)) << "side " << side << " v " << v;
+    }
+    for (float v : {0.0f, -0.0f, NAN, INFINITY, -INFINITY, 3e38f, -3e38f, 1e-30f, -1e-30f})
+      ASSERT_EQ(cells(v), gridCell(v, side)) << "side " << side << " v " << v;
+  }
 }

@@ -102,6 +102,20 @@ inline int32_t gridCell(float v, double cell) { return clampedCell(std::floor(do
 /// where v lies within rounding of a boundary, where it may give the neighbour (for caches
 /// that check the cell's bounds before they use it).
 inline int32_t gridCellNear(float v, double invCell) { return clampedCell(std::floor(double(v) * invCell)); }
+/// gridCell for one side, by a multiply with 1 / side: the same cell, bit for bit. The product
+/// is within 2^-51 of the quotient relatively, so where it lies more than 2^-48 (relatively)
+/// from both integers around it, its floor is the quotient's; elsewhere (and for NaN or
+/// infinite v) the division decides.
+struct GridCells {
+  double side = 1, inv = 1;
+  GridCells() = default;
+  explicit GridCells(double s) : side(s), inv(1.0 / s) {}
+  int32_t operator()(float v) const {
+    const double t = double(v) * inv, f = std::floor(t), margin = std::abs(t) * 0x1p-48;
+    if (t - f > margin && f + 1.0 - t > margin) return clampedCell(f);
+    return gridCell(v, side);
+  }
+};
 /// A spatial hash of grid cell (i, j, k) and a tag, for direct-mapped caches.
 inline uint32_t gridHash(int32_t i, int32_t j, int32_t k, uint32_t tag = 0) {
   return uint32_t(i) * 73856093u ^ uint32_t(j) * 19349663u ^ uint32_t(k) * 83492791u ^ tag * 2654435761u;

@@ -143,6 +143,7 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
       if (!(cell_ > 0) || !std::isfinite(cell_)) cell_ = 0;
     }
     shareCell_ = cell_ > 0 ? cell_ : 1.0f;
+    shareCells_ = GridCells(shareCell_);
     if (!cache) cell_ = 0;
   }
   if (cell_ > 0) cubes_ = std::make_unique<CubeCache>(), invCell_ = 1.0 / double(cell_);
@@ -165,7 +166,7 @@ void BvhSource::chooseSmallSet() {
 
 double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
   const double h = shareCell_;
-  const int32_t i = gridCell(x.x, h), j = gridCell(x.y, h), k = gridCell(x.z, h);
+  const int32_t i = shareCells_(x.x), j = shareCells_(x.y), k = shareCells_(x.z);
   Scratch::Share& cached = scratch.shares[gridHash(i, j, k, 1) & (Scratch::kShareCells - 1)];
   if (cached.s >= 0 && cached.i == i && cached.j == j && cached.k == k) return cached.s;
   const std::array<int32_t, 3> cube{i, j, k};

@@ -548,9 +548,10 @@ class BvhSource {
   bool allowSmall_ = true, small_ = false;  // bvh.small; the small-set path applies
   CubeList all_;
   std::vector<float> smallFallback_;
-  float cell_ = 0;       // side of the cache's cubes (0: no cache)
-  double invCell_ = 0;   // 1 / cell_
-  float shareCell_ = 1;  // adaptive mode: side of the cubes of s(x)
+  float cell_ = 0;        // side of the cache's cubes (0: no cache)
+  double invCell_ = 0;    // 1 / cell_
+  float shareCell_ = 1;   // adaptive mode: side of the cubes of s(x)
+  GridCells shareCells_;  // gridCell(., shareCell_)
   double boxesMs_ = 0, buildMs_ = 0;
   Fallback fallback_ = Fallback::Uniform;
   Weighting weighting_ = Weighting::Uniform;

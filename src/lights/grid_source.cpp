@@ -41,6 +41,7 @@ GridSource::GridSource(const EmitterSet& set, double cell, int cut)
     for (const Emitter& e : set.emitters) b.extend(e.p0), b.extend(e.p0 + e.e1), b.extend(e.p0 + e.e2);
     cell_ = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 128.0);
   }
+  cellOf_ = GridCells(cell_);
 }
 GridSource::GridSource(GridSource&&) noexcept = default;
 GridSource::~GridSource() = default;
@@ -78,7 +79,7 @@ const GridSource::Cell& GridSource::cellOf(const CellKey& key, Scratch& s) const
 }
 
 GridSource::Local GridSource::prepare(const SurfacePoint& sp, Scratch& s) const {
-  const CellKey key{gridCell(sp.x.x, cell_), gridCell(sp.x.y, cell_), gridCell(sp.x.z, cell_), directionOf(sp.n)};
+  const CellKey key{cellOf_(sp.x.x), cellOf_(sp.x.y), cellOf_(sp.x.z), directionOf(sp.n)};
   Scratch::Front& f = s.front[gridHash(key.i, key.j, key.k, uint32_t(key.direction)) & (kFrontCells - 1)];
   if (!(f.key == key) || f.cell == nullptr) f.key = key, f.cell = &cellOf(key, s);
   return {f.cell};

@@ -73,6 +73,7 @@ class GridSource {
   struct Cells;  // the shared cells (a concurrent hash map), made as shading points reach them
   LightTree tree_;
   double cell_;
+  GridCells cellOf_;  // gridCell(., cell_)
   int cutSize_;
   std::unique_ptr<Cells> cells_;
 };

@@ -24,6 +24,7 @@ TileSource::TileSource(const EmitterSet& set, EmitterSelector::Kind from, uint32
     for (const Emitter& e : set.emitters) b.extend(e.p0), b.extend(e.p0 + e.e1), b.extend(e.p0 + e.e2);
     cell_ = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 16.0);
   }
+  cellOf_ = GridCells(cell_);
   beginFrame(FrameKey(0, 0));  // valid tiles before the first frame's
 }
 
@@ -51,7 +52,7 @@ void TileSource::update() {
 
 TileSource::Local TileSource::prepare(const SurfacePoint& sp, Scratch&) const {
   // The tile of x's grid cell this frame: a function of (frame, cell) only.
-  const uint32_t h = gridHash(gridCell(sp.x.x, cell_), gridCell(sp.x.y, cell_), gridCell(sp.x.z, cell_));
+  const uint32_t h = gridHash(cellOf_(sp.x.x), cellOf_(sp.x.y), cellOf_(sp.x.z));
   return {uint32_t(mix64(frameKey_ ^ h) % tiles_)};
 }
 

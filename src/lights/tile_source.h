@@ -58,6 +58,7 @@ class TileSource {
   bool full_ = true, hasEmitters_ = false;
   uint32_t tiles_, size_;
   double cell_;
+  GridCells cellOf_;                 // gridCell(., cell_)
   FrameKey frame_ = FrameKey(0, 0);  // the last beginFrame's
   uint64_t frameKey_ = 0;
   std::vector<uint32_t> entries_;  // tile t's entries at [t * size_, (t + 1) * size_)
