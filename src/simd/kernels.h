@@ -77,10 +77,10 @@ bool onLanes(const uint32_t* on, const float* value, float* out);
 /// The 16 lanes' stream keys key[l] = Sampler::keyOf(FrameKey{frameKey}, pixel[l], sample).
 bool laneKeys(uint64_t frameKey, const size_t* pixel, uint32_t sample, uint64_t* key);
 
-/// sampleDiscOffsetsLanes (core/sampling.h) for all 16 lanes: the k <= 64 disc points of lane l
-/// from the hash of its stream (key[l], dim[l]) and the points' table (discTable(), `size`
-/// points, a power of two) into (dx[i][l], dy[i][l]), the same values; dim[l] goes on by one in
-/// the lanes l < lanes (the others' points are made and not used).
+/// sampleDiscOffsetsLanes (core/sampling.h) for lanes l < lanes <= 16: the k <= 64 disc points
+/// of lane l from the hash of its stream (key[l], dim[l]) and the points' table (discTable(),
+/// `size` points, a power of two) into (dx[i][l], dy[i][l]), the same values, and dim[l] one on;
+/// the other lanes' entries untouched.
 bool discOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, const float* table, uint32_t size,
                       float (*dx)[16], float (*dy)[16]);
 

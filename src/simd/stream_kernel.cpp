@@ -195,7 +195,9 @@ void DiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, cons
   const hn::Half<DU> dh;
   const size_t N = hn::Lanes(d), N64 = hn::Lanes(d64);
   const auto one = hn::Set(du, 1u), sign = hn::Set(du, 0x80000000u), mask = hn::Set(du, size - 1);
-  for (size_t l = 0; l < 16; l += N) {
+  for (size_t l = 0; l < size_t(lanes); l += N) {
+    const size_t inUse = std::min(N, size_t(lanes) - l);
+    const auto use = hn::FirstN(du, inUse);
     const VU dims = hn::LoadU(du, dim + l);
     const auto hLo = Hash(d64, hn::LoadU(d64, key + l), hn::PromoteTo(d64, hn::LowerHalf(dh, dims)));
     const auto hHi = Hash(d64, hn::LoadU(d64, key + l + N64), hn::PromoteTo(d64, hn::UpperHalf(dh, dims)));
@@ -210,11 +212,15 @@ void DiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, cons
       const VU second = hn::Add(hn::Add(at, at), hn::Xor(swap, one));
       const VU x = hn::Xor(hn::BitCast(du, hn::GatherIndex(d, table, hn::BitCast(di, first))), flipX);
       const VU y = hn::Xor(hn::BitCast(du, hn::GatherIndex(d, table, hn::BitCast(di, second))), flipY);
-      hn::StoreU(hn::BitCast(d, x), d, dx[i] + l);
-      hn::StoreU(hn::BitCast(d, y), d, dy[i] + l);
+      if (inUse == N) {
+        hn::StoreU(hn::BitCast(d, x), d, dx[i] + l);
+        hn::StoreU(hn::BitCast(d, y), d, dy[i] + l);
+      } else {  // the lanes past `lanes` untouched
+        hn::BlendedStore(hn::BitCast(d, x), hn::RebindMask(d, use), d, dx[i] + l);
+        hn::BlendedStore(hn::BitCast(d, y), hn::RebindMask(d, use), d, dy[i] + l);
+      }
     }
-    const size_t inUse = size_t(lanes) > l ? size_t(lanes) - l : 0;
-    hn::StoreU(hn::IfThenElse(hn::FirstN(du, inUse), hn::Add(dims, one), dims), du, dim + l);
+    hn::StoreU(hn::IfThenElse(use, hn::Add(dims, one), dims), du, dim + l);
   }
 }
 
