@@ -142,8 +142,7 @@ BvhSource::BvhSource(const EmitterSet& set, const RayTracer& tracer, const Influ
       cell_ = 0.25f * sides[sides.size() / 2];
       if (!(cell_ > 0) || !std::isfinite(cell_)) cell_ = 0;
     }
-    shareCell_ = cell_ > 0 ? cell_ : 1.0f;
-    shareCells_ = GridCells(shareCell_);
+    shareCells_ = GridCells(cell_ > 0 ? cell_ : 1.0f);
     if (!cache) cell_ = 0;
   }
   if (cell_ > 0) cubes_ = std::make_unique<CubeCache>(), invCell_ = 1.0 / double(cell_);
@@ -165,7 +164,7 @@ void BvhSource::chooseSmallSet() {
 }
 
 double BvhSource::adaptiveShare(Vec3 x, Scratch& scratch) const {
-  const double h = shareCell_;
+  const double h = shareCells_.side;
   const int32_t i = shareCells_(x.x), j = shareCells_(x.y), k = shareCells_(x.z);
   Scratch::Share& cached = scratch.shares[gridHash(i, j, k, 1) & (Scratch::kShareCells - 1)];
   if (cached.s >= 0 && cached.i == i && cached.j == j && cached.k == k) return cached.s;

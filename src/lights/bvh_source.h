@@ -550,8 +550,7 @@ class BvhSource {
   std::vector<float> smallFallback_;
   float cell_ = 0;        // side of the cache's cubes (0: no cache)
   double invCell_ = 0;    // 1 / cell_
-  float shareCell_ = 1;   // adaptive mode: side of the cubes of s(x)
-  GridCells shareCells_;  // gridCell(., shareCell_)
+  GridCells shareCells_;  // adaptive mode: the cubes of s(x) (side 1 without boxes)
   double boxesMs_ = 0, buildMs_ = 0;
   Fallback fallback_ = Fallback::Uniform;
   Weighting weighting_ = Weighting::Uniform;

@@ -35,13 +35,13 @@ struct GridSource::Cells {
 };
 
 GridSource::GridSource(const EmitterSet& set, double cell, int cut)
-    : tree_(set), cell_(cell), cutSize_(cut), cells_(std::make_unique<Cells>()) {
-  if (!(cell_ > 0)) {
+    : tree_(set), cutSize_(cut), cells_(std::make_unique<Cells>()) {
+  if (!(cell > 0)) {
     Box b;
     for (const Emitter& e : set.emitters) b.extend(e.p0), b.extend(e.p0 + e.e1), b.extend(e.p0 + e.e2);
-    cell_ = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 128.0);
+    cell = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 128.0);
   }
-  cellOf_ = GridCells(cell_);
+  cellOf_ = GridCells(cell);
 }
 GridSource::GridSource(GridSource&&) noexcept = default;
 GridSource::~GridSource() = default;
@@ -51,8 +51,9 @@ void GridSource::build(const CellKey& key, Cell& c, LightCut::Heap& heap) const 
   // the direction's cone.
   static const Vec3 axes[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
   TreeQuery q;
-  q.x = Vec3(float((key.i + 0.5) * cell_), float((key.j + 0.5) * cell_), float((key.k + 0.5) * cell_));
-  q.radius = float(cell_ * 0.8660254 * 1.001 + 1e-6 * (std::fabs(q.x.x) + std::fabs(q.x.y) + std::fabs(q.x.z)));
+  const double cell = cellOf_.side;
+  q.x = Vec3(float((key.i + 0.5) * cell), float((key.j + 0.5) * cell), float((key.k + 0.5) * cell));
+  q.radius = float(cell * 0.8660254 * 1.001 + 1e-6 * (std::fabs(q.x.x) + std::fabs(q.x.y) + std::fabs(q.x.z)));
   q.n = axes[key.direction];
   q.cosN = kDirectionCos;
   tree_.buildCut(q, cutSize_, c.cut, heap);
@@ -114,7 +115,7 @@ nlohmann::json GridSource::stats(std::span<const Scratch* const> scratches) cons
   uint64_t built = 0, ns = 0;
   for (const Scratch* s : scratches) built += s->built, ns += s->buildNs;
   return {{"tree_build_ms", tree_.buildMs()},
-          {"grid_cell", cell_},
+          {"grid_cell", cellOf_.side},
           {"grid_cells", cells_->map.size()},
           {"grid_cells_built", built},
           {"grid_build_ms", double(ns) * 1e-6}};

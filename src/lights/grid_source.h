@@ -64,7 +64,7 @@ class GridSource {
   bool fullSupport() const { return true; }
   nlohmann::json stats(std::span<const Scratch* const> scratches) const;
 
-  double cellSize() const { return cell_; }
+  double cellSize() const { return cellOf_.side; }
 
  private:
   /// The shared cell of key, made on first use (by one thread; the others wait for it).
@@ -72,8 +72,7 @@ class GridSource {
   void build(const CellKey& key, Cell& c, LightCut::Heap& heap) const;
   struct Cells;  // the shared cells (a concurrent hash map), made as shading points reach them
   LightTree tree_;
-  double cell_;
-  GridCells cellOf_;  // gridCell(., cell_)
+  GridCells cellOf_;  // the cells, of side cellOf_.side
   int cutSize_;
   std::unique_ptr<Cells> cells_;
 };

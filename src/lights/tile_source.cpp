@@ -14,17 +14,16 @@ TileSource::TileSource(const EmitterSet& set, EmitterSelector::Kind from, uint32
       selector_(set, from),
       tiles_(tiles),
       size_(size),
-      cell_(cell),
       entries_(size_t(tiles) * size),
       pmfs_(entries_.size()) {
   for (uint32_t e = 0; e < uint32_t(set.size()); ++e) full_ &= selector_.pmf(e) > 0;
   hasEmitters_ = !set.empty();
-  if (!(cell_ > 0)) {
+  if (!(cell > 0)) {
     Box b;
     for (const Emitter& e : set.emitters) b.extend(e.p0), b.extend(e.p0 + e.e1), b.extend(e.p0 + e.e2);
-    cell_ = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 16.0);
+    cell = b.empty() ? 1.0 : std::max(1e-6, double(length(b.diagonal())) / 16.0);
   }
-  cellOf_ = GridCells(cell_);
+  cellOf_ = GridCells(cell);
   beginFrame(FrameKey(0, 0));  // valid tiles before the first frame's
 }
 

@@ -57,8 +57,7 @@ class TileSource {
   EmitterSelector selector_;
   bool full_ = true, hasEmitters_ = false;
   uint32_t tiles_, size_;
-  double cell_;
-  GridCells cellOf_;                 // gridCell(., cell_)
+  GridCells cellOf_;                 // x's cell, whose tile it draws from
   FrameKey frame_ = FrameKey(0, 0);  // the last beginFrame's
   uint64_t frameKey_ = 0;
   std::vector<uint32_t> entries_;  // tile t's entries at [t * size_, (t + 1) * size_)

@@ -39,15 +39,24 @@ HWY_INLINE hn::Vec<DF32> Unit24(DF32 d, hn::Vec<hn::RebindToUnsigned<DF32>> v) {
   return hn::Mul(hn::ConvertTo(d, hn::BitCast(hn::RebindToSigned<DF32>(), v)), hn::Set(d, 0x1p-24f));
 }
 
+/// The hashes Sampler::hash(key[l], dim[l]) of the lanes of one vector of DF: the lower half of
+/// its lanes in hLo, the upper half in hHi.
+using VU64 = hn::Vec<hn::Repartition<uint64_t, DU>>;
+HWY_INLINE void LaneHashes(VU dim, const uint64_t* key, VU64& hLo, VU64& hHi) {
+  const hn::Repartition<uint64_t, DU> d64;
+  const hn::Half<DU> dh;
+  hLo = Hash(d64, hn::LoadU(d64, key), hn::PromoteTo(d64, hn::LowerHalf(dh, dim)));
+  hHi = Hash(d64, hn::LoadU(d64, key + hn::Lanes(d64)), hn::PromoteTo(d64, hn::UpperHalf(dh, dim)));
+}
+
 /// Sampler::first(h) and second(h), floats in [0, 1), of the hashes h of the dimensions dim of
 /// the streams key: dim and key for the lanes of one vector of DF.
 HWY_INLINE void LaneNumbers(VU dim, const uint64_t* key, VF& a, VF& b) {
   const DF d;
   const DU du;
   const hn::Repartition<uint64_t, DU> d64;
-  const hn::Half<DU> dh;
-  const auto hLo = Hash(d64, hn::LoadU(d64, key), hn::PromoteTo(d64, hn::LowerHalf(dh, dim)));
-  const auto hHi = Hash(d64, hn::LoadU(d64, key + hn::Lanes(d64)), hn::PromoteTo(d64, hn::UpperHalf(dh, dim)));
+  VU64 hLo, hHi;
+  LaneHashes(dim, key, hLo, hHi);
   a = Unit24(d, hn::Combine(du, First24(d64, hHi), First24(d64, hLo)));
   b = Unit24(d, hn::Combine(du, Second24(d64, hHi), Second24(d64, hLo)));
 }

@@ -192,15 +192,14 @@ void DiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, cons
   const DI di;
   const hn::Repartition<uint64_t, DU> d64;
   const hn::Rebind<uint32_t, decltype(d64)> d32;
-  const hn::Half<DU> dh;
-  const size_t N = hn::Lanes(d), N64 = hn::Lanes(d64);
+  const size_t N = hn::Lanes(d);
   const auto one = hn::Set(du, 1u), sign = hn::Set(du, 0x80000000u), mask = hn::Set(du, size - 1);
   for (size_t l = 0; l < size_t(lanes); l += N) {
     const size_t inUse = std::min(N, size_t(lanes) - l);
     const auto use = hn::FirstN(du, inUse);
     const VU dims = hn::LoadU(du, dim + l);
-    const auto hLo = Hash(d64, hn::LoadU(d64, key + l), hn::PromoteTo(d64, hn::LowerHalf(dh, dims)));
-    const auto hHi = Hash(d64, hn::LoadU(d64, key + l + N64), hn::PromoteTo(d64, hn::UpperHalf(dh, dims)));
+    VU64 hLo, hHi;
+    LaneHashes(dims, key + l, hLo, hHi);
     // The hashes' upper 32 bits: h >> 51 is top >> 19, bit 48 of h is bit 16 of top, and so on.
     const VU top =
         hn::Combine(du, hn::TruncateTo(d32, hn::ShiftRight<32>(hHi)), hn::TruncateTo(d32, hn::ShiftRight<32>(hLo)));
@@ -208,8 +207,7 @@ void DiscOffsetsLanes(const uint64_t* key, uint32_t* dim, int lanes, int k, cons
     const VU flipX = hn::And(hn::ShiftLeft<14>(top), sign), flipY = hn::And(hn::ShiftLeft<13>(top), sign);
     for (int i = 0; i < k; ++i) {
       const VU at = hn::And(hn::Add(start, hn::Set(du, uint32_t(i))), mask);
-      const VU first = hn::Add(hn::Add(at, at), swap);  // 2 at + swap, then 2 at + (swap ^ 1)
-      const VU second = hn::Add(hn::Add(at, at), hn::Xor(swap, one));
+      const VU first = hn::Add(hn::Add(at, at), swap), second = hn::Xor(first, one);  // 2 at + (swap ^ 1)
       const VU x = hn::Xor(hn::BitCast(du, hn::GatherIndex(d, table, hn::BitCast(di, first))), flipX);
       const VU y = hn::Xor(hn::BitCast(du, hn::GatherIndex(d, table, hn::BitCast(di, second))), flipY);
       if (inUse == N) {
