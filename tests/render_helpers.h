@@ -1,5 +1,10 @@
 // Renders a scene in-process with any estimator, for statistical tests.
 #pragma once
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
 #include "accel/ray_tracer.h"
 #include "estimators/estimators.h"
 #include "lights/emitters.h"
@@ -31,12 +36,27 @@ inline Camera orbitCamera(const Camera& c0, float degPerFrame, uint32_t f) {
   return c;
 }
 
-/// Renders `method` on `scene` (its camera, orbiting when asked) as the CLI does.
+/// The `target.channels` of method keys `sets` (a key of the emitters, which a session sets).
+inline TargetChannels targetOfSets(const std::vector<std::string>& sets) {
+  Params p;
+  for (const auto& s : sets)
+    if (s.rfind("target.", 0) == 0) p.setFromString(s);
+  return targetChannels(p);
+}
+
+/// Renders `method` on `scene` (its camera, orbiting when asked) as the CLI does; where the
+/// keys ask for another `target.channels` than the emitters', with a copy of them that has it.
 inline Rendered renderWith(const Scene& scene, const RayTracer& tracer, const EmitterSet& emitters,
                            const std::string& method, const RenderSpec& spec) {
-  RenderContext ctx{scene, tracer, emitters, spec.seed, spec.jitter, spec.motion};
   Params params;
   for (const auto& s : spec.sets) params.setFromString(s);
+  std::optional<EmitterSet> own;
+  if (const TargetChannels target = targetChannels(params); target != emitters.target) {
+    if (spec.motion) throw std::logic_error("renderWith: a moving scene's emitters must have the target already");
+    own.emplace(scene);
+    own->target = target;
+  }
+  RenderContext ctx{scene, tracer, own ? *own : emitters, spec.seed, spec.jitter, spec.motion};
   std::unique_ptr<Estimator> est =
       method == "reference" ? makeReference(ctx, params) : makeEstimator(method, ctx, params);
   params.checkAllUsed();

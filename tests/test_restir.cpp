@@ -169,35 +169,38 @@ TEST(Reservoir, TransposeRows16MovesEveryValue) {
 }
 
 TEST(Target, BatchEqualsScalarBitForBit) {
-  forEachSimdTarget([&](const std::string&) {
-    // Random shading points (some invalid, some on the emitters' planes) against every kind of
-    // emitter: targetPdfBatch must return targetPdf's values exactly, and the areas.
-    Scene scene = scatteredEmitters(300, 24);
-    EmitterSet set(scene);
-    int nonzero = 0;
-    for (int t = 0; t < 3000; ++t) {
-      Sampler rng(24, 1, uint64_t(t), 0);
-      SurfacePoint sp;
-      sp.valid = t % 17 != 0;
-      sp.x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
-      sp.n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
-      sp.albedo = Vec3(rng.next(), rng.next(), rng.next());
-      const int n = 1 + int(rng.nextIndex(kTargetBatch));
-      LightSample y[kTargetBatch];
-      for (int j = 0; j < n; ++j)
-        y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
-      if (t % 29 == 0) sp.x = set.emitters[y[0].emitter].point(y[0].b);  // distance zero
-      float pHat[kTargetBatch], area[kTargetBatch];
-      targetPdfBatch(sp, set, y, n, pHat, area);
-      for (int j = 0; j < n; ++j) {
-        float ref = targetPdf(sp, set, y[j]);
-        ASSERT_EQ(std::memcmp(&ref, &pHat[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat[j];
-        ASSERT_EQ(area[j], set.emitters[y[j].emitter].area());
-        nonzero += ref > 0;
+  for (TargetChannels target : {TargetChannels::Luminance, TargetChannels::Norm})
+    forEachSimdTarget([&](const std::string&) {
+      // Random shading points (some invalid, some on the emitters' planes) against every kind of
+      // emitter: targetPdfBatch must return targetPdf's values exactly, and the areas; for both
+      // scores of the contribution (target.channels).
+      Scene scene = scatteredEmitters(300, 24);
+      EmitterSet set(scene);
+      set.target = target;
+      int nonzero = 0;
+      for (int t = 0; t < 3000; ++t) {
+        Sampler rng(24, 1, uint64_t(t), 0);
+        SurfacePoint sp;
+        sp.valid = t % 17 != 0;
+        sp.x = Vec3(12 * rng.next() - 1, 12 * rng.next() - 1, 12 * rng.next() - 1);
+        sp.n = normalize(Vec3(rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f));
+        sp.albedo = Vec3(rng.next(), rng.next(), rng.next());
+        const int n = 1 + int(rng.nextIndex(kTargetBatch));
+        LightSample y[kTargetBatch];
+        for (int j = 0; j < n; ++j)
+          y[j] = {rng.nextIndex(uint32_t(set.size())), sampleTriangleUniform(rng.next(), rng.next())};
+        if (t % 29 == 0) sp.x = set.emitters[y[0].emitter].point(y[0].b);  // distance zero
+        float pHat[kTargetBatch], area[kTargetBatch];
+        targetPdfBatch(sp, set, y, n, pHat, area);
+        for (int j = 0; j < n; ++j) {
+          float ref = targetPdf(sp, set, y[j]);
+          ASSERT_EQ(std::memcmp(&ref, &pHat[j], sizeof(float)), 0) << t << " " << j << ": " << ref << " vs " << pHat[j];
+          ASSERT_EQ(area[j], set.emitters[y[j].emitter].area());
+          nonzero += ref > 0;
+        }
       }
-    }
-    EXPECT_GT(nonzero, 10000);  // the comparison covered lit samples, not only zeros
-  });
+      EXPECT_GT(nonzero, 10000);  // the comparison covered lit samples, not only zeros
+    });
 }
 
 TEST(Reuse, LanesEqualCombineReservoirs) {
@@ -765,6 +768,14 @@ const std::vector<UnbiasedCase>& cases() {
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01"}, true},
       {"restir-bvh", {"bvh.mode=adaptive", "reuse.weights=pairwise", "bvh.threshold=0.01"}, true},
       {"ris", {"candidates.source=bvh", "bvh.mode=adaptive"}, true},
+      // The norm of the contribution as the target (target.channels), in RIS, both unbiased
+      // reuse weights and the study's best unbiased configuration.
+      {"ris", {"target.channels=norm"}, true},
+      {"restir", {"reuse.weights=unbiased", "target.channels=norm"}, true},
+      {"restir-bvh",
+       {"bvh.mode=adaptive", "candidates.bsdf=2", "candidates.bsdf_near=4", "reuse.weights=pairwise",
+        "reuse.temporal=false", "bvh.threshold=0.01", "target.channels=norm"},
+       true},
       {"restir", {}, false},
       {"restir-bvh", {"bvh.threshold=0.01"}, false},
   };

@@ -369,8 +369,9 @@ TEST(Simd, PairwiseWeightsEqualScalar) {
   const ReuseWeight& pairwise = reuseWeight("pairwise");
   ASSERT_NE(pairwise.lanes, nullptr);
   Sampler rng(96, 0, 0, 0);
-  const EmitterSet set = randomEmitters(rng, 40);
+  EmitterSet set = randomEmitters(rng, 40);
   for (int trial = 0; trial < 300; ++trial) {
+    set.target = trial % 2 ? TargetChannels::Norm : TargetChannels::Luminance;  // both scores
     const auto in = randomLanes(rng, 40, kLanes);
     alignas(64) float count[kLanes] = {}, Msum[kLanes] = {}, pHatQ[CombineLanes::kSlots][kLanes];
     alignas(64) uint32_t sample[CombineLanes::kSlots][kLanes];
@@ -405,12 +406,13 @@ TEST(Simd, CombineLanesEqualScalar) {
   // (sample, W, M, pHat) of random lanes (randomLanes: NaN and negative W, absent samples, M
   // of 0, 1 to 16 lanes in use), and the same count of target evaluations.
   Sampler rng(98, 0, 0, 0);
-  const EmitterSet set = randomEmitters(rng, 40);
+  EmitterSet set = randomEmitters(rng, 40);
   int kept = 0;
   for (const ReuseWeight& weight : reuseWeights()) {
     if (!weight.lanes) continue;
     SCOPED_TRACE("reuse.weights=" + weight.name);
     for (int trial = 0; trial < 200; ++trial) {
+      set.target = trial % 2 ? TargetChannels::Norm : TargetChannels::Luminance;  // both scores
       const auto in = randomLanes(rng, 40, 1 + int(rng.nextIndex(kLanes)));
       Reservoir want[kLanes], got[kLanes];
       simd::pin("scalar");
@@ -465,7 +467,7 @@ TEST(Simd, ImagesEqualScalarOnEveryTarget) {
   // the kernels: every target's image equals the scalar code's, bit for bit.
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 40, 24);
   RayTracer tracer(s);
-  EmitterSet emitters(s);
+  const EmitterSet emitters(s);
   const std::vector<std::pair<std::string, std::vector<std::string>>> runs = {
       {"ris", {}},
       {"restir", {}},
@@ -474,6 +476,9 @@ TEST(Simd, ImagesEqualScalarOnEveryTarget) {
       {"restir-bvh", {"bvh.mode=defensive", "reuse.weights=unbiased"}},
       {"restir-bvh", {"bvh.mode=defensive", "candidates.bsdf=2", "reuse.weights=pairwise"}},
       {"restir-bvh", {"bvh.mode=defensive", "candidates.bsdf=2", "reuse.weights=pairwise", "reuse.temporal=false"}},
+      // The norm as the target (target.channels).
+      {"restir", {"reuse.weights=pairwise", "target.channels=norm"}},
+      {"restir-bvh", {"bvh.mode=adaptive", "candidates.bsdf=2", "reuse.weights=pairwise", "target.channels=norm"}},
   };
   for (const auto& run : runs) {
     const std::string& method = run.first;  // not a structured binding: lambdas below capture it

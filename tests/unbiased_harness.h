@@ -65,8 +65,11 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
   const bool asserted = c.claimedUnbiased && statisticsTested();
   runs = scaledRuns(runs);
   if (!statisticsTested()) refSpp = std::max(64u, uint32_t(refSpp * runsScale()));
+  // `target.channels` belongs to the emitters (a session reads it there).
+  const TargetChannels target = targetOfSets(c.sets);
   RayTracer tracer(scene);
   EmitterSet emitters(scene);
+  emitters.target = target;
   Scene last = scene;
   last.camera = orbitCamera(scene.camera, orbit, frames - 1);
   if (scene.animated()) {
@@ -97,6 +100,7 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
       Scene moving = scene;
       RayTracer movingTracer(moving);
       EmitterSet movingEmitters(moving);
+      movingEmitters.target = target;
       SceneMotion motion(moving, movingTracer, movingEmitters, fps, 0.0);
       spec.motion = &motion;
       img = renderWith(moving, movingTracer, movingEmitters, c.method, spec);

@@ -172,7 +172,10 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     "poster": Preset("poster", 1920, 1080, frames=20, bias_frames=200, ref_spp=4096, ref_rel_err=0.005,
                      crop=(640, 360), seeds=4, budgets_s=(1.0, 5.0, 20.0)),
-    "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2),
+    # The candidate generators' study (docs/results.md): RMSE over the RGB channels, so every
+    # method's target scores the contribution by its norm (target.channels=norm, docs/usage.md).
+    "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2,
+                    extra_sets=(("film.jitter", "false"), ("target.channels", "norm"))),
     "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36),
                    budgets_s=(0.01, 0.05, 0.2)),
     "peer": Preset("peer", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2,

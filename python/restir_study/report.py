@@ -260,7 +260,8 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         ["M candidates / k neighbours / radius", f"{preset.candidates} / {preset.reuse_k} / {fmt(preset.reuse_radius)} px"],
         ["reference", f"restir reference, max {preset.ref_spp} spp" +
          (f", --rel-err {preset.ref_rel_err}" if preset.ref_rel_err else "") + f", seed {preset.ref_seed}"],
-        ["film.jitter", "false (pixel centres) for every render and reference"],
+        *[[k, html.escape(v) + (" (pixel centres)" if (k, v) == ("film.jitter", "false") else "") +
+           " for every render" + (" and reference" if k == "film.jitter" else "")] for k, v in preset.extra_sets],
         ["scenes", html.escape(scene_names)], ["methods", html.escape(methods)],
         ["timings", "wall-clock ms from the run JSONs, measured while the renderer used all cores; other load on the "
                     "machine at the time inflates them (compare min..max)"],

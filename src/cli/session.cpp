@@ -86,6 +86,9 @@ Session::Session(const CommonOptions& opt, const std::vector<std::string>& argv,
     scene_ = loadScene(opt.scene, sceneParams_);
   }
   emitters_ = EmitterSet(scene_);
+  // target.channels: how the resampling methods' target scores a contribution (the only
+  // key of the emitters: `power`, `uniform` and the reference have no target).
+  emitters_.target = targetChannels(params_);
   loadMs_ = (loaded ? loaded->loadMs : 0.0) + msSinceStart(t0);
   tracer_ = std::make_unique<RayTracer>(scene_);
   buildMs_ = tracer_->buildMs();

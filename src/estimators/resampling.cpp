@@ -23,8 +23,9 @@ void loadEmitterColumns(const EmitterSet& set, Index idx, int n, float* soa, int
 }
 
 /// pHat_x(y) of column j of loadEmitterColumns' output at barycentrics (bx, by) for a receiver at x
-/// with normal nx and albedo a: unshadowedContribution and luminance, operation for operation,
+/// with normal nx and albedo a: unshadowedContribution and targetScore, operation for operation,
 /// without branches (so that loops over the columns vectorise and equal targetPdf bit for bit).
+template <TargetChannels kTarget>
 [[gnu::always_inline]] inline float targetColumn(Vec3 x, Vec3 nx, Vec3 a, const float* soa, int stride, int j, float bx,
                                                  float by) {
   auto f = [&](int field) { return soa[field * stride + j]; };
@@ -37,9 +38,9 @@ void loadEmitterColumns(const EmitterSet& set, Index idx, int n, float* soa, int
   float cosY = -(f(9) * dx + f(10) * dy + f(11) * dz);
   cosY = f(15) < 0 ? std::fabs(cosY) : cosY;
   float s = kInvPi * cosX * cosY * invDist2 * invDist2;
-  float lum = 0.2126f * ((a.x * f(12)) * s) + 0.7152f * ((a.y * f(13)) * s) + 0.0722f * ((a.z * f(14)) * s);
+  const float score = targetScore(Vec3((a.x * f(12)) * s, (a.y * f(13)) * s, (a.z * f(14)) * s), kTarget);
   bool zero = !(dist2 > 0) || cosX <= 0 || cosY <= 0;
-  return zero ? 0.0f : lum;
+  return zero ? 0.0f : score;
 }
 
 void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uint32_t* emitter, const float* bxIn,
@@ -53,12 +54,17 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uin
     return;
   }
   localCounters().targetEvals += uint64_t(n);
-  if (simd::targetPdfs(set.emitters.data(), set.size(), sp, emitter, bxIn, byIn, n, pHat, area, pB)) return;
+  if (simd::targetPdfs(set.emitters.data(), set.size(), set.target, sp, emitter, bxIn, byIn, n, pHat, area, pB)) return;
   alignas(64) float soa[16 * kTargetBatch];
   loadEmitterColumns(
       set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
-  for (int j = 0; j < n; ++j) pHat[j] = targetColumn(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
+  if (set.target == TargetChannels::Norm)
+    for (int j = 0; j < n; ++j)
+      pHat[j] = targetColumn<TargetChannels::Norm>(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
+  else
+    for (int j = 0; j < n; ++j)
+      pHat[j] = targetColumn<TargetChannels::Luminance>(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
   if (area)
     for (int j = 0; j < n; ++j) area[j] = std::fabs(soa[15 * kTargetBatch + j]);
   if (pB)
@@ -182,13 +188,17 @@ namespace {
 /// pHat at per-lane receivers (x, n, albedo) of the lanes' samples (e[l], (bx[l], by[l])).
 void targetLanes(const EmitterSet& set, const uint32_t* e, const float* bx, const float* by, const float (*x)[kLanes],
                  const float (*n)[kLanes], const float (*albedo)[kLanes], float* pHat) {
-  if (simd::targetPdfLanes(set.emitters.data(), set.size(), e, bx, by, x, n, albedo, pHat)) return;
+  if (simd::targetPdfLanes(set.emitters.data(), set.size(), set.target, e, bx, by, x, n, albedo, pHat)) return;
   alignas(64) float soa[16 * kLanes];
   loadEmitterColumns(
       set, [&](int l) { return e[l]; }, kLanes, soa, kLanes);
-  for (int l = 0; l < kLanes; ++l)
-    pHat[l] = targetColumn(Vec3(x[0][l], x[1][l], x[2][l]), Vec3(n[0][l], n[1][l], n[2][l]),
-                           Vec3(albedo[0][l], albedo[1][l], albedo[2][l]), soa, kLanes, l, bx[l], by[l]);
+  for (int l = 0; l < kLanes; ++l) {
+    const Vec3 xl(x[0][l], x[1][l], x[2][l]), nl(n[0][l], n[1][l], n[2][l]),
+        al(albedo[0][l], albedo[1][l], albedo[2][l]);
+    pHat[l] = set.target == TargetChannels::Norm
+                  ? targetColumn<TargetChannels::Norm>(xl, nl, al, soa, kLanes, l, bx[l], by[l])
+                  : targetColumn<TargetChannels::Luminance>(xl, nl, al, soa, kLanes, l, bx[l], by[l]);
+  }
 }
 
 /// The lanes where slot j's domain takes slot i's sample (slot j in use with M_j > 0, slot i
@@ -251,7 +261,7 @@ void combineLanes(const CombineLanes& in, const EmitterSet& set, const ReuseWeig
   alignas(64) float pHatQ[CombineLanes::kSlots][L];
   alignas(64) uint32_t sample[CombineLanes::kSlots][L];
   uint64_t evals = 0;
-  if (!simd::combineInputs(set.emitters.data(), in, Msum, count, pHatQ, sample, &evals)) {
+  if (!simd::combineInputs(set.emitters.data(), set.target, in, Msum, count, pHatQ, sample, &evals)) {
     for (int i = 0; i < in.slots; ++i) {
       const CombineLanes::Slot& s = in.slot[i];
       for (int l = 0; l < L; ++l) {

@@ -32,12 +32,19 @@ struct Reservoir {
   float pHat = 0;
 };
 
-/// Target function pHat_x(y) = luminance(f_r L_e G) at shading point sp, unshadowed.
+/// The target's score of an RGB contribution c: luminance(c), or |c| (TargetChannels). The
+/// kernels' TargetOfFields and targetColumn do the same operations in the same order.
+inline float targetScore(Vec3 c, TargetChannels t) {
+  return t == TargetChannels::Norm ? std::sqrt((c.x * c.x + c.y * c.y) + c.z * c.z) : luminance(c);
+}
+
+/// Target function pHat_x(y) = score(f_r L_e G) at shading point sp, unshadowed: the luminance
+/// of the contribution, or its norm (set.target).
 inline float targetPdf(const SurfacePoint& sp, const EmitterSet& set, const LightSample& y) {
   if (!sp.valid || !y.valid()) return 0.0f;
   ++localCounters().targetEvals;
   const Emitter& e = set.emitters[y.emitter];
-  return luminance(unshadowedContribution(sp, e, e.point(y.b)));
+  return targetScore(unshadowedContribution(sp, e, e.point(y.b)), set.target);
 }
 
 /// p_B(y), the density in area measure of the point y = em.point(b) for a cosine-distributed

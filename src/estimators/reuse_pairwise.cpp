@@ -37,7 +37,8 @@ void pairwiseWeights(const WeightContext& ctx, float* m) {
 
 void pairwiseLanes(const LaneWeightContext& ctx, float (*m)[kLanes]) {
   uint64_t evals = 0;
-  if (simd::pairwiseLanes(ctx.set.emitters.data(), ctx.in, ctx.count, ctx.pHatQ, ctx.sample, m, &evals)) {
+  if (simd::pairwiseLanes(ctx.set.emitters.data(), ctx.set.target, ctx.in, ctx.count, ctx.pHatQ, ctx.sample, m,
+                          &evals)) {
     localCounters().targetEvals += evals;
     return;
   }

@@ -1,6 +1,7 @@
 #include "lights/emitters.h"
 
 #include "core/error.h"
+#include "core/params.h"
 #include "scene/scene.h"
 
 namespace restir {
@@ -97,6 +98,11 @@ EmitterSelector::Kind EmitterSelector::parse(const std::string& name) {
   if (name == "uniform") return Kind::Uniform;
   if (name == "power") return Kind::Power;
   throw InputError("unknown emitter selection '" + name + "' (expected uniform or power)");
+}
+
+TargetChannels targetChannels(Params& params) {
+  return params.getString("target.channels", "luminance", {"luminance", "norm"}) == "norm" ? TargetChannels::Norm
+                                                                                           : TargetChannels::Luminance;
 }
 
 }  // namespace restir

@@ -37,6 +37,14 @@ struct alignas(64) Emitter {
 };
 static_assert(sizeof(Emitter) == 64);
 
+/// How the target function scores an RGB contribution c (`target.channels`): by its Rec. 709
+/// luminance (the paper's), or by its Euclidean norm |c|, the single-sample target whose error
+/// summed over the three channels is least (the study's RMSE is over the channels).
+enum class TargetChannels : uint8_t { Luminance, Norm };
+class Params;
+/// The key `target.channels` (`luminance`, the default, or `norm`) of params.
+TargetChannels targetChannels(Params& params);
+
 /// All emitters of a scene (zero-area emissive triangles are skipped with a warning).
 struct EmitterSet {
   LargeArray<Emitter> emitters;     // on huge pages: candidates read them at random
@@ -52,6 +60,8 @@ struct EmitterSet {
   std::vector<Affine> animationPose;
   std::vector<float> stretchLo, stretchHi;
   size_t skippedZeroArea = 0;
+  /// How every pHat over these emitters scores a contribution (the session's `target.channels`).
+  TargetChannels target = TargetChannels::Luminance;
   /// The emissive triangles of the scene's current pose; an animated emissive triangle of zero
   /// area there is an InputError (ids must stay the same from frame to frame).
   explicit EmitterSet(const Scene& scene);

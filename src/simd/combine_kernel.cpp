@@ -29,8 +29,9 @@ HWY_INLINE MF Takes(const CombineLanes::Slot& dj, const uint32_t* sample, size_t
 /// The lanes l < lanes of a vector starting at lane l0.
 HWY_INLINE MF LanesInUse(int lanes, size_t l0) { return hn::FirstN(DF(), lanes > int(l0) ? size_t(lanes) - l0 : 0); }
 
-uint64_t CombineInputs(const Emitter* emitters, const CombineLanes& in, float* Msum, float* count, float (*pHatQ)[16],
-                       uint32_t (*sample)[16]) {
+template <TargetChannels kTarget>
+HWY_INLINE uint64_t CombineInputsOf(const Emitter* emitters, const CombineLanes& in, float* Msum, float* count,
+                                    float (*pHatQ)[16], uint32_t (*sample)[16]) {
   const DF d;
   const DU du;
   const VF zero = hn::Zero(d), one = hn::Set(d, 1.0f);
@@ -62,8 +63,8 @@ uint64_t CombineInputs(const Emitter* emitters, const CombineLanes& in, float* M
         hn::Store(hn::IfThenElseZero(countsU, emitter), du, e);
         VF f[16], area;
         LoadRecords(emitters, e, f);
-        p = hn::IfThenElseZero(counts,
-                               TargetOfFields(f, hn::LoadU(d, s.bx + l0), hn::LoadU(d, s.by + l0), x, nx, a, area));
+        p = hn::IfThenElseZero(counts, TargetOfFields<false, kTarget>(f, hn::LoadU(d, s.bx + l0),
+                                                                      hn::LoadU(d, s.by + l0), x, nx, a, area));
         evals += hn::CountTrue(d, counts);
       }
       hn::StoreU(p, d, pHatQ[i] + l0);
@@ -111,8 +112,9 @@ void ResampleSlots(const CombineLanes& in, const float (*m)[16], const float (*p
   }
 }
 
-uint64_t PairwiseLanes(const Emitter* emitters, const CombineLanes& in, const float* count, const float (*pHatQ)[16],
-                       const uint32_t (*sample)[16], float (*m)[16]) {
+template <TargetChannels kTarget>
+HWY_INLINE uint64_t PairwiseLanesOf(const Emitter* emitters, const CombineLanes& in, const float* count,
+                                    const float (*pHatQ)[16], const uint32_t (*sample)[16], float (*m)[16]) {
   const DF d;
   const DU du;
   const VF zero = hn::Zero(d), one = hn::Set(d, 1.0f);
@@ -153,7 +155,7 @@ uint64_t PairwiseLanes(const Emitter* emitters, const CombineLanes& in, const fl
       const VF a[3] = {hn::LoadU(d, sj.albedo[0] + l0), hn::LoadU(d, sj.albedo[1] + l0),
                        hn::LoadU(d, sj.albedo[2] + l0)};
       VF area;
-      const VF t = hn::IfThenElseZero(on, TargetOfFields(f, bx, by, x, nx, a, area));
+      const VF t = hn::IfThenElseZero(on, TargetOfFields<false, kTarget>(f, bx, by, x, nx, a, area));
       evals += hn::CountTrue(d, on);
       const VF s = hn::Add(hn::Mul(hn::LoadU(d, sj.M + l0), t), c0);
       const MF use = hn::RebindMask(d, hn::Ne(hn::LoadU(du, sj.use + l0), hn::Zero(du)));
@@ -162,6 +164,20 @@ uint64_t PairwiseLanes(const Emitter* emitters, const CombineLanes& in, const fl
     hn::StoreU(hn::IfThenElse(single, one, hn::Div(sum, k)), d, m[0] + l0);
   }
   return evals;
+}
+
+uint64_t CombineInputs(const Emitter* emitters, TargetChannels target, const CombineLanes& in, float* Msum,
+                       float* count, float (*pHatQ)[16], uint32_t (*sample)[16]) {
+  return target == TargetChannels::Norm
+             ? CombineInputsOf<TargetChannels::Norm>(emitters, in, Msum, count, pHatQ, sample)
+             : CombineInputsOf<TargetChannels::Luminance>(emitters, in, Msum, count, pHatQ, sample);
+}
+
+uint64_t PairwiseLanes(const Emitter* emitters, TargetChannels target, const CombineLanes& in, const float* count,
+                       const float (*pHatQ)[16], const uint32_t (*sample)[16], float (*m)[16]) {
+  return target == TargetChannels::Norm
+             ? PairwiseLanesOf<TargetChannels::Norm>(emitters, in, count, pHatQ, sample, m)
+             : PairwiseLanesOf<TargetChannels::Luminance>(emitters, in, count, pHatQ, sample, m);
 }
 
 }  // namespace restir::simd::HWY_NAMESPACE
@@ -173,10 +189,10 @@ HWY_EXPORT(CombineInputs);
 HWY_EXPORT(PairwiseLanes);
 HWY_EXPORT(ResampleSlots);
 
-bool combineInputs(const Emitter* emitters, const CombineLanes& in, float* Msum, float* count, float (*pHatQ)[16],
-                   uint32_t (*sample)[16], uint64_t* evals) {
+bool combineInputs(const Emitter* emitters, TargetChannels target, const CombineLanes& in, float* Msum, float* count,
+                   float (*pHatQ)[16], uint32_t (*sample)[16], uint64_t* evals) {
   if (scalarPinned()) return false;
-  *evals = HWY_DYNAMIC_DISPATCH(CombineInputs)(emitters, in, Msum, count, pHatQ, sample);
+  *evals = HWY_DYNAMIC_DISPATCH(CombineInputs)(emitters, target, in, Msum, count, pHatQ, sample);
   return true;
 }
 
@@ -187,10 +203,10 @@ bool resampleSlots(const CombineLanes& in, const float (*m)[16], const float (*p
   return true;
 }
 
-bool pairwiseLanes(const Emitter* emitters, const CombineLanes& in, const float* count, const float (*pHatQ)[16],
-                   const uint32_t (*sample)[16], float (*m)[16], uint64_t* evals) {
+bool pairwiseLanes(const Emitter* emitters, TargetChannels target, const CombineLanes& in, const float* count,
+                   const float (*pHatQ)[16], const uint32_t (*sample)[16], float (*m)[16], uint64_t* evals) {
   if (scalarPinned()) return false;
-  *evals = HWY_DYNAMIC_DISPATCH(PairwiseLanes)(emitters, in, count, pHatQ, sample, m);
+  *evals = HWY_DYNAMIC_DISPATCH(PairwiseLanes)(emitters, target, in, count, pHatQ, sample, m);
   return true;
 }
 }  // namespace restir::simd

@@ -12,6 +12,7 @@
 
 namespace restir {
 struct Emitter;
+enum class TargetChannels : uint8_t;
 struct SurfacePoint;
 struct NeighbourKey;
 struct Reservoir;
@@ -51,8 +52,8 @@ bool bothWeights(const float* pHat, const float* pmf, const float* area, const f
 /// sum of M over the inputs in use (Msum) and their count, sample[i][l] = 1 where slot i's
 /// sample counts (in use, a sample, neither W nor M <= 0), pHat_q of it at the lane's receiver there
 /// (pHatQ, 0 elsewhere); *evals the target evaluations (the samples that count).
-bool combineInputs(const Emitter* emitters, const CombineLanes& in, float* Msum, float* count, float (*pHatQ)[16],
-                   uint32_t (*sample)[16], uint64_t* evals);
+bool combineInputs(const Emitter* emitters, TargetChannels target, const CombineLanes& in, float* Msum, float* count,
+                   float (*pHatQ)[16], uint32_t (*sample)[16], uint64_t* evals);
 /// combineLanes' step 4 for every slot: with each lane's keep numbers hashed from its stream
 /// (in.key, in.dim, one dimension per input in use), w = m pHat_q W of the samples that count,
 /// the running sums wSum, the kept slot (kept, -1: none) and its pHat_q (pHatY).
@@ -64,8 +65,8 @@ bool resampleSlots(const CombineLanes& in, const float (*m)[16], const float (*p
 /// lane's input count, pHat_q of each slot's sample (pHatQ) and the slots whose samples count
 /// (sample), as LaneWeightContext holds them; *evals the target evaluations at the other slots'
 /// domains (one per lane that takes the canonical sample there).
-bool pairwiseLanes(const Emitter* emitters, const CombineLanes& in, const float* count, const float (*pHatQ)[16],
-                   const uint32_t (*sample)[16], float (*m)[16], uint64_t* evals);
+bool pairwiseLanes(const Emitter* emitters, TargetChannels target, const CombineLanes& in, const float* count,
+                   const float (*pHatQ)[16], const uint32_t (*sample)[16], float (*m)[16], uint64_t* evals);
 
 /// LaneWeightContext::target's lanes in the 16 lanes: on[l] = 1 where use[l], sample[l] and
 /// M[l] > 0 (else 0), e[l] = emitter[l] there (else 0); *count the lanes on.
@@ -96,13 +97,14 @@ bool transposeRows16(const float* in, size_t stride, int n, float* out);
 /// emitter records `emitters` of a set of `count`, and (where area is not null) the emitters'
 /// areas, and (where pB is not null) the cosine lobe's density of each sample in area measure
 /// (cosineLobeDensity in estimators/resampling.h, for the BSDF candidates' weights).
-bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
-                const float* by, int n, float* pHat, float* area, float* pB = nullptr);
+bool targetPdfs(const Emitter* emitters, size_t count, TargetChannels target, const SurfacePoint& sp, const uint32_t* e,
+                const float* bx, const float* by, int n, float* pHat, float* area, float* pB = nullptr);
 
 /// pHat of the 16 lanes' samples (e[l], (bx[l], by[l])) each at its own receiver: point
 /// (x[0][l], x[1][l], x[2][l]), normal nrm and albedo likewise.
-bool targetPdfLanes(const Emitter* emitters, size_t count, const uint32_t* e, const float* bx, const float* by,
-                    const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16], float* pHat);
+bool targetPdfLanes(const Emitter* emitters, size_t count, TargetChannels target, const uint32_t* e, const float* bx,
+                    const float* by, const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16],
+                    float* pHat);
 
 // --- reuse in lanes (lanes_kernel.cpp) ---
 

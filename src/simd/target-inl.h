@@ -1,7 +1,8 @@
 // The target function's SIMD pieces shared by the kernels that evaluate it (target_kernel.cpp,
 // pairwise_kernel.cpp): the lanes' emitter records transposed to one vector per field, and
-// pHat = luminance(f_r L_e G) of the lanes' samples (estimators/resampling.h targetPdf),
-// compiled once per target (the per-target include guard of Highway's -inl.h headers).
+// pHat = score(f_r L_e G) (its luminance or its norm) of the lanes' samples
+// (estimators/resampling.h targetPdf), compiled once per target (the per-target include guard
+// of Highway's -inl.h headers).
 // Included after simd/ops-inl.h, from kernel files only.
 #if defined(RESTIR_SIMD_TARGET_INL_H_) == defined(HWY_TARGET_TOGGLE)
 #ifdef RESTIR_SIMD_TARGET_INL_H_
@@ -58,7 +59,7 @@ HWY_INLINE VF LobeDensity(VF dist2, VF invDist2, VF cosX, VF absCosY) {
 /// pHat of the lanes' samples: emitter fields f (LoadRecords), barycentrics (bx, by), receivers
 /// at x with normals nx and albedos a; and the emitters' areas, and with kLobe their p_B
 /// (LobeDensity). targetColumn's operations (resampling.cpp), in its order.
-template <bool kLobe = false>
+template <bool kLobe = false, TargetChannels kTarget = TargetChannels::Luminance>
 HWY_INLINE VF TargetOfFields(const VF* f, VF bx, VF by, const VF* x, const VF* nx, const VF* a, VF& area,
                              VF* pB = nullptr) {
   const DF d;
@@ -71,12 +72,18 @@ HWY_INLINE VF TargetOfFields(const VF* f, VF bx, VF by, const VF* x, const VF* n
   if constexpr (kLobe) *pB = LobeDensity(dist2, invDist2, cosX, hn::Abs(cosY));
   cosY = hn::IfThenElse(hn::Lt(f[15], zero), hn::Abs(cosY), cosY);
   const VF s = GeometryFactor(cosX, cosY, invDist2);
-  const VF lum = hn::Add(hn::Add(hn::Mul(hn::Set(d, 0.2126f), hn::Mul(hn::Mul(a[0], f[12]), s)),
-                                 hn::Mul(hn::Set(d, 0.7152f), hn::Mul(hn::Mul(a[1], f[13]), s))),
-                         hn::Mul(hn::Set(d, 0.0722f), hn::Mul(hn::Mul(a[2], f[14]), s)));
+  // The contribution's channels, scored (targetScore, estimators/resampling.h).
+  const VF c[3] = {hn::Mul(hn::Mul(a[0], f[12]), s), hn::Mul(hn::Mul(a[1], f[13]), s),
+                   hn::Mul(hn::Mul(a[2], f[14]), s)};
+  VF score;
+  if constexpr (kTarget == TargetChannels::Norm)
+    score = hn::Sqrt(hn::Add(hn::Add(hn::Mul(c[0], c[0]), hn::Mul(c[1], c[1])), hn::Mul(c[2], c[2])));
+  else
+    score = hn::Add(hn::Add(hn::Mul(hn::Set(d, 0.2126f), c[0]), hn::Mul(hn::Set(d, 0.7152f), c[1])),
+                    hn::Mul(hn::Set(d, 0.0722f), c[2]));
   const MF none = hn::Or(hn::Not(hn::Gt(dist2, zero)), hn::Or(hn::Le(cosX, zero), hn::Le(cosY, zero)));
   area = hn::Abs(f[15]);
-  return hn::IfThenZeroElse(none, lum);
+  return hn::IfThenZeroElse(none, score);
 }
 
 }  // namespace restir::simd::HWY_NAMESPACE

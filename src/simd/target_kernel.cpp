@@ -1,4 +1,4 @@
-// The target function pHat_x(y) = luminance(f_r L_e G) (estimators/resampling.h targetPdf) of
+// The target function pHat_x(y) = score(f_r L_e G) (estimators/resampling.h targetPdf) of
 // many samples at once, with the cosine lobe's density p_B of each where the BSDF candidates'
 // weights need it (cosineLobeDensity): the lanes' emitter records (16 floats each) transposed
 // in registers to one vector per field.
@@ -27,7 +27,7 @@ HWY_INLINE void Padded(const T* a, size_t j, size_t rest, size_t N, T* out) {
   for (size_t l = 0; l < N; ++l) out[l] = a[j + std::min(l, rest - 1)];
 }
 
-template <bool kLobe>
+template <bool kLobe, TargetChannels kTarget>
 HWY_INLINE void TargetPdfsOf(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx,
                              const float* by, int n, float* pHat, float* area, float* pB) {
   const DF d;
@@ -41,7 +41,7 @@ HWY_INLINE void TargetPdfsOf(const Emitter* emitters, const SurfacePoint& sp, co
     VF f[16], ar, b;
     if (rest == N) {
       LoadRecords(emitters, e + j, f);
-      const VF p = TargetOfFields<kLobe>(f, hn::LoadU(d, bx + j), hn::LoadU(d, by + j), x, nx, a, ar, &b);
+      const VF p = TargetOfFields<kLobe, kTarget>(f, hn::LoadU(d, bx + j), hn::LoadU(d, by + j), x, nx, a, ar, &b);
       hn::StoreU(p, d, pHat + j);
       if (area) hn::StoreU(ar, d, area + j);
       if constexpr (kLobe) hn::StoreU(b, d, pB + j);
@@ -51,7 +51,7 @@ HWY_INLINE void TargetPdfsOf(const Emitter* emitters, const SurfacePoint& sp, co
     HWY_ALIGN float bi[16], ci[16], outP[16], outA[16], outB[16];
     Padded(e, j, rest, N, ei), Padded(bx, j, rest, N, bi), Padded(by, j, rest, N, ci);
     LoadRecords(emitters, ei, f);
-    const VF p = TargetOfFields<kLobe>(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar, &b);
+    const VF p = TargetOfFields<kLobe, kTarget>(f, hn::Load(d, bi), hn::Load(d, ci), x, nx, a, ar, &b);
     hn::Store(p, d, outP);
     hn::Store(ar, d, outA);
     std::memcpy(pHat + j, outP, rest * sizeof(float));
@@ -63,16 +63,22 @@ HWY_INLINE void TargetPdfsOf(const Emitter* emitters, const SurfacePoint& sp, co
   }
 }
 
-void TargetPdfs(const Emitter* emitters, const SurfacePoint& sp, const uint32_t* e, const float* bx, const float* by,
-                int n, float* pHat, float* area, float* pB) {
-  if (pB)
-    TargetPdfsOf<true>(emitters, sp, e, bx, by, n, pHat, area, pB);
+void TargetPdfs(const Emitter* emitters, TargetChannels target, const SurfacePoint& sp, const uint32_t* e,
+                const float* bx, const float* by, int n, float* pHat, float* area, float* pB) {
+  constexpr auto kNorm = TargetChannels::Norm, kLum = TargetChannels::Luminance;
+  if (pB && target == kNorm)
+    TargetPdfsOf<true, kNorm>(emitters, sp, e, bx, by, n, pHat, area, pB);
+  else if (pB)
+    TargetPdfsOf<true, kLum>(emitters, sp, e, bx, by, n, pHat, area, pB);
+  else if (target == kNorm)
+    TargetPdfsOf<false, kNorm>(emitters, sp, e, bx, by, n, pHat, area, nullptr);
   else
-    TargetPdfsOf<false>(emitters, sp, e, bx, by, n, pHat, area, nullptr);
+    TargetPdfsOf<false, kLum>(emitters, sp, e, bx, by, n, pHat, area, nullptr);
 }
 
-void TargetPdfLanes(const Emitter* emitters, const uint32_t* e, const float* bx, const float* by, const float (*x)[16],
-                    const float (*nrm)[16], const float (*albedo)[16], float* pHat) {
+template <TargetChannels kTarget>
+HWY_INLINE void TargetPdfLanesOf(const Emitter* emitters, const uint32_t* e, const float* bx, const float* by,
+                                 const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16], float* pHat) {
   const DF d;
   for (size_t l0 = 0; l0 < 16; l0 += hn::Lanes(d)) {
     const VF xv[3] = {hn::LoadU(d, x[0] + l0), hn::LoadU(d, x[1] + l0), hn::LoadU(d, x[2] + l0)};
@@ -80,8 +86,17 @@ void TargetPdfLanes(const Emitter* emitters, const uint32_t* e, const float* bx,
     const VF av[3] = {hn::LoadU(d, albedo[0] + l0), hn::LoadU(d, albedo[1] + l0), hn::LoadU(d, albedo[2] + l0)};
     VF f[16], ar;
     LoadRecords(emitters, e + l0, f);
-    hn::StoreU(TargetOfFields(f, hn::LoadU(d, bx + l0), hn::LoadU(d, by + l0), xv, nv, av, ar), d, pHat + l0);
+    hn::StoreU(TargetOfFields<false, kTarget>(f, hn::LoadU(d, bx + l0), hn::LoadU(d, by + l0), xv, nv, av, ar), d,
+               pHat + l0);
   }
+}
+
+void TargetPdfLanes(const Emitter* emitters, TargetChannels target, const uint32_t* e, const float* bx, const float* by,
+                    const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16], float* pHat) {
+  if (target == TargetChannels::Norm)
+    TargetPdfLanesOf<TargetChannels::Norm>(emitters, e, bx, by, x, nrm, albedo, pHat);
+  else
+    TargetPdfLanesOf<TargetChannels::Luminance>(emitters, e, bx, by, x, nrm, albedo, pHat);
 }
 
 }  // namespace restir::simd::HWY_NAMESPACE
@@ -97,17 +112,18 @@ namespace {
 bool indexable(size_t) { return true; }
 }  // namespace
 
-bool targetPdfs(const Emitter* emitters, size_t count, const SurfacePoint& sp, const uint32_t* e, const float* bx,
-                const float* by, int n, float* pHat, float* area, float* pB) {
+bool targetPdfs(const Emitter* emitters, size_t count, TargetChannels target, const SurfacePoint& sp, const uint32_t* e,
+                const float* bx, const float* by, int n, float* pHat, float* area, float* pB) {
   if (scalarPinned() || !indexable(count)) return false;
-  HWY_DYNAMIC_DISPATCH(TargetPdfs)(emitters, sp, e, bx, by, n, pHat, area, pB);
+  HWY_DYNAMIC_DISPATCH(TargetPdfs)(emitters, target, sp, e, bx, by, n, pHat, area, pB);
   return true;
 }
 
-bool targetPdfLanes(const Emitter* emitters, size_t count, const uint32_t* e, const float* bx, const float* by,
-                    const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16], float* pHat) {
+bool targetPdfLanes(const Emitter* emitters, size_t count, TargetChannels target, const uint32_t* e, const float* bx,
+                    const float* by, const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16],
+                    float* pHat) {
   if (scalarPinned() || !indexable(count)) return false;
-  HWY_DYNAMIC_DISPATCH(TargetPdfLanes)(emitters, e, bx, by, x, nrm, albedo, pHat);
+  HWY_DYNAMIC_DISPATCH(TargetPdfLanes)(emitters, target, e, bx, by, x, nrm, albedo, pHat);
   return true;
 }
 }  // namespace restir::simd
