@@ -59,12 +59,10 @@ void targetPdfBatchImpl(const SurfacePoint& sp, const EmitterSet& set, const uin
   loadEmitterColumns(
       set, [&](int j) { return emitter[j]; }, n, soa, kTargetBatch);
   const Vec3 x = sp.x, nx = sp.n, a = sp.albedo;
-  if (set.target == TargetChannels::Norm)
+  withTargetChannels(set.target, [&](auto k) {
     for (int j = 0; j < n; ++j)
-      pHat[j] = targetColumn<TargetChannels::Norm>(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
-  else
-    for (int j = 0; j < n; ++j)
-      pHat[j] = targetColumn<TargetChannels::Luminance>(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
+      pHat[j] = targetColumn<decltype(k)::value>(x, nx, a, soa, kTargetBatch, j, bxIn[j], byIn[j]);
+  });
   if (area)
     for (int j = 0; j < n; ++j) area[j] = std::fabs(soa[15 * kTargetBatch + j]);
   if (pB)
@@ -192,13 +190,12 @@ void targetLanes(const EmitterSet& set, const uint32_t* e, const float* bx, cons
   alignas(64) float soa[16 * kLanes];
   loadEmitterColumns(
       set, [&](int l) { return e[l]; }, kLanes, soa, kLanes);
-  for (int l = 0; l < kLanes; ++l) {
-    const Vec3 xl(x[0][l], x[1][l], x[2][l]), nl(n[0][l], n[1][l], n[2][l]),
-        al(albedo[0][l], albedo[1][l], albedo[2][l]);
-    pHat[l] = set.target == TargetChannels::Norm
-                  ? targetColumn<TargetChannels::Norm>(xl, nl, al, soa, kLanes, l, bx[l], by[l])
-                  : targetColumn<TargetChannels::Luminance>(xl, nl, al, soa, kLanes, l, bx[l], by[l]);
-  }
+  withTargetChannels(set.target, [&](auto k) {
+    for (int l = 0; l < kLanes; ++l)
+      pHat[l] = targetColumn<decltype(k)::value>(Vec3(x[0][l], x[1][l], x[2][l]), Vec3(n[0][l], n[1][l], n[2][l]),
+                                                 Vec3(albedo[0][l], albedo[1][l], albedo[2][l]), soa, kLanes, l, bx[l],
+                                                 by[l]);
+  });
 }
 
 /// The lanes where slot j's domain takes slot i's sample (slot j in use with M_j > 0, slot i

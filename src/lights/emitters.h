@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "core/large_array.h"
@@ -41,6 +42,14 @@ static_assert(sizeof(Emitter) == 64);
 /// luminance (the paper's), or by its Euclidean norm |c|, the single-sample target whose error
 /// summed over the three channels is least (the study's RMSE is over the channels).
 enum class TargetChannels : uint8_t { Luminance, Norm };
+/// f(std::integral_constant<TargetChannels, t>()) for the score t known at run time: code that
+/// takes the score as a template argument (the target's loops and kernels) picks it once.
+template <class F>
+inline decltype(auto) withTargetChannels(TargetChannels t, F&& f) {
+  using Norm = std::integral_constant<TargetChannels, TargetChannels::Norm>;
+  using Luminance = std::integral_constant<TargetChannels, TargetChannels::Luminance>;
+  return t == TargetChannels::Norm ? f(Norm()) : f(Luminance());
+}
 class Params;
 /// The key `target.channels` (`luminance`, the default, or `norm`) of params.
 TargetChannels targetChannels(Params& params);

@@ -168,16 +168,14 @@ HWY_INLINE uint64_t PairwiseLanesOf(const Emitter* emitters, const CombineLanes&
 
 uint64_t CombineInputs(const Emitter* emitters, TargetChannels target, const CombineLanes& in, float* Msum,
                        float* count, float (*pHatQ)[16], uint32_t (*sample)[16]) {
-  return target == TargetChannels::Norm
-             ? CombineInputsOf<TargetChannels::Norm>(emitters, in, Msum, count, pHatQ, sample)
-             : CombineInputsOf<TargetChannels::Luminance>(emitters, in, Msum, count, pHatQ, sample);
+  return withTargetChannels(
+      target, [&](auto k) { return CombineInputsOf<decltype(k)::value>(emitters, in, Msum, count, pHatQ, sample); });
 }
 
 uint64_t PairwiseLanes(const Emitter* emitters, TargetChannels target, const CombineLanes& in, const float* count,
                        const float (*pHatQ)[16], const uint32_t (*sample)[16], float (*m)[16]) {
-  return target == TargetChannels::Norm
-             ? PairwiseLanesOf<TargetChannels::Norm>(emitters, in, count, pHatQ, sample, m)
-             : PairwiseLanesOf<TargetChannels::Luminance>(emitters, in, count, pHatQ, sample, m);
+  return withTargetChannels(
+      target, [&](auto k) { return PairwiseLanesOf<decltype(k)::value>(emitters, in, count, pHatQ, sample, m); });
 }
 
 }  // namespace restir::simd::HWY_NAMESPACE

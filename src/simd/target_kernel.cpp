@@ -65,15 +65,12 @@ HWY_INLINE void TargetPdfsOf(const Emitter* emitters, const SurfacePoint& sp, co
 
 void TargetPdfs(const Emitter* emitters, TargetChannels target, const SurfacePoint& sp, const uint32_t* e,
                 const float* bx, const float* by, int n, float* pHat, float* area, float* pB) {
-  constexpr auto kNorm = TargetChannels::Norm, kLum = TargetChannels::Luminance;
-  if (pB && target == kNorm)
-    TargetPdfsOf<true, kNorm>(emitters, sp, e, bx, by, n, pHat, area, pB);
-  else if (pB)
-    TargetPdfsOf<true, kLum>(emitters, sp, e, bx, by, n, pHat, area, pB);
-  else if (target == kNorm)
-    TargetPdfsOf<false, kNorm>(emitters, sp, e, bx, by, n, pHat, area, nullptr);
-  else
-    TargetPdfsOf<false, kLum>(emitters, sp, e, bx, by, n, pHat, area, nullptr);
+  withTargetChannels(target, [&](auto k) {
+    if (pB)
+      TargetPdfsOf<true, decltype(k)::value>(emitters, sp, e, bx, by, n, pHat, area, pB);
+    else
+      TargetPdfsOf<false, decltype(k)::value>(emitters, sp, e, bx, by, n, pHat, area, nullptr);
+  });
 }
 
 template <TargetChannels kTarget>
@@ -93,10 +90,8 @@ HWY_INLINE void TargetPdfLanesOf(const Emitter* emitters, const uint32_t* e, con
 
 void TargetPdfLanes(const Emitter* emitters, TargetChannels target, const uint32_t* e, const float* bx, const float* by,
                     const float (*x)[16], const float (*nrm)[16], const float (*albedo)[16], float* pHat) {
-  if (target == TargetChannels::Norm)
-    TargetPdfLanesOf<TargetChannels::Norm>(emitters, e, bx, by, x, nrm, albedo, pHat);
-  else
-    TargetPdfLanesOf<TargetChannels::Luminance>(emitters, e, bx, by, x, nrm, albedo, pHat);
+  withTargetChannels(target,
+                     [&](auto k) { TargetPdfLanesOf<decltype(k)::value>(emitters, e, bx, by, x, nrm, albedo, pHat); });
 }
 
 }  // namespace restir::simd::HWY_NAMESPACE
