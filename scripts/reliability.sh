@@ -36,7 +36,7 @@ RUNS_SCALE="${RESTIR_TEST_RUNS_SCALE:-0.1}"
 # leak at exit however few frames leaked, and the per-frame code is the same in each frame.
 ASAN_SOAK_FRAMES="${RESTIR_ASAN_SOAK_FRAMES:-400}"
 # Restir.NoNonFiniteOver200Frames is left out: it runs the methods of
-# Restir.SameImageWithOneThreadAndAll for 200 frames instead of 3, for numbers, not races.
+# Restir.SameImageWithAnyThreadsAndTiles for 200 frames instead of 3, for numbers, not races.
 TSAN_FILTER="${RESTIR_TSAN_FILTER:-Cli.*:Restir.*:Analytic.*:Soak.RestirBvhLongRun:-Restir.NoNonFiniteOver200Frames}"
 FUZZ_TARGETS=(fuzz_scene_json fuzz_obj fuzz_gltf)
 

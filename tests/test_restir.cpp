@@ -989,7 +989,11 @@ TEST(Restir, LanesGiveTheSameImage) {
   }
 }
 
-TEST(Restir, SameImageWithOneThreadAndAll) {
+// Images are a function of (seed, frame, pixel, sample, dimension): the same with one thread
+// or all, and however the tiles are cut (TBB's auto partitioner cuts them differently from run
+// to run as threads steal work; the simple partitioner with a grain of 1 to 3 blocks cuts them
+// in other places, at every 4 x 4 block or at odd ones).
+TEST(Restir, SameImageWithAnyThreadsAndTiles) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 40, 24);
   RayTracer tracer(s);
   EmitterSet emitters(s);
@@ -999,17 +1003,30 @@ TEST(Restir, SameImageWithOneThreadAndAll) {
   all.push_back({"restir", {"candidates.source=tree", "reuse.weights=pairwise"}, true});
   all.push_back({"restir", {"candidates.source=grid", "grid.cell=2"}, true});
   all.push_back({"restir-bvh", {"bvh.mode=defensive", "bvh.fallback=grid", "reuse.weights=unbiased"}, true});
+  struct Schedule {
+    int threads, grain;
+  };
+  const Schedule schedules[] = {{1, 0}, {0, 0}, {0, 1}, {0, 2}, {0, 3}};
   for (const auto& c : all) {
     RenderSpec spec;
     spec.frames = 3;
     spec.sets = c.sets;
-    setThreadCount(1);
-    Rendered one = renderWith(s, tracer, emitters, c.method, spec);
+    std::vector<Rendered> images;
+    for (const Schedule& at : schedules) {
+      setThreadCount(at.threads);
+      setTileGrain(at.grain);
+      images.push_back(renderWith(s, tracer, emitters, c.method, spec));
+    }
     setThreadCount(0);
-    Rendered many = renderWith(s, tracer, emitters, c.method, spec);
-    ASSERT_EQ(one.mean.pixels.size(), many.mean.pixels.size());
-    for (size_t i = 0; i < one.mean.pixels.size(); ++i)
-      for (int ch = 0; ch < 3; ++ch)
-        ASSERT_EQ(one.mean.pixels[i][ch], many.mean.pixels[i][ch]) << c.method << " pixel " << i;
+    setTileGrain(0);
+    for (size_t k = 1; k < images.size(); ++k) {
+      const Image &a = images[0].mean, &b = images[k].mean;
+      ASSERT_EQ(a.pixels.size(), b.pixels.size());
+      for (size_t i = 0; i < a.pixels.size(); ++i)
+        for (int ch = 0; ch < 3; ++ch)
+          ASSERT_EQ(a.pixels[i][ch], b.pixels[i][ch])
+              << c.method << " " << ::testing::PrintToString(c.sets) << " threads " << schedules[k].threads << " grain "
+              << schedules[k].grain << " pixel " << i;
+    }
   }
 }

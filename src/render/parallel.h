@@ -13,6 +13,12 @@ namespace restir {
 void setThreadCount(int threads);  // <= 0: all hardware threads
 int threadCount();
 
+/// For tests of determinism: forEachTile cuts its tiles with TBB's simple partitioner down to
+/// at most `blocks` 4 x 4 blocks a side (another schedule than the default's); 0, the default:
+/// TBB's auto partitioner.
+void setTileGrain(int blocks);
+int tileGrain();
+
 #if defined(__SANITIZE_THREAD__)
 #define RESTIR_TSAN_JOIN 1
 #elif defined(__has_feature)
@@ -27,29 +33,43 @@ int threadCount();
 /// caller's reads after the loop (it reports them whenever the task's stack has left its
 /// history, where the libtbb suppression cannot match). Each task ends with a release on one
 /// atomic that the caller acquires after the loop. Other builds run tbb::parallel_for as is.
-template <class Range, class Body>
-void parallelFor(const Range& range, const Body& body) {
+/// A partitioner, where given, is passed on.
+template <class Range, class Body, class... Partitioner>
+void parallelFor(const Range& range, const Body& body, const Partitioner&... partitioner) {
 #ifdef RESTIR_TSAN_JOIN
   std::atomic<int> done{0};
-  tbb::parallel_for(range, [&](const Range& r) {
-    body(r);
-    done.fetch_add(1, std::memory_order_acq_rel);
-  });
+  tbb::parallel_for(
+      range,
+      [&](const Range& r) {
+        body(r);
+        done.fetch_add(1, std::memory_order_acq_rel);
+      },
+      partitioner...);
   (void)done.load(std::memory_order_acquire);
 #else
-  tbb::parallel_for(range, body);
+  tbb::parallel_for(range, body, partitioner...);
 #endif
 }
 
 /// Calls fn(x0, y0, x1, y1) for tiles [x0, x1) x [y0, y1) covering a width x height image, in
-/// parallel. TBB's auto partitioner cuts the tiles (no side of 16 pixels or fewer is cut): 1920 x
-/// 1080 on 2 threads gives 128 tiles of 120 x 135, which measured faster than 16 x 16, 32 x 32 or
-/// 64 x 64 tiles (primary rays and every reuse pass).
+/// parallel. The tiles are made of whole blocks of the image's fixed 4 x 4 grid (x0 and y0
+/// multiples of 4), so however TBB's auto partitioner cuts them (differently from run to run,
+/// as threads steal work) every block of forEachBlock, and so every Embree packet, holds the
+/// same pixels: a hit can differ in its last bits with the rays that travel with it in the
+/// packet, and an image must not depend on the schedule. No side of 4 blocks or fewer is cut;
+/// the auto partitioner's tiles measured faster than fixed 16 x 16, 32 x 32 or 64 x 64 ones
+/// (primary rays and every reuse pass).
 template <class Fn>
 void forEachTile(int width, int height, Fn&& fn) {
-  parallelFor(tbb::blocked_range2d<int>(0, height, 16, 0, width, 16), [&](const tbb::blocked_range2d<int>& r) {
-    fn(r.cols().begin(), r.rows().begin(), r.cols().end(), r.rows().end());
-  });
+  const int blockCols = (width + 3) / 4, blockRows = (height + 3) / 4;
+  auto tile = [&](const tbb::blocked_range2d<int>& r) {
+    fn(4 * r.cols().begin(), 4 * r.rows().begin(), std::min(4 * r.cols().end(), width),
+       std::min(4 * r.rows().end(), height));
+  };
+  if (const int grain = tileGrain(); grain > 0)
+    parallelFor(tbb::blocked_range2d<int>(0, blockRows, grain, 0, blockCols, grain), tile, tbb::simple_partitioner());
+  else
+    parallelFor(tbb::blocked_range2d<int>(0, blockRows, 4, 0, blockCols, 4), tile);
 }
 
 /// Calls fn(x0, y0, x1, y1) for blocks of at most 4 x 4 pixels (one Embree packet of 16 rays)
