@@ -88,13 +88,18 @@ GridSource::Local GridSource::prepare(const SurfacePoint& sp, Scratch& s) const 
 
 void GridSource::sampleBlockWords(const Local& l, uint32_t, uint32_t, const uint64_t* words, int n, uint32_t* emitter,
                                   float* pmf) const {
+  // 1. The cut nodes from the alias table (24 bits of each word), all n at once; the numbers
+  //    in pmf[] until step 2 writes the pmfs over them.
+  float pNode[kMaxSampleBlock];
+  uint32_t k[kMaxSampleBlock];
+  for (int j = 0; j < n; ++j) pmf[j] = float(double(words[j] >> 40) * 0x1p-24);
+  l.cell->alias.sampleBlock(pmf, n, k, pNode);
+  // 2. The emitter in each node uniformly (32 bits).
   const auto& entries = l.cell->cut.entries;
   for (int j = 0; j < n; ++j) {
-    // The cut node from the alias table (24 bits), the emitter in it uniformly (32 bits).
-    const uint32_t k = l.cell->alias.sample(float(double(words[j] >> 40) * 0x1p-24));
-    const LightCut::Entry& c = entries[k];
+    const LightCut::Entry& c = entries[k[j]];
     emitter[j] = tree_.emitterInNode(c, words[j]);
-    pmf[j] = l.cell->alias.pmf(k) / float(c.leafCount);
+    pmf[j] = pNode[j] / float(c.leafCount);
   }
 }
 
