@@ -991,8 +991,8 @@ TEST(Restir, LanesGiveTheSameImage) {
 
 // Images are a function of (seed, frame, pixel, sample, dimension): the same with one thread
 // or all, and however the tiles are cut (TBB's auto partitioner cuts them differently from run
-// to run as threads steal work; the simple partitioner with a grain of 1 to 3 blocks cuts them
-// in other places, at every 4 x 4 block or at odd ones).
+// to run as threads steal work; the simple partitioner with a grain of 1, 2 or 3 blocks cuts
+// them after every block, or every second or third one, and gives each thread other blocks).
 TEST(Restir, SameImageWithAnyThreadsAndTiles) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 40, 24);
   RayTracer tracer(s);
