@@ -55,10 +55,10 @@ void parallelFor(const Range& range, const Body& body, const Partitioner&... par
 /// parallel. The tiles are made of whole blocks of the image's fixed 4 x 4 grid (x0 and y0
 /// multiples of 4), so however TBB's auto partitioner cuts them (differently from run to run,
 /// as threads steal work) every block of forEachBlock, and so every Embree packet, holds the
-/// same pixels: a hit can differ in its last bits with the rays that travel with it in the
-/// packet, and an image must not depend on the schedule. No side of 4 blocks or fewer is cut;
-/// the auto partitioner's tiles measured faster than fixed 16 x 16, 32 x 32 or 64 x 64 ones
-/// (primary rays and every reuse pass).
+/// same pixels: at a tie (a shared edge, coplanar faces) the triangle a packet's ray hits can
+/// depend on the rays that travel with it, and an image must not depend on the schedule. No
+/// side of 4 blocks or fewer is cut; the auto partitioner's tiles measured faster than fixed
+/// 16 x 16, 32 x 32 or 64 x 64 ones (primary rays and every reuse pass).
 template <class Fn>
 void forEachTile(int width, int height, Fn&& fn) {
   const int blockCols = (width + 3) / 4, blockRows = (height + 3) / 4;
