@@ -15,6 +15,7 @@
 #include "render/parallel.h"
 #include "render_helpers.h"
 #include "scene/mesh_builder.h"
+#include "schedules.h"
 #include "simd_targets.h"
 #include "stats.h"
 #include "unbiased_harness.h"
@@ -989,10 +990,9 @@ TEST(Restir, LanesGiveTheSameImage) {
   }
 }
 
-// Images are a function of (seed, frame, pixel, sample, dimension): the same with one thread
-// or all, and however the tiles are cut (TBB's auto partitioner cuts them differently from run
-// to run as threads steal work; the simple partitioner with a grain of 1, 2 or 3 blocks cuts
-// them after every block, or every second or third one, and gives each thread other blocks).
+// Images are a function of (seed, frame, pixel, sample, dimension): the same under every
+// schedule of tests/schedules.h (TBB's auto partitioner alone cuts the tiles differently from
+// run to run, as threads steal work).
 TEST(Restir, SameImageWithAnyThreadsAndTiles) {
   Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 40, 24);
   RayTracer tracer(s);
@@ -1003,30 +1003,20 @@ TEST(Restir, SameImageWithAnyThreadsAndTiles) {
   all.push_back({"restir", {"candidates.source=tree", "reuse.weights=pairwise"}, true});
   all.push_back({"restir", {"candidates.source=grid", "grid.cell=2"}, true});
   all.push_back({"restir-bvh", {"bvh.mode=defensive", "bvh.fallback=grid", "reuse.weights=unbiased"}, true});
-  struct Schedule {
-    int threads, grain;
-  };
-  const Schedule schedules[] = {{1, 0}, {0, 0}, {0, 1}, {0, 2}, {0, 3}};
   for (const auto& c : all) {
     RenderSpec spec;
     spec.frames = 3;
     spec.sets = c.sets;
     std::vector<Rendered> images;
-    for (const Schedule& at : schedules) {
-      setThreadCount(at.threads);
-      setTileGrain(at.grain);
-      images.push_back(renderWith(s, tracer, emitters, c.method, spec));
-    }
-    setThreadCount(0);
-    setTileGrain(0);
+    forEachSchedule([&](const Schedule&) { images.push_back(renderWith(s, tracer, emitters, c.method, spec)); });
     for (size_t k = 1; k < images.size(); ++k) {
       const Image &a = images[0].mean, &b = images[k].mean;
       ASSERT_EQ(a.pixels.size(), b.pixels.size());
       for (size_t i = 0; i < a.pixels.size(); ++i)
         for (int ch = 0; ch < 3; ++ch)
           ASSERT_EQ(a.pixels[i][ch], b.pixels[i][ch])
-              << c.method << " " << ::testing::PrintToString(c.sets) << " threads " << schedules[k].threads << " grain "
-              << schedules[k].grain << " pixel " << i;
+              << c.method << " " << ::testing::PrintToString(c.sets) << " threads " << kSchedules[k].threads
+              << " grain " << kSchedules[k].grain << " pixel " << i;
     }
   }
 }

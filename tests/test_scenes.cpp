@@ -18,8 +18,8 @@
 #include "lights/emitters.h"
 #include "render/camera_model.h"
 #include "render/gbuffer.h"
-#include "render/parallel.h"
 #include "scene/scene.h"
+#include "schedules.h"
 
 namespace restir {
 namespace {
@@ -350,28 +350,18 @@ TEST(GBuffer, SameWithAnyThreadsAndTiles) {
   // same under every schedule only if every packet holds the same pixels however the tiles are
   // cut: one thread or all, TBB's auto partitioner, the simple one at every 1, 2 or 3 blocks.
   using namespace restir;
-  struct Schedule {
-    int threads, grain;
-  };
-  const Schedule schedules[] = {{1, 0}, {0, 0}, {0, 1}, {0, 2}, {0, 3}};
   for (const char* name : {"atrium", "city"}) {
     Scene s = sceneAt(name, 480, 270);
     RayTracer tracer(s);
-    std::vector<GBuffer> g(std::size(schedules));
-    for (size_t k = 0; k < g.size(); ++k) {
-      setThreadCount(schedules[k].threads);
-      setTileGrain(schedules[k].grain);
-      tracePrimary(s, tracer, s.camera, 2, 0, 0, false, g[k]);
-    }
-    setThreadCount(0);
-    setTileGrain(0);
+    std::vector<GBuffer> g;
+    forEachSchedule([&](const Schedule&) { tracePrimary(s, tracer, s.camera, 2, 0, 0, false, g.emplace_back()); });
     auto same = [](Vec3 a, Vec3 b) { return a.x == b.x && a.y == b.y && a.z == b.z; };
     for (size_t k = 1; k < g.size(); ++k)
       for (size_t p = 0; p < g[0].points.size(); ++p) {
         const SurfacePoint &a = g[0].points[p], &b = g[k].points[p];
         ASSERT_TRUE(a.valid == b.valid && same(a.x, b.x) && same(a.n, b.n) && same(a.albedo, b.albedo) &&
                     (a.depth == b.depth || !a.valid) && same(g[0].emitted[p], g[k].emitted[p]))
-            << name << " threads " << schedules[k].threads << " grain " << schedules[k].grain << " pixel " << p;
+            << name << " threads " << kSchedules[k].threads << " grain " << kSchedules[k].grain << " pixel " << p;
       }
   }
 }
