@@ -3,15 +3,15 @@
 usage: python scripts/study_table.py results/quick/summary.json
 Per scene and method: RMSE of the accumulated image at frame 1 and at the last frame, the median
 frame time (min-max) and the relative bias of the bias accumulation; the RMSE at equal time (the
-time restir[biased] takes for its frames, by the variants' median frame costs); then the BVH
-build times.
+time restir[biased] takes for its frames, by the variants' median frame costs); the first-frame
+comparison over more seeds (with intervals); then the BVH build times.
 """
 import json
 import sys
 from pathlib import Path
 
 from restir_study.presets import display_label
-from restir_study.results import FrameCost
+from restir_study.results import FrameCost, first_frame_rows
 
 
 def fmt(x, spec=".4f"):
@@ -119,6 +119,18 @@ def main() -> int:
                 else:
                     mark = "**" if e == best else ""
                     print(f"| {display_label(label)} | {mark}{fmt(e)}{mark} | {n} |")
+            print()
+    first = [sc for sc in s["scenes"] if (sc.get("first_frame") or {}).get("runs")]
+    if first:
+        print(f"First frame over {len(s.get('first_seeds', s['seeds']))} seeds: RMSE at frame 1, the seeds' mean "
+              "[95% interval]; the best unbiased configuration's mean over the method's [95% interval, paired "
+              "bootstrap over the seeds]:\n")
+        for sc in first:
+            print(f"**{sc['scene']}**\n")
+            print("| method | RMSE frame 1 | best unbiased / method |")
+            print("| --- | --- | --- |")
+            for label, mean, ratio in first_frame_rows(sc):
+                print(f"| {display_label(label)} | {mean} | {ratio} |")
             print()
     compact(s, equal)
     print("| scene | BVH build ms, simple boxes | visibility boxes | relevant emitters per point (simple / visibility) |")

@@ -1,13 +1,13 @@
 """`restir-study`: runs the ReSTIR Lab study with the `restir` renderer and writes figures and report.html.
 
     restir-study --preset quick|poster|tiny [--scenes city,mess] [--methods restir,restir-bvh]
-                 [--set key=v1,v2,...]... [--seeds N] [--out results/<preset>] [--restir PATH]
-                 [--refcache DIR] [--no-progress] [--report-only]
+                 [--set key=v1,v2,...]... [--seeds N] [--first-seeds N] [--out results/<preset>]
+                 [--restir PATH] [--refcache DIR] [--no-progress] [--report-only]
 
 --set with several comma-separated values makes one run per value (a sweep; several swept keys:
 their product); a single value overrides the preset for every run whose method (or scene) knows
 the key. --methods takes base methods (all their variants) or exact labels such as
-restir-bvh[defensive]. Outputs under --out: runs/<scene>/{main,bias,bvh}/*.exr|png|json,
+restir-bvh[defensive]. Outputs under --out: runs/<scene>/{main,bias,first,bvh}/*.exr|png|json,
 figures/*.png|svg, summary.json, commands.txt, report.html. References: <refcache>/<key>/.
 Exit code 2 on bad input or a failed render.
 """
@@ -61,6 +61,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--ref-rel-err", type=float, help="override the preset's reference relative error target")
     ap.add_argument("--bias-frames", type=int, help="override the preset's bias-run frame count")
     ap.add_argument("--seeds", type=int, help="independent seeds per run (default: the preset's; quick 2, poster 4)")
+    ap.add_argument("--first-seeds", type=int, metavar="N",
+                    help="seeds of the first-frame comparison in all: frame 1 alone with the seeds after --seeds "
+                         "(default: the preset's; quick 16, poster 8; 0 or at most --seeds: none more)")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="run the references and renders as tasks on a Ray cluster (ADDRESS, e.g. head:6379; "
                          "without one: a local cluster); the binary and scene files must exist on every node")
@@ -79,6 +82,10 @@ def main(argv=None) -> int:
                                         ("bias_frames", args.bias_frames), ("seeds", args.seeds)) if v is not None}
         if any(v <= 0 for v in overrides.values()):
             raise ValueError("--ref-spp, --ref-rel-err, --bias-frames and --seeds must be positive")
+        if args.first_seeds is not None:
+            if args.first_seeds < 0:
+                raise ValueError("--first-seeds must be 0 or more")
+            overrides["first_seeds"] = args.first_seeds
         if overrides:
             preset = dataclasses.replace(preset, **overrides)
         variants = select_variants(_csv(args.methods), preset.variants)

@@ -28,7 +28,9 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
 * ``dynamic-tiny``: the same at 64x36 over 3 frames with 16 spp references: for the tests only.
 
 Seeds: the quick preset renders every run with 2 independent seeds, the poster preset with 4
-(``--seeds N`` overrides); curves show the seeds' mean with their min..max band, and the bias
+(``--seeds N`` overrides), and frame 1 alone with more (``first_seeds``: quick 16, poster 8, tiny
+3; ``--first-seeds N`` overrides) for the first-frame comparison, whose ratios carry a paired
+bootstrap interval over the seeds (results.py); curves show the seeds' mean with their min..max band, and the bias
 table a 95% interval from the seeds' spread and the reference's own error. The equal-time table
 gives each method's RMSE after the preset's wall-clock budgets (quick and tiny: 0.1, 0.5, 2 s
 and 0.01, 0.05, 0.2 s; poster 1, 5, 20 s), build times included.
@@ -142,6 +144,10 @@ class Preset:
     reuse_radius: float = 5.0
     seed: int = 1                   # the first seed; seed s of `seeds` renders with seed + s
     seeds: int = 1                  # independent seeds per main (and bias) run: curves with bands, bias intervals
+    # Seeds of the first-frame comparison: each variant also renders frame 1 alone with the seeds
+    # after `seeds`, up to this many in all (0: the main runs' seeds alone). One frame's RMSE
+    # varies much from seed to seed (a firefly more or less), and frame 1 is cheap.
+    first_seeds: int = 0
     ref_seed: int = 7919            # independent of the method renders
     budgets_s: tuple[float, ...] = (0.1, 0.5, 2.0)  # the equal-time table's wall-clock budgets
     ref_batch: int = 16
@@ -171,13 +177,13 @@ class Preset:
 
 PRESETS: dict[str, Preset] = {
     "poster": Preset("poster", 1920, 1080, frames=20, bias_frames=200, ref_spp=4096, ref_rel_err=0.005,
-                     crop=(640, 360), seeds=4, budgets_s=(1.0, 5.0, 20.0)),
+                     crop=(640, 360), seeds=4, first_seeds=8, budgets_s=(1.0, 5.0, 20.0)),
     # The candidate generators' study (docs/results.md): RMSE over the RGB channels, so every
     # method's target scores the contribution by its norm (target.channels=norm, docs/usage.md).
     "quick": Preset("quick", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2,
-                    extra_sets=(("film.jitter", "false"), ("target.channels", "norm"))),
+                    first_seeds=16, extra_sets=(("film.jitter", "false"), ("target.channels", "norm"))),
     "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36),
-                   budgets_s=(0.01, 0.05, 0.2)),
+                   first_seeds=3, budgets_s=(0.01, 0.05, 0.2)),
     "peer": Preset("peer", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2,
                    variants=PEER_VARIANTS, aov="reflected", extra_sets=(("film.jitter", "true"),)),
     "peer-tiny": Preset("peer-tiny", 64, 36, frames=3, bias_frames=3, ref_spp=32, ref_rel_err=None, crop=(64, 36),

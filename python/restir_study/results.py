@@ -24,6 +24,14 @@
   deviation (Student t with n - 1 degrees of freedom; with one seed the method's noise is not
   estimated and only the reference's error counts), e_ref the reference's own standard error.
   A variant is called biased only where the interval excludes zero.
+* First frame over more seeds: frame 1's RMSE varies much from seed to seed (a firefly more or
+  less), so each variant also renders frame 1 alone with the seeds after the main runs' (up to
+  Preset.first_seeds in all). `first_frame` gives every variant's per-seed RMSE, their mean and
+  a 95% interval of the mean, and the best unbiased configuration's mean over each other
+  variant's (the issue's ratio) with a 95% interval: a percentile bootstrap over the seeds, each
+  resample drawing seeds with replacement and keeping each seed's two RMSEs together (so a seed
+  that is hard for both counts once), 4,000 resamples from a fixed seed (the same figures from
+  the same runs).
 * Equal time: the RMSE after a wall-clock budget is that of the last frame finished within it
   (build times included), the mean over the seeds; none where even the first frame takes
   longer. When frame n finishes comes from the variant's frame cost (FrameCost): the set-up,
@@ -40,9 +48,11 @@ from pathlib import Path
 import numpy as np
 
 from .exr import read_exr
+from .presets import BEST_UNBIASED
 from .runner import Run, SceneInstance, Study, load_json
 
-__all__ = ["rmse", "relative_bias", "bias_interval", "flip_error", "FrameCost", "RunResult", "SceneResult", "collect",
+__all__ = ["rmse", "relative_bias", "bias_interval", "bootstrap_mean_interval", "paired_ratio_interval",
+           "first_frame", "first_frame_rows", "flip_error", "FrameCost", "RunResult", "SceneResult", "collect",
            "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
@@ -81,6 +91,31 @@ def bias_interval(biases: list[float], ref_err: float | None) -> dict:
     half = float(np.hypot(seed_term, ref_term))
     return {"rel_bias": mean, "half_width": half, "seeds": n, "per_seed": [float(x) for x in b],
             "biased": bool(abs(mean) > half) if half > 0 else None}
+
+
+def bootstrap_mean_interval(x: list[float], resamples: int = 4000, seed: int = 0) -> list[float] | None:
+    """95% percentile bootstrap interval of the mean of x (None with fewer than 2 values)."""
+    a = np.asarray(x, dtype=np.float64)
+    if len(a) < 2:
+        return None
+    idx = np.random.default_rng(seed).integers(0, len(a), size=(resamples, len(a)))
+    means = a[idx].mean(axis=1)
+    return [float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))]
+
+
+def paired_ratio_interval(a: list[float], b: list[float], resamples: int = 4000, seed: int = 0) -> dict:
+    """mean(a) / mean(b) over paired values (a[i], b[i] of one seed) and its 95% percentile
+    bootstrap interval, each resample drawing the pairs with replacement (None with fewer than
+    2 pairs)."""
+    x, y = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    if len(x) != len(y) or len(x) == 0:
+        raise ValueError("paired_ratio_interval: a and b need the same, non-zero length")
+    ratio = float(x.mean() / y.mean())
+    if len(x) < 2:
+        return {"ratio": ratio, "ci95": None, "pairs": len(x)}
+    idx = np.random.default_rng(seed).integers(0, len(x), size=(resamples, len(x)))
+    r = x[idx].mean(axis=1) / y[idx].mean(axis=1)
+    return {"ratio": ratio, "ci95": [float(np.quantile(r, 0.025)), float(np.quantile(r, 0.975))], "pairs": len(x)}
 
 
 def flip_error(img: np.ndarray, ref: np.ndarray) -> float | None:
@@ -221,6 +256,7 @@ class SceneResult:
     flip: dict = field(default_factory=dict)        # run label -> {"first": FLIP, "final": FLIP} (first seed)
     bias: dict = field(default_factory=dict)        # variant label -> dict(rel_bias, half_width, ref_err, ...)
     bvh: dict = field(default_factory=dict)         # "simple"/"visibility" -> RunResult
+    first: dict = field(default_factory=dict)       # run label -> {seed: frame-1 RMSE}, main and first runs
     noise_floor: float = float("nan")
 
     @property
@@ -251,6 +287,8 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
             if j is None:
                 raise FileNotFoundError(f"missing run output {r.json_path}")
             rr = RunResult(r, j)
+            if r.kind in ("main", "first"):
+                sr.first.setdefault(r.label, {})[r.seed] = rr.rmse_at(1)
             if r.kind == "main":
                 sr.seeded.setdefault(r.label, []).append(rr)
                 if r.seed == study.preset.seed:
@@ -278,6 +316,46 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
     return out
 
 
+def first_frame(sr: SceneResult) -> dict:
+    """The first-frame comparison (module docstring): per variant its seeds' frame-1 RMSE, mean
+    and 95% interval; the best unbiased configuration's ratio to every other variant."""
+    runs = {}
+    for label, by_seed in sr.first.items():
+        seeds = sorted(s for s, v in by_seed.items() if v is not None)
+        rm = [by_seed[s] for s in seeds]
+        runs[label] = {"seeds": seeds, "rmse": rm, "mean": float(np.mean(rm)) if rm else None,
+                       "ci95": bootstrap_mean_interval(rm)}
+    out = {"runs": runs, "best_unbiased": BEST_UNBIASED if BEST_UNBIASED in runs else None, "best_unbiased_vs": {}}
+    if out["best_unbiased"]:
+        best = sr.first[BEST_UNBIASED]
+        for label, by_seed in sr.first.items():
+            seeds = sorted(s for s in by_seed if by_seed[s] is not None and best.get(s) is not None)
+            if label != BEST_UNBIASED and seeds:
+                out["best_unbiased_vs"][label] = paired_ratio_interval([best[s] for s in seeds],
+                                                                       [by_seed[s] for s in seeds])
+    return out
+
+
+def first_frame_rows(scene: dict) -> list[tuple[str, str, str]]:
+    """A scene summary's first-frame comparison as text cells, one row per variant (the runs'
+    order): the label, "mean [lo, hi]" of its frame-1 RMSE, and "ratio [lo, hi]" of the best
+    unbiased configuration's mean over it ("-" for itself or without it)."""
+    ff = scene.get("first_frame") or {}
+    rows = []
+
+    def cell(x, ci, spec):
+        return "-" if x is None else format(x, spec) + (f" [{ci[0]:{spec}}, {ci[1]:{spec}}]" if ci else "")
+
+    for r in scene["runs"]:
+        f = ff.get("runs", {}).get(r["label"])
+        if f is None or r.get("sweep"):
+            continue
+        vs = ff.get("best_unbiased_vs", {}).get(r["label"])
+        rows.append((r["label"], cell(f["mean"], f["ci95"], ".4f"),
+                     cell(vs["ratio"], vs["ci95"], ".3f") if vs else "-"))
+    return rows
+
+
 def fmt_budget(seconds: float) -> str:
     return f"{seconds:g} s"
 
@@ -287,12 +365,12 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
     p = study.preset
     res = {"preset": p.name, "dynamic": p.dynamic, "width": p.width, "height": p.height, "frames": p.frames,
            "bias_frames": p.bias_frames,
-           "seeds": study.seeds(), "budgets_s": list(p.budgets_s), "binary": str(study.binary), "scenes": []}
+           "seeds": study.seeds(), "first_seeds": study.seeds() + study.first_seeds(), "budgets_s": list(p.budgets_s), "binary": str(study.binary), "scenes": []}
     for sr in scenes:
         s = {"scene": sr.label, "hash": sr.ref_json.get("scene", {}).get("hash"), "reference": {
             "path": str(sr.ref_path), "spp": sr.ref_json.get("spp"), "rel_err": sr.ref_json.get("rel_err"),
             "render_ms": sr.ref_json.get("timings_ms", {}).get("render"), "noise_floor": sr.noise_floor},
-            "runs": [], "bias": sr.bias, "bvh": {}}
+            "runs": [], "bias": sr.bias, "bvh": {}, "first_frame": first_frame(sr)}
         for rr in sr.main:
             j = rr.json
             seeds = sr.seeded.get(rr.label, [rr])

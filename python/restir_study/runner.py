@@ -25,6 +25,7 @@ import os
 import shlex
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,7 +95,7 @@ class SceneInstance:
 class Run:
     scene: SceneInstance
     variant: Variant
-    kind: str                        # "main", "bias" or "bvh"
+    kind: str                        # "main", "bias", "first" (frame 1 alone, more seeds) or "bvh"
     label: str                       # variant label plus swept values
     sets: dict                       # every --set key=value of the command, in order
     sweep: dict                      # swept method key -> value (strings)
@@ -143,6 +144,7 @@ class Study:
         self.progress = progress
         self.log = log or (lambda msg: print(msg, file=sys.stderr))
         self.executed: list[list[str]] = []
+        self._log_lock = threading.Lock()  # execute() from run_parallel's threads
         self.ray_address = ray  # None: run here; "" or an address: on a Ray cluster (cluster.py)
         self.skipped = 0
         self._method_keys: dict[str, set] = {}
@@ -159,9 +161,9 @@ class Study:
 
     def execute(self, cmd: list[str], what: str) -> None:
         line = shlex.join([str(c) for c in cmd])
-        with open(self.out / "commands.txt", "a") as f:
+        with self._log_lock, open(self.out / "commands.txt", "a") as f:
             f.write(line + "\n")
-        self.executed.append(cmd)
+            self.executed.append(cmd)
         t0 = time.perf_counter()
         proc = subprocess.run([str(c) for c in cmd], cwd=self.out, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                               text=True)
@@ -256,6 +258,10 @@ class Study:
                     for seed in self.seeds():
                         out = self.seed_dir(inst, "main", seed) / f"{slugify(label)}.exr"
                         runs.append(Run(inst, v, "main", label, sets, sweep, p.frames, out, (1,), seed))
+                    # Frame 1 alone with the first-frame comparison's further seeds.
+                    for seed in self.first_seeds():
+                        out = self.seed_dir(inst, "first", seed) / f"{slugify(label)}.exr"
+                        runs.append(Run(inst, v, "first", label, sets, sweep, 1, out, (), seed))
                 # Bias: the unswept variant accumulated over bias_frames (the main run when it
                 # has as many frames and no sweep), once per seed.
                 if p.bias_frames > p.frames or sweep_keys:
@@ -276,7 +282,7 @@ class Study:
             # A scene's runs seed by seed (every variant's first seed, then every second seed):
             # each variant's runs then lie minutes apart, and its frame cost (the median over
             # them) rides out a stretch of load on a shared machine.
-            order = {seed: i for i, seed in enumerate(self.seeds())}
+            order = {seed: i for i, seed in enumerate(self.seeds() + self.first_seeds())}
             runs[first:] = sorted(runs[first:], key=lambda r: order.get(r.seed, 0))
         self.runs = runs
         return runs
@@ -284,6 +290,13 @@ class Study:
     def seeds(self) -> list[int]:
         """The render seeds: the preset's first seed and the ones after it."""
         return [self.preset.seed + s for s in range(self.preset.seeds)]
+
+    def first_seeds(self) -> list[int]:
+        """The first-frame comparison's seeds beyond the main runs' (Preset.first_seeds; none
+        with moving lights, whose frame 1 is one pose among many)."""
+        if self.preset.dynamic:
+            return []
+        return [self.preset.seed + s for s in range(self.preset.seeds, self.preset.first_seeds)]
 
     def seed_dir(self, inst: SceneInstance, kind: str, seed: int) -> Path:
         """runs/<scene>/<kind>/ for the first seed, runs/<scene>/<kind>/seed<N>/ for the others."""
@@ -405,6 +418,8 @@ class Study:
                "--reference", self.rel(r.scene.ref_path), *self.aov_args()]
         if r.save_frames:
             cmd += ["--save-frames", ",".join(str(f) for f in r.save_frames)]
+        if r.kind == "first":
+            cmd += ["--threads", "1"]
         cmd += ["--out", self.rel(r.out), "--quiet"]
         return cmd
 
@@ -417,6 +432,25 @@ class Study:
         r.out.parent.mkdir(parents=True, exist_ok=True)
         r.json_path.unlink(missing_ok=True)
         return cmd
+
+    def run_parallel(self, runs: list[Run], step=lambda: None) -> int:
+        """Renders the runs not complete yet, as many at once as the machine has cores, each on
+        one thread (frame-1 runs: their times are not used, and most of a run is its one-thread
+        set-up); `step` after each. Returns how many ran."""
+        import concurrent.futures
+
+        todo = []
+        for r in runs:
+            cmd = self.pending_run(r)
+            if cmd is None:
+                step()
+            else:
+                todo.append((cmd, f"{r.scene.label} {r.kind} {r.label} seed {r.seed}"))
+        with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            for fut in concurrent.futures.as_completed([pool.submit(self.execute, cmd, what) for cmd, what in todo]):
+                fut.result()
+                step()
+        return len(todo)
 
     def run_one(self, r: Run) -> bool:
         """Renders `r` unless complete; True when it ran."""
@@ -506,10 +540,15 @@ class Study:
             mine = [r for r in self.runs if r.scene is inst]
             if any(r.variant.method == MITSUBA.method for r in mine):
                 self.ensure_export(inst)
-            bar = tqdm(mine, desc=f"runs {inst.label}", unit="run", leave=False, disable=not self.progress,
-                       position=1)
-            for r in bar:
+            bar = tqdm(total=len(mine), desc=f"runs {inst.label}", unit="run", leave=False,
+                       disable=not self.progress, position=1)
+            for r in (r for r in mine if r.kind != "first"):
                 bar.set_postfix_str(f"{r.kind} {r.label}")
+                bar.update()
                 rendered += self.run_one(r)
+            first = [r for r in mine if r.kind == "first"]
+            if first:
+                bar.set_postfix_str(f"frame 1 of {len(first)} more seeds' runs")
+                rendered += self.run_parallel(first, bar.update)
             bar.close()
         return rendered

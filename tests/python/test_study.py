@@ -14,8 +14,9 @@ import pytest
 
 from conftest import SEEDS, TINY_SCENES, read_stats, restir_bin, study_args
 from restir_study import cli, read_exr
-from restir_study.presets import VARIANTS, get_preset, slugify
-from restir_study.results import FrameCost, RunResult, bias_interval, flip_error, relative_bias, rmse, rmse_at_equal_time
+from restir_study.presets import BEST_UNBIASED, VARIANTS, get_preset, slugify
+from restir_study.results import (FrameCost, RunResult, bias_interval, bootstrap_mean_interval, flip_error,
+                                  paired_ratio_interval, relative_bias, rmse, rmse_at_equal_time)
 from restir_study.runner import SceneInstance, Study
 
 FIGS_PER_SCENE = ("rmse_frames", "frame_time", "crops", "rmse_time", "relmse_frames", "flip")
@@ -93,6 +94,26 @@ def test_end_to_end_outputs(tiny_study: Path):
             b = json.loads((out / "runs" / scene / "main" / "seed2" / f"{v.slug}.json").read_text())
             assert a["seed"] == 1 and b["seed"] == 2 and a["rmse"] != b["rmse"]
     assert "Equal time" in html and html.index("Equal time") < html.index("Summary: error at the last frame")
+    # The first-frame comparison: seed 3 renders frame 1 alone (the tiny preset's first_seeds),
+    # beside the main runs' frame 1 of seeds 1 and 2.
+    assert summ["first_seeds"] == [1, 2, 3]
+    assert "First frame over 3 seeds" in html
+    for scene, s in zip(TINY_SCENES, summ["scenes"]):
+        ff = s["first_frame"]
+        assert ff["best_unbiased"] == BEST_UNBIASED and set(ff["runs"]) == {v.label for v in VARIANTS}
+        for v in VARIANTS:
+            f = ff["runs"][v.label]
+            alone = json.loads((out / "runs" / scene / "first" / "seed3" / f"{v.slug}.json").read_text())
+            assert alone["seed"] == 3 and alone["frame_count"] == 1 and alone["params"]["film.jitter"] is False
+            run = next(r for r in s["runs"] if r["label"] == v.label)
+            assert f["seeds"] == [1, 2, 3]
+            main2 = json.loads((out / "runs" / scene / "main" / "seed2" / f"{v.slug}.json").read_text())
+            assert f["rmse"] == [run["rmse_first"], main2["frames"][0]["rmse"], alone["rmse"]]
+            assert f["mean"] == pytest.approx(np.mean(f["rmse"])) and f["ci95"][0] <= f["mean"] <= f["ci95"][1]
+            if v.label != BEST_UNBIASED:
+                vs = ff["best_unbiased_vs"][v.label]
+                assert vs["pairs"] == 3 and vs["ratio"] == pytest.approx(ff["runs"][BEST_UNBIASED]["mean"] / f["mean"])
+        assert BEST_UNBIASED not in ff["best_unbiased_vs"]
 
 
 def test_resume_skips_completed_runs(tiny_study: Path):
@@ -149,6 +170,37 @@ def test_frame_cost_rides_out_a_burst_of_load():
     assert rmse_at_equal_time([a, b], 0.040) is None
     # One frame each: the later frames' cost is the first's.
     assert FrameCost.of([_timed_run([5.0], [1.0])]).later == 5.0
+
+
+def test_paired_ratio_interval_keeps_the_pairs():
+    # Seeds of very different difficulty (a log-normal spread), the same for both methods, one
+    # method 0.5x the other within 1%: paired, the interval is narrow around 0.5; resampling
+    # the two lists apart it would be about as wide as the spread.
+    rng = np.random.default_rng(5)
+    b = np.exp(rng.normal(0.0, 0.8, 40))
+    a = 0.5 * b * (1 + 0.01 * rng.standard_normal(40))
+    r = paired_ratio_interval(list(a), list(b))
+    assert r["ratio"] == pytest.approx(a.mean() / b.mean()) and r["pairs"] == 40
+    lo, hi = r["ci95"]
+    assert lo <= r["ratio"] <= hi and hi - lo < 0.01
+    # An exact multiple: the interval is the point.
+    r = paired_ratio_interval([2.0, 4.0, 6.0], [1.0, 2.0, 3.0])
+    assert r["ratio"] == pytest.approx(2.0) and r["ci95"] == pytest.approx([2.0, 2.0])
+    # One pair: no interval; unequal lengths: an error.
+    assert paired_ratio_interval([1.0], [2.0]) == {"ratio": 0.5, "ci95": None, "pairs": 1}
+    with pytest.raises(ValueError):
+        paired_ratio_interval([1.0, 2.0], [1.0])
+
+
+def test_bootstrap_mean_interval_matches_the_normal_one():
+    # 2,000 normal values: the percentile interval is mean +- 1.96 s / sqrt(n) within 10% of its
+    # half-width (the bootstrap's own error at 4,000 resamples is about 2%).
+    rng = np.random.default_rng(9)
+    x = rng.normal(3.0, 2.0, 2000)
+    lo, hi = bootstrap_mean_interval(list(x))
+    half = 1.96 * x.std(ddof=1) / np.sqrt(len(x))
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.1) and (lo + hi) / 2 == pytest.approx(x.mean(), abs=0.1 * half)
+    assert bootstrap_mean_interval([1.0]) is None
 
 
 def test_bias_interval():
@@ -367,6 +419,7 @@ def test_ray_study_gives_the_local_summary(tmp_path: Path):
         assert [r["label"] for r in sa["runs"]] == [r["label"] for r in sb["runs"]]
         for ra, rb in zip(sa["runs"], sb["runs"]):
             assert {k: ra[k] for k in keys} == {k: rb[k] for k in keys}, ra["label"]
+        assert sa["first_frame"] == sb["first_frame"]
         for label in sa["bias"]:
             assert sa["bias"][label]["rel_bias"] == sb["bias"][label]["rel_bias"]
             assert sa["bias"][label]["per_seed"] == sb["bias"][label]["per_seed"]
