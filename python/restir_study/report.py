@@ -324,7 +324,10 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
             rows = [[_method(label), mean, ratio] for label, mean, ratio in first_frame_rows(s)]
             if rows:
                 parts.append(f"<h3>{html.escape(s['scene'])}</h3>")
-                parts.append(_table(["method", "RMSE frame 1 [95%]", "best unbiased / method [95%]"], rows))
+                if s["first_frame"]["best_unbiased"]:
+                    parts.append(_table(["method", "RMSE frame 1 [95%]", "best unbiased / method [95%]"], rows))
+                else:  # the best unbiased configuration is not among the methods
+                    parts.append(_table(["method", "RMSE frame 1 [95%]"], [row[:2] for row in rows]))
     # Overview tables across scenes.
     parts.append("<h2>Summary: error at the last frame</h2><p>RMSE, relMSE = mean (img - ref)^2 / (ref^2 + 0.01), "
                  f"and mean HDR-FLIP (ACES tone map, 67 pixels per degree; the first seed's images) after {last} "
