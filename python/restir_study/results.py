@@ -285,7 +285,9 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
                 continue
             j = jsons[r.json_path] = load_json(r.json_path)
             if j is None:
-                raise FileNotFoundError(f"missing run output {r.json_path}")
+                hint = ("; --first-seeds 0 makes a report without the first-frame runs" if r.kind == "first" else "")
+                raise FileNotFoundError(f"missing run output {r.json_path} (run restir-study without --report-only "
+                                        f"to render it{hint})")
             rr = RunResult(r, j)
             if r.kind in ("main", "first"):
                 sr.first.setdefault(r.label, {})[r.seed] = rr.rmse_at(1)

@@ -128,6 +128,15 @@ def test_resume_skips_completed_runs(tiny_study: Path):
     victim.unlink()
     assert cli.main(study_args(out, *SEEDS)) == 0
     assert read_stats(out)["rendered"] == 1 and victim.is_file()
+    # A first-frame run gone: --report-only says which and how to do without, then a run
+    # renders it again.
+    victim = out / "runs" / TINY_SCENES[0] / "first" / "seed3" / "ris.json"
+    victim.unlink()
+    proc = subprocess.run([sys.executable, "-m", "restir_study.cli", *study_args(out, *SEEDS), "--report-only"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and str(victim) in proc.stderr and "--first-seeds 0" in proc.stderr
+    assert cli.main(study_args(out, *SEEDS)) == 0
+    assert read_stats(out)["rendered"] == 1 and victim.is_file()
 
 
 def test_rmse_from_images_matches_renderer(tiny_study: Path):
