@@ -85,6 +85,9 @@ def main(argv=None) -> int:
         if args.first_seeds is not None:
             if args.first_seeds < 0:
                 raise ValueError("--first-seeds must be 0 or more")
+            if preset.dynamic and args.first_seeds > 0:
+                raise ValueError(f"--first-seeds: the {preset.name} preset's lights move, so its frame 1 is one pose "
+                                 "of many and it has no first-frame comparison")
             overrides["first_seeds"] = args.first_seeds
         if overrides:
             preset = dataclasses.replace(preset, **overrides)

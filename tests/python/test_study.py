@@ -303,6 +303,10 @@ def test_bad_input_exits_2(tmp_path: Path):
     assert cli.main(base + ["--set", "no.such_key=1"]) == 2
     assert cli.main(base + ["--methods", "nonsense"]) == 2
     assert cli.main(["--preset", "tiny", "--restir", str(tmp_path / "missing")]) == 2
+    assert cli.main(base + ["--first-seeds", "-1"]) == 2
+    assert cli.main(["--preset", "dynamic-tiny", "--first-seeds", "4", "--out", str(tmp_path / "d"), "--restir",
+                     str(restir_bin()), "--no-progress"]) == 2
+    assert not (tmp_path / "d").exists()  # refused before anything is made
 
 
 def test_methods_take_labels_with_commas():
