@@ -29,7 +29,7 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
 
 Seeds: the quick preset renders every run with 2 independent seeds, the poster preset with 4
 (``--seeds N`` overrides), and frame 1 alone with more (``first_seeds``: quick 16, poster 8, tiny
-3; ``--first-seeds N`` overrides) for the first-frame comparison, whose ratios carry a paired
+3, peer 8, peer-tiny 2; ``--first-seeds N`` overrides) for the first-frame comparison, whose ratios carry a paired
 bootstrap interval over the seeds (results.py); curves show the seeds' mean with their min..max band, and the bias
 table a 95% interval from the seeds' spread and the reference's own error. The equal-time table
 gives each method's RMSE after the preset's wall-clock budgets (quick and tiny: 0.1, 0.5, 2 s
@@ -185,9 +185,9 @@ PRESETS: dict[str, Preset] = {
     "tiny": Preset("tiny", 64, 36, frames=3, bias_frames=6, ref_spp=32, ref_rel_err=None, crop=(64, 36),
                    first_seeds=3, budgets_s=(0.01, 0.05, 0.2)),
     "peer": Preset("peer", 480, 270, frames=20, bias_frames=20, ref_spp=256, ref_rel_err=0.01, seeds=2,
-                   variants=PEER_VARIANTS, aov="reflected", extra_sets=(("film.jitter", "true"),)),
+                   first_seeds=8, variants=PEER_VARIANTS, aov="reflected", extra_sets=(("film.jitter", "true"),)),
     "peer-tiny": Preset("peer-tiny", 64, 36, frames=3, bias_frames=3, ref_spp=32, ref_rel_err=None, crop=(64, 36),
-                        budgets_s=(0.01, 0.05, 0.2), variants=PEER_VARIANTS, aov="reflected",
+                        first_seeds=2, budgets_s=(0.01, 0.05, 0.2), variants=PEER_VARIANTS, aov="reflected",
                         extra_sets=(("film.jitter", "true"),)),
     "dynamic": Preset("dynamic", 320, 180, frames=12, bias_frames=12, ref_spp=128, ref_rel_err=None, seeds=2,
                       crop=(320, 180), scenes=("fairground", "city"), variants=DYNAMIC_VARIANTS,

@@ -389,6 +389,11 @@ def test_peer_preset_runs_mitsuba_beside_the_renderer(tmp_path: Path):
     mj = json.loads((out / "runs" / "cornell" / "main" / "mitsuba_direct.json").read_text())
     assert mj["mitsuba"]["integrator"] == "direct" and mj["mitsuba"]["hide_emitters"] is True
     assert mj["aov"] == "reflected" and len(mj["frames"]) == 3
+    # Its frame 1 alone with seed 2 (peer-tiny's first_seeds), in the first-frame comparison.
+    mj2 = json.loads((out / "runs" / "cornell" / "first" / "seed2" / "mitsuba_direct.json").read_text())
+    assert len(mj2["frames"]) == 1 and mj2["frames"][0]["rmse"] > 0
+    ff = summ["scenes"][0]["first_frame"]["runs"]["mitsuba[direct]"]
+    assert ff["seeds"] == [1, 2] and ff["rmse"] == [mj["frames"][0]["rmse"], mj2["frames"][0]["rmse"]]
     rj = json.loads((out / "runs" / "cornell" / "main" / "restir_biased.json").read_text())
     assert rj["aov"] == "reflected" and rj["params"]["film.jitter"] is True
     # The reference is of reflected light only: the light (radiance 17, 12, 4) does not show in it,
