@@ -8,7 +8,8 @@
 their product); a single value overrides the preset for every run whose method (or scene) knows
 the key. --methods takes base methods (all their variants) or exact labels such as
 restir-bvh[defensive]. Outputs under --out: runs/<scene>/{main,bias,first,bvh}/*.exr|png|json,
-figures/*.png|svg, summary.json, commands.txt, report.html. References: <refcache>/<key>/.
+figures/*.png|svg, summary.json, curves.csv, first_frame.csv, methods.csv, commands.txt, report.html.
+References: <refcache>/<key>/.
 Exit code 2 on bad input or a failed render.
 """
 
@@ -105,7 +106,7 @@ def main(argv=None) -> int:
             stats = study.run()
         from .plots import make_figures
         from .report import write_report
-        from .results import collect, summary
+        from .results import collect, summary, write_csvs
 
         scenes = collect(study)
         summ = summary(study, scenes)
@@ -113,6 +114,7 @@ def main(argv=None) -> int:
         stats["seconds_total"] = time.perf_counter() - t0
         summ["stats"] = stats
         (study.out / "summary.json").write_text(json.dumps(summ, indent=2, default=str) + "\n")
+        write_csvs(study.out, scenes, summ)
         report = write_report(study.out / "report.html", summ, scenes, figures, preset, stats,
                               study.out / "commands.txt")
     except (StudyError, ValueError, FileNotFoundError) as e:

@@ -52,7 +52,7 @@ from .presets import BEST_UNBIASED
 from .runner import Run, SceneInstance, Study, load_json
 
 __all__ = ["rmse", "relative_bias", "bias_interval", "bootstrap_mean_interval", "paired_ratio_interval",
-           "first_frame", "first_frame_rows", "flip_error", "FrameCost", "RunResult", "SceneResult", "collect",
+           "first_frame", "first_frame_rows", "write_csvs", "flip_error", "FrameCost", "RunResult", "SceneResult", "collect",
            "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
@@ -411,3 +411,67 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
                                "json": str(rr.run.json_path)}
         res["scenes"].append(s)
     return res
+
+
+def write_csvs(out: Path, scenes: list[SceneResult], summ: dict) -> list[Path]:
+    """The study's numbers as CSV files in `out`, for spreadsheets and data-frame tools (each
+    written through a temporary name):
+
+    * curves.csv: one row per main run and frame (every seed): scene, method, seed, frame, rmse,
+      relmse, frame_ms, wall_s (set-up included, as results' docstring defines it).
+    * first_frame.csv: one row per method and seed of the first-frame comparison: scene,
+      method, seed, rmse.
+    * methods.csv: one row per scene and method: the seeds' means at frame 1 and the last
+      frame, the median frame ms, the RMSE at each equal-time budget, the relative bias with
+      its 95% half-width, the first-frame mean with its interval and the best unbiased
+      configuration's ratio to it with its interval (empty where none).
+    """
+    import csv
+
+    def write(name: str, header: list[str], rows) -> Path:
+        path = out / name
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            w.writerows([("" if v is None else v) for v in row] for row in rows)
+        tmp.replace(path)
+        return path
+
+    def curve_rows():
+        for sr in scenes:
+            for label, runs in sr.seeded.items():
+                for rr in runs:
+                    wall = rr.wall_s
+                    for i, f in enumerate(rr.frames):
+                        yield (sr.label, label, rr.run.seed, f["frame"], f.get("rmse"), f.get("relmse"), f.get("ms"),
+                               float(wall[i]))
+
+    def first_rows():
+        for s in summ["scenes"]:
+            for label, f in (s.get("first_frame") or {}).get("runs", {}).items():
+                for seed, e in zip(f["seeds"], f["rmse"]):
+                    yield (s["scene"], label, seed, e)
+
+    budgets = [fmt_budget(t) for t in summ.get("budgets_s", [])]
+
+    def method_rows():
+        for s in summ["scenes"]:
+            ff = s.get("first_frame") or {}
+            for r in s["runs"]:
+                b = s["bias"].get(r["label"]) or {}
+                f = ff.get("runs", {}).get(r["label"]) or {}
+                vs = ff.get("best_unbiased_vs", {}).get(r["label"]) or {}
+                ci, vci = f.get("ci95") or (None, None), vs.get("ci95") or (None, None)
+                yield (s["scene"], r["label"], r["rmse_first_mean"], r["rmse_final_mean"], r["median_frame_ms"],
+                       *[r["equal_time"].get(t) for t in budgets], b.get("rel_bias"), b.get("half_width"),
+                       f.get("mean"), ci[0], ci[1], vs.get("ratio"), vci[0], vci[1])
+
+    return [write("curves.csv", ["scene", "method", "seed", "frame", "rmse", "relmse", "frame_ms", "wall_s"],
+                  curve_rows()),
+            write("first_frame.csv", ["scene", "method", "seed", "rmse"], first_rows()),
+            write("methods.csv", ["scene", "method", "rmse_first_mean", "rmse_final_mean", "median_frame_ms",
+                                  *[f"rmse_equal_time_{t.replace(' ', '')}" for t in budgets], "rel_bias",
+                                  "rel_bias_half_width", "first_frame_mean", "first_frame_lo", "first_frame_hi",
+                                  "best_unbiased_ratio", "best_unbiased_ratio_lo", "best_unbiased_ratio_hi"],
+                  method_rows())]

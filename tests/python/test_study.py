@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import re
 import shlex
@@ -114,6 +115,27 @@ def test_end_to_end_outputs(tiny_study: Path):
                 vs = ff["best_unbiased_vs"][v.label]
                 assert vs["pairs"] == 3 and vs["ratio"] == pytest.approx(ff["runs"][BEST_UNBIASED]["mean"] / f["mean"])
         assert BEST_UNBIASED not in ff["best_unbiased_vs"]
+    # The same numbers as CSV: every main run's frames, every first-frame seed, a row per method.
+    curves = list(csv.DictReader(open(out / "curves.csv")))
+    assert len(curves) == len(TINY_SCENES) * len(VARIANTS) * 2 * 3
+    row = next(c for c in curves if c["scene"] == TINY_SCENES[1] and c["method"] == "ris" and c["seed"] == "2"
+               and c["frame"] == "3")
+    j = json.loads((out / "runs" / TINY_SCENES[1] / "main" / "seed2" / "ris.json").read_text())
+    assert float(row["rmse"]) == j["frames"][2]["rmse"] and float(row["frame_ms"]) == j["frames"][2]["ms"]
+    firsts = list(csv.DictReader(open(out / "first_frame.csv")))
+    assert len(firsts) == len(TINY_SCENES) * len(VARIANTS) * 3
+    methods = {(m["scene"], m["method"]): m for m in csv.DictReader(open(out / "methods.csv"))}
+    assert len(methods) == len(TINY_SCENES) * len(VARIANTS)
+    def num(cell):  # a CSV cell: empty for none
+        return None if cell == "" else float(cell)
+
+    for s in summ["scenes"]:
+        for r in s["runs"]:
+            m = methods[(s["scene"], r["label"])]
+            assert num(m["rmse_final_mean"]) == r["rmse_final_mean"]
+            assert num(m["rmse_equal_time_0.05s"]) == r["equal_time"]["0.05 s"]
+            assert num(m["first_frame_mean"]) == s["first_frame"]["runs"][r["label"]]["mean"]
+            assert (m["best_unbiased_ratio"] == "") == (r["label"] == BEST_UNBIASED)
 
 
 def test_resume_skips_completed_runs(tiny_study: Path):
