@@ -52,8 +52,8 @@ from .presets import BEST_UNBIASED
 from .runner import Run, SceneInstance, Study, load_json
 
 __all__ = ["rmse", "relative_bias", "bias_interval", "bootstrap_mean_interval", "paired_ratio_interval",
-           "first_frame", "first_frame_rows", "write_csvs", "flip_error", "FrameCost", "RunResult", "SceneResult", "collect",
-           "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
+           "first_frame", "first_frame_rows", "write_csvs", "flip_error", "FrameCost", "RunResult", "SceneResult",
+           "collect", "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
 
@@ -367,7 +367,8 @@ def summary(study: Study, scenes: list[SceneResult]) -> dict:
     p = study.preset
     res = {"preset": p.name, "dynamic": p.dynamic, "width": p.width, "height": p.height, "frames": p.frames,
            "bias_frames": p.bias_frames,
-           "seeds": study.seeds(), "first_seeds": study.seeds() + study.first_seeds(), "budgets_s": list(p.budgets_s), "binary": str(study.binary), "scenes": []}
+           "seeds": study.seeds(), "first_seeds": study.seeds() + study.first_seeds(), "budgets_s": list(p.budgets_s),
+           "binary": str(study.binary), "scenes": []}
     for sr in scenes:
         s = {"scene": sr.label, "hash": sr.ref_json.get("scene", {}).get("hash"), "reference": {
             "path": str(sr.ref_path), "spp": sr.ref_json.get("spp"), "rel_err": sr.ref_json.get("rel_err"),
