@@ -121,7 +121,7 @@ def main() -> int:
                     print(f"| {display_label(label)} | {mark}{fmt(e)}{mark} | {n} |")
             print()
     first = [sc for sc in s["scenes"] if (sc.get("first_frame") or {}).get("runs")]
-    if first:
+    if first and len(s.get("first_seeds", [])) > len(s["seeds"]):  # as the report: only with more seeds
         print(f"First frame over {len(s.get('first_seeds', s['seeds']))} seeds: RMSE at frame 1, the seeds' mean "
               "[95% interval]; the best unbiased configuration's mean over the method's [95% interval, paired "
               "bootstrap over the seeds]:\n")

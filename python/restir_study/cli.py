@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seeds", type=int, help="independent seeds per run (default: the preset's; quick 2, poster 4)")
     ap.add_argument("--first-seeds", type=int, metavar="N",
                     help="seeds of the first-frame comparison in all: frame 1 alone with the seeds after --seeds "
-                         "(default: the preset's; quick 16, poster 8; 0 or at most --seeds: none more)")
+                         "(default: the preset's; quick 16, poster 8, peer 8; 0 or at most --seeds: none more)")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="run the references and renders as tasks on a Ray cluster (ADDRESS, e.g. head:6379; "
                          "without one: a local cluster); the binary and scene files must exist on every node")

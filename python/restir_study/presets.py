@@ -29,11 +29,12 @@ Presets (all renders and references use `film.jitter=false`: pixel centres):
 
 Seeds: the quick preset renders every run with 2 independent seeds, the poster preset with 4
 (``--seeds N`` overrides), and frame 1 alone with more (``first_seeds``: quick 16, poster 8, tiny
-3, peer 8, peer-tiny 2; ``--first-seeds N`` overrides) for the first-frame comparison, whose ratios carry a paired
-bootstrap interval over the seeds (results.py); curves show the seeds' mean with their min..max band, and the bias
-table a 95% interval from the seeds' spread and the reference's own error. The equal-time table
-gives each method's RMSE after the preset's wall-clock budgets (quick and tiny: 0.1, 0.5, 2 s
-and 0.01, 0.05, 0.2 s; poster 1, 5, 20 s), build times included.
+3, peer 8, peer-tiny 2; ``--first-seeds N`` overrides) for the first-frame comparison, whose
+ratios carry a paired bootstrap interval over the seeds (results.py); curves show the seeds'
+mean with their min..max band, and the bias table a 95% interval from the seeds' spread and
+the reference's own error. The equal-time table gives each method's RMSE after the preset's
+wall-clock budgets (quick and tiny: 0.1, 0.5, 2 s and 0.01, 0.05, 0.2 s; poster 1, 5, 20 s),
+build times included.
 """
 
 from __future__ import annotations
