@@ -288,20 +288,58 @@ def fig_sweeps(scenes: list[SceneResult], figdir: Path, last_frame: int) -> list
     return figs
 
 
+# What make_figures' worker processes draw from: (scenes, figdir, crop). They are forked, so
+# they inherit it instead of receiving the scenes' results pickled.
+_FIGURE_JOB: tuple | None = None
+
+
+def _scene_figures(i: int) -> list[dict]:
+    """Scene i's figures of the current make_figures call."""
+    scenes, figdir, crop = _FIGURE_JOB
+    sr = scenes[i]
+    figs = [fig_rmse_frames(sr, figdir), fig_frame_time(sr, figdir), fig_crops(sr, figdir, crop),
+            fig_rmse_time(sr, figdir), fig_rmse_frames(sr, figdir, "relmse")]
+    if sr.flip:
+        figs.append(fig_flip(sr, figdir))
+    if sr.inst.frames > 1:  # moving lights
+        figs.insert(1, fig_temporal(sr, figdir))
+    return figs
+
+
 def make_figures(scenes: list[SceneResult], out: Path, crop: tuple[int, int], last_frame: int,
                  progress: bool = True) -> dict:
-    """All figures; returns {"scenes": {label: [fig, ...]}, "global": [fig, ...]}."""
+    """All figures; returns {"scenes": {label: [fig, ...]}, "global": [fig, ...]}. The scenes'
+    figures are drawn in as many processes at once as there are cores and scenes (forked, where
+    the platform has fork; else one after another): the same files either way."""
+    import concurrent.futures
+    import multiprocessing
+    import os
+
     from tqdm import tqdm
 
+    global _FIGURE_JOB
     figdir = Path(out) / "figures"
-    res = {"scenes": {}, "global": []}
-    for sr in tqdm(scenes, desc="figures", unit="scene", disable=not progress):
-        res["scenes"][sr.label] = [fig_rmse_frames(sr, figdir), fig_frame_time(sr, figdir), fig_crops(sr, figdir, crop),
-                                   fig_rmse_time(sr, figdir), fig_rmse_frames(sr, figdir, "relmse")]
-        if sr.flip:
-            res["scenes"][sr.label].append(fig_flip(sr, figdir))
-        if sr.inst.frames > 1:  # moving lights
-            res["scenes"][sr.label].insert(1, fig_temporal(sr, figdir))
+    figdir.mkdir(parents=True, exist_ok=True)
+    workers = min(len(scenes), os.cpu_count() or 1)
+    bar = tqdm(total=len(scenes), desc="figures", unit="scene", disable=not progress)
+    _FIGURE_JOB = (scenes, figdir, crop)
+    try:
+        if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("fork")
+            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                per_scene = []
+                for figs in pool.map(_scene_figures, range(len(scenes))):
+                    per_scene.append(figs)
+                    bar.update()
+        else:
+            per_scene = []
+            for i in range(len(scenes)):
+                per_scene.append(_scene_figures(i))
+                bar.update()
+    finally:
+        _FIGURE_JOB = None
+        bar.close()
+    res = {"scenes": {sr.label: figs for sr, figs in zip(scenes, per_scene)}, "global": []}
     b = fig_bvh_build(scenes, figdir)
     if b:
         res["global"].append(b)
