@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from restir_study.presets import display_label
-from restir_study.results import FrameCost, first_frame_rows
+from restir_study.results import FrameCost, first_frame_rows, first_frame_scenes
 
 
 def fmt(x, spec=".4f"):
@@ -120,9 +120,9 @@ def main() -> int:
                     mark = "**" if e == best else ""
                     print(f"| {display_label(label)} | {mark}{fmt(e)}{mark} | {n} |")
             print()
-    first = [sc for sc in s["scenes"] if (sc.get("first_frame") or {}).get("runs")]
-    if first and len(s.get("first_seeds", [])) > len(s["seeds"]):  # as the report: only with more seeds
-        print(f"First frame over {len(s.get('first_seeds', s['seeds']))} seeds: RMSE at frame 1, the seeds' mean "
+    first = first_frame_scenes(s)
+    if first:
+        print(f"First frame over {len(s['first_seeds'])} seeds: RMSE at frame 1, the seeds' mean "
               "[95% interval]; the best unbiased configuration's mean over the method's [95% interval, paired "
               "bootstrap over the seeds]:\n")
         for sc in first:

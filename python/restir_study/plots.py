@@ -312,6 +312,7 @@ def make_figures(scenes: list[SceneResult], out: Path, crop: tuple[int, int], la
     figures are drawn in as many processes at once as there are cores and scenes (forked, where
     the platform has fork; else one after another): the same files either way."""
     import concurrent.futures
+    import contextlib
     import multiprocessing
     import os
 
@@ -323,18 +324,13 @@ def make_figures(scenes: list[SceneResult], out: Path, crop: tuple[int, int], la
     workers = min(len(scenes), os.cpu_count() or 1)
     bar = tqdm(total=len(scenes), desc="figures", unit="scene", disable=not progress)
     _FIGURE_JOB = (scenes, figdir, crop)
+    parallel = workers > 1 and "fork" in multiprocessing.get_all_start_methods()
     try:
-        if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
-            ctx = multiprocessing.get_context("fork")
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=ctx) as pool:
-                per_scene = []
-                for figs in pool.map(_scene_figures, range(len(scenes))):
-                    per_scene.append(figs)
-                    bar.update()
-        else:
+        with (concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
+              if parallel else contextlib.nullcontext()) as pool:
             per_scene = []
-            for i in range(len(scenes)):
-                per_scene.append(_scene_figures(i))
+            for figs in (pool.map if parallel else map)(_scene_figures, range(len(scenes))):
+                per_scene.append(figs)
                 bar.update()
     finally:
         _FIGURE_JOB = None

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from .plots import crop_box, crop_png
 from .presets import BEST_UNBIASED, display_label
-from .results import SceneResult, first_frame_rows
+from .results import SceneResult, first_frame_rows, first_frame_scenes
 
 __all__ = ["write_report"]
 
@@ -313,14 +313,14 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
         parts.append(_table(["method"] + budgets, rows))
     # The first frame over more seeds, with intervals.
     n_first = len(summary.get("first_seeds", []))
-    if n_first > n_seeds and any((s.get("first_frame") or {}).get("runs") for s in summary["scenes"]):
+    if first_frame_scenes(summary):
         parts.append(f"<h2 id='first-frame'>First frame over {n_first} seeds</h2><p>One frame's RMSE varies much "
                      "from seed to seed, so every method also renders frame 1 alone with the seeds after the main "
                      f"runs' ({n_first} in all): the seeds' mean RMSE with a 95% interval, and the best unbiased "
                      f"configuration's ({html.escape(BEST_UNBIASED)}) mean over the method's, with a 95% interval "
                      "from a paired bootstrap over the seeds (a ratio below 1: the best unbiased configuration's "
                      "first frame is better).</p>")
-        for s in summary["scenes"]:
+        for s in first_frame_scenes(summary):
             rows = [[_method(label), mean, ratio] for label, mean, ratio in first_frame_rows(s)]
             if rows:
                 parts.append(f"<h3>{html.escape(s['scene'])}</h3>")

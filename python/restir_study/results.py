@@ -52,7 +52,7 @@ from .presets import BEST_UNBIASED
 from .runner import Run, SceneInstance, Study, load_json
 
 __all__ = ["rmse", "relative_bias", "bias_interval", "bootstrap_mean_interval", "paired_ratio_interval",
-           "first_frame", "first_frame_rows", "write_csvs", "flip_error", "FrameCost", "RunResult", "SceneResult",
+           "first_frame", "first_frame_rows", "first_frame_scenes", "write_csvs", "flip_error", "FrameCost", "RunResult", "SceneResult",
            "collect", "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
@@ -336,6 +336,15 @@ def first_frame(sr: SceneResult) -> dict:
                 out["best_unbiased_vs"][label] = paired_ratio_interval([best[s] for s in seeds],
                                                                        [by_seed[s] for s in seeds])
     return out
+
+
+def first_frame_scenes(summ: dict) -> list[dict]:
+    """The scene summaries whose first-frame comparison the report and scripts/study_table.py
+    show: those with first-frame runs, and none unless there are more first-frame seeds than
+    main ones (else the main tables already hold every figure)."""
+    if len(summ.get("first_seeds", [])) <= len(summ.get("seeds", [])):
+        return []
+    return [s for s in summ["scenes"] if (s.get("first_frame") or {}).get("runs")]
 
 
 def first_frame_rows(scene: dict) -> list[tuple[str, str, str]]:
