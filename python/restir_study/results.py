@@ -18,6 +18,8 @@
 * FLIP: the mean HDR-FLIP error (Andersson et al. 2021, the `flip-evaluator` package) of the
   first seed's first-frame and final images against the reference, ACES tone map, 67 pixels per
   degree; HDR-FLIP tone-maps both images at a range of exposures and keeps each pixel's worst.
+  Each value is cached in the study's cache/flip folder (cached_flip_error), keyed by both
+  files' contents.
 * Seeds: a preset's runs are rendered with several independent seeds. Per-run figures are
   the seeds' means (`*_mean`) with their spread; the relative bias is the seeds' mean with a
   95% interval: half-width sqrt((t s / sqrt(n))^2 + (1.96 e_ref)^2), s the seeds' standard
@@ -42,6 +44,9 @@
 
 from __future__ import annotations
 
+import hashlib
+import importlib.metadata
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -52,7 +57,7 @@ from .presets import BEST_UNBIASED
 from .runner import Run, SceneInstance, Study, load_json
 
 __all__ = ["rmse", "relative_bias", "bias_interval", "bootstrap_mean_interval", "paired_ratio_interval",
-           "first_frame", "first_frame_rows", "first_frame_scenes", "write_csvs", "flip_error", "FrameCost", "RunResult", "SceneResult",
+           "first_frame", "first_frame_rows", "first_frame_scenes", "write_csvs", "flip_error", "cached_flip_error", "flip_cache_path", "FrameCost", "RunResult", "SceneResult",
            "collect", "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
@@ -118,6 +123,9 @@ def paired_ratio_interval(a: list[float], b: list[float], resamples: int = 4000,
     return {"ratio": ratio, "ci95": [float(np.quantile(r, 0.025)), float(np.quantile(r, 0.975))], "pairs": len(x)}
 
 
+FLIP_PARAMETERS = {"tonemapper": "ACES"}
+
+
 def flip_error(img: np.ndarray, ref: np.ndarray) -> float | None:
     """Mean HDR-FLIP of img against ref (ACES tone map, 67 ppd); None without flip-evaluator."""
     try:
@@ -127,8 +135,54 @@ def flip_error(img: np.ndarray, ref: np.ndarray) -> float | None:
     a = np.ascontiguousarray(np.clip(np.nan_to_num(ref, nan=0.0, posinf=0.0), 0, None), dtype=np.float32)
     b = np.ascontiguousarray(np.clip(np.nan_to_num(img, nan=0.0, posinf=0.0), 0, None), dtype=np.float32)
     _, mean, _ = flip_evaluator.evaluate(a, b, "HDR", inputsRGB=False, applyMagma=False, computeMeanError=True,
-                                         parameters={"tonemapper": "ACES"})
+                                         parameters=dict(FLIP_PARAMETERS))
     return float(mean)
+
+
+def _file_digest(path: Path, memo: dict[Path, str]) -> str:
+    if path not in memo:
+        memo[path] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return memo[path]
+
+
+def _flip_version() -> str | None:
+    try:
+        return importlib.metadata.version("flip-evaluator")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+def flip_cache_path(study_out: Path, img_path: Path) -> Path:
+    """Where the study in study_out keeps the FLIP of its image img_path: the image's path under
+    study_out mirrored under study_out/cache/flip, with .json appended (out of the run folders,
+    whose JSON files are the runs')."""
+    return study_out / "cache" / "flip" / (str(img_path.relative_to(study_out)) + ".json")
+
+
+def cached_flip_error(img_path: Path, ref_path: Path, ref: np.ndarray, cache: Path,
+                      memo: dict[Path, str] | None = None, img: np.ndarray | None = None) -> float | None:
+    """flip_error of the image file img_path against ref (the image of ref_path), kept in the
+    file cache: a later pass (a resume, --report-only) whose image and reference files are byte
+    for byte the same (their SHA-256) and whose flip-evaluator version is the same reads the
+    value instead of computing it again. The file is written whole (a temporary file renamed)
+    or not at all; one that does not parse or does not match is recomputed. memo keeps each
+    file's digest for the pass; img, when given, is img_path's image already read."""
+    version = _flip_version()
+    if version is None:
+        return None
+    memo = {} if memo is None else memo
+    key = {"image_sha256": _file_digest(img_path, memo), "reference_sha256": _file_digest(ref_path, memo),
+           "flip_evaluator": version, "parameters": FLIP_PARAMETERS}
+    old = load_json(cache) if cache.is_file() else None
+    if isinstance(old, dict) and isinstance(old.get("flip"), (int, float)) and \
+            all(old.get(k) == v for k, v in key.items()):
+        return float(old["flip"])
+    value = flip_error(read_exr(img_path) if img is None else img, ref)
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    tmp = cache.with_name(cache.name + ".tmp")
+    tmp.write_text(json.dumps({**key, "flip": value}, indent=1) + "\n")
+    tmp.replace(cache)
+    return value
 
 
 def setup_ms(j: dict) -> float:
@@ -273,7 +327,9 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
         ref_json = load_json(final_ref.with_suffix(".json")) or {}
         sr = SceneResult(inst, ref_json, final_ref)
         ref = read_exr(final_ref)
-        first_ref = read_exr(inst.ref_of(1)) if inst.frames > 1 else ref
+        first_ref_path = inst.ref_of(1) if inst.frames > 1 else final_ref
+        first_ref = read_exr(first_ref_path) if inst.frames > 1 else ref
+        digests: dict[Path, str] = {}     # SHA-256 of the files the FLIP cache is keyed by
         var_path = final_ref.with_name(final_ref.stem + ".var.exr")
         var = read_exr(var_path) if var_path.is_file() else None
         if var is not None:
@@ -298,8 +354,12 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
                     if compute_flip:
                         first, final = r.frame_path(1), read_exr(r.out)
                         biases[r.out] = relative_bias(final, ref)
-                        sr.flip[r.label] = {"first": flip_error(read_exr(first), first_ref) if first.is_file() else None,
-                                            "final": flip_error(final, ref)}
+                        sr.flip[r.label] = {
+                            "first": (cached_flip_error(first, first_ref_path, first_ref,
+                                                        flip_cache_path(study.out, first), digests)
+                                      if first.is_file() else None),
+                            "final": cached_flip_error(r.out, final_ref, ref, flip_cache_path(study.out, r.out),
+                                                       digests, img=final)}
             elif r.kind == "bvh":
                 sr.bvh[r.sets.get("bvh.boxes", "simple")] = rr
         if compute_bias:

@@ -16,8 +16,9 @@ import pytest
 from conftest import SEEDS, TINY_SCENES, read_stats, restir_bin, study_args
 from restir_study import cli, read_exr
 from restir_study.presets import BEST_UNBIASED, VARIANTS, get_preset, slugify
-from restir_study.results import (FrameCost, RunResult, bias_interval, bootstrap_mean_interval, flip_error,
-                                  paired_ratio_interval, relative_bias, rmse, rmse_at_equal_time)
+from restir_study.exr import write_exr
+from restir_study.results import (FrameCost, RunResult, bias_interval, bootstrap_mean_interval, cached_flip_error,
+                                  flip_error, paired_ratio_interval, relative_bias, rmse, rmse_at_equal_time)
 from restir_study.runner import SceneInstance, Study
 
 FIGS_PER_SCENE = ("rmse_frames", "frame_time", "crops", "rmse_time", "relmse_frames", "flip")
@@ -78,6 +79,11 @@ def test_end_to_end_outputs(tiny_study: Path):
             assert r["seeds"] == [1, 2]
             assert r["rmse_final_mean"] == pytest.approx(np.mean(r["rmse_final_per_seed"]))
             assert r["relmse_final_mean"] > 0 and 0 < r["flip_final"] < 1 and 0 < r["flip_first"] < 1
+            # Each FLIP is the one cached for the first seed's image (what a resume pass reads).
+            slug = next(v.slug for v in VARIANTS if v.label == r["label"])
+            for key, name in (("flip_final", f"{slug}.exr"), ("flip_first", f"{slug}_f0001.exr")):
+                cached = out / "cache" / "flip" / "runs" / s["scene"] / "main" / f"{name}.json"
+                assert json.loads(cached.read_text())["flip"] == r[key], cached
             assert set(r["equal_time"]) == set(r["equal_time_measured"]) == {"0.01 s", "0.05 s", "0.2 s"}
             cost = r["frame_cost_ms"]
             assert 0 < cost["later"] and 0 < cost["first"] and 0 <= cost["setup"]
@@ -254,6 +260,40 @@ def test_flip_error():
     noisy = np.clip(ref + rng.normal(0, 0.2, ref.shape), 0, None).astype(np.float32)
     worse = np.clip(ref + rng.normal(0, 0.6, ref.shape), 0, None).astype(np.float32)
     assert 0 < flip_error(noisy, ref) < flip_error(worse, ref) < 1
+
+
+def test_flip_cache(tmp_path: Path, monkeypatch):
+    """The cached FLIP is the computed one; it is reused only while image, reference and
+    flip-evaluator are the same, and a damaged cache file is recomputed, not trusted."""
+    import restir_study.results as results
+    rng = np.random.default_rng(4)
+    ref = rng.random((24, 32, 3)).astype(np.float32)
+    img = np.clip(ref + rng.normal(0, 0.3, ref.shape), 0, None).astype(np.float32)
+    ref_path, img_path = tmp_path / "ref.exr", tmp_path / "img.exr"
+    write_exr(ref_path, ref)
+    write_exr(img_path, img)
+    cache = tmp_path / "cache" / "img.exr.json"
+    computed: list[int] = []
+    real = results.flip_error
+    monkeypatch.setattr(results, "flip_error", lambda a, b: computed.append(1) or real(a, b))
+    value = cached_flip_error(img_path, ref_path, read_exr(ref_path), cache)
+    assert value == pytest.approx(real(read_exr(img_path), ref), abs=0) and len(computed) == 1 and cache.is_file()
+    assert cached_flip_error(img_path, ref_path, read_exr(ref_path), cache) == value and len(computed) == 1
+    # Another image in the same file: recomputed.
+    write_exr(img_path, np.clip(ref + rng.normal(0, 0.6, ref.shape), 0, None).astype(np.float32))
+    other = cached_flip_error(img_path, ref_path, read_exr(ref_path), cache)
+    assert len(computed) == 2 and other > value
+    # Another reference, another flip-evaluator version, a damaged file: recomputed.
+    write_exr(ref_path, ref * 1.5)
+    cached_flip_error(img_path, ref_path, read_exr(ref_path), cache)
+    assert len(computed) == 3
+    monkeypatch.setattr(results, "_flip_version", lambda: "0.0-other")
+    cached_flip_error(img_path, ref_path, read_exr(ref_path), cache)
+    assert len(computed) == 4
+    cache.write_text('{"flip": 0.5, "image_sha')
+    cached_flip_error(img_path, ref_path, read_exr(ref_path), cache)
+    assert len(computed) == 5 and json.loads(cache.read_text())["flip"] != 0.5
+    assert not list(tmp_path.rglob("*.tmp"))
 
 
 def test_relative_bias_definition():
