@@ -123,14 +123,14 @@ def main() -> int:
     first = first_frame_scenes(s)
     if first:
         print(f"First frame over {len(s['first_seeds'])} seeds: RMSE at frame 1, the seeds' mean "
-              "[95% interval]; the best unbiased configuration's mean over the method's [95% interval, paired "
-              "bootstrap over the seeds]:\n")
+              "[95% interval], median and worst seed; the best unbiased configuration's mean over the method's "
+              "[95% interval, paired bootstrap over the seeds]:\n")
         for sc in first:
             print(f"**{sc['scene']}**\n")
-            print("| method | RMSE frame 1 | best unbiased / method |")
-            print("| --- | --- | --- |")
-            for label, mean, ratio in first_frame_rows(sc):
-                print(f"| {display_label(label)} | {mean} | {ratio} |")
+            print("| method | RMSE frame 1 | median | worst seed | best unbiased / method |")
+            print("| --- | --- | --- | --- | --- |")
+            for label, *cells in first_frame_rows(sc):
+                print(f"| {display_label(label)} | {' | '.join(cells)} |")
             print()
     compact(s, equal)
     print("| scene | BVH build ms, simple boxes | visibility boxes | relevant emitters per point (simple / visibility) |")

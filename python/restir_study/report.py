@@ -319,15 +319,19 @@ def write_report(path: Path, summary: dict, scenes: list[SceneResult], figures: 
                      f"runs' ({n_first} in all): the seeds' mean RMSE with a 95% interval, and the best unbiased "
                      f"configuration's ({html.escape(BEST_UNBIASED)}) mean over the method's, with a 95% interval "
                      "from a paired bootstrap over the seeds (a ratio below 1: the best unbiased configuration's "
-                     "first frame is better).</p>")
+                     "first frame is better). The median and the worst seed show the tail: a method whose worst seed "
+                     "lies far above its median makes rare large fireflies, whose share of the mean a few seeds "
+                     "see only by chance (the interval cannot show what no seed drew).</p>")
         for s in first_frame_scenes(summary):
-            rows = [[_method(label), mean, ratio] for label, mean, ratio in first_frame_rows(s)]
+            rows = [[_method(label), *cells] for label, *cells in first_frame_rows(s)]
             if rows:
                 parts.append(f"<h3>{html.escape(s['scene'])}</h3>")
                 if s["first_frame"]["best_unbiased"]:
-                    parts.append(_table(["method", "RMSE frame 1 [95%]", "best unbiased / method [95%]"], rows))
+                    parts.append(_table(["method", "RMSE frame 1 [95%]", "median", "worst seed",
+                                         "best unbiased / method [95%]"], rows))
                 else:  # the best unbiased configuration is not among the methods
-                    parts.append(_table(["method", "RMSE frame 1 [95%]"], [row[:2] for row in rows]))
+                    parts.append(_table(["method", "RMSE frame 1 [95%]", "median", "worst seed"],
+                                        [row[:4] for row in rows]))
     # Overview tables across scenes.
     parts.append("<h2>Summary: error at the last frame</h2><p>RMSE, relMSE = mean (img - ref)^2 / (ref^2 + 0.01), "
                  f"and mean HDR-FLIP (ACES tone map, 67 pixels per degree; the first seed's images) after {last} "

@@ -33,7 +33,8 @@
   variant's (the issue's ratio) with a 95% interval: a percentile bootstrap over the seeds, each
   resample drawing seeds with replacement and keeping each seed's two RMSEs together (so a seed
   that is hard for both counts once), 4,000 resamples from a fixed seed (the same figures from
-  the same runs).
+  the same runs); and each variant's median and worst seed, which show a heavy tail (rare
+  large fireflies, whose share of the mean few seeds see) that the interval cannot.
 * Equal time: the RMSE after a wall-clock budget is that of the last frame finished within it
   (build times included), the mean over the seeds; none where even the first frame takes
   longer. When frame n finishes comes from the variant's frame cost (FrameCost): the set-up,
@@ -380,13 +381,15 @@ def collect(study: Study, compute_bias: bool = True, compute_flip: bool = True) 
 
 def first_frame(sr: SceneResult) -> dict:
     """The first-frame comparison (module docstring): per variant its seeds' frame-1 RMSE, mean
-    and 95% interval; the best unbiased configuration's ratio to every other variant."""
+    and 95% interval, median and worst seed (max, max_seed); the best unbiased configuration's
+    ratio to every other variant."""
     runs = {}
     for label, by_seed in sr.first.items():
         seeds = sorted(s for s, v in by_seed.items() if v is not None)
         rm = [by_seed[s] for s in seeds]
         runs[label] = {"seeds": seeds, "rmse": rm, "mean": float(np.mean(rm)) if rm else None,
-                       "ci95": bootstrap_mean_interval(rm)}
+                       "ci95": bootstrap_mean_interval(rm), "median": float(np.median(rm)) if rm else None,
+                       "max": float(np.max(rm)) if rm else None, "max_seed": seeds[int(np.argmax(rm))] if rm else None}
     out = {"runs": runs, "best_unbiased": BEST_UNBIASED if BEST_UNBIASED in runs else None, "best_unbiased_vs": {}}
     if out["best_unbiased"]:
         best = sr.first[BEST_UNBIASED]
@@ -407,10 +410,11 @@ def first_frame_scenes(summ: dict) -> list[dict]:
     return [s for s in summ["scenes"] if (s.get("first_frame") or {}).get("runs")]
 
 
-def first_frame_rows(scene: dict) -> list[tuple[str, str, str]]:
+def first_frame_rows(scene: dict) -> list[tuple[str, str, str, str, str]]:
     """A scene summary's first-frame comparison as text cells, one row per variant (the runs'
-    order): the label, "mean [lo, hi]" of its frame-1 RMSE, and "ratio [lo, hi]" of the best
-    unbiased configuration's mean over it ("-" for itself or without it)."""
+    order): the label, "mean [lo, hi]" of its frame-1 RMSE, its median, its worst seed's RMSE
+    ("max (seed N)"), and "ratio [lo, hi]" of the best unbiased configuration's mean over it
+    ("-" for itself or without it)."""
     ff = scene.get("first_frame") or {}
     rows = []
 
@@ -422,7 +426,8 @@ def first_frame_rows(scene: dict) -> list[tuple[str, str, str]]:
         if f is None or r.get("sweep"):
             continue
         vs = ff.get("best_unbiased_vs", {}).get(r["label"])
-        rows.append((r["label"], cell(f["mean"], f["ci95"], ".4f"),
+        worst = "-" if f.get("max") is None else f"{f['max']:.4f} (seed {f['max_seed']})"
+        rows.append((r["label"], cell(f["mean"], f["ci95"], ".4f"), cell(f.get("median"), None, ".4f"), worst,
                      cell(vs["ratio"], vs["ci95"], ".3f") if vs else "-"))
     return rows
 
@@ -493,8 +498,8 @@ def write_csvs(out: Path, scenes: list[SceneResult], summ: dict) -> list[Path]:
       method, seed, rmse.
     * methods.csv: one row per scene and method: the seeds' means at frame 1 and the last
       frame, the median frame ms, the RMSE at each equal-time budget, the relative bias with
-      its 95% half-width, the first-frame mean with its interval and the best unbiased
-      configuration's ratio to it with its interval (empty where none).
+      its 95% half-width, the first-frame mean with its interval, median and worst seed's RMSE,
+      and the best unbiased configuration's ratio to it with its interval (empty where none).
     """
     import csv
 
@@ -535,7 +540,7 @@ def write_csvs(out: Path, scenes: list[SceneResult], summ: dict) -> list[Path]:
                 ci, vci = f.get("ci95") or (None, None), vs.get("ci95") or (None, None)
                 yield (s["scene"], r["label"], r["rmse_first_mean"], r["rmse_final_mean"], r["median_frame_ms"],
                        *[r["equal_time"].get(t) for t in budgets], b.get("rel_bias"), b.get("half_width"),
-                       f.get("mean"), ci[0], ci[1], vs.get("ratio"), vci[0], vci[1])
+                       f.get("mean"), ci[0], ci[1], f.get("median"), f.get("max"), vs.get("ratio"), vci[0], vci[1])
 
     return [write("curves.csv", ["scene", "method", "seed", "frame", "rmse", "relmse", "frame_ms", "wall_s"],
                   curve_rows()),
@@ -543,5 +548,6 @@ def write_csvs(out: Path, scenes: list[SceneResult], summ: dict) -> list[Path]:
             write("methods.csv", ["scene", "method", "rmse_first_mean", "rmse_final_mean", "median_frame_ms",
                                   *[f"rmse_equal_time_{t.replace(' ', '')}" for t in budgets], "rel_bias",
                                   "rel_bias_half_width", "first_frame_mean", "first_frame_lo", "first_frame_hi",
+                                  "first_frame_median", "first_frame_max",
                                   "best_unbiased_ratio", "best_unbiased_ratio_lo", "best_unbiased_ratio_hi"],
                   method_rows())]

@@ -104,7 +104,7 @@ def test_end_to_end_outputs(tiny_study: Path):
     # The first-frame comparison: seed 3 renders frame 1 alone (the tiny preset's first_seeds),
     # beside the main runs' frame 1 of seeds 1 and 2.
     assert summ["first_seeds"] == [1, 2, 3]
-    assert "First frame over 3 seeds" in html
+    assert "First frame over 3 seeds" in html and "worst seed" in html
     for scene, s in zip(TINY_SCENES, summ["scenes"]):
         ff = s["first_frame"]
         assert ff["best_unbiased"] == BEST_UNBIASED and set(ff["runs"]) == {v.label for v in VARIANTS}
@@ -117,6 +117,8 @@ def test_end_to_end_outputs(tiny_study: Path):
             main2 = json.loads((out / "runs" / scene / "main" / "seed2" / f"{v.slug}.json").read_text())
             assert f["rmse"] == [run["rmse_first"], main2["frames"][0]["rmse"], alone["rmse"]]
             assert f["mean"] == pytest.approx(np.mean(f["rmse"])) and f["ci95"][0] <= f["mean"] <= f["ci95"][1]
+            assert f["median"] == np.median(f["rmse"]) and f["max"] == max(f["rmse"])
+            assert f["rmse"][f["seeds"].index(f["max_seed"])] == f["max"]
             if v.label != BEST_UNBIASED:
                 vs = ff["best_unbiased_vs"][v.label]
                 assert vs["pairs"] == 3 and vs["ratio"] == pytest.approx(ff["runs"][BEST_UNBIASED]["mean"] / f["mean"])
@@ -141,6 +143,7 @@ def test_end_to_end_outputs(tiny_study: Path):
             assert num(m["rmse_final_mean"]) == r["rmse_final_mean"]
             assert num(m["rmse_equal_time_0.05s"]) == r["equal_time"]["0.05 s"]
             assert num(m["first_frame_mean"]) == s["first_frame"]["runs"][r["label"]]["mean"]
+            assert num(m["first_frame_max"]) == s["first_frame"]["runs"][r["label"]]["max"]
             assert (m["best_unbiased_ratio"] == "") == (r["label"] == BEST_UNBIASED)
 
 
