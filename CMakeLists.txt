@@ -86,6 +86,10 @@ file(GLOB_RECURSE RESTIR_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cpp
 list(FILTER RESTIR_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
 list(FILTER RESTIR_SOURCES EXCLUDE REGEX ".*/src/python/.*")
 add_library(restir_lib STATIC ${RESTIR_SOURCES})
+# The Highway kernels include themselves once per target (foreach_target.h): never merged into
+# a unity build's combined sources (-DCMAKE_UNITY_BUILD=ON, which the sanitizer builds use).
+file(GLOB RESTIR_SIMD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/simd/*.cpp)
+set_source_files_properties(${RESTIR_SIMD_SOURCES} PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 target_include_directories(restir_lib PUBLIC ${CMAKE_SOURCE_DIR}/src /usr/include/stb)
 target_link_libraries(restir_lib PUBLIC restir_options embree TBB::tbb OpenEXR::OpenEXR
   tinyobjloader::tinyobjloader TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json CLI11::CLI11

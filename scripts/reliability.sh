@@ -68,8 +68,13 @@ configure() {  # DIR ARGS...
   if [ ! -f "$dir/build.ninja" ]; then cmake -S "$ROOT" -B "$dir" -G Ninja "$@" >/dev/null; fi
 }
 
+# The sanitizer builds are unity builds (CMAKE_UNITY_BUILD: a few sources compiled as one, the
+# SIMD kernels apart), which halves the library's compile time there (tsan: 249 to 160 s on 2
+# cores); the Release build in build/ compiles each file alone, so a missing include still fails.
+UNITY=(-DCMAKE_UNITY_BUILD=ON)
+
 configure_fuzz() {
-  configure build-fuzz -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_FUZZ=ON
+  configure build-fuzz -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_FUZZ=ON "${UNITY[@]}"
 }
 
 run_fuzz() {
@@ -106,7 +111,7 @@ run_asan() {
   local dir=build-fuzz
   if [ "${RESTIR_ASAN_GCC:-0}" = 1 ]; then
     dir=build-asan
-    configure build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_SANITIZE=ON || return 1
+    configure build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_SANITIZE=ON "${UNITY[@]}" || return 1
   else
     configure_fuzz || return 1
   fi
@@ -131,7 +136,7 @@ run_tsan() {
     rm -rf build-tsan
   fi
   echo "== reliability: tsan ($dir, -DRESTIR_TSAN=ON, filter '$TSAN_FILTER', suppressions fuzz/tsan.supp)"
-  configure "$dir" "${compiler[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_TSAN=ON || return 1
+  configure "$dir" "${compiler[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRESTIR_TSAN=ON "${UNITY[@]}" || return 1
   cmake --build "$dir" --target restir restir_tests || return 1
   step_done "tsan build" ok "$t0"
   local t1; t1=$(now)

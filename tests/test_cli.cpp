@@ -10,8 +10,11 @@
 #include <nlohmann/json.hpp>
 
 #include "render/image_io.h"
+#include "test_files.h"
 
 namespace fs = std::filesystem;
+using restir::test::data;
+using restir::test::tempDir;
 
 namespace {
 struct Result {
@@ -31,18 +34,9 @@ Result run(const std::string& args) {
   return r;
 }
 
-fs::path tempDir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("restir_cli_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
-std::string data(const std::string& rel) { return std::string(RESTIR_SOURCE_DIR) + "/tests/data/" + rel; }
-
 /// Bad input: non-zero exit, the message contains `expect`, and no output file appears.
 void expectBadInput(const std::string& args, const std::string& expect) {
-  fs::path d = tempDir("bad");
+  fs::path d = tempDir("cli", "bad");
   Result r = run(args + " --out " + (d / "out.exr").string());
   EXPECT_EQ(r.code, 2) << args << "\n" << r.output;
   EXPECT_NE(r.output.find(expect), std::string::npos) << args << "\nexpected '" << expect << "' in:\n" << r.output;
@@ -52,7 +46,7 @@ void expectBadInput(const std::string& args, const std::string& expect) {
 }  // namespace
 
 TEST(Cli, RenderWritesExrPngJsonWithKeys) {
-  fs::path d = tempDir("render");
+  fs::path d = tempDir("cli", "render");
   Result r = run("render cornell --method power --spp 4 --width 32 --height 32 --seed 3 --quiet --out " +
                  (d / "c.exr").string());
   ASSERT_EQ(r.code, 0) << r.output;
@@ -74,7 +68,7 @@ TEST(Cli, RenderWritesExrPngJsonWithKeys) {
 }
 
 TEST(Cli, SameImageWithOneThreadAndAll) {
-  fs::path d = tempDir("threads");
+  fs::path d = tempDir("cli", "threads");
   for (const std::string method : {"power", "restir-bvh"}) {
     std::string base = "render cornell --method " + method + " --frames 3 --width 48 --height 40 --quiet";
     ASSERT_EQ(run(base + " --threads 1 --out " + (d / "a.exr").string()).code, 0);
@@ -88,7 +82,7 @@ TEST(Cli, SameImageWithOneThreadAndAll) {
 }
 
 TEST(Cli, ReferenceWritesMeanVarianceAndSummary) {
-  fs::path d = tempDir("reference");
+  fs::path d = tempDir("cli", "reference");
   Result r =
       run("reference cornell --width 16 --height 16 --rel-err 0.2 --batch 4 --quiet --out " + (d / "r.exr").string());
   ASSERT_EQ(r.code, 0) << r.output;
@@ -101,7 +95,7 @@ TEST(Cli, ReferenceWritesMeanVarianceAndSummary) {
 }
 
 TEST(Cli, ExportRoundTripRendersTheSameImage) {
-  fs::path d = tempDir("export");
+  fs::path d = tempDir("cli", "export");
   ASSERT_EQ(run("export cornell --out " + (d / "x").string()).code, 0);
   for (const char* f : {"scene.obj", "scene.mtl", "camera.json", "scene.json"})
     EXPECT_TRUE(fs::exists(d / "x" / f)) << f;
@@ -167,7 +161,7 @@ TEST(Cli, AnimatedSceneWithPerFrameReferences) {
   // References of frames 1 and 2 of an animated scene (reference --frame N), then a render
   // against REF_{frame}.exr that also saves frame 1: per-frame RMSE, temporal_rmse, and none
   // for frame 3 (no file).
-  fs::path d = tempDir("anim");
+  fs::path d = tempDir("cli", "anim");
   const std::string scene = "fairground --set scene.emitters=1000 --set scene.animate=true --width 48 --height 27";
   for (int f : {1, 2}) {
     Result r = run("reference " + scene + " --frame " + std::to_string(f) + " --spp 8 --quiet --out " +
@@ -195,7 +189,7 @@ TEST(Cli, AnimatedSceneWithPerFrameReferences) {
 TEST(Cli, AovReflectedLeavesOutDirectlySeenEmission) {
   // Same seed, same samples: full - reflected is exactly the emission of the pixels that see the
   // light (cornell's light: radiance (17, 12, 4)), zero elsewhere.
-  fs::path d = tempDir("aov");
+  fs::path d = tempDir("cli", "aov");
   for (const char* aov : {"full", "reflected"}) {
     Result r = run(std::string("render cornell --width 64 --height 64 --spp 2 --quiet --aov ") + aov + " --out " +
                    (d / (std::string(aov) + ".exr")).string());
@@ -231,7 +225,7 @@ TEST(Cli, OutputPathMustBeExr) {
 }
 
 TEST(Cli, SceneWithoutEmittersRendersBlackWithWarning) {
-  fs::path d = tempDir("dark");
+  fs::path d = tempDir("cli", "dark");
   std::ofstream(d / "dark.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
   Result r =
       run("render " + (d / "dark.obj").string() + " --width 8 --height 8 --quiet --out " + (d / "o.exr").string());
@@ -252,7 +246,7 @@ nlohmann::json benchJson(const std::string& args, const fs::path& d) {
 }
 
 TEST(Cli, BenchWritesTimingsAndLimitRun) {
-  fs::path d = tempDir("bench");
+  fs::path d = tempDir("cli", "bench");
   nlohmann::json j = benchJson(
       "cornell --method restir-bvh --set bvh.boxes=visibility --set bvh.small=false --width 32 --height 32 --warmup 1 "
       "--frames 3",
@@ -285,7 +279,7 @@ TEST(Cli, BenchLimitRunDoesTheFramesWork) {
   // ray, so work shared out over all pixels rather than the surface pixels falls short. Each
   // timed limit run does its frame's counts, or one fewer where the shares' rounding takes one
   // away; the means over three frames then differ by at most one.
-  fs::path d = tempDir("benchlimit");
+  fs::path d = tempDir("cli", "benchlimit");
   nlohmann::json j =
       benchJson("city --method restir --width 96 --height 54 --warmup 1 --frames 3 --set film.jitter=false", d);
   ASSERT_FALSE(j.is_null());
@@ -303,7 +297,7 @@ TEST(Cli, BenchCountsOnlyTheFramesWork) {
   // ris traces one closest-hit ray per pixel (its primary ray) and evaluates M = 32 targets per
   // surface pixel: the per-frame counts are exactly that, although a limit run of the same
   // work follows every timed frame.
-  fs::path d = tempDir("benchcount");
+  fs::path d = tempDir("cli", "benchcount");
   nlohmann::json j =
       benchJson("cornell --method ris --width 32 --height 32 --warmup 1 --frames 2 --set film.jitter=false", d);
   ASSERT_FALSE(j.is_null());
@@ -319,7 +313,7 @@ TEST(Cli, BenchCountsOnlyTheFramesWork) {
 // --dry-run checks the command line, the scene and the keys of every subcommand, and writes
 // nothing; a bad key still fails as it would in a real run.
 TEST(Cli, DryRunChecksAndWritesNothing) {
-  fs::path d = tempDir("dry");
+  fs::path d = tempDir("cli", "dry");
   const std::string out = (d / "x.exr").string();
   for (const std::string& args :
        {"render city --method restir-bvh --frames 20 --set bvh.mode=defensive --reference " + (d / "ref.exr").string() +

@@ -14,13 +14,14 @@
 #include "scene/mesh_builder.h"
 #include "scene/scene.h"
 #include "scene/texel_split.h"
+#include "test_files.h"
 
 using namespace restir;
 namespace fs = std::filesystem;
+using restir::test::data;
+using restir::test::tempDir;
 
 namespace {
-
-std::string data(const std::string& rel) { return std::string(RESTIR_SOURCE_DIR) + "/tests/data/" + rel; }
 
 Scene load(const std::string& path) {
   Params p;
@@ -43,12 +44,6 @@ void expectEq(Vec3 a, Vec3 b) {
 }
 
 Vec3 corner(const Scene& s, size_t tri, int k) { return s.positions[s.triangles[tri].v[k]]; }
-
-fs::path tempDir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("restir_test_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  return d;
-}
 
 // Compares two scenes triangle by triangle: geometry within 1e-6 relative, materials exactly,
 // textures within 8-bit sRGB quantisation, uvs within 1e-6, cameras exactly.
@@ -278,7 +273,7 @@ TEST(Export, CornellRoundTrip) {
   Scene a = loadScene("cornell", p);
   a.cameraPath = {a.camera, a.camera};
   a.cameraPath[1].position = {0.1f, 0.2f, 3.7f};
-  fs::path dir = tempDir("export_cornell");
+  fs::path dir = tempDir("test", "export_cornell", false);
   exportScene(a, dir.string());
   for (const char* f : {"scene.obj", "scene.mtl", "camera.json", "scene.json"}) EXPECT_TRUE(fs::exists(dir / f)) << f;
   for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().string().find(".tmp"), std::string::npos);
@@ -286,7 +281,7 @@ TEST(Export, CornellRoundTrip) {
   expectSameScene(a, b);
   EXPECT_EQ(b.emissiveTriangleCount(), a.emissiveTriangleCount());
   // Exported again, the files are identical (the export is a fixed point).
-  fs::path dir2 = tempDir("export_cornell2");
+  fs::path dir2 = tempDir("test", "export_cornell2", false);
   exportScene(b, dir2.string());
   auto slurp = [](const fs::path& f) {
     std::ifstream in(f);
@@ -321,7 +316,7 @@ TEST(Export, TexturedTwoSidedAwkwardNamesRoundTrip) {
   a.camera.fovYDeg = 33.3f;
   a.hasCamera = true;
   a.source = "test";
-  fs::path dir = tempDir("export_textured");
+  fs::path dir = tempDir("test", "export_textured", false);
   exportScene(a, dir.string());
   EXPECT_TRUE(fs::exists(dir / "texture_0.png"));
   Scene b = load((dir / "scene.json").string());

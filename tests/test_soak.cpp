@@ -22,6 +22,7 @@
 
 #include "core/error.h"
 #include "render_helpers.h"
+#include "test_files.h"
 
 extern char** environ;
 
@@ -65,13 +66,6 @@ Scene smallCity() {
   s.camera.width = 32;
   s.camera.height = 18;
   return s;
-}
-
-fs::path tempDir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("restir_soak_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
 }
 
 std::string listDir(const fs::path& d) {
@@ -195,7 +189,7 @@ pid_t spawnRestir(const std::vector<std::string>& args) {
 }
 
 void interruptAndCheck(int sig) {
-  fs::path d = tempDir(sig == SIGINT ? "sigint" : "sigkill");
+  fs::path d = tempDir("soak", sig == SIGINT ? "sigint" : "sigkill");
   pid_t pid = spawnRestir({"render", "city", "--frames", "1000", "--width", "320", "--height", "180", "--quiet",
                            "--out", (d / "X.exr").string()});
   ASSERT_GT(pid, 0) << "cannot start " << RESTIR_BINARY;
@@ -227,7 +221,7 @@ TEST(Soak, HugeResolutionRefusedUpFront) {
   long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGE_SIZE);
   double phys = double(pages) * double(pageSize);
   if (phys * 0.8 > 16384.0 * 16384.0 * 200.0) GTEST_SKIP() << "this machine has enough memory for 16384x16384";
-  fs::path d = tempDir("huge");
+  fs::path d = tempDir("soak", "huge");
   std::string cmd = std::string(RESTIR_BINARY) + " render cornell --width 16384 --height 16384 --quiet --out " +
                     (d / "h.exr").string() + " 2>&1";
   auto t0 = std::chrono::steady_clock::now();

@@ -45,8 +45,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-float srgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
-
 // Column-major 4x4 in double (glTF convention).
 struct Mat4 {
   double m[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};

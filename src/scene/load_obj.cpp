@@ -32,8 +32,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-float srgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
-
 std::vector<std::string> splitWs(const std::string& s) {
   std::vector<std::string> out;
   std::istringstream is(s);

@@ -1,6 +1,7 @@
 // The scene model: plain data that every loader produces and every renderer part reads.
 // Flattened triangles in world space, Lambertian materials, emissive triangles, one camera.
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -18,6 +19,10 @@ struct Texture {
   std::vector<Vec3> texels;  // row-major, row 0 = top of the image
   Vec3 lookup(Vec2 uv) const;
 };
+
+/// An sRGB-encoded value in [0, 1] as linear (the sRGB transfer curve), for 8- and 16-bit
+/// texture files (loaders).
+inline float srgbToLinear(float c) { return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f); }
 
 struct Material {
   std::string name;
