@@ -69,8 +69,9 @@ configure() {  # DIR ARGS...
 }
 
 # The sanitizer builds are unity builds (CMAKE_UNITY_BUILD: a few sources compiled as one, the
-# SIMD kernels apart), which halves the library's compile time there (tsan: 249 to 160 s on 2
-# cores); the Release build in build/ compiles each file alone, so a missing include still fails.
+# SIMD kernels apart), which halves their compile time (on 2 cores of an AMD EPYC Zen 3: tsan 249
+# to 133 s, fuzz and asan together about 370 to 255 s); the Release build in build/ compiles
+# each file alone, so a missing include still fails there.
 UNITY=(-DCMAKE_UNITY_BUILD=ON)
 
 configure_fuzz() {
@@ -116,7 +117,9 @@ run_asan() {
     configure_fuzz || return 1
   fi
   echo "== reliability: asan ($dir, ASan+UBSan, filter '$ASAN_FILTER', harness runs x $RUNS_SCALE, soak $ASAN_SOAK_FRAMES frames)"
-  cmake --build "$dir" --target restir restir_tests || return 1
+  # The build runs the test binary once (gtest_discover_tests lists its tests): under the same
+  # TBB-only leak suppressions as the test run.
+  LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp" cmake --build "$dir" --target restir restir_tests || return 1
   step_done "asan build" ok "$t0"
   local t1; t1=$(now)
   if RESTIR_TEST_RUNS_SCALE="$RUNS_SCALE" RESTIR_SOAK_FRAMES="$ASAN_SOAK_FRAMES" ASAN_OPTIONS="detect_leaks=1:abort_on_error=0" UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1" \
