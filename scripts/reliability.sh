@@ -69,9 +69,9 @@ configure() {  # DIR ARGS...
 }
 
 # The sanitizer builds are unity builds (CMAKE_UNITY_BUILD: a few sources compiled as one, the
-# SIMD kernels apart), which halves their compile time (on 2 cores of an AMD EPYC Zen 3: tsan 249
-# to 132 s, fuzz and asan together about 370 to 255-268 s); the Release build in build/ compiles
-# each file alone, so a missing include still fails there.
+# SIMD kernels apart), which cuts their compile time by a third to a half (2 cores of an AMD
+# EPYC Zen 3: tsan 249 to 132 s, fuzz and asan together about 370 to 255-268 s); the Release
+# build in build/ compiles each file alone, so a missing include still fails there.
 UNITY=(-DCMAKE_UNITY_BUILD=ON)
 
 configure_fuzz() {

@@ -58,8 +58,9 @@ from .presets import BEST_UNBIASED
 from .runner import Run, SceneInstance, Study, load_json
 
 __all__ = ["rmse", "relative_bias", "bias_interval", "bootstrap_mean_interval", "paired_ratio_interval",
-           "first_frame", "first_frame_rows", "first_frame_scenes", "write_csvs", "flip_error", "cached_flip_error", "flip_cache_path", "FrameCost", "RunResult", "SceneResult",
-           "collect", "mean_rmse_at", "rmse_at_equal_time", "STAGES"]
+           "first_frame", "first_frame_rows", "first_frame_scenes", "write_csvs", "flip_error", "cached_flip_error",
+           "flip_cache_path", "FrameCost", "RunResult", "SceneResult", "collect", "mean_rmse_at",
+           "rmse_at_equal_time", "STAGES"]
 
 STAGES = ("primary", "candidates", "temporal", "spatial", "shading")
 
