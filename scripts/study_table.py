@@ -1,10 +1,10 @@
 """Markdown tables from a study's summary.json (docs/results.md's tables are printed by this).
 
 usage: python scripts/study_table.py results/quick/summary.json
-Per scene and method: RMSE of the accumulated image at frame 1 and at the last frame, the median
-frame time (min-max) and the relative bias of the bias accumulation; the RMSE at equal time (the
-time restir[biased] takes for its frames, by the variants' median frame costs); the first-frame
-comparison over more seeds (with intervals); then the BVH build times.
+Per scene and method: RMSE of the accumulated image at frame 1 and at the last frame (the seeds'
+means), the median frame time (min-max) and the relative bias of the bias accumulation; the RMSE
+at equal time (the time restir[biased] takes for its frames, by the variants' median frame
+costs); the first-frame comparison over more seeds (with intervals); then the BVH build times.
 """
 import json
 import sys
@@ -102,7 +102,10 @@ def main() -> int:
                 continue
             b = sc["bias"].get(r["label"])
             bias = "-" if b is None else f"{100 * b['rel_bias']:+.2f}% (ref ±{100 * (b['ref_err'] or 0):.2f}%)"
-            print(f"| {display_label(r['label'])} | {fmt(r['rmse_first'])} | {fmt(r['rmse_final'])} | "
+            # The seeds' means, as in the compact tables and the report (a summary from before
+            # the seeds has the one run's figures only).
+            first, final = r.get("rmse_first_mean", r["rmse_first"]), r.get("rmse_final_mean", r["rmse_final"])
+            print(f"| {display_label(r['label'])} | {fmt(first)} | {fmt(final)} | "
                   f"{fmt(r['median_frame_ms'], '.0f')} ({fmt(r['min_frame_ms'], '.0f')}-{fmt(r['max_frame_ms'], '.0f')}) | {bias} |")
         print()
         budget, res = equal_time(sc)

@@ -525,7 +525,7 @@ def test_sweep_of_named_values(tmp_path: Path):
     assert (out / "figures" / "sweep_candidates.bsdf_rays.png").is_file()
 
 
-def test_study_table_prints_the_compact_tables(tiny_study: Path):
+def test_study_table_prints_the_compact_tables(tiny_study: Path, tmp_path: Path):
     # scripts/study_table.py: docs/results.md's compact tables (f1 / last frame / equal time /
     # ms), one row per method with a cell per scene, from the summary's own numbers.
     root = Path(__file__).resolve().parents[2]
@@ -539,3 +539,17 @@ def test_study_table_prints_the_compact_tables(tiny_study: Path):
     run = next(r for r in summary["scenes"][0]["runs"] if r["label"] == "restir[biased]")
     row = next(line for line in out.splitlines() if line.startswith("| restir[biased] |") and " / " in line)
     assert f"{run['rmse_first_mean']:.4f}" in row or f"{run['rmse_first_mean']:.3f}" in row
+    # The per-scene table gives the seeds' means too, not the first seed's run: the tiny study has
+    # one seed, so a copy of its summary whose first-seed figures differ from the means tells.
+    scene = summary["scenes"][0]
+    run = next(r for r in scene["runs"] if r["label"] == "restir[biased]")
+    run["rmse_first"], run["rmse_final"] = run["rmse_first_mean"] + 1, run["rmse_final_mean"] + 1
+    changed = tmp_path / "summary.json"
+    changed.write_text(json.dumps(summary))
+    out = subprocess.run([sys.executable, str(root / "scripts" / "study_table.py"), str(changed)],
+                         capture_output=True, text=True, check=True).stdout
+    lines = out.splitlines()
+    start = lines.index(next(line for line in lines if line.startswith(f"**{scene['scene']}** (reference")))
+    row = next(line for line in lines[start:] if line.startswith("| restir[biased] |"))
+    cells = [c.strip() for c in row.split("|")[1:-1]]
+    assert cells[1] == f"{run['rmse_first_mean']:.4f}" and cells[2] == f"{run['rmse_final_mean']:.4f}", row
