@@ -148,6 +148,14 @@ TEST(Cli, BadInputMessages) {
       "render fairground --set scene.emitters=1000 --set scene.animate=true --method restir-bvh --set "
       "bvh.update=sometimes",
       "bvh.update");
+  // Spatial passes after the first reuse reservoirs from farther away: unbiased weights need
+  // every domain to be all emitters, and own BSDF candidates a second reservoir per pass.
+  expectBadInput("render cornell --method restir-bvh --set reuse.weights=pairwise --set reuse.passes=2",
+                 "reuse.passes=2 with reuse.weights=pairwise needs a candidate source with full support");
+  expectBadInput(
+      "render cornell --method restir --set candidates.bsdf=2 --set candidates.bsdf_reuse=own --set reuse.passes=2",
+      "does not take candidates.bsdf_reuse=own");
+  expectBadInput("render cornell --method restir --set reuse.passes=9", "reuse.passes");
   expectBadInput("render cornell --width 100 --reference " + data("../../tests/data/nonexistent.exr"), "no such file");
   // Bad scene files name the file (the loader tests check lines and keys in detail).
   for (const auto& entry : fs::directory_iterator(data("bad"))) {

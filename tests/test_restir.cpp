@@ -777,7 +777,18 @@ const std::vector<UnbiasedCase>& cases() {
        {"bvh.mode=adaptive", "candidates.bsdf=2", "candidates.bsdf_near=4", "reuse.weights=pairwise",
         "reuse.temporal=false", "bvh.threshold=0.01", "target.channels=norm"},
        true},
+      // Spatial reuse in passes (reuse.passes), each over the last one's reservoirs: both
+      // unbiased weights in lanes, the balance heuristic pixel by pixel (with visibility), and
+      // the best unbiased configuration with three passes.
+      {"restir", {"reuse.weights=pairwise", "reuse.passes=2"}, true},
+      {"restir", {"reuse.weights=unbiased", "reuse.passes=3"}, true},
+      {"restir", {"reuse.weights=unbiased", "reuse.visibility=true", "reuse.passes=2"}, true},
+      {"restir-bvh",
+       {"bvh.mode=adaptive", "candidates.bsdf=2", "candidates.bsdf_near=4", "reuse.weights=pairwise",
+        "reuse.temporal=false", "bvh.threshold=0.01", "target.channels=norm", "reuse.passes=3"},
+       true},
       {"restir", {}, false},
+      {"restir", {"reuse.passes=2"}, false},
       {"restir-bvh", {"bvh.threshold=0.01"}, false},
   };
   return c;

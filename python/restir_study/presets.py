@@ -100,6 +100,11 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("restir-bvh[adaptive+bsdf-near,spatial]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
              ("reuse.weights", "pairwise"), ("reuse.temporal", "false"))),
+    # The same with three spatial passes (reuse.passes=3), each over the last one's reservoirs
+    # (Bitterli et al. 2020, section 4): the fallback's candidates spread over more pixels.
+    Variant("restir-bvh[adaptive+bsdf-near,spatial x3]", "restir-bvh",
+            (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
+             ("reuse.weights", "pairwise"), ("reuse.temporal", "false"), ("reuse.passes", "3"))),
     # The same with each pixel's BSDF candidates its own (candidates.bsdf_reuse=own): its
     # neighbours reuse its light-only reservoir.
     Variant("restir-bvh[adaptive+bsdf-near,own,spatial]", "restir-bvh",

@@ -5,6 +5,7 @@
 //      capped at `reuse.cap` x the current M; rejected by depth and normal similarity.
 //   3. spatial: combine with k neighbours in a disc of `reuse.radius` pixels (same tests),
 //      reading one buffer and writing another; the centre reservoir is always included.
+//      `reuse.passes` > 1 repeats it on the last pass's reservoirs [Bitterli sec. 4, Alg. 5].
 //   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
 // With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
 // selects 1/M, generalized balance heuristic or pairwise MIS weights (reuse_weights.h). The
@@ -80,6 +81,7 @@ struct RestirOptions {
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
+  int passes = 1;             // `reuse.passes`: spatial reuse passes, each over the last one's reservoirs
   float radius = 5;           // `reuse.radius` (pixels)
   float cap = 20;             // `reuse.cap`: previous M <= cap * M
   float normalCos = 0.9063f;  // cos of `reuse.normal_deg` (25 degrees, Bitterli et al.)
@@ -114,6 +116,7 @@ struct RestirOptions {
     o.temporal = p.getBool("reuse.temporal", true);
     o.spatial = p.getBool("reuse.spatial", true);
     o.k = int(p.getInt("reuse.k", 8, 0, 64));
+    o.passes = int(p.getInt("reuse.passes", 1, 1, 8));  // spatialPassSlot: below 16
     o.radius = float(p.getFloat("reuse.radius", 5.0, 0.0, 1000.0));
     o.cap = float(p.getFloat("reuse.cap", 20.0, 0.0, 1e6));
     o.normalCos = float(std::cos(p.getFloat("reuse.normal_deg", 25.0, 0.0, 180.0) * kPi / 180.0));
@@ -241,6 +244,16 @@ class Restir final : public Estimator {
           "candidates.bsdf_near needs a candidate source with full support (a pixel without BSDF "
           "candidates must reach every emitter from its light candidates alone): use bvh.mode=defensive "
           "or adaptive, or candidates.bsdf_near=0");
+    // A later spatial pass reuses reservoirs whose samples came from the neighbours' neighbours:
+    // weights over the inputs' domains then need every domain to be all emitters (a source
+    // with full support); and with own BSDF candidates a pixel has two reservoirs to iterate.
+    if (opt_.passes > 1 && opt_.spatial && opt_.combine.weights->needsDomains && !hasFullSupport(*source_))
+      throw InputError("reuse.passes=" + std::to_string(opt_.passes) +
+                       " with reuse.weights=" + opt_.combine.weights->name +
+                       " needs a candidate source with full support (every pass's domains are then all "
+                       "emitters): use bvh.mode=defensive or adaptive, or reuse.passes=1");
+    if (opt_.passes > 1 && opt_.bsdf > 0 && opt_.bsdfReuse == RestirOptions::BsdfReuse::Own)
+      throw InputError("reuse.passes > 1 does not take candidates.bsdf_reuse=own; use shared or reuse.passes=1");
     // BSDF rays against the emitters alone: the first emitter along the ray, occluders or not.
     // Where anything else blocks it, its integrand is zero, so the estimate keeps its mean; and
     // p_B of a light candidate (the lobe's density, visibility left out) is exact wherever the
@@ -375,7 +388,8 @@ class Restir final : public Estimator {
     }
 
     // 3. Spatial reuse: read current_, write final_; biased in lanes, one 4 x 4 block at a
-    //    time (spatialBlock), the others pixel by pixel.
+    //    time (spatialBlock), the others pixel by pixel. Each pass after the first reads the
+    //    last one's final_ (swapped into current_), with its own random numbers.
     {
       StageTimer t(times.spatial);
       if (!opt_.spatial || opt_.k == 0) {
@@ -386,32 +400,36 @@ class Restir final : public Estimator {
         else
           std::swap(final_, current_);
       } else {
-        const uint32_t slot = streamSlot(in.sample, Stream::Spatial);
-        if (lanes) {
-          forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) { spatialBlock(g, frameKey, slot, x0, y0, x1, y1); });
-        } else {
-          forEachPixel(W, H, [&](int px, int py) {
-            const size_t p = size_t(py) * W + px;
-            const SurfacePoint& sp = g.points[p];
-            if (!sp.valid) {
-              final_[p] = canonical(p);
-              return;
-            }
-            Sampler rng(frameKey, p, slot);
-            Uninitialized<Vec2, 64> disc;
-            sampleDiscOffsets(rng, opt_.k, disc);
-            Uninitialized<ReuseInput, 65> inputs;
-            int count = 0;
-            inputs[count++] = {&canonical(p), &sp};
-            for (int i = 0; i < opt_.k; ++i) {
-              bool inside;
-              const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
-                                              discOffset(disc[i].y, opt_.radius), W, H, p, inside);
-              inputs[count] = {&current_[q], &g.points[q]};
-              count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
-            }
-            final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
-          });
+        for (int pass = 0; pass < opt_.passes; ++pass) {
+          if (pass > 0) std::swap(current_, final_);
+          const uint32_t slot = spatialPassSlot(in.sample, uint32_t(pass));
+          if (lanes) {
+            forEachBlock(W, H,
+                         [&](int x0, int y0, int x1, int y1) { spatialBlock(g, frameKey, slot, x0, y0, x1, y1); });
+          } else {
+            forEachPixel(W, H, [&](int px, int py) {
+              const size_t p = size_t(py) * W + px;
+              const SurfacePoint& sp = g.points[p];
+              if (!sp.valid) {
+                final_[p] = canonical(p);
+                return;
+              }
+              Sampler rng(frameKey, p, slot);
+              Uninitialized<Vec2, 64> disc;
+              sampleDiscOffsets(rng, opt_.k, disc);
+              Uninitialized<ReuseInput, 65> inputs;
+              int count = 0;
+              inputs[count++] = {&canonical(p), &sp};
+              for (int i = 0; i < opt_.k; ++i) {
+                bool inside;
+                const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
+                                                discOffset(disc[i].y, opt_.radius), W, H, p, inside);
+                inputs[count] = {&current_[q], &g.points[q]};
+                count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
+              }
+              final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+            });
+          }
         }
       }
     }

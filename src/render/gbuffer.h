@@ -76,5 +76,11 @@ inline Vec3 unshadowedContribution(const SurfacePoint& sp, const Emitter& e, Vec
 /// fixed: images are a function of them).
 enum class Stream : uint32_t { Primary = 0, Light = 1, Candidates = 3, Temporal = 4, Spatial = 5, Tiles = 6 };
 inline uint32_t streamSlot(uint32_t sample, Stream s) { return sample * 16u + uint32_t(s); }
+/// The slot of spatial reuse pass `pass` (0-based, below 16): the first pass's is
+/// Stream::Spatial's, so that one pass draws what it always drew; a later one adds pass << 28,
+/// distinct from every slot of streamSlot for fewer than 2^24 samples per pixel.
+inline uint32_t spatialPassSlot(uint32_t sample, uint32_t pass) {
+  return streamSlot(sample, Stream::Spatial) + (pass << 28);
+}
 
 }  // namespace restir
