@@ -95,13 +95,14 @@ VARIANTS: tuple[Variant, ...] = (
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("reuse.weights", "pairwise"),
              ("reuse.temporal", "false"))),
     # The same with the BSDF candidates only where an emitter of R(x) lies within 4 times its
-    # radius (candidates.bsdf_near): cheaper frames where emitters are small or far apart. The
-    # best unbiased configuration (BEST_UNBIASED, docs/results.md).
+    # radius (candidates.bsdf_near): cheaper frames where emitters are small or far apart (the
+    # best unbiased configuration until the thirteenth quick study, docs/results.md).
     Variant("restir-bvh[adaptive+bsdf-near,spatial]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
              ("reuse.weights", "pairwise"), ("reuse.temporal", "false"))),
     # The same with three spatial passes (reuse.passes=3), each over the last one's reservoirs
-    # (Bitterli et al. 2020, section 4): the fallback's candidates spread over more pixels.
+    # (Bitterli et al. 2020, section 4): the fallback's candidates spread over more pixels. The
+    # best unbiased configuration (BEST_UNBIASED, docs/results.md).
     Variant("restir-bvh[adaptive+bsdf-near,spatial x3]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
              ("reuse.weights", "pairwise"), ("reuse.temporal", "false"), ("reuse.passes", "3"))),
@@ -114,7 +115,7 @@ VARIANTS: tuple[Variant, ...] = (
 
 # The configuration docs/results.md names the best unbiased one; the report and
 # scripts/study_table.py mark its rows.
-BEST_UNBIASED = "restir-bvh[adaptive+bsdf-near,spatial]"
+BEST_UNBIASED = "restir-bvh[adaptive+bsdf-near,spatial x3]"
 
 
 def display_label(label: str) -> str:
