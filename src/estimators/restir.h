@@ -402,34 +402,7 @@ class Restir final : public Estimator {
       } else {
         for (int pass = 0; pass < opt_.passes; ++pass) {
           if (pass > 0) std::swap(current_, final_);
-          const uint32_t slot = spatialPassSlot(in.sample, uint32_t(pass));
-          if (lanes) {
-            forEachBlock(W, H,
-                         [&](int x0, int y0, int x1, int y1) { spatialBlock(g, frameKey, slot, x0, y0, x1, y1); });
-          } else {
-            forEachPixel(W, H, [&](int px, int py) {
-              const size_t p = size_t(py) * W + px;
-              const SurfacePoint& sp = g.points[p];
-              if (!sp.valid) {
-                final_[p] = canonical(p);
-                return;
-              }
-              Sampler rng(frameKey, p, slot);
-              Uninitialized<Vec2, 64> disc;
-              sampleDiscOffsets(rng, opt_.k, disc);
-              Uninitialized<ReuseInput, 65> inputs;
-              int count = 0;
-              inputs[count++] = {&canonical(p), &sp};
-              for (int i = 0; i < opt_.k; ++i) {
-                bool inside;
-                const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius),
-                                                discOffset(disc[i].y, opt_.radius), W, H, p, inside);
-                inputs[count] = {&current_[q], &g.points[q]};
-                count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
-              }
-              final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
-            });
-          }
+          spatialPass(g, frameKey, spatialPassSlot(in.sample, uint32_t(pass)), lanes, support);
         }
       }
     }
@@ -855,6 +828,39 @@ class Restir final : public Estimator {
       own_[p] = r;
     }
     current_[p] = r;
+  }
+
+  /// One spatial reuse pass: every pixel's final_ from its canonical reservoir and k
+  /// neighbours' current_, with the random numbers of stream slot `slot`; in lanes, one 4 x 4
+  /// block at a time (spatialBlock), else pixel by pixel.
+  void spatialPass(const GBuffer& g, FrameKey frameKey, uint32_t slot, bool lanes, const SupportTest& support) {
+    const int W = g.width, H = g.height;
+    if (lanes) {
+      forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) { spatialBlock(g, frameKey, slot, x0, y0, x1, y1); });
+      return;
+    }
+    forEachPixel(W, H, [&](int px, int py) {
+      const size_t p = size_t(py) * W + px;
+      const SurfacePoint& sp = g.points[p];
+      if (!sp.valid) {
+        final_[p] = canonical(p);
+        return;
+      }
+      Sampler rng(frameKey, p, slot);
+      Uninitialized<Vec2, 64> disc;
+      sampleDiscOffsets(rng, opt_.k, disc);
+      Uninitialized<ReuseInput, 65> inputs;
+      int count = 0;
+      inputs[count++] = {&canonical(p), &sp};
+      for (int i = 0; i < opt_.k; ++i) {
+        bool inside;
+        const size_t q = neighbourPixel(px, py, discOffset(disc[i].x, opt_.radius), discOffset(disc[i].y, opt_.radius),
+                                        W, H, p, inside);
+        inputs[count] = {&current_[q], &g.points[q]};
+        count += int(inside & similar(sp.n, g.keys[q], sp.depth, opt_));
+      }
+      final_[p] = combineReservoirs(sp, inputs, count, set_, tracer_, support, opt_.combine, rng);
+    });
   }
 
   /// Spatial reuse of the pixels of block [x0, x1) x [y0, y1) (at most kLanes), final_ from
