@@ -434,6 +434,86 @@ TEST(BvhWeighting, BoundIsUnbiased) {
   }
 }
 
+// candidates.stratify: each technique's run of candidates over the strata of its uniform
+// numbers. The candidates of one trial depend on each other, so one of them a trial counts
+// (onePerTrial): its marginal is the mixture pmf, every mode, fallback and weighting.
+TEST(BvhStratify, PmfMatchesFrequencies) {
+  int tests = 0;
+  for (const char* mode : {"truncated", "defensive", "adaptive"})
+    for (const char* fallback : {"uniform", "power", "tree"})
+      for (const char* weighting : {"uniform", "bound"})
+        for (const SceneCase& c : sourceScenes()) {
+          if (std::string(weighting) == "bound" && std::string(fallback) != "uniform") continue;
+          Scene s = loadBuiltin(c.name, c.keys, 8, 8);
+          EmitterSet set(s);
+          RayTracer tracer(s);
+          Params p;
+          p.set("bvh.mode", mode), p.set("bvh.fallback", fallback), p.set("bvh.weighting", weighting);
+          p.set("bvh.threshold", "0.05"), p.set("candidates.stratify", "true");
+          const BvhSource src = makeBvhSource(set, tracer, p);
+          ASSERT_TRUE(src.stratified());
+          for (const SurfacePoint& sp : pointsNear(set, 2, 53, c.spread)) {
+            SCOPED_TRACE(std::string(c.name) + " " + mode + " " + fallback + " " + weighting + " point " +
+                         std::to_string(tests));
+            checkSourcePmf(src, set.size(), sp, 32, 60000, sidak(kAlpha, 72), 1300 + uint64_t(tests++), true);
+          }
+        }
+}
+
+// What the strata are for: where R(x) holds L emitters and its run has at least 2L candidates,
+// each emitter of R(x) is drawn in every trial (uniform weighting: the strata cover the list in
+// order); independent draws miss one in some trial.
+TEST(BvhStratify, EveryEmitterOfRxInEveryTrial) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 8, 8);
+  EmitterSet set(s);
+  RayTracer tracer(s);
+  int points = 0, missedUnstratified = 0;
+  for (const bool stratify : {true, false}) {
+    Params p;
+    p.set("bvh.threshold", "0.05"), p.set("candidates.stratify", stratify ? "true" : "false");
+    const BvhSource src = makeBvhSource(set, tracer, p);
+    BvhSource::Scratch scratch;
+    for (const SurfacePoint& sp : pointsNear(set, 400, 59, 3.0f)) {
+      const BvhSource::Local l = src.prepare(sp, scratch);
+      if (l.count < 4 || l.count > 16) continue;
+      points += stratify ? 1 : 0;
+      for (uint64_t t = 0; t < 20; ++t) {
+        Sampler rng(61, 0, t, 0);
+        float u[32], pmf[32];
+        uint32_t e[32];
+        for (float& v : u) v = rng.next();
+        src.sampleBlock(l, 0, 32, u, 32, e, pmf);
+        for (uint32_t i = 0; i < l.count; ++i) {
+          const bool drawn = std::find(e, e + 32, l.relevant[i]) != e + 32;
+          if (stratify) {
+            ASSERT_TRUE(drawn) << "emitter " << l.relevant[i] << " of " << l.count << " not drawn";
+          }
+          missedUnstratified += drawn ? 0 : 1;
+        }
+      }
+    }
+  }
+  EXPECT_GT(points, 10);
+  EXPECT_GT(missedUnstratified, 0);
+}
+
+TEST(BvhStratify, UnbiasedInRisAndRestir) {
+  for (const SceneCase& c : sourceScenes()) {
+    Scene s = c.keys.empty() ? loadBuiltin(c.name, {}, 16, 16) : loadBuiltin(c.name, c.keys, 24, 14);
+    for (const UnbiasedCase& u :
+         {UnbiasedCase{"ris", {"candidates.source=bvh", "bvh.mode=adaptive", "candidates.stratify=true"}, true},
+          UnbiasedCase{"ris",
+                       {"candidates.source=bvh", "bvh.mode=defensive", "candidates.bsdf=4", "candidates.stratify=true"},
+                       true},
+          UnbiasedCase{"restir-bvh",
+                       {"bvh.mode=adaptive", "candidates.bsdf=4", "candidates.bsdf_near=4", "reuse.weights=pairwise",
+                        "reuse.temporal=false", "bvh.threshold=0.01", "target.channels=norm", "reuse.passes=3",
+                        "candidates.stratify=true"},
+                       true}})
+      testAgainstReference(s, u, 96, 3, 8192);
+  }
+}
+
 // candidates.bsdf: N cosine-distributed rays per pixel, the emitter each hits first a candidate,
 // light and BSDF candidates weighted by the balance heuristic over both densities. (Weighing the
 // BSDF candidates as if p_B were 0 fails this test.) Unbiased in RIS, and in ReSTIR with the

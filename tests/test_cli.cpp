@@ -156,6 +156,8 @@ TEST(Cli, BadInputMessages) {
       "render cornell --method restir --set candidates.bsdf=2 --set candidates.bsdf_reuse=own --set reuse.passes=2",
       "does not take candidates.bsdf_reuse=own");
   expectBadInput("render cornell --method restir --set reuse.passes=9", "reuse.passes");
+  expectBadInput("render cornell --method ris --set candidates.stratify=true",
+                 "candidates.stratify=true needs a candidate source that stratifies its draws");
   expectBadInput("render cornell --width 100 --reference " + data("../../tests/data/nonexistent.exr"), "no such file");
   // Bad scene files name the file (the loader tests check lines and keys in detail).
   for (const auto& entry : fs::directory_iterator(data("bad"))) {

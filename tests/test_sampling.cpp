@@ -165,6 +165,37 @@ TEST(Sampling, IndexPmfsAreExactOverEveryUniformNumber) {
   }
 }
 
+// Stratified candidates (candidates.stratify): stratum k of n of every 24-bit number, over
+// k = 0 .. n-1, gives every 24-bit number exactly n times (the strata's mixture is the uniform
+// numbers' distribution, so a technique's pmf stays exact), each in its stratum [k/n, (k+1)/n)
+// floored to the 24-bit grid; at the
+// largest n (candidates.count's 4096) the floor matches integer division.
+TEST(Sampling, StrataMixToEveryUniformNumberExactly) {
+  constexpr uint32_t S = 1u << 24;
+  for (uint32_t n : {1u, 3u, 7u}) {
+    std::vector<uint8_t> count(S, 0);
+    const double inv = 1.0 / double(n);
+    for (uint32_t k = 0; k < n; ++k)
+      for (uint32_t m = 0; m < S; ++m) {
+        const float v = stratumOf(float(m) * 0x1p-24f, k, inv);
+        const uint32_t r = uint32_t(v * 0x1p24f);
+        ASSERT_EQ(float(r) * 0x1p-24f, v);
+        ASSERT_TRUE(r >= uint64_t(k) * S / n && r <= (uint64_t(k + 1) * S - 1) / n) << n << " " << k;
+        ++count[r];
+      }
+    for (uint32_t m = 0; m < S; ++m) ASSERT_EQ(count[m], n) << "n " << n << " number " << m;
+  }
+  for (uint32_t n : {4095u, 4096u}) {
+    const double inv = 1.0 / double(n);
+    for (uint32_t k = 0; k < n; k += 13)
+      for (uint32_t m = 0; m < S; m += 4099) {
+        const uint64_t exact = (uint64_t(k) * S + m) / n;
+        ASSERT_EQ(stratumOf(float(m) * 0x1p-24f, k, inv), float(exact) * 0x1p-24f) << n << " " << k << " " << m;
+      }
+    ASSERT_EQ(stratumOf(float(S - 1) * 0x1p-24f, n - 1, inv), float(S - 1) * 0x1p-24f);
+  }
+}
+
 namespace {
 Scene emitterScene() {
   Scene s;

@@ -168,10 +168,13 @@ inline double testAgainstReference(const Scene& scene, const UnbiasedCase& c, in
 
 /// The contract's promises of a candidate source at shading point x, with M candidates:
 /// pmf() sums to 1 over the emitters, sampleBlock returns pmf()'s value for what it draws,
-/// and the frequencies of `draws` candidates match pmf() (chi-square at level `level`).
+/// and the frequencies of `draws` candidates match pmf() (chi-square at level `level`). With
+/// `onePerTrial`, each trial's M candidates are drawn and checked, but only candidate t mod M
+/// of trial t counts: for a source whose candidates depend on each other (stratified ones),
+/// the counted draws are then independent, each of the mixture pmf.
 template <CandidateSource S>
 void checkSourcePmf(const S& source, size_t emitters, const SurfacePoint& x, uint32_t M, int draws, double level,
-                    uint64_t seed) {
+                    uint64_t seed, bool onePerTrial = false) {
   typename S::Scratch scratch;
   const typename S::Local l = source.prepare(x, scratch);
   std::vector<double> prob(emitters), obs(emitters, 0.0);
@@ -201,9 +204,10 @@ void checkSourcePmf(const S& source, size_t emitters, const SurfacePoint& x, uin
       ASSERT_LT(e[i], emitters);
       ASSERT_FLOAT_EQ(pmf[i], float(prob[e[i]])) << "sampleBlock's pmf differs from pmf()";
       ASSERT_EQ(sourceReaches(source, l, e[i], M), prob[e[i]] > 0) << "reaches() differs from pmf() > 0";
-      obs[e[i]] += 1;
+      if (!onePerTrial) obs[e[i]] += 1;
     }
-    n += int(M);
+    if (onePerTrial) obs[e[t % M]] += 1;
+    n += onePerTrial ? 1 : int(M);
   }
   EXPECT_GT(chiSquarePValue(obs, prob, n), level) << "frequencies do not match the pmf";
 }

@@ -78,6 +78,10 @@ struct RestirOptions {
   /// `candidates.bsdf_bound`: with `shared` weights and a cutoff, skip a point's BSDF rays where
   /// no candidate of any emitter can pass the cutoff (bsdfMayCount; the same image).
   bool bsdfBound = true;
+  /// `candidates.stratify`: stratified candidates: the source's (where it stratifies, the bvh
+  /// source: each technique's run of candidates over the strata of its uniform numbers) and
+  /// the BSDF candidates' directions (a pixel's N over an a x b grid of strata, a b = N).
+  bool stratify = false;
   bool temporal = true;       // `reuse.temporal`
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
@@ -105,6 +109,7 @@ struct RestirOptions {
     o.bsdfRays = rays == "scene"      ? BsdfRays::Scene
                  : rays == "emitters" ? BsdfRays::Emitters
                                       : BsdfRays::EmittersVisible;
+    o.stratify = p.getBool("candidates.stratify", false);
     if (!withReuse) {
       o.temporal = o.spatial = false;
       return o;
@@ -239,6 +244,10 @@ class Restir final : public Estimator {
       throw InputError(
           "reuse.visibility=true needs the previous frame's geometry, which an animated scene does "
           "not keep; use reuse.visibility=false");
+    if (opt_.stratify && !sourceStratified(*source_))
+      throw InputError(
+          "candidates.stratify=true needs a candidate source that stratifies its draws: use "
+          "candidates.source=bvh (restir-bvh), or candidates.stratify=false");
     if (opt_.bsdf > 0 && opt_.bsdfNear > 0 && !hasFullSupport(*source_))
       throw InputError(
           "candidates.bsdf_near needs a candidate source with full support (a pixel without BSDF "
@@ -756,8 +765,17 @@ class Restir final : public Estimator {
     // The directions first, side by side (independent of the rays), then the rays.
     const Frame frame(sp.n);
     Uninitialized<Vec3, kMaxBsdf> wi;
-    for (uint32_t j = 0; j < N; ++j)
-      wi[j] = frame.toWorld(sampleCosineHemisphere(Sampler::first(hashes[2 * j]), Sampler::second(hashes[2 * j])));
+    // Stratified: candidate j from cell (j mod a, j / a) of an a x b grid over (u1, u2), a the
+    // largest divisor of N up to sqrt(N) (2 x 2 for 4).
+    uint32_t a = 1;
+    if (opt_.stratify)
+      for (uint32_t d = 1; d * d <= N; ++d) a = N % d == 0 ? d : a;
+    const double invA = 1.0 / double(a), invB = double(a) / double(N);
+    for (uint32_t j = 0; j < N; ++j) {
+      float u1 = Sampler::first(hashes[2 * j]), u2 = Sampler::second(hashes[2 * j]);
+      if (opt_.stratify) u1 = stratumOf(u1, j % a, invA), u2 = stratumOf(u2, j / a, invB);
+      wi[j] = frame.toWorld(sampleCosineHemisphere(u1, u2));
+    }
     const Vec3 o = sp.x + sp.n * tracer_.epsilon();
     for (uint32_t j = 0; j < N; ++j) {
       BsdfCandidate& b = out[j];

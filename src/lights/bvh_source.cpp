@@ -316,9 +316,11 @@ void BvhSource::update() {
 
 nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const {
   uint64_t points = 0, sum = 0, mx = 0, empty = 0, misses = 0, bypassed = 0;
+  double shares = 0;
   std::vector<const GridSource::Scratch*> grids;
   for (const Scratch* s : scratches) {
     points += s->points, sum += s->relevantSum, empty += s->empty, misses += s->misses, bypassed += s->bypassed;
+    shares += s->shareSum;
     mx = std::max(mx, s->relevantMax);
     if (s->grid) grids.push_back(s->grid.get());
   }
@@ -327,6 +329,7 @@ nlohmann::json BvhSource::stats(std::span<const Scratch* const> scratches) const
                       {"relevant_mean", points ? double(sum) / double(points) : 0.0},
                       {"relevant_max", mx},
                       {"relevant_empty_fraction", points ? double(empty) / double(points) : 0.0},
+                      {"fallback_share_mean", points > empty ? shares / double(points - empty) : 0.0},
                       {"region_queries_per_point", points ? double(misses) / double(points) : 0.0},
                       {"direct_queries_per_point", points ? double(bypassed) / double(points) : 0.0},
                       {"region_cache_cubes", cubes_ ? cubes_->lists.size() : 0},
@@ -361,6 +364,7 @@ BvhSource makeBvhSource(const EmitterSet& set, const RayTracer& tracer, Params& 
   BvhSource source(set, tracer, io, mode, fraction, cache, small);
   source.setCacheBytes(size_t(cacheMb) << 20);
   if (weighting == "bound") source.setWeighting(BvhSource::Weighting::Bound);
+  source.setStratify(params.getBool("candidates.stratify", false));
   if (fallback == "power") source.setFallback(BvhSource::Fallback::Power);
   // Each fallback source built on its own (designated initializers that leave members out
   // draw -Wmissing-field-initializers from GCC 12).

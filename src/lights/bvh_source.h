@@ -166,6 +166,7 @@ class BvhSource {
     uint64_t bypassed = 0;  // points that queried directly with the cache on
     // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
     uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
+    double shareSum = 0;  // the fallback share s over the points where R(x) is not empty
     std::unique_ptr<GridSource::Scratch> grid;  // with the grid fallback
     std::unique_ptr<TreeSource::Scratch> tree;  // with the tree fallback
   };
@@ -277,8 +278,29 @@ class BvhSource {
     }
     if (l.count > 0) l.index = ListIndex(l.count);
   }
+  /// Stratified draws (`candidates.stratify`): within each technique's run of candidates (the
+  /// fallback's n_uni, then R(x)'s M - n_uni; all M where R(x) is empty), candidate k of the
+  /// run's n draws from stratum k of n of its uniform number (stratumOf). Each candidate then
+  /// has a pmf of its own, and their mean over the run is the technique's pmf exactly, so
+  /// pmf() and the resampling weights (the candidates' mixture) stay the same.
+  void setStratify(bool on) { stratify_ = on; }
+  bool stratified() const { return stratify_; }
+  /// u[0..n) of candidates i0 .. i0 + n - 1 of M, each moved into its stratum.
+  void stratify(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, float* out) const {
+    const uint32_t nUni = l.count == 0 ? M : uniformCount(l, M);
+    const double invUni = nUni > 0 ? 1.0 / double(nUni) : 0.0, invRest = nUni < M ? 1.0 / double(M - nUni) : 0.0;
+    for (int j = 0; j < n; ++j) {
+      const uint32_t i = i0 + uint32_t(j);
+      out[j] = i < nUni ? stratumOf(u[j], i, invUni) : stratumOf(u[j], i - nUni, invRest);
+    }
+  }
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
+    if (stratify_) stratify(l, i, M, &u, 1, &u);
+    return sampleMoved(l, i, M, u, pmf);
+  }
+  /// sample() from u already in its stratum.
+  uint32_t sampleMoved(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {
     const bool fromFallback = i < uniformCount(l, M) || l.count == 0;
     const uint32_t e = fromFallback ? sampleFallback(l, u) : sampleRelevant(l, u);
     pmf = this->pmf(l, e, M);
@@ -289,6 +311,11 @@ class BvhSource {
   /// block.
   void sampleBlock(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, uint32_t* emitter,
                    float* pmf) const {
+    float strata[kMaxSampleBlock];
+    if (stratify_) {
+      stratify(l, i0, M, u, n, strata);
+      u = strata;
+    }
     if (fallback_ == Fallback::Tiles && l.count == 0 && mode_ == Mode::Truncated) {
       // All from x's tile, with the pmfs the tile holds (pmf() gives the same): the records of
       // all N emitters are not touched.
@@ -296,7 +323,7 @@ class BvhSource {
       return;
     }
     if (l.cdf) {
-      for (int j = 0; j < n; ++j) emitter[j] = sample(l, i0 + uint32_t(j), M, u[j], pmf[j]);
+      for (int j = 0; j < n; ++j) emitter[j] = sampleMoved(l, i0 + uint32_t(j), M, u[j], pmf[j]);
       return;
     }
     // The mixture's weights, once for the block.
@@ -415,6 +442,7 @@ class BvhSource {
   /// |R(x)| of one shading point into the scratch's statistics.
   void recordPoint(const Local& l, Scratch& s) const {
     ++s.points, s.relevantSum += l.count, s.empty += l.count == 0 ? 1 : 0;
+    if (l.count > 0) s.shareSum += l.share;
     s.relevantMax = std::max<uint64_t>(s.relevantMax, l.count);
   }
   /// bvh_build_ms, bvh_boxes_ms and the relevant_* statistics of recordPoint.
@@ -554,6 +582,7 @@ class BvhSource {
   double boxesMs_ = 0, buildMs_ = 0;
   Fallback fallback_ = Fallback::Uniform;
   Weighting weighting_ = Weighting::Uniform;
+  bool stratify_ = false;  // candidates.stratify
   bool fallbackFull_ = true;  // the fallback reaches every emitter
   EmitterSelector uniform_;   // the uniform fallback, exact pmfs (UniformIndex)
   std::unique_ptr<EmitterSelector> power_;

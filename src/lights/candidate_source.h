@@ -67,6 +67,10 @@ constexpr int kMaxSampleBlock = 64;
 ///   whether an emitter the source holds for x lies within kappa times its bounding radius of
 ///   x, a function of x alone; with `candidates.bsdf_near` the BSDF candidates are drawn only
 ///   there (restir.h);
+/// - `bool stratified() const` (default false): the source stratifies its draws
+///   (`candidates.stratify`, which it reads from its keys): candidate i's pmf may then depend on
+///   i, their mixture being pmf() exactly (see above); Restir refuses the key for a source
+///   without it;
 /// - `void update()`: the emitters moved (an animated scene; the EmitterSet the source was made
 ///   with holds their new records): follow them (a refit, a two-level move). Without it,
 ///   Restir::sceneChanged makes the source anew from its keys.
@@ -107,6 +111,16 @@ constexpr bool kDrawsWords = requires(const S& s, const typename S::Local& l, co
                                       float* p) {
   s.sampleBlockWords(l, 0u, 1u, w, 1, e, p);
 };
+
+template <CandidateSource S>
+bool sourceStratified(const S& s) {
+  if constexpr (requires {
+                  { s.stratified() } -> std::same_as<bool>;
+                })
+    return s.stratified();
+  else
+    return false;
+}
 
 template <CandidateSource S>
 void sourceBeginFrame(S& s, FrameKey frame) {
