@@ -102,10 +102,17 @@ VARIANTS: tuple[Variant, ...] = (
              ("reuse.weights", "pairwise"), ("reuse.temporal", "false"))),
     # The same with three spatial passes (reuse.passes=3), each over the last one's reservoirs
     # (Bitterli et al. 2020, section 4): the fallback's candidates spread over more pixels. The
-    # best unbiased configuration (BEST_UNBIASED, docs/results.md).
+    # best unbiased configuration of the thirteenth quick study (docs/results.md).
     Variant("restir-bvh[adaptive+bsdf-near,spatial x3]", "restir-bvh",
             (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
              ("reuse.weights", "pairwise"), ("reuse.temporal", "false"), ("reuse.passes", "3"))),
+    # The same with stratified candidates (candidates.stratify): each technique's run of light
+    # candidates over the strata of its uniform numbers, the BSDF directions over a 2 x 2 grid;
+    # the same pmfs. The best unbiased configuration (BEST_UNBIASED, docs/results.md).
+    Variant("restir-bvh[adaptive+bsdf-near,spatial x3,stratified]", "restir-bvh",
+            (("bvh.mode", "adaptive"), ("candidates.bsdf", "4"), ("candidates.bsdf_near", "4"),
+             ("reuse.weights", "pairwise"), ("reuse.temporal", "false"), ("reuse.passes", "3"),
+             ("candidates.stratify", "true"))),
     # The same with each pixel's BSDF candidates its own (candidates.bsdf_reuse=own): its
     # neighbours reuse its light-only reservoir.
     Variant("restir-bvh[adaptive+bsdf-near,own,spatial]", "restir-bvh",
@@ -115,7 +122,7 @@ VARIANTS: tuple[Variant, ...] = (
 
 # The configuration docs/results.md names the best unbiased one; the report and
 # scripts/study_table.py mark its rows.
-BEST_UNBIASED = "restir-bvh[adaptive+bsdf-near,spatial x3]"
+BEST_UNBIASED = "restir-bvh[adaptive+bsdf-near,spatial x3,stratified]"
 
 
 def display_label(label: str) -> str:
