@@ -86,13 +86,13 @@ inline uint32_t unitsOf(float u) { return std::min(uint32_t(u * 0x1p24f), uint32
 inline uint32_t uniformIndexOf(float u, uint32_t n) { return std::min(uint32_t(double(u) * double(n)), n - 1); }
 
 /// Stratum k < n of a 24-bit uniform number u = m / 2^24 (stratified candidates), from invN =
-/// 1 / n: floor((k 2^24 + m) / n) / 2^24, in [k / n, (k + 1) / n) floored to the 2^-24 grid. For k uniform over 0 .. n-1
-/// and m over the 2^24 numbers, k 2^24 + m is uniform over n 2^24 integers, and each result
-/// comes from n of them: the mixture of the n strata is the 24-bit uniform exactly, so n draws
-/// of one technique, draw k from stratum k, have the technique's density as their mixture. The
-/// floor is exact: (k 2^24 + m + 1/2) / n lies at least 1/(2n) >= 2^-13 from every integer (n
-/// <= 4096, candidates.count's maximum), and the product with the rounded 1/n, below 2^24,
-/// errs by under 2^-27.
+/// 1 / n: floor((k 2^24 + m) / n) / 2^24, in [k / n, (k + 1) / n) floored to the 2^-24 grid.
+/// For k uniform over 0 .. n-1 and m over the 2^24 numbers, k 2^24 + m is uniform over n 2^24
+/// integers, and each result comes from n of them: the mixture of the n strata is the 24-bit
+/// uniform exactly, so n draws of one technique, draw k from stratum k, have the technique's
+/// density as their mixture. The floor is exact: (k 2^24 + m + 1/2) / n lies at least 1/(2n) >=
+/// 2^-13 from every integer (n <= 4096, candidates.count's maximum), and the product with the
+/// rounded 1/n, below 2^24, errs by under 2^-27.
 inline float stratumOf(float u, uint32_t k, double invN) {
   return float(std::floor((double(k) * 0x1p24 + double(u) * 0x1p24 + 0.5) * invN)) * 0x1p-24f;
 }

@@ -166,7 +166,7 @@ class BvhSource {
     uint64_t bypassed = 0;  // points that queried directly with the cache on
     // recordPoint's statistics of |R(x)| over the candidate stage's shading points.
     uint64_t points = 0, relevantSum = 0, relevantMax = 0, empty = 0;
-    double shareSum = 0;  // the fallback share s over the points where R(x) is not empty
+    double shareSum = 0;                        // the fallback share s over the points where R(x) is not empty
     std::unique_ptr<GridSource::Scratch> grid;  // with the grid fallback
     std::unique_ptr<TreeSource::Scratch> tree;  // with the tree fallback
   };
@@ -582,7 +582,7 @@ class BvhSource {
   double boxesMs_ = 0, buildMs_ = 0;
   Fallback fallback_ = Fallback::Uniform;
   Weighting weighting_ = Weighting::Uniform;
-  bool stratify_ = false;  // candidates.stratify
+  bool stratify_ = false;     // candidates.stratify
   bool fallbackFull_ = true;  // the fallback reaches every emitter
   EmitterSelector uniform_;   // the uniform fallback, exact pmfs (UniformIndex)
   std::unique_ptr<EmitterSelector> power_;
