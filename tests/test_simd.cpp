@@ -448,6 +448,27 @@ TEST(Simd, UniformIndicesEqualScalar) {
   });
 }
 
+TEST(Simd, StrataEqualScalar) {
+  // The kernel behind candidates.stratify: every target's numbers are stratumOf's, bit for bit,
+  // over runs of every length up to 70 and strata up to candidates.count's 4096.
+  forEachSimdTarget([&](const std::string& t) {
+    Sampler rng(103, 0, 0, 0);
+    for (uint32_t n : {1u, 3u, 7u, 32u, 4096u})
+      for (int count = 1; count <= 70; ++count) {
+        float u[70], out[70];
+        for (float& v : u) v = rng.next();
+        const uint32_t k0 = rng.nextIndex(n);
+        const int len = std::min<int>(count, int(n - k0));
+        if (!simd::strata(u, k0, 1.0 / double(n), len, out)) {
+          ASSERT_EQ(t, "scalar");
+          continue;
+        }
+        for (int j = 0; j < len; ++j)
+          ASSERT_EQ(out[j], stratumOf(u[j], k0 + uint32_t(j), 1.0 / double(n))) << t << " n " << n << " j " << j;
+      }
+  });
+}
+
 TEST(Simd, AliasIndicesEqualScalar) {
   // The kernel behind AliasTable::sampleBlock, with weights over 6 decades and some zero, at
   // sizes up to a million.

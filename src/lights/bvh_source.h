@@ -288,11 +288,15 @@ class BvhSource {
   /// u[0..n) of candidates i0 .. i0 + n - 1 of M, each moved into its stratum.
   void stratify(const Local& l, uint32_t i0, uint32_t M, const float* u, int n, float* out) const {
     const uint32_t nUni = l.count == 0 ? M : uniformCount(l, M);
+    // The fallback's run, then R(x)'s, each in one call of the kernel.
+    const int fromFallback = int(std::min<uint32_t>(uint32_t(n), nUni > i0 ? nUni - i0 : 0u));
     const double invUni = nUni > 0 ? 1.0 / double(nUni) : 0.0, invRest = nUni < M ? 1.0 / double(M - nUni) : 0.0;
-    for (int j = 0; j < n; ++j) {
-      const uint32_t i = i0 + uint32_t(j);
-      out[j] = i < nUni ? stratumOf(u[j], i, invUni) : stratumOf(u[j], i - nUni, invRest);
-    }
+    auto run = [&](int j0, int j1, uint32_t k0, double invN) {
+      if (j1 <= j0 || simd::strata(u + j0, k0, invN, j1 - j0, out + j0)) return;
+      for (int j = j0; j < j1; ++j) out[j] = stratumOf(u[j], k0 + uint32_t(j - j0), invN);
+    };
+    run(0, fromFallback, i0, invUni);
+    run(fromFallback, n, i0 + uint32_t(fromFallback) - nUni, invRest);
   }
   /// Candidate i of M alone (sampleBlock draws the same).
   uint32_t sample(const Local& l, uint32_t i, uint32_t M, float u, float& pmf) const {

@@ -37,6 +37,10 @@ bool streamLanes(const float* w, const float* u, int n, float* wSum, int32_t* ke
 /// barycentrics (bx[j], by[j]) = sampleTriangleUniform(second(h[2j]), first(h[2j + 1])).
 bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by, float* uR);
 
+/// Stratified numbers (candidates.stratify): out[j] = stratumOf(u[j], k0 + j, invN) for j < n
+/// (core/sampling.h), the same bits.
+bool strata(const float* u, uint32_t k0, double invN, int n, float* out);
+
 /// RIS resampling weights w[j] = pHat[j] M^-1 area[j] / pmf[j] (pHat / (M p), p = pmf / area), 0
 /// where pHat[j] <= 0.
 bool risWeights(const float* pHat, const float* pmf, const float* area, float invM, int n, float* w);

@@ -9,6 +9,7 @@
 #include <cstring>
 
 #include "core/rng.h"
+#include "core/sampling.h"
 #include "simd/kernels.h"
 #include "simd/ops-inl.h"
 #include "simd/random-inl.h"
@@ -85,6 +86,25 @@ void CandidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by
   std::memcpy(bx + j, out[1], rest * sizeof(float));
   std::memcpy(by + j, out[2], rest * sizeof(float));
   std::memcpy(uR + j, out[3], rest * sizeof(float));
+}
+
+void Strata(const float* u, uint32_t k0, double invN, int n, float* out) {
+  const hn::ScalableTag<double> dd;
+  const hn::Rebind<float, decltype(dd)> df;  // as many lanes as dd
+  const size_t N = hn::Lanes(dd), count = size_t(n);
+  const auto scale = hn::Set(dd, 0x1p24), half = hn::Set(dd, 0.5), inv = hn::Set(dd, invN),
+             step = hn::Set(dd, double(N));
+  const auto unit = hn::Set(df, 0x1p-24f);
+  auto k = hn::Add(hn::Set(dd, double(k0)), hn::Iota(dd, 0));
+  size_t j = 0;
+  // stratumOf's operations, each exact below 2^37 but the product (so the same bits); the
+  // last, partial vector one by one (runs are short, and a buffered vector costs more).
+  for (; j + N <= count; j += N, k = hn::Add(k, step)) {
+    const auto m = hn::Mul(hn::PromoteTo(dd, hn::LoadU(df, u + j)), scale);
+    const auto v = hn::Floor(hn::Mul(hn::Add(hn::Add(hn::Mul(k, scale), m), half), inv));
+    hn::StoreU(hn::Mul(hn::DemoteTo(df, v), unit), df, out + j);
+  }
+  for (; j < count; ++j) out[j] = stratumOf(u[j], k0 + uint32_t(j), invN);
 }
 
 /// op(d, at, out + j) for the vectors of n floats, at[k] = in[k] + j; the last, partial vector
@@ -232,6 +252,13 @@ HWY_EXPORT(StreamLanes);
 HWY_EXPORT(CandidateNumbers);
 HWY_EXPORT(RisWeights);
 HWY_EXPORT(BothWeights);
+HWY_EXPORT(Strata);
+
+bool strata(const float* u, uint32_t k0, double invN, int n, float* out) {
+  if (scalarPinned()) return false;
+  HWY_DYNAMIC_DISPATCH(Strata)(u, k0, invN, n, out);
+  return true;
+}
 
 bool candidateNumbers(const uint64_t* h, int nb, float* uE, float* bx, float* by, float* uR) {
   if (scalarPinned()) return false;
