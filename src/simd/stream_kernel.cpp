@@ -96,15 +96,18 @@ void Strata(const float* u, uint32_t k0, double invN, int n, float* out) {
              step = hn::Set(dd, double(N));
   const auto unit = hn::Set(df, 0x1p-24f);
   auto k = hn::Add(hn::Set(dd, double(k0)), hn::Iota(dd, 0));
-  size_t j = 0;
-  // stratumOf's operations, each exact below 2^37 but the product (so the same bits); the
-  // last, partial vector one by one (runs are short, and a buffered vector costs more).
-  for (; j + N <= count; j += N, k = hn::Add(k, step)) {
-    const auto m = hn::Mul(hn::PromoteTo(dd, hn::LoadU(df, u + j)), scale);
+  // stratumOf's operations, each exact below 2^37 but the product (so the same bits).
+  auto strata = [&](hn::Vec<decltype(df)> uv) {
+    const auto m = hn::Mul(hn::PromoteTo(dd, uv), scale);
     const auto v = hn::Floor(hn::Mul(hn::Add(hn::Add(hn::Mul(k, scale), m), half), inv));
-    hn::StoreU(hn::Mul(hn::DemoteTo(df, v), unit), df, out + j);
-  }
-  for (; j < count; ++j) out[j] = stratumOf(u[j], k0 + uint32_t(j), invN);
+    return hn::Mul(hn::DemoteTo(df, v), unit);
+  };
+  size_t j = 0;
+  for (; j + N <= count; j += N, k = hn::Add(k, step)) hn::StoreU(strata(hn::LoadU(df, u + j)), df, out + j);
+  if (j == count) return;
+  // The last, partial vector with masked loads and stores (runs are short).
+  const auto first = hn::FirstN(df, count - j);
+  hn::BlendedStore(strata(hn::MaskedLoad(first, df, u + j)), first, df, out + j);
 }
 
 /// op(d, at, out + j) for the vectors of n floats, at[k] = in[k] + j; the last, partial vector
