@@ -168,8 +168,8 @@ TEST(Sampling, IndexPmfsAreExactOverEveryUniformNumber) {
 // Stratified candidates (candidates.stratify): stratum k of n of every 24-bit number, over
 // k = 0 .. n-1, gives every 24-bit number exactly n times (the strata's mixture is the uniform
 // numbers' distribution, so a technique's pmf stays exact), each in its stratum [k/n, (k+1)/n)
-// floored to the 24-bit grid; at the
-// largest n (candidates.count's 4096) the floor matches integer division.
+// floored to the 24-bit grid; at the largest n (candidates.count's 4096) the floor matches
+// integer division.
 TEST(Sampling, StrataMixToEveryUniformNumberExactly) {
   constexpr uint32_t S = 1u << 24;
   for (uint32_t n : {1u, 3u, 7u}) {

@@ -105,9 +105,14 @@ void Strata(const float* u, uint32_t k0, double invN, int n, float* out) {
   size_t j = 0;
   for (; j + N <= count; j += N, k = hn::Add(k, step)) hn::StoreU(strata(hn::LoadU(df, u + j)), df, out + j);
   if (j == count) return;
-  // The last, partial vector with masked loads and stores (runs are short).
+    // The last, partial vector (runs are short): masked loads and stores where they touch only
+    // their lanes (AVX-512), else one by one (they may read and write a whole vector there).
+#if HWY_MEM_OPS_MIGHT_FAULT
+  for (; j < count; ++j) out[j] = stratumOf(u[j], k0 + uint32_t(j), invN);
+#else
   const auto first = hn::FirstN(df, count - j);
   hn::BlendedStore(strata(hn::MaskedLoad(first, df, u + j)), first, df, out + j);
+#endif
 }
 
 /// op(d, at, out + j) for the vectors of n floats, at[k] = in[k] + j; the last, partial vector
