@@ -156,6 +156,7 @@ TEST(Cli, BadInputMessages) {
       "render cornell --method restir --set candidates.bsdf=2 --set candidates.bsdf_reuse=own --set reuse.passes=2",
       "does not take candidates.bsdf_reuse=own");
   expectBadInput("render cornell --method restir --set reuse.passes=9", "reuse.passes");
+  expectBadInput("render cornell --method restir --set reuse.passes_share=1.5", "reuse.passes_share");
   expectBadInput("render cornell --method ris --set candidates.stratify=true",
                  "candidates.stratify=true needs a candidate source that stratifies its draws");
   expectBadInput("render cornell --width 100 --reference " + data("../../tests/data/nonexistent.exr"), "no such file");

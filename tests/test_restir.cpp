@@ -787,6 +787,16 @@ const std::vector<UnbiasedCase>& cases() {
        {"bvh.mode=adaptive", "candidates.bsdf=2", "candidates.bsdf_near=4", "reuse.weights=pairwise",
         "reuse.temporal=false", "bvh.threshold=0.01", "target.channels=norm", "reuse.passes=3"},
        true},
+      // The passes after the first only where the fallback's share is high
+      // (reuse.passes_share): pairwise weights in lanes, the balance heuristic pixel by pixel.
+      {"restir-bvh",
+       {"bvh.mode=adaptive", "candidates.bsdf=2", "candidates.bsdf_near=4", "reuse.weights=pairwise",
+        "reuse.temporal=false", "bvh.threshold=0.01", "reuse.passes=3", "reuse.passes_share=0.3"},
+       true},
+      {"restir-bvh",
+       {"bvh.mode=defensive", "reuse.weights=unbiased", "bvh.threshold=0.01", "reuse.passes=2",
+        "reuse.passes_share=0.5", "reuse.lanes=false"},
+       true},
       {"restir", {}, false},
       {"restir", {"reuse.passes=2"}, false},
       {"restir-bvh", {"bvh.threshold=0.01"}, false},
@@ -926,6 +936,47 @@ TEST(Restir, BsdfBoundGivesTheSameImage) {
     EXPECT_GT(traced, 0.02 * with) << what;
     EXPECT_LT(traced, 0.95 * with) << what;
   }
+}
+
+// reuse.passes_share: the passes after the first only at pixels whose fallback share s(x) is
+// at least the key (defensive mode: s = 1/8 where R(x) holds emitters, 1 where it is empty).
+// Below 1/8 every pixel runs every pass; above it only the pixels without R(x) do, so the
+// image is neither the one-pass nor the all-pixels one; in lanes and pixel by pixel alike.
+TEST(Restir, PassesShareChoosesThePixelsOfTheLaterPasses) {
+  Scene s = loadBuiltin("city", {{"emitters", "1500"}}, 61, 37);
+  const std::vector<std::string> keys = {"bvh.mode=defensive", "reuse.weights=pairwise", "reuse.temporal=false",
+                                         "bvh.threshold=0.05"};
+  RenderSpec spec;
+  spec.frames = 2;
+  spec.sets = keys;
+  spec.sets.push_back("reuse.passes=3");
+  expectSameImage(s, "restir-bvh", spec, "reuse.passes_share=0", "reuse.passes_share=0.1", "below the share");
+  spec.sets.push_back("reuse.passes_share=0.2");
+  expectSameImage(s, "restir-bvh", spec, "reuse.lanes=true", "reuse.lanes=false", "lanes, partial passes");
+  // The partial image against three passes everywhere and one pass.
+  RayTracer tracer(s);
+  EmitterSet emitters(s);
+  auto render = [&](std::vector<std::string> more, nlohmann::json* stats = nullptr) {
+    RenderSpec r = spec;
+    r.sets = keys;
+    r.sets.insert(r.sets.end(), more.begin(), more.end());
+    r.stats = stats;
+    return renderWith(s, tracer, emitters, "restir-bvh", r);
+  };
+  nlohmann::json stats;
+  const Rendered partial = render({"reuse.passes=3", "reuse.passes_share=0.2"}, &stats);
+  const double empty = stats.at("relevant_empty_fraction");
+  EXPECT_GT(empty, 0.05);
+  EXPECT_LT(empty, 0.95);
+  const Rendered all = render({"reuse.passes=3"}), one = render({"reuse.passes=1"});
+  auto differ = [](const Vec3& a, const Vec3& b) { return a.x != b.x || a.y != b.y || a.z != b.z; };
+  int fromAll = 0, fromOne = 0;
+  for (size_t i = 0; i < partial.mean.pixels.size(); ++i) {
+    fromAll += differ(partial.mean.pixels[i], all.mean.pixels[i]);
+    fromOne += differ(partial.mean.pixels[i], one.mean.pixels[i]);
+  }
+  EXPECT_GT(fromAll, 20);
+  EXPECT_GT(fromOne, 20);
 }
 
 TEST(Restir, SplitStageTimerSharesTheStagesTime) {

@@ -5,7 +5,9 @@
 //      capped at `reuse.cap` x the current M; rejected by depth and normal similarity.
 //   3. spatial: combine with k neighbours in a disc of `reuse.radius` pixels (same tests),
 //      reading one buffer and writing another; the centre reservoir is always included.
-//      `reuse.passes` > 1 repeats it on the last pass's reservoirs [Bitterli sec. 4, Alg. 5].
+//      `reuse.passes` > 1 repeats it on the last pass's reservoirs [Bitterli sec. 4, Alg. 5];
+//      with `reuse.passes_share` only at the pixels whose candidates come mostly from the
+//      source's full-support technique (a function of x: each pixel's estimate stays unbiased).
 //   4. shading: L = f_r L_e G V(x, y) W, one shadow ray.
 // With reuse disabled this is plain RIS (`ris`). `reuse.weights=biased|unbiased|pairwise`
 // selects 1/M, generalized balance heuristic or pairwise MIS weights (reuse_weights.h). The
@@ -86,6 +88,7 @@ struct RestirOptions {
   bool spatial = true;        // `reuse.spatial`
   int k = 8;                  // `reuse.k`
   int passes = 1;             // `reuse.passes`: spatial reuse passes, each over the last one's reservoirs
+  float passesShare = 0;      // `reuse.passes_share`: the passes after the first where the fallback share is this high
   float radius = 5;           // `reuse.radius` (pixels)
   float cap = 20;             // `reuse.cap`: previous M <= cap * M
   float normalCos = 0.9063f;  // cos of `reuse.normal_deg` (25 degrees, Bitterli et al.)
@@ -122,6 +125,7 @@ struct RestirOptions {
     o.spatial = p.getBool("reuse.spatial", true);
     o.k = int(p.getInt("reuse.k", 8, 0, 64));
     o.passes = int(p.getInt("reuse.passes", 1, 1, 8));  // spatialPassSlot: below 16
+    o.passesShare = float(p.getFloat("reuse.passes_share", 0.0, 0.0, 1.0));
     o.radius = float(p.getFloat("reuse.radius", 5.0, 0.0, 1000.0));
     o.cap = float(p.getFloat("reuse.cap", 20.0, 0.0, 1e6));
     o.normalCos = float(std::cos(p.getFloat("reuse.normal_deg", 25.0, 0.0, 180.0) * kPi / 180.0));
@@ -346,6 +350,7 @@ class Restir final : public Estimator {
     ownBsdf_ = opt_.bsdf > 0 && reuse && !shared && hasFullSupport(*source_);
     sharedBsdf_ = opt_.bsdf > 0 && reuse && shared;
     if (ownBsdf_) own_.resize(n);
+    if (partialPasses()) morePasses_.resize(n);
     const FrameKey frameKey(in.ctx.seed, in.frame);
     const RayTracer& reach = bsdfReach();
     const SourceSupport<Source> support(*source_, scratch_, opt_.M, set_, reach, opt_.bsdf > 0 && !ownBsdf_);
@@ -411,7 +416,8 @@ class Restir final : public Estimator {
       } else {
         for (int pass = 0; pass < opt_.passes; ++pass) {
           if (pass > 0) std::swap(current_, final_);
-          spatialPass(g, frameKey, spatialPassSlot(in.sample, uint32_t(pass)), lanes, support);
+          spatialPass(g, frameKey, spatialPassSlot(in.sample, uint32_t(pass)), lanes, support,
+                      pass > 0 && partialPasses());
         }
       }
     }
@@ -591,6 +597,7 @@ class Restir final : public Estimator {
         } else {
           const auto local = source_->prepare(sp, scratch);
           recordPoint(*source_, local, scratch);
+          recordPasses(local, p);
           Sampler rng(frameKey, p, slot);
           for (uint32_t i0 = 0; i0 < M; i0 += kBlock)
             drawCandidates(local, rng, i0, int(std::min(kBlock, M - i0)), &c.e[row + i0], &c.pmf[row + i0],
@@ -818,6 +825,7 @@ class Restir final : public Estimator {
       typename Source::Scratch& scratch = scratch_.local();
       const auto local = source_->prepare(sp, scratch);
       recordPoint(*source_, local, scratch);
+      recordPasses(local, p);
       Sampler rng(frameKey, p, slot);
       StreamingReservoir s, sB;  // sB: with own BSDF candidates (ownBsdf_)
       bool trace = false;
@@ -850,17 +858,20 @@ class Restir final : public Estimator {
 
   /// One spatial reuse pass: every pixel's final_ from its canonical reservoir and k
   /// neighbours' current_, with the random numbers of stream slot `slot`; in lanes, one 4 x 4
-  /// block at a time (spatialBlock), else pixel by pixel.
-  void spatialPass(const GBuffer& g, FrameKey frameKey, uint32_t slot, bool lanes, const SupportTest& support) {
+  /// block at a time (spatialBlock), else pixel by pixel. With `partial`, only the pixels of
+  /// morePasses_ combine; the others keep their reservoir.
+  void spatialPass(const GBuffer& g, FrameKey frameKey, uint32_t slot, bool lanes, const SupportTest& support,
+                   bool partial) {
     const int W = g.width, H = g.height;
     if (lanes) {
-      forEachBlock(W, H, [&](int x0, int y0, int x1, int y1) { spatialBlock(g, frameKey, slot, x0, y0, x1, y1); });
+      forEachBlock(W, H,
+                   [&](int x0, int y0, int x1, int y1) { spatialBlock(g, frameKey, slot, partial, x0, y0, x1, y1); });
       return;
     }
     forEachPixel(W, H, [&](int px, int py) {
       const size_t p = size_t(py) * W + px;
       const SurfacePoint& sp = g.points[p];
-      if (!sp.valid) {
+      if (!sp.valid || (partial && !morePasses_[p])) {
         final_[p] = canonical(p);
         return;
       }
@@ -886,7 +897,7 @@ class Restir final : public Estimator {
   /// Each surface pixel combines its reservoir with those of its k disc neighbours that pass
   /// the tests, as combineReservoirs with the same inputs would; a pixel without a surface
   /// (its inputs not in use) keeps its reservoir.
-  void spatialBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, int x0, int y0, int x1, int y1) {
+  void spatialBlock(const GBuffer& g, FrameKey frameKey, uint32_t slot, bool partial, int x0, int y0, int x1, int y1) {
     NeighbourLanes& nb = neighbours_.local();
     CombineLanes& cl = lanes_.local();
     const int lanes = (x1 - x0) * (y1 - y0);
@@ -909,7 +920,9 @@ class Restir final : public Estimator {
     size_t pixel[kLanes] = {};  // lanes past the block's pixels: pixel 0 (loadReceivers reads them)
     for (int py = y0, l = 0; py < y1; ++py)
       for (int px = x0; px < x1; ++px, ++l) nb.px[l] = px, nb.py[l] = py, pixel[l] = size_t(py) * g.width + size_t(px);
-    const uint32_t valid = loadReceivers(g, pixel, lanes, cl, nb.depth);
+    uint32_t valid = loadReceivers(g, pixel, lanes, cl, nb.depth);
+    if (partial)
+      for (int l = 0; l < lanes; ++l) valid &= morePasses_[pixel[l]] ? ~0u : ~(1u << l);
     if (valid != 0) {
       cl.lanes = lanes, cl.slots = opt_.k + 1, cl.domains = opt_.combine.weights->needsDomains;
       for (int l = 0; l < lanes; ++l) cl.setInput(0, l, canonical(pixel[l]), (valid >> l) & 1u, g.points[pixel[l]]);
@@ -1089,6 +1102,15 @@ class Restir final : public Estimator {
   BsdfBound bound_;  // makeBound
   /// The canonical input of pixel p's spatial reuse.
   const Reservoir& canonical(size_t p) const { return ownBsdf_ ? own_[p] : current_[p]; }
+  // `reuse.passes_share`: whether pixel p runs the spatial passes after the first (its
+  // candidates' fallback share, sourceFallbackShare, at least the key's value), set by the
+  // candidate stage where partialPasses().
+  std::vector<uint8_t> morePasses_;
+  bool partialPasses() const { return opt_.passes > 1 && opt_.passesShare > 0; }
+  template <class Local>
+  void recordPasses(const Local& local, size_t p) {
+    if (partialPasses()) morePasses_[p] = sourceFallbackShare(*source_, local) >= opt_.passesShare;
+  }
   tbb::enumerable_thread_specific<typename Source::Scratch> scratch_;
   tbb::enumerable_thread_specific<CandidateLanes> candidateLanes_;
   tbb::enumerable_thread_specific<CombineLanes> lanes_;

@@ -224,6 +224,8 @@ class BvhSource {
     }
     return l;
   }
+  /// The share of x's candidates from the fallback: s(x) (0 truncated), 1 where R(x) is empty.
+  float fallbackShare(const Local& l) const { return l.count == 0 ? 1.0f : float(l.share); }
   /// Some emitter of R(x) lies within kappa times its bounding radius (from its centroid) of
   /// x: near enough that points drawn uniformly by area on it give unequal contributions. A
   /// function of x alone (R(x) is). R(x) holds every emitter within its influence radius,

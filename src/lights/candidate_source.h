@@ -67,6 +67,10 @@ constexpr int kMaxSampleBlock = 64;
 ///   whether an emitter the source holds for x lies within kappa times its bounding radius of
 ///   x, a function of x alone; with `candidates.bsdf_near` the BSDF candidates are drawn only
 ///   there (restir.h);
+/// - `float fallbackShare(const Local&) const` (default: 1): the share of a point's candidates
+///   that come from a technique over all the emitters rather than from a short list near x (the
+///   BVH source: s(x), 1 where R(x) is empty), a function of x alone; with
+///   `reuse.passes_share` the spatial passes after the first run only where it is that high;
 /// - `bool stratified() const` (default false): the source stratifies its draws
 ///   (`candidates.stratify`, which it reads from its keys): candidate i's pmf may then depend on
 ///   i, their mixture being pmf() exactly (see above); Restir refuses the key for a source
@@ -155,6 +159,16 @@ bool sourceNearEmitter(const S& s, const typename S::Local& l, const SurfacePoin
     return s.nearEmitter(l, x, kappa);
   else
     return true;
+}
+
+template <CandidateSource S>
+float sourceFallbackShare(const S& s, const typename S::Local& l) {
+  if constexpr (requires {
+                  { s.fallbackShare(l) } -> std::same_as<float>;
+                })
+    return s.fallbackShare(l);
+  else
+    return 1.0f;
 }
 
 /// The table of pmf(l, e, M) by emitter e < n, where the source has one (`const float* pmfs(l,
