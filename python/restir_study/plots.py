@@ -310,11 +310,13 @@ def make_figures(scenes: list[SceneResult], out: Path, crop: tuple[int, int], la
                  progress: bool = True) -> dict:
     """All figures; returns {"scenes": {label: [fig, ...]}, "global": [fig, ...]}. The scenes'
     figures are drawn in as many processes at once as there are cores and scenes (forked, where
-    the platform has fork; else one after another): the same files either way."""
+    the platform has fork and the process has not loaded Ray; else one after another): the same
+    files either way."""
     import concurrent.futures
     import contextlib
     import multiprocessing
     import os
+    import sys
 
     from tqdm import tqdm
 
@@ -324,7 +326,10 @@ def make_figures(scenes: list[SceneResult], out: Path, crop: tuple[int, int], la
     workers = min(len(scenes), os.cpu_count() or 1)
     bar = tqdm(total=len(scenes), desc="figures", unit="scene", disable=not progress)
     _FIGURE_JOB = (scenes, figdir, crop)
-    parallel = workers > 1 and "fork" in multiprocessing.get_all_start_methods()
+    # A forked child inherits the parent's memory but not its threads: where the process holds a
+    # Ray client (`--ray`), the child freeing its copy of the client's gRPC channel can crash it
+    # (a SIGSEGV in grpc_channel_destroy, seen in test_ray_study_gives_the_local_summary).
+    parallel = workers > 1 and "fork" in multiprocessing.get_all_start_methods() and "ray" not in sys.modules
     try:
         with (concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"))
               if parallel else contextlib.nullcontext()) as pool:
