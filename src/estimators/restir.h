@@ -921,8 +921,9 @@ class Restir final : public Estimator {
     for (int py = y0, l = 0; py < y1; ++py)
       for (int px = x0; px < x1; ++px, ++l) nb.px[l] = px, nb.py[l] = py, pixel[l] = size_t(py) * g.width + size_t(px);
     uint32_t valid = loadReceivers(g, pixel, lanes, cl, nb.depth);
-    if (partial)
-      for (int l = 0; l < lanes; ++l) valid &= morePasses_[pixel[l]] ? ~0u : ~(1u << l);
+    if (partial)  // the pixels that sit this pass out keep their reservoir, as sky pixels do
+      for (int l = 0; l < lanes; ++l)
+        if (!morePasses_[pixel[l]]) valid &= ~(1u << l);
     if (valid != 0) {
       cl.lanes = lanes, cl.slots = opt_.k + 1, cl.domains = opt_.combine.weights->needsDomains;
       for (int l = 0; l < lanes; ++l) cl.setInput(0, l, canonical(pixel[l]), (valid >> l) & 1u, g.points[pixel[l]]);
