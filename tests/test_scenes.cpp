@@ -144,6 +144,26 @@ TEST(Scenes, Fairground) {
   EXPECT_EQ(t.emissiveTriangleCount(), 20001u);
   EXPECT_EQ(build("fairground", {{"emitters", "20001"}, {"bulb", "triangle"}}).emissiveTriangleCount(), 20001u);
   expectDeterministic("fairground", {{"emitters", "1000"}});
+  // `lit`: the same triangles and positions, `lit` of them emissive; all lit is the default scene.
+  for (const char* bulb : {"tetrahedron", "triangle"}) {
+    Scene all = build("fairground", {{"emitters", "20001"}, {"bulb", bulb}});
+    Scene some = build("fairground", {{"emitters", "20001"}, {"bulb", bulb}, {"lit", "1003"}});
+    EXPECT_EQ(some.emissiveTriangleCount(), 1003u);
+    ASSERT_EQ(some.triangles.size(), all.triangles.size());
+    ASSERT_EQ(some.positions.size(), all.positions.size());
+    for (size_t v = 0; v < all.positions.size(); ++v)
+      ASSERT_TRUE(some.positions[v].x == all.positions[v].x && some.positions[v].y == all.positions[v].y &&
+                  some.positions[v].z == all.positions[v].z);
+    size_t changed = 0;
+    for (size_t t = 0; t < all.triangles.size(); ++t) {
+      EXPECT_EQ(std::vector<uint32_t>(some.triangles[t].v, some.triangles[t].v + 3),
+                std::vector<uint32_t>(all.triangles[t].v, all.triangles[t].v + 3));
+      changed += some.triangles[t].material != all.triangles[t].material;
+    }
+    EXPECT_EQ(changed, 20001u - 1003u);
+    EXPECT_EQ(build("fairground", {{"emitters", "20001"}, {"bulb", bulb}, {"lit", "20001"}}).contentHash(),
+              all.contentHash());
+  }
 }
 
 TEST(Scenes, BadKeysAreErrors) {
@@ -153,6 +173,10 @@ TEST(Scenes, BadKeysAreErrors) {
   Params q;
   q.set("bulb", "cube");
   EXPECT_THROW(loadScene("fairground", q), InputError);
+  Params r;
+  r.set("emitters", "1000");
+  r.set("lit", "1001");
+  EXPECT_THROW(loadScene("fairground", r), InputError);  // more lit than there are
 }
 
 // Manual timing, not an assertion: RESTIR_SCENE_TIMING=1 ./restir_tests --gtest_filter=*Timing*

@@ -10,10 +10,11 @@
 // Keys: seed (default 1; picks the rides, colours and tent placement), emitters (emissive
 // triangles, default 10000, range 1000..4000000), bulb ("tetrahedron": a tiny tetrahedron of
 // 4 one-sided outward triangles, the default, with the last bulb partial when emitters is not a
-// multiple of 4; or "triangle": one triangle facing down), radiance (scale, default 1; bulbs
-// have radiance 30), animate (default false: with true, the Ferris wheels turn, the carousels
-// spin and the cables with their bulbs swing between their poles; the same geometry and bulbs,
-// reordered so that each moving part is one mesh).
+// multiple of 4; or "triangle": one triangle facing down), lit (how many of the bulbs'
+// triangles emit, default all: the others are dark, the geometry the same), radiance (scale,
+// default 1; bulbs have radiance 30), animate (default false: with true, the Ferris wheels
+// turn, the carousels spin and the cables with their bulbs swing between their poles; the same
+// geometry and bulbs, reordered so that each moving part is one mesh).
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -194,6 +195,9 @@ struct Park {
 Scene makeFairground(Params& p) {
   uint64_t seed = uint64_t(p.getInt("seed", 1));
   size_t emitters = size_t(p.getInt("emitters", 10000, 1000, 4000000));
+  // The bulbs' triangles that emit (the others dark), spread evenly: the same geometry with
+  // fewer emitters.
+  const size_t lit = size_t(p.getInt("lit", int64_t(emitters), 1, int64_t(emitters)));
   bool tetra = p.getString("bulb", "tetrahedron", {"tetrahedron", "triangle"}) == "tetrahedron";
   float radiance = float(p.getFloat("radiance", 1.0, 0.0, 1e6));
   const bool animate = p.getBool("animate", false);
@@ -222,6 +226,7 @@ Scene makeFairground(Params& p) {
   uint32_t bulb0 = uint32_t(s.materials.size());
   for (int i = 0; i < 16; ++i)
     addMaterial(s, "bulb_" + std::to_string(i), {0.8f, 0.8f, 0.8f}, bulbColours[i] * (30.0f * radiance));
+  const uint32_t bulbOff = lit < emitters ? addMaterial(s, "bulb_off", {0.8f, 0.8f, 0.8f}) : 0;
 
   Park park{s, rng, animate, {}, -1, {}, {}, {}};
   park.segs.reserve(size_t(g * g) * 1200 + 1024);
@@ -293,17 +298,23 @@ Scene makeFairground(Params& p) {
   if (cross(sv[1] - sv[0], sv[2] - sv[0]).y > 0) std::swap(sv[1], sv[2]);
 
   size_t placed = 0, emitted = 0;
+  // Bulb triangle j (of `emitters`, in order) emits when floor((j + 1) lit / emitters) steps up:
+  // exactly `lit` of them, evenly spread.
+  auto faceMaterial = [&](uint32_t m) {
+    const bool on = lit == emitters || (emitted + 1) * lit / emitters > emitted * lit / emitters;
+    ++emitted;
+    return on ? m : bulbOff;
+  };
   auto put = [&](Vec3 c, uint32_t m) {
     uint32_t b = uint32_t(s.positions.size());
     if (tetra) {
       size_t faces = std::min<size_t>(4, emitters - emitted);
       for (const Vec3& v : tv) s.positions.push_back(c + v);
-      for (size_t f = 0; f < faces; ++f) s.triangles.push_back({{b + tf[f][0], b + tf[f][1], b + tf[f][2]}, m});
-      emitted += faces;
+      for (size_t f = 0; f < faces; ++f)
+        s.triangles.push_back({{b + tf[f][0], b + tf[f][1], b + tf[f][2]}, faceMaterial(m)});
     } else {
       for (const Vec3& v : sv) s.positions.push_back(c + v);
-      s.triangles.push_back({{b, b + 1, b + 2}, m});
-      emitted += 1;
+      s.triangles.push_back({{b, b + 1, b + 2}, faceMaterial(m)});
     }
     ++placed;
   };
