@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # docs/performance.md's figures: `restir bench` on city at 1920x1080 for every method and
-# variant (M = 32, k = 8, radius 5), then the fairground scaling table (1k to 1M emitters).
+# variant (M = 32, k = 8, radius 5), then the fairground scaling table (1k to 1M emitters, and
+# 1k against 1M lit on the 1M scene's geometry).
 # Writes results/bench/*.json and prints markdown tables (scripts/bench_table.py).
 # Environment: RESTIR_BENCH_WIDTH/HEIGHT (1920x1080), RESTIR_BENCH_FRAMES (5 timed frames),
 # RESTIR_BENCH_WARMUP (1), RESTIR_BENCH_STEPS ("city fairground"), RESTIR_BIN (build/restir).
@@ -54,6 +55,11 @@ for step in $STEPS; do
         bench "fairground_restir_tiles_${n}" fairground restir --set "scene.emitters=$n" --set candidates.source=tiles
         bench "fairground_restir-bvh_tiles_${n}" fairground restir-bvh --set "scene.emitters=$n" --set bvh.fallback=tiles
       done
+      # The 1M scene's geometry with 1k of its bulb triangles lit: the emitter count alone.
+      bench fairground_restir_tiles_1000000_lit1000 fairground restir --set scene.emitters=1000000 \
+        --set scene.lit=1000 --set candidates.source=tiles
+      bench fairground_restir-bvh_tiles_1000000_lit1000 fairground restir-bvh --set scene.emitters=1000000 \
+        --set scene.lit=1000 --set bvh.fallback=tiles
       ;;
     simd)
       available=" $("$BIN" --version | sed -n 's/^SIMD targets of this machine, best first: \([a-z0-9 -]*\) (.*/\1/p') "

@@ -71,7 +71,12 @@ def scaling_table(folder: Path) -> list[str]:
             ("restir, power", "fairground_restir_power_1000", "fairground_restir_power_1000000"),
             ("restir, tiles", "fairground_restir_tiles_1000", "fairground_restir_tiles_1000000"),
             ("restir-bvh truncated, bvh.fallback=tiles", "fairground_restir-bvh_tiles_1000",
-             "fairground_restir-bvh_tiles_1000000"))
+             "fairground_restir-bvh_tiles_1000000"),
+            # The "1k" column: the 1M scene's geometry with 1,000 of its bulb triangles lit.
+            ("restir, tiles, 1M geometry: 1k lit against 1M", "fairground_restir_tiles_1000000_lit1000",
+             "fairground_restir_tiles_1000000"),
+            ("restir-bvh, bvh.fallback=tiles, 1M geometry: 1k lit against 1M",
+             "fairground_restir-bvh_tiles_1000000_lit1000", "fairground_restir-bvh_tiles_1000000"))
     for label, a, b in rows:
         ja, jb = load(folder, a), load(folder, b)
         if ja and jb:
