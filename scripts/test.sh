@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The README's test command: set-up, build, then every test (C++ and Python), then the
 # reliability checks (scripts/reliability.sh: 20 s of fuzzing per parser, the C++ tests under
-# ASan+UBSan, the parallel loop under TSan with a 60-frame soak). 20-27 minutes on 2 cores
+# ASan+UBSan, the parallel loop under TSan with a 60-frame soak). 20-29 minutes on 2 cores
 # from a fresh clone; RESTIR_SKIP_RELIABILITY=1 skips the last part.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
