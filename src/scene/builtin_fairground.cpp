@@ -301,7 +301,7 @@ Scene makeFairground(Params& p) {
   // Bulb triangle j (of `emitters`, in order) emits when floor((j + 1) lit / emitters) steps up:
   // exactly `lit` of them, evenly spread.
   auto faceMaterial = [&](uint32_t m) {
-    const bool on = lit == emitters || (emitted + 1) * lit / emitters > emitted * lit / emitters;
+    const bool on = (emitted + 1) * lit / emitters > emitted * lit / emitters;
     ++emitted;
     return on ? m : bulbOff;
   };
